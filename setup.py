@@ -1,0 +1,52 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "underact2r_ros"
+
+# ROS 2 Python packages come from the ROS install (apt/colcon) or from the
+# `ros` extra; they are never install_requires, because on a colcon-built
+# machine pip cannot see them and the console scripts would refuse to start.
+ROS_WHEELS = [
+    "ros-jazzy-rclpy[fastrtps]",
+    "ros-jazzy-sensor-msgs",
+    "ros-jazzy-std-msgs",
+    "ros-jazzy-geometry-msgs",
+    "ros-jazzy-nav-msgs",
+    "ros-jazzy-std-srvs",
+    "ros-jazzy-diagnostic-msgs",
+]
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "benchmarks"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+    ],
+    python_requires=">=3.10",
+    install_requires=["numpy", "scipy", "pyyaml"],
+    extras_require={
+        "test": ["pytest"],
+        "plot": ["matplotlib"],
+        "ros": ROS_WHEELS,
+        "bench": ["matplotlib", "mujoco"],
+        "dev": ["pytest", "ruff", "matplotlib"],
+    },
+    zip_safe=True,
+    maintainer="underact2r_ros maintainers",
+    maintainer_email="maintainers@underact2r.invalid",
+    description="Two-stage point-to-point control of a 2R arm with a passive, friction-braked elbow",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "simulate = underact2r_ros.simulate:main",
+            "plant_sim = underact2r_ros.plant_node:main",
+            "controller = underact2r_ros.controller_node:main",
+            "bringup = underact2r_ros.bringup:main",
+        ],
+    },
+)

@@ -1,0 +1,226 @@
+"""The two-stage controller on the exact plant: stages, Stage-2 cases, faults."""
+
+import math
+
+import numpy as np
+import pytest
+from conftest import PAPER_GOAL, PAPER_START
+
+from underact2r_ros import laws
+from underact2r_ros.controller import ControllerSettings, Stage, TwoStageController
+from underact2r_ros.model import ArmParams, coupling_torque, mass_matrix, wrap_angle
+from underact2r_ros.plant import StickSlipPlant
+from underact2r_ros.predict import predict, rollout
+
+
+def stage_rows(pred, *names):
+    return np.array([s in names for s in pred.trajectory.stage])
+
+
+@pytest.mark.parametrize("law", ["paper", "bhat_bernstein"])
+def test_paper_scenario_reaches_goal_with_link2_held(law, paper_arm):
+    pred = predict(PAPER_START, PAPER_GOAL, paper_arm, ControllerSettings(law=law), rate_hz=1000.0)
+    o, tr = pred.outcome, pred.trajectory
+    assert o.outcome == "success", o.reason
+    assert not o.link2_slipped
+    assert max(abs(v) for v in o.final_error[:2]) <= 1e-3
+    assert [s.name for s in o.stages] == ["STAGE1A", "STAGE1B", "STAGE2"]
+    # Plant truth: from the first instant link 2 is at rest in Stage 1b it never moves again.
+    held = stage_rows(pred, "STAGE1B", "STAGE2", "DONE")
+    q2 = tr.x[held, 1]
+    dq2 = tr.x[held, 3]
+    first_rest = int(np.argmax(dq2 == 0.0))
+    assert dq2[first_rest] == 0.0
+    assert np.all(q2[first_rest:] == q2[first_rest]) and np.all(dq2[first_rest:] == 0.0)
+    assert abs(q2[0] - q2[first_rest]) < 1e-4  # the coast after Stage 1a's exit is tiny
+    # The coupling never exceeded F2 - c (what the controller reports, model-based).
+    assert o.max_coupling_ratio <= (paper_arm.F2 - 0.01) / paper_arm.F2 + 1e-4
+
+
+def test_printed_law_gives_case_2_as_in_fig3(paper_arm):
+    o = predict(PAPER_START, PAPER_GOAL, paper_arm, ControllerSettings(law="paper")).outcome
+    assert o.stage2_case == 2
+    # Case 2: q1d < q10 (the way Stage 2 moves) and sin q2d > 0.
+    assert wrap_angle(PAPER_GOAL[0] - o.q10) < 0 and math.sin(PAPER_GOAL[1]) > 0
+    assert o.alpha < 0
+
+
+def test_stage1a_exits_within_its_tolerances(paper_arm):
+    pred = predict(PAPER_START, PAPER_GOAL, paper_arm, ControllerSettings(law="bhat_bernstein"))
+    tr = pred.trajectory
+    k = int(np.argmax(stage_rows(pred, "STAGE1B")))  # first Stage-1b sample
+    assert abs(tr.x[k, 1] - PAPER_GOAL[1]) <= 1e-4 and abs(tr.x[k, 3]) <= 1e-3
+    assert abs(tr.x[k - 1, 1] - PAPER_GOAL[1]) > 1e-4 or abs(tr.x[k - 1, 3]) > 1e-3
+
+
+CASES = [
+    # (q10, q1d, q2d, case)
+    (0.0, 1.0, 0.8, 1),
+    (1.0, 0.0, 0.8, 2),
+    (0.0, 1.0, -0.8, 3),
+    (1.0, 0.0, -0.8, 4),
+    (0.0, -2.5, 2.5, 2),
+]
+
+
+@pytest.mark.parametrize("q10,q1d,q2d,case", CASES)
+def test_stage2_cases_hold_link2_and_reach_goal(q10, q1d, q2d, case, paper_arm):
+    s = ControllerSettings()
+    prof = laws.plan_stage2(paper_arm, wrap_angle(q1d - q10), q2d, s.margin)
+    assert prof.case == case
+    # Closed-form check of the unified alpha: the bound binds in one half at peak speed, holds in both.
+    _, m12, _ = mass_matrix(paper_arm, q2d)
+    w2 = prof.alpha * prof.s
+    lim = paper_arm.F2 - s.margin
+    first = m12 * prof.alpha + paper_arm.c3 * math.sin(q2d) * w2
+    second = -m12 * prof.alpha + paper_arm.c3 * math.sin(q2d) * w2
+    assert max(abs(first), abs(second)) == pytest.approx(lim, rel=1e-12)
+    assert prof.T == pytest.approx(2 * math.sqrt(prof.s / prof.alpha))
+    # Start already at (q10, q2d) at rest: Stage 1 ends at once and Stage 2 runs.
+    pred = predict((q10, q2d), (q1d, q2d), paper_arm, s)
+    o = pred.outcome
+    assert o.outcome == "success", o.reason
+    assert o.stage2_case == case
+    assert abs(o.final_error[0]) < 1e-3
+    assert np.all(pred.trajectory.x[:, 1] == q2d)  # link 2 exactly still throughout
+
+
+def test_stage2_with_sin_q2d_zero(paper_arm):
+    prof = laws.plan_stage2(paper_arm, 1.2, 0.0, 0.01)
+    assert prof.alpha == pytest.approx((paper_arm.F2 - 0.01) / (paper_arm.c2 + paper_arm.c3))
+    o = predict((0.0, 0.0), (1.2, 0.0), paper_arm, ControllerSettings()).outcome
+    assert o.outcome == "success" and o.stage2_case == 1
+    assert abs(o.final_error[0]) < 1e-3
+
+
+def test_zero_distance_needs_no_stage2(paper_arm):
+    prof = laws.plan_stage2(paper_arm, 0.0, 0.5, 0.01)
+    assert prof.alpha == 0.0 and prof.T == 0.0 and prof.torque(paper_arm, 0.1) == 0.0
+    pred = predict((0.3, 0.5), (0.3, 0.5), paper_arm, ControllerSettings())
+    o = pred.outcome
+    assert o.outcome == "success" and o.stage2_case is None
+    assert np.all(pred.trajectory.tau == 0.0)
+    assert o.final_error == (0.0, 0.0, 0.0)
+
+
+def test_infeasible_braking_is_detected_not_reported_as_success(paper_arm):
+    # Link 1 spinning at 1 rad/s with sin(q2d) < 0: the centripetal push alone,
+    # c3 |sin q2d| dq1² = 0.31 N m, is above F2 - c.
+    q2d = -math.pi / 2
+    assert not laws.brake_feasible(paper_arm, q2d, 1.0, 0.01)
+    assert laws.brake_feasible(paper_arm, q2d, -1.0, 0.01)
+    pred = predict((0.0, q2d), (2.0, q2d), paper_arm, ControllerSettings(), start_velocity=(1.0, 0.0))
+    o = pred.outcome
+    assert o.outcome == "fault"
+    assert "braking infeasible" in o.reason
+    assert pred.trajectory.tau[-1] == 0.0
+
+
+def test_slip_from_overestimated_F2_ends_in_fault(paper_arm):
+    # The plant's F2 is 20% below the controller's belief: Stage 2's coupling F2 - c exceeds it.
+    plant_arm = paper_arm.replace(F2=0.8 * paper_arm.F2)
+    pred = predict((0.0, 0.8), (1.5, 0.8), paper_arm, ControllerSettings(), plant_arm=plant_arm)
+    o = pred.outcome
+    assert o.link2_slipped
+    assert o.outcome == "fault" and "slipped" in o.reason
+    assert pred.trajectory.stage[-1] == "FAULT"
+
+
+def test_stage2_torque_above_limit_is_a_fault(paper_arm):
+    o = predict((0.0, 0.8), (1.5, 0.8), paper_arm, ControllerSettings(effort_limit=0.3)).outcome
+    assert o.outcome == "fault" and "effort_limit" in o.reason
+
+
+def test_cancel_gives_zero_torque(paper_arm):
+    ctrl = TwoStageController(paper_arm, ControllerSettings())
+    plant = StickSlipPlant(paper_arm, PAPER_START)
+    ctrl.start(PAPER_GOAL, 0.0, plant.x)
+    assert ctrl.update(0.0, plant.x) != 0.0
+    ctrl.cancel(0.001, "user cancel")
+    assert ctrl.stage is Stage.FAULT and ctrl.update(0.002, plant.x) == 0.0
+    assert ctrl.outcome.reason == "user cancel"
+
+
+def test_controller_refuses_non_finite_measurements(paper_arm):
+    ctrl = TwoStageController(paper_arm, ControllerSettings())
+    ctrl.start(PAPER_GOAL, 0.0, (*PAPER_START, 0.0, 0.0))
+    assert ctrl.update(0.0, (float("nan"), 0.0, 0.0, 0.0)) == 0.0
+    assert ctrl.stage is Stage.FAULT and "not finite" in ctrl.outcome.reason
+
+
+def test_rollout_with_sensor_hook_sees_noisy_state(paper_arm):
+    rng = np.random.default_rng(1)
+    plant = StickSlipPlant(paper_arm, PAPER_START)
+    ctrl = TwoStageController(paper_arm, ControllerSettings(law="bhat_bernstein"))
+    seen = []
+
+    def observe(t, x):
+        y = tuple(v + rng.normal(0, 1e-5) for v in x)
+        seen.append(y)
+        return y
+
+    pred = rollout(plant, ctrl, PAPER_GOAL, 250.0, observe=observe)
+    assert len(seen) >= len(pred.trajectory.t)
+    assert pred.outcome.outcome in ("success", "fault")
+
+
+@pytest.mark.parametrize("law", ["paper", "bhat_bernstein"])
+def test_finite_time_laws_drive_a_double_integrator_to_zero(law):
+    # Continuous-time check of the Stage-1a laws on e'' = v(e, e').
+    e, de, h = 0.4, 0.0, 1e-4
+    for _ in range(int(20 / h)):
+        v = laws.finite_time_v2(law, e, de)
+        de += h * v
+        e += h * de
+    assert abs(e) < 1e-3 and abs(de) < 1e-2
+
+
+def test_bhat_bernstein_gain_is_a_time_scale():
+    def settle(gain):
+        e, de, h, t = 0.3, 0.0, 1e-5, 0.0
+        while abs(e) > 1e-4 or abs(de) > 1e-4:
+            de += h * laws.finite_time_v2("bhat_bernstein", e, de, gain=gain)
+            e += h * de
+            t += h
+        return t
+
+    assert settle(2.0) == pytest.approx(settle(1.0) / 2.0, rel=0.02)
+
+
+def test_pfl_torque_makes_link2_accelerate_at_v2(paper_arm):
+    # Under the matched model, with link 2 sliding, the PFL torque gives q̈2 = v2 exactly.
+    q2, dq1, dq2, v2 = 0.7, 0.4, 0.2, -0.3
+    tau, ddq1 = laws.pfl_torque(paper_arm, q2, dq1, dq2, v2)
+    plant = StickSlipPlant(paper_arm, (0.0, q2), (dq1, dq2))
+    a1, a2, _, _ = plant._dynamics([0.0, q2, dq1, dq2], tau, (1, 1))
+    assert a2 == pytest.approx(v2, abs=1e-12) and a1 == pytest.approx(ddq1, abs=1e-12)
+
+
+def test_brake_torque_puts_coupling_at_the_margin(paper_arm):
+    q2d, c = 0.5, 0.01
+    for dq1 in (0.8, -0.8):
+        tau = laws.brake_torque(paper_arm, q2d, dq1, c, 0.01)
+        m11 = mass_matrix(paper_arm, q2d)[0]
+        ddq1 = (tau - math.copysign(paper_arm.F1, dq1) - paper_arm.b1 * dq1) / m11
+        coupling = coupling_torque(paper_arm, q2d, dq1, ddq1)
+        assert coupling == pytest.approx(-math.copysign(paper_arm.F2 - c, dq1), abs=1e-12)
+        assert ddq1 * dq1 < 0  # decelerating
+    assert laws.brake_torque(paper_arm, q2d, 0.005, c, 0.01) == 0.0
+
+
+def test_unknown_law_is_refused():
+    with pytest.raises(ValueError, match="law must be one of"):
+        laws.finite_time_v2("pid", 0.1, 0.0)
+
+
+def test_margin_must_be_below_F2(paper_arm):
+    with pytest.raises(ValueError, match="margin"):
+        TwoStageController(paper_arm, ControllerSettings(margin=0.2))
+
+
+def test_model_mismatch_in_c1_changes_final_error_but_link2_held():
+    nominal = ArmParams()
+    plant_arm = nominal.replace(c1=nominal.c1 * 1.05)
+    o = predict((0.0, 0.8), (1.0, 0.8), nominal, ControllerSettings(), plant_arm=plant_arm).outcome
+    assert not o.link2_slipped
+    assert o.final_error is not None and abs(o.final_error[0]) > 1e-4  # open-loop Stage 2 shows model error

@@ -1,0 +1,94 @@
+import math
+
+import pytest
+
+from underact2r_ros.model import (
+    ArmParams,
+    ConfigError,
+    bias,
+    forward_kinematics,
+    inverse_kinematics,
+    mass_matrix,
+    wrap_angle,
+)
+
+
+@pytest.mark.parametrize(
+    "field,value,words",
+    [
+        ("c1", -1.0, "> 0"),
+        ("c3", 0.0, "> 0"),
+        ("F2", -0.1, ">= 0"),
+        ("b1", float("nan"), "finite"),
+        ("l2", 0.0, "> 0"),
+        ("c2", 0.3147, "c2 > c3"),
+    ],
+)
+def test_validation_names_field_and_range(field, value, words):
+    with pytest.raises(ConfigError) as exc:
+        ArmParams().replace(**{field: value})
+    assert exc.value.field == field
+    assert words in str(exc.value)
+
+
+def test_physical_parameters_give_the_c_constants():
+    m1, m2, l1, r1, r2, I1, I2 = 2.0, 1.5, 0.4, 0.2, 0.25, 0.01, 0.08
+    p = ArmParams.from_physical(m1, m2, l1, r1, r2, I1, I2, l2=0.5)
+    assert p.c1 == pytest.approx(m1 * r1**2 + m2 * l1**2 + I1)
+    assert p.c2 == pytest.approx(m2 * r2**2 + I2)
+    assert p.c3 == pytest.approx(m2 * l1 * r2)
+
+
+def test_inertia_is_symmetric_positive_definite_for_all_q2(paper_arm):
+    for q2 in [k * 0.1 for k in range(63)]:
+        m11, m12, m22 = mass_matrix(paper_arm, q2)
+        assert m11 > 0 and m11 * m22 - m12 * m12 > 0
+        assert m12 > 0  # strong inertial coupling, c2 > c3
+
+
+def test_bias_terms_do_no_work(paper_arm):
+    # The Coriolis/centripetal forces satisfy dq.(dM/dt dq/2 - h) = 0: qdot^T h = 1/2 qdot^T Mdot qdot.
+    q2, dq1, dq2 = 0.7, 1.3, -0.4
+    h1, h2 = bias(paper_arm, q2, dq1, dq2)
+    dm11 = -2 * paper_arm.c3 * math.sin(q2) * dq2
+    dm12 = -paper_arm.c3 * math.sin(q2) * dq2
+    half_mdot = 0.5 * (dm11 * dq1 * dq1 + 2 * dm12 * dq1 * dq2)
+    assert dq1 * h1 + dq2 * h2 == pytest.approx(half_mdot, abs=1e-14)
+
+
+@pytest.mark.parametrize("q", [(0.3, 1.0), (-2.0, -0.5), (3.0, 2.9), (1.0, -3.0)])
+def test_ik_of_fk_round_trip_both_elbows(q):
+    p = ArmParams(l1=0.4, l2=0.25)
+    x, y = forward_kinematics(p, *q)
+    sols = inverse_kinematics(p, x, y)
+    assert len(sols) == 2
+    assert sols[0][1] > 0 > sols[1][1]
+    for s in sols:
+        assert forward_kinematics(p, *s) == pytest.approx((x, y), abs=1e-12)
+    assert any(abs(wrap_angle(s[0] - q[0])) < 1e-9 and abs(wrap_angle(s[1] - q[1])) < 1e-9 for s in sols)
+
+
+def test_ik_single_solution_at_full_reach():
+    p = ArmParams(l1=0.4, l2=0.25)
+    sols = inverse_kinematics(p, 0.65, 0.0)
+    assert len(sols) == 1
+    assert sols[0] == pytest.approx((0.0, 0.0), abs=1e-7)
+
+
+@pytest.mark.parametrize("pt", [(0.7, 0.0), (0.1, 0.0), (0.0, 0.0)])
+def test_unreachable_points_are_refused_with_the_annulus(pt):
+    p = ArmParams(l1=0.4, l2=0.25)
+    with pytest.raises(ValueError, match=r"unreachable.*\[0\.15, 0\.65\]"):
+        inverse_kinematics(p, *pt)
+
+
+def test_non_finite_point_is_refused():
+    with pytest.raises(ValueError, match="not finite"):
+        inverse_kinematics(ArmParams(), float("nan"), 0.1)
+
+
+def test_wrap_angle_range():
+    for x in (-10.0, -math.pi, 0.0, math.pi, 7.0, 3 * math.pi):
+        w = wrap_angle(x)
+        assert -math.pi < w <= math.pi
+        assert math.cos(w) == pytest.approx(math.cos(x)) and math.sin(w) == pytest.approx(math.sin(x), abs=1e-12)

@@ -1,0 +1,81 @@
+from pathlib import Path
+
+import pytest
+
+from underact2r_ros import params
+from underact2r_ros.model import ArmParams, ConfigError
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def write(tmp_path, text):
+    p = tmp_path / "p.yaml"
+    p.write_text(text)
+    return str(p)
+
+
+def test_shipped_file_holds_the_papers_values():
+    plant, ctrl = params.load_params_file(str(ROOT / "config" / "params.yaml"))
+    paper = ArmParams()
+    assert plant.arm == paper and ctrl.arm == paper
+    assert ctrl.settings.law == "paper" and ctrl.settings.margin == 0.01 and ctrl.settings.deadband == 0.01
+    assert plant.initial_positions == pytest.approx((0.6283185307179586, 0.7853981633974483))
+
+
+def test_shipped_file_sets_every_parameter():
+    sections = params.read_sections(str(ROOT / "config" / "params.yaml"))
+    for node, specs in params.SPECS.items():
+        missing = {s.name for s in specs} - set(sections[node]) - {"m1", "m2", "r1", "r2", "I1", "I2"}
+        assert not missing, f"{node} lacks {sorted(missing)}"
+
+
+@pytest.mark.parametrize(
+    "body,field,words",
+    [
+        ("underact2r_controller:\n  ros__parameters:\n    F2: -0.1\n", "F2", "(0.0, inf]"),
+        ("underact2r_controller:\n  ros__parameters:\n    c1: 1\n", "c1", "write 1.0"),
+        ("underact2r_controller:\n  ros__parameters:\n    law: pid\n", "law", "'paper', 'bhat_bernstein'"),
+        ("underact2r_controller:\n  ros__parameters:\n    c4: 1.0\n", "c4", "not a parameter"),
+        ("underact2r_controller:\n  ros__parameters:\n    margin: 0.2\n", "margin", "F2=0.116"),
+        ("underact2r_controller:\n  ros__parameters:\n    c2: 0.3\n", "c2", "c2 > c3"),
+        ("underact2r_plant:\n  ros__parameters:\n    publish_rate: 300.0\n", "publish_rate", "whole multiple"),
+        ("underact2r_plant:\n  ros__parameters:\n    initial_positions: [0.0]\n", "initial_positions", "2"),
+        ("underact2r_plant:\n  ros__parameters:\n    step_mode: fast\n", "step_mode", "lockstep"),
+        ("other_node:\n  ros__parameters: {}\n", "other_node", "unknown section"),
+        ("underact2r_plant: [1, 2]\n", "underact2r_plant.ros__parameters", "missing"),
+        ("a: [\n", "params_file", "not valid YAML"),
+    ],
+)
+def test_bad_file_is_rejected_naming_the_field(tmp_path, body, field, words):
+    with pytest.raises(ConfigError) as exc:
+        params.load_params_file(write(tmp_path, body))
+    assert exc.value.field == field
+    assert words in str(exc.value)
+
+
+def test_missing_file_is_named(tmp_path):
+    with pytest.raises(ConfigError, match="cannot read"):
+        params.load_params_file(str(tmp_path / "nope.yaml"))
+
+
+def test_physical_inertia_source(tmp_path):
+    body = (
+        "underact2r_plant:\n  ros__parameters:\n    inertia_source: physical\n"
+        "    m1: 2.0\n    m2: 1.5\n    r1: 0.2\n    r2: 0.25\n    I1: 0.01\n    I2: 0.08\n    l1: 0.4\n"
+    )
+    plant, _ = params.load_params_file(write(tmp_path, body))
+    assert plant.arm.c3 == pytest.approx(1.5 * 0.4 * 0.25)
+    with pytest.raises(ConfigError) as exc:
+        params.load_params_file(write(tmp_path, body.replace("m2: 1.5", "m2: 0.0")))
+    assert exc.value.field == "m2"
+
+
+def test_wildcard_section_applies_to_both_nodes(tmp_path):
+    body = "/**:\n  ros__parameters:\n    F2: 0.2\n    law: bhat_bernstein\n"
+    plant, ctrl = params.load_params_file(write(tmp_path, body))
+    assert plant.arm.F2 == 0.2 and ctrl.arm.F2 == 0.2 and ctrl.settings.law == "bhat_bernstein"
+
+
+def test_defaults_round_trip_through_yaml(tmp_path):
+    plant, ctrl = params.load_params_file(write(tmp_path, params.dump_defaults()))
+    assert plant == params.plant_config() and ctrl == params.controller_config()

@@ -1,0 +1,149 @@
+"""The stick–slip plant against closed forms, invariants and an independent reference."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from underact2r_ros.model import ArmParams, kinetic_energy, mass_matrix
+from underact2r_ros.plant import StickSlipPlant, simulate_torques
+
+DATA = Path(__file__).parent / "data"
+
+
+def braking(m, F, b, v0):
+    """Closed form of m dv/dt = -F sgn(v) - b v from v0 > 0: stop time and distance."""
+    ts = (m / b) * math.log(1.0 + b * v0 / F)
+    xs = (m / b) * v0 - (F / b) * ts
+    v = lambda t: (v0 + F / b) * math.exp(-b * t / m) - F / b  # noqa: E731
+    x = lambda t: (m / b) * (v0 + F / b) * (1 - math.exp(-b * t / m)) - (F / b) * t  # noqa: E731
+    return ts, xs, v, x
+
+
+def test_link1_braking_matches_closed_form_and_then_sticks():
+    # Link 2 held by a large static friction: link 1 alone, inertia m11(q2).
+    p = ArmParams(F2=50.0)
+    q2 = 0.9
+    m11 = mass_matrix(p, q2)[0]
+    v0 = 1.7
+    ts, xs, v, x = braking(m11, p.F1, p.b1, v0)
+    plant = StickSlipPlant(p, (0.2, q2), (v0, 0.0))
+    h = 1e-3
+    for k in range(1, int(ts / h) + 300):
+        plant.step(0.0, h)
+        t = k * h
+        if t < ts:
+            assert plant.x[0] - 0.2 == pytest.approx(x(t), abs=1e-10)
+            assert plant.x[2] == pytest.approx(v(t), abs=1e-10)
+    assert plant.x[2] == 0.0 and plant.stuck == (True, True)
+    assert plant.x[0] - 0.2 == pytest.approx(xs, abs=1e-10)
+    assert plant.x[1] == q2  # never moved
+    stick = [e for e in plant.events if e[1] == 0 and e[2] == "stick"]
+    assert len(stick) == 1
+    assert abs(stick[0][0] - ts) < 1e-9
+
+
+def test_link2_braking_matches_closed_form_with_link1_held():
+    p = ArmParams(F1=50.0)
+    v0 = -0.8
+    ts, xs, v, x = braking(p.c2, p.F2, p.b2, abs(v0))
+    plant = StickSlipPlant(p, (0.0, 1.0), (0.0, v0))
+    h = 1e-3
+    n = int(ts / h)
+    for _ in range(n):
+        plant.step(0.0, h)
+    assert plant.x[1] - 1.0 == pytest.approx(-x(n * h), abs=1e-10)
+    for _ in range(200):
+        plant.step(0.0, h)
+    assert plant.x[1] - 1.0 == pytest.approx(-xs, abs=1e-10)
+    assert plant.x[0] == 0.0 and plant.x[2] == 0.0 and plant.x[3] == 0.0
+    stick = [e for e in plant.events if e[1] == 1 and e[2] == "stick"]
+    assert abs(stick[0][0] - ts) < 1e-9
+
+
+@pytest.mark.parametrize("tau", [0.0, 0.259, -0.2599, 0.26])
+def test_torque_within_static_friction_moves_nothing_exactly(tau):
+    p = ArmParams()
+    q0 = (0.123, -0.456)
+    plant = StickSlipPlant(p, q0)
+    for _ in range(2000):
+        plant.step(tau, 1e-3)
+    assert plant.x == (q0[0], q0[1], 0.0, 0.0)
+    assert plant.state.work_in == 0.0
+
+
+def test_link2_holds_exactly_below_coupling_limit_and_breaks_away_above():
+    # From rest with sin(q2)=0 the need on joint 2 is m12 (tau - F1)/m11 at the
+    # first instant and then only falls (viscous b1 slows the acceleration).
+    p = ArmParams()
+    m11, m12, _ = mass_matrix(p, 0.0)
+    tau_star = p.F1 + p.F2 * m11 / m12
+    below = StickSlipPlant(p, (0.0, 0.0))
+    for _ in range(1000):
+        below.step(tau_star * (1 - 1e-6), 1e-3)
+    assert below.x[1] == 0.0 and below.x[3] == 0.0
+    assert below.x[2] > 0.1  # link 1 did move
+
+    above = StickSlipPlant(p, (0.0, 0.0))
+    for _ in range(50):
+        above.step(tau_star * (1 + 1e-3), 1e-3)
+    # Link 2 breaks away at once, lagging behind link 1 (its coupling pushes it
+    # backwards), until viscous b1 q̇1 brings the need back under F2 and it sticks again.
+    slips = [e for e in above.events if e[1] == 1]
+    assert slips[0] == (0.0, 1, "slip") and slips[1][2] == "stick"
+    assert above.x[1] < 0.0 and above.x[3] == 0.0
+
+
+def test_energy_balance_on_random_torque_profile():
+    rng = np.random.default_rng(7)
+    p = ArmParams()
+    plant = StickSlipPlant(p, (0.4, -0.3))
+    h = 1e-3
+    work = 0.0
+    for k in range(6000):
+        tau = float(rng.normal(0.0, 0.6)) if k % 50 else 0.0
+        tau = tau if k < 4500 else 0.0
+        q1_before = plant.x[0]
+        plant.step(tau, h)
+        work += tau * (plant.x[0] - q1_before)  # exact: tau is constant over the period
+    st = plant.state
+    ke = kinetic_energy(p, st.q[1], st.dq[0], st.dq[1])
+    assert sum(plant.transitions) > 4  # the profile really sticks and slips
+    assert work == pytest.approx(st.work_in, abs=1e-12)
+    assert abs(work - ke - st.dissipated) < 1e-9
+
+
+def test_matches_independent_reference_trajectory():
+    d = np.genfromtxt(DATA / "open_loop_public.csv", delimiter=",", names=True)
+    out = simulate_torques(ArmParams(), (d["q1"][0], d["q2"][0]), d["t"], d["tau"])
+    ref = np.column_stack([d["q1"], d["q2"], d["dq1"], d["dq2"]])
+    assert np.max(np.abs(out[:, :2] - ref[:, :2])) < 1e-8
+    assert np.max(np.abs(out[:, 2:] - ref[:, 2:])) < 1e-8
+
+
+def test_reference_stick_slip_transition_counts():
+    # The reference's README: link 2 changes between stick and slip 6 times, link 1 4 times.
+    d = np.genfromtxt(DATA / "open_loop_public.csv", delimiter=",", names=True)
+    plant = StickSlipPlant(ArmParams(), (d["q1"][0], d["q2"][0]))
+    for k in range(len(d) - 1):
+        plant.step(d["tau"][k], d["t"][k + 1] - d["t"][k])
+    assert plant.transitions == [4, 6]
+
+
+def test_result_does_not_depend_on_substep():
+    d = np.genfromtxt(DATA / "open_loop_public.csv", delimiter=",", names=True)
+    a = simulate_torques(ArmParams(), (0.3, -1.0), d["t"], d["tau"], max_substep=1e-3)
+    b = simulate_torques(ArmParams(), (0.3, -1.0), d["t"], d["tau"], max_substep=1e-4)
+    assert np.max(np.abs(a - b)) < 1e-9
+
+
+def test_bad_inputs_are_refused():
+    plant = StickSlipPlant(ArmParams(), (0.0, 0.0))
+    with pytest.raises(ValueError, match="tau"):
+        plant.step(float("nan"), 1e-3)
+    with pytest.raises(ValueError, match="dt"):
+        plant.step(0.0, 0.0)
+    with pytest.raises(ValueError, match="initial state"):
+        StickSlipPlant(ArmParams(), (float("inf"), 0.0))
+    assert plant.x == (0.0, 0.0, 0.0, 0.0)

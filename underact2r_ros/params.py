@@ -1,0 +1,347 @@
+"""Parameters: one definition, one validation, for the YAML file, the nodes and the CLI.
+
+The file is a ROS 2 params file::
+
+    underact2r_plant:
+      ros__parameters: {...}
+    underact2r_controller:
+      ros__parameters: {...}
+
+Every parameter is a :class:`ParamSpec` (name, type, default, range,
+description, read_only). The nodes declare ROS parameters from the same specs,
+so the YAML, the descriptors and the checks cannot drift apart. Validation
+raises :class:`~underact2r_ros.model.ConfigError` naming the parameter and the
+allowed range.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import yaml
+
+from .controller import ControllerSettings
+from .laws import LAWS
+from .model import ArmParams, ConfigError
+
+PLANT_NODE = "underact2r_plant"
+CONTROLLER_NODE = "underact2r_controller"
+_PAPER = ArmParams()
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter. type is double | int | bool | string | double_array | string_array.
+
+    lo/hi bound numbers (inclusive unless lo_open/hi_open); choices bound strings;
+    length fixes an array's length.
+    """
+
+    name: str
+    type: str
+    default: Any
+    description: str
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+    choices: tuple[str, ...] = ()
+    length: int | None = None
+    read_only: bool = False
+
+    def range_text(self) -> str:
+        if self.choices:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.lo is None and self.hi is None:
+            return ""
+        lo = "-inf" if self.lo is None else repr(self.lo)
+        hi = "inf" if self.hi is None else repr(self.hi)
+        return f"{'(' if self.lo_open else '['}{lo}, {hi}{')' if self.hi_open else ']'}"
+
+    def check(self, value: Any) -> Any:
+        """Return the value if it has the right type and range; else raise ConfigError."""
+        n, t = self.name, self.type
+        if t == "double":
+            if isinstance(value, bool) or not isinstance(value, float):
+                hint = f" (write {value}.0)" if isinstance(value, int) and not isinstance(value, bool) else ""
+                raise ConfigError(n, f"must be a float{hint}, got {value!r}")
+            self._check_number(value)
+        elif t == "int":
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ConfigError(n, f"must be an integer, got {value!r}")
+            self._check_number(value)
+        elif t == "bool":
+            if not isinstance(value, bool):
+                raise ConfigError(n, f"must be true or false, got {value!r}")
+        elif t == "string":
+            if not isinstance(value, str):
+                raise ConfigError(n, f"must be a string, got {value!r}")
+            if self.choices and value not in self.choices:
+                raise ConfigError(n, f"must be {self.range_text()}, got {value!r}")
+        elif t in ("double_array", "string_array"):
+            if not isinstance(value, (list, tuple)):
+                raise ConfigError(n, f"must be a list, got {value!r}")
+            if self.length is not None and len(value) != self.length:
+                raise ConfigError(n, f"must have exactly {self.length} elements, got {len(value)}")
+            for v in value:
+                if t == "double_array" and (isinstance(v, bool) or not isinstance(v, float) or not math.isfinite(v)):
+                    raise ConfigError(n, f"elements must be finite floats (write 1.0, not 1), got {v!r}")
+                if t == "string_array" and (not isinstance(v, str) or not v):
+                    raise ConfigError(n, f"elements must be non-empty strings, got {v!r}")
+            value = list(value)
+        else:  # pragma: no cover - a bug in the tables below
+            raise AssertionError(t)
+        return value
+
+    def _check_number(self, v: float) -> None:
+        if not math.isfinite(v):
+            raise ConfigError(self.name, f"must be finite, got {v!r}")
+        bad = (
+            (self.lo is not None and (v < self.lo or (self.lo_open and v == self.lo)))
+            or (self.hi is not None and (v > self.hi or (self.hi_open and v == self.hi)))
+        )
+        if bad:
+            raise ConfigError(self.name, f"must be in {self.range_text()}, got {v!r}")
+
+
+def _arm_specs(role: str) -> list[ParamSpec]:
+    d = f"({role})"
+    pos = dict(lo=0.0, lo_open=True)
+    nonneg = dict(lo=0.0)
+    return [
+        ParamSpec("inertia_source", "string", "constants",
+                  f"{d} 'constants': use c1 c2 c3; 'physical': compute them from m1 m2 r1 r2 I1 I2 and l1",
+                  choices=("constants", "physical"), read_only=True),
+        ParamSpec("c1", "double", _PAPER.c1, f"{d} c1 = m1 r1^2 + m2 l1^2 + I1, kg m^2", **pos, read_only=True),
+        ParamSpec("c2", "double", _PAPER.c2, f"{d} c2 = m2 r2^2 + I2, kg m^2; must exceed c3", **pos, read_only=True),
+        ParamSpec("c3", "double", _PAPER.c3, f"{d} c3 = m2 l1 r2, kg m^2", **pos, read_only=True),
+        ParamSpec("m1", "double", 0.0, f"{d} mass of link 1, kg (inertia_source physical)", **nonneg, read_only=True),
+        ParamSpec("m2", "double", 0.0, f"{d} mass of link 2, kg (inertia_source physical)", **nonneg, read_only=True),
+        ParamSpec("r1", "double", 0.0, f"{d} joint 1 to centre of mass of link 1, m", **nonneg, read_only=True),
+        ParamSpec("r2", "double", 0.0, f"{d} joint 2 to centre of mass of link 2, m", **nonneg, read_only=True),
+        ParamSpec("I1", "double", 0.0, f"{d} inertia of link 1 about its centre of mass, kg m^2", **nonneg,
+                  read_only=True),
+        ParamSpec("I2", "double", 0.0, f"{d} inertia of link 2 about its centre of mass, kg m^2", **nonneg,
+                  read_only=True),
+        ParamSpec("F1", "double", _PAPER.F1, f"{d} Coulomb/static friction of joint 1, N m", **nonneg, read_only=True),
+        ParamSpec("F2", "double", _PAPER.F2, f"{d} Coulomb/static friction of joint 2, N m", **pos, read_only=True),
+        ParamSpec("b1", "double", _PAPER.b1, f"{d} viscous friction of joint 1, N m s/rad", **nonneg, read_only=True),
+        ParamSpec("b2", "double", _PAPER.b2, f"{d} viscous friction of joint 2, N m s/rad", **nonneg, read_only=True),
+        ParamSpec("l1", "double", _PAPER.l1, f"{d} length of link 1, m", **pos, read_only=True),
+        ParamSpec("l2", "double", _PAPER.l2, f"{d} length of link 2 (to the end effector), m", **pos, read_only=True),
+    ]
+
+
+def _joint_names() -> ParamSpec:
+    return ParamSpec("joint_names", "string_array", ["joint1", "joint2"],
+                     "names of the active and the passive joint in JointState", length=2, read_only=True)
+
+
+PLANT_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("true plant") + [
+    _joint_names(),
+    ParamSpec("initial_positions", "double_array", [math.pi / 5, math.pi / 4],
+              "start and reset angles [q1, q2], rad", length=2),
+    ParamSpec("physics_rate", "double", 1000.0, "physics (zero-order-hold) rate, Hz", lo=1.0, hi=100000.0,
+              read_only=True),
+    ParamSpec("publish_rate", "double", 250.0,
+              "joint-state publish rate, Hz; physics_rate must be a whole multiple of it", lo=1.0, hi=100000.0,
+              read_only=True),
+    ParamSpec("step_mode", "string", "realtime",
+              "'realtime': advance with the wall clock; 'lockstep': advance one publish period per command",
+              choices=("realtime", "lockstep"), read_only=True),
+    ParamSpec("publish_clock", "bool", False, "publish /clock from simulation time", read_only=True),
+    ParamSpec("effort_limit", "double", 10.0, "clamp on the applied joint-1 torque, N m", lo=0.0, lo_open=True),
+    ParamSpec("command_timeout", "double", 0.1,
+              "apply zero torque when no command arrived for this long, s (sim time); 0 disables", lo=0.0),
+    ParamSpec("max_substep", "double", 5e-4, "largest RK4 substep of the plant, s", lo=1e-6, hi=0.01),
+    ParamSpec("frame_id", "string", "base_link", "frame of the joint states and the end-effector point",
+              read_only=True),
+])
+
+CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model") + [
+    _joint_names(),
+    ParamSpec("law", "string", "paper", "Stage-1a law: 'paper' (as printed) or 'bhat_bernstein' (exact)",
+              choices=LAWS),
+    ParamSpec("a", "double", 1.0 / 3.0, "Bhat-Bernstein exponent", lo=0.0, hi=1.0, lo_open=True, hi_open=True),
+    ParamSpec("gain", "double", 1.0, "time-scale gain of the Stage-1a law (settling time / gain)",
+              lo=0.0, hi=100.0, lo_open=True),
+    ParamSpec("margin", "double", 0.01, "c: friction margin kept below F2 in Stages 1b and 2, N m; < F2", lo=0.0),
+    ParamSpec("deadband", "double", 0.01, "epsilon: Stage-1b dead band on |dq1|, rad/s", lo=0.0),
+    ParamSpec("effort_limit", "double", 10.0, "largest |torque| commanded, N m", lo=0.0, lo_open=True),
+    ParamSpec("q2_tolerance", "double", 1e-4, "Stage-1a exit: |q2 - q2d|, rad", lo=0.0, lo_open=True),
+    ParamSpec("dq2_tolerance", "double", 1e-3, "Stage-1a exit: |dq2|, rad/s", lo=0.0, lo_open=True),
+    ParamSpec("rest_velocity", "double", 1e-4, "|dq1| below which link 1 is at rest, rad/s", lo=0.0),
+    ParamSpec("slip_tolerance", "double", 1e-3, "drift of link 2 in Stages 1b/2 that counts as a slip, rad",
+              lo=0.0, lo_open=True),
+    ParamSpec("slip_velocity", "double", 0.02, "|dq2| in Stages 1b/2 that counts as a slip, rad/s",
+              lo=0.0, lo_open=True),
+    ParamSpec("final_tolerance", "double", 1e-2, "largest final joint error for success, rad", lo=0.0, lo_open=True),
+    ParamSpec("goal_tolerance", "double", 0.01,
+              "default end-effector tolerance of /move_to_point when the request gives 0, m", lo=0.0, lo_open=True),
+    ParamSpec("stage1a_timeout", "double", 30.0, "Stage-1a time limit, s", lo=0.0, lo_open=True),
+    ParamSpec("stage1b_timeout", "double", 10.0, "Stage-1b time limit, s", lo=0.0, lo_open=True),
+    ParamSpec("settle_timeout", "double", 2.0, "wait for rest after the Stage-2 profile ends, s", lo=0.0),
+    ParamSpec("wrap_joint1", "bool", True, "move link 1 the shortest way round (Stage-2 distance wrapped)"),
+    ParamSpec("max_recoveries", "int", 0, "slips after which Stage 1 is re-entered before FAULT", lo=0, hi=100),
+    ParamSpec("state_timeout", "double", 0.5, "FAULT with zero torque when no joint state arrives for this long, s; "
+              "0 disables", lo=0.0),
+    ParamSpec("expected_rate", "double", 250.0, "rate of incoming joint states, Hz, used by the move rollout",
+              lo=1.0, hi=100000.0),
+    ParamSpec("frame_id", "string", "base_link", "frame of goals and plans", read_only=True),
+])
+
+SPECS = {PLANT_NODE: PLANT_SPECS, CONTROLLER_NODE: CONTROLLER_SPECS}
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Validated settings of the simulated plant (rates in Hz, times in s, torque in N·m)."""
+
+    arm: ArmParams = field(default_factory=ArmParams)
+    joint_names: tuple[str, str] = ("joint1", "joint2")
+    initial_positions: tuple[float, float] = (math.pi / 5, math.pi / 4)
+    physics_rate: float = 1000.0
+    publish_rate: float = 250.0
+    step_mode: str = "realtime"
+    publish_clock: bool = False
+    effort_limit: float = 10.0
+    command_timeout: float = 0.1
+    max_substep: float = 5e-4
+    frame_id: str = "base_link"
+
+    @property
+    def physics_per_publish(self) -> int:
+        return round(self.physics_rate / self.publish_rate)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Validated settings of the controller node: its model of the arm and its tuning."""
+
+    arm: ArmParams = field(default_factory=ArmParams)
+    settings: ControllerSettings = field(default_factory=ControllerSettings)
+    joint_names: tuple[str, str] = ("joint1", "joint2")
+    goal_tolerance: float = 0.01
+    state_timeout: float = 0.5
+    expected_rate: float = 250.0
+    frame_id: str = "base_link"
+
+
+def defaults(node: str) -> dict[str, Any]:
+    """Default values of a node's parameters."""
+    return {s.name: s.default for s in SPECS[node]}
+
+
+def check_values(node: str, values: dict[str, Any]) -> dict[str, Any]:
+    """Defaults overlaid with values, each checked for type and range. Unknown names are an error."""
+    specs = {s.name: s for s in SPECS[node]}
+    out = defaults(node)
+    for k, v in values.items():
+        if k not in specs:
+            raise ConfigError(k, f"is not a parameter of {node} (known: {', '.join(sorted(specs))})")
+        out[k] = specs[k].check(v)
+    return out
+
+
+def _arm(v: dict[str, Any]) -> ArmParams:
+    friction = {k: v[k] for k in ("F1", "F2", "b1", "b2")}
+    if v["inertia_source"] == "physical":
+        for k in ("m2", "r2"):
+            if v[k] <= 0.0:
+                raise ConfigError(k, f"must be > 0 when inertia_source is 'physical', got {v[k]!r}")
+        return ArmParams.from_physical(v["m1"], v["m2"], v["l1"], v["r1"], v["r2"], v["I1"], v["I2"], v["l2"],
+                                       **friction)
+    return ArmParams(c1=v["c1"], c2=v["c2"], c3=v["c3"], l1=v["l1"], l2=v["l2"], **friction)
+
+
+def plant_config(values: dict[str, Any] | None = None) -> PlantConfig:
+    """Validate the plant node's parameters (missing ones take their defaults)."""
+    v = check_values(PLANT_NODE, values or {})
+    ratio = v["physics_rate"] / v["publish_rate"]
+    if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+        raise ConfigError("publish_rate", f"physics_rate ({v['physics_rate']}) must be a whole multiple of "
+                                          f"publish_rate ({v['publish_rate']})")
+    return PlantConfig(
+        arm=_arm(v),
+        joint_names=tuple(v["joint_names"]),
+        initial_positions=tuple(v["initial_positions"]),
+        physics_rate=v["physics_rate"],
+        publish_rate=v["publish_rate"],
+        step_mode=v["step_mode"],
+        publish_clock=v["publish_clock"],
+        effort_limit=v["effort_limit"],
+        command_timeout=v["command_timeout"],
+        max_substep=v["max_substep"],
+        frame_id=v["frame_id"],
+    )
+
+
+def controller_config(values: dict[str, Any] | None = None) -> ControllerConfig:
+    """Validate the controller node's parameters (missing ones take their defaults)."""
+    v = check_values(CONTROLLER_NODE, values or {})
+    arm = _arm(v)
+    if v["margin"] >= arm.F2:
+        raise ConfigError("margin", f"must be in [0, F2={arm.F2}) N m, got {v['margin']!r}")
+    if v["dq2_tolerance"] >= v["slip_velocity"]:
+        raise ConfigError("dq2_tolerance", f"must be below slip_velocity={v['slip_velocity']} rad/s, "
+                                           f"got {v['dq2_tolerance']!r}")
+    names = {f.name for f in ControllerSettings.__dataclass_fields__.values()}
+    settings = ControllerSettings(**{k: v[k] for k in names})
+    return ControllerConfig(
+        arm=arm,
+        settings=settings,
+        joint_names=tuple(v["joint_names"]),
+        goal_tolerance=v["goal_tolerance"],
+        state_timeout=v["state_timeout"],
+        expected_rate=v["expected_rate"],
+        frame_id=v["frame_id"],
+    )
+
+
+def read_sections(path: str) -> dict[str, dict[str, Any]]:
+    """The ros__parameters of each of our nodes in a ROS 2 params file.
+
+    Keys may be the node name, '/name' or the wildcard '/**' (applied to both,
+    node-specific keys win). Raises ConfigError naming the problem.
+    """
+    try:
+        with open(path, encoding="utf-8") as f:
+            doc = yaml.safe_load(f)
+    except OSError as exc:
+        raise ConfigError("params_file", f"cannot read {path!r}: {exc.strerror}") from exc
+    except yaml.YAMLError as exc:
+        raise ConfigError("params_file", f"{path!r} is not valid YAML: {exc}") from exc
+    if doc is None:
+        doc = {}
+    if not isinstance(doc, dict):
+        raise ConfigError("params_file", f"{path!r} must map node names to ros__parameters")
+    out: dict[str, dict[str, Any]] = {PLANT_NODE: {}, CONTROLLER_NODE: {}}
+    order = sorted(doc, key=lambda k: 0 if str(k).strip("/") == "**" else 1)
+    for key in order:
+        name = str(key).strip("/")
+        if name not in ("**", PLANT_NODE, CONTROLLER_NODE):
+            raise ConfigError(str(key), f"unknown section in {path!r}; expected {PLANT_NODE}, {CONTROLLER_NODE} or /**")
+        body = doc[key]
+        if not isinstance(body, dict) or not isinstance(body.get("ros__parameters"), dict):
+            raise ConfigError(f"{key}.ros__parameters", "missing or not a mapping")
+        for node in (PLANT_NODE, CONTROLLER_NODE) if name == "**" else (name,):
+            vals = dict(body["ros__parameters"])
+            if name == "**":
+                known = {s.name for s in SPECS[node]}
+                vals = {k: v for k, v in vals.items() if k in known}
+            out[node].update(vals)
+    return out
+
+
+def load_params_file(path: str | None) -> tuple[PlantConfig, ControllerConfig]:
+    """Read and validate both sections of a params file (None → built-in defaults)."""
+    sections = read_sections(path) if path else {PLANT_NODE: {}, CONTROLLER_NODE: {}}
+    return plant_config(sections[PLANT_NODE]), controller_config(sections[CONTROLLER_NODE])
+
+
+def dump_defaults() -> str:
+    """A params file holding every default, floats written with a decimal point."""
+    doc = {node: {"ros__parameters": defaults(node)} for node in (PLANT_NODE, CONTROLLER_NODE)}
+    return yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)

@@ -1,0 +1,326 @@
+"""Exact stick–slip plant of the 2R arm (switch model, SPEC §2).
+
+Friction is set-valued: a joint at exactly zero velocity is *stuck* while the
+friction it needs is within its static level F_i, and then its velocity stays
+exactly 0 and its angle exactly constant. Each integration step keeps one
+friction *mode* (stuck, or sliding in a fixed direction, per joint); every
+change of mode is an event that is located (to ``event_tol`` s) and the step is
+split there, so Runge–Kutta stages never average through a reversal.
+
+The torque on joint 1 is held constant over each call to :meth:`StickSlipPlant.step`
+(zero-order hold). Inside the period the plant takes RK4 substeps of at most
+``max_substep`` s.
+
+Units: rad, rad/s, N·m, s, J. State order ``[q1, q2, dq1, dq2]``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from .model import ArmParams
+
+# Mode of one joint: 0 stuck, +1 / -1 sliding in that direction.
+_CANDIDATES_AT_REST = (0, 1, -1)
+
+
+@dataclass(frozen=True)
+class PlantState:
+    """Snapshot of the plant.
+
+    t (s); q = (q1, q2) rad, not wrapped; dq = (dq1, dq2) rad/s;
+    stuck = (joint1, joint2) true while that joint is held by static friction;
+    work_in: ∫ τ q̇1 dt (J); dissipated: friction losses ∫ Σ f_i q̇_i dt (J).
+    """
+
+    t: float
+    q: tuple[float, float]
+    dq: tuple[float, float]
+    stuck: tuple[bool, bool]
+    work_in: float
+    dissipated: float
+
+
+class StickSlipPlant:
+    """Switch-model simulator of the arm with Coulomb + viscous friction on both joints.
+
+    Args:
+        params: the arm (true plant values).
+        q: initial angles (q1, q2) in rad.
+        dq: initial velocities (dq1, dq2) in rad/s.
+        max_substep: largest RK4 substep in s.
+        event_tol: width in s to which stick/slip events are located.
+        t0: initial time in s.
+    """
+
+    def __init__(
+        self,
+        params: ArmParams,
+        q: tuple[float, float] = (0.0, 0.0),
+        dq: tuple[float, float] = (0.0, 0.0),
+        max_substep: float = 5e-4,
+        event_tol: float = 1e-11,
+        t0: float = 0.0,
+    ) -> None:
+        if not (max_substep > 0.0 and math.isfinite(max_substep)):
+            raise ValueError(f"max_substep must be > 0 s, got {max_substep!r}")
+        if not (event_tol > 0.0):
+            raise ValueError(f"event_tol must be > 0 s, got {event_tol!r}")
+        self.params = params
+        self.max_substep = float(max_substep)
+        self.event_tol = float(event_tol)
+        self.reset(q, dq, t0)
+
+    # ------------------------------------------------------------------ state
+    def reset(
+        self,
+        q: tuple[float, float],
+        dq: tuple[float, float] = (0.0, 0.0),
+        t0: float = 0.0,
+    ) -> None:
+        """Put the arm at (q, dq) at time t0 and clear energy and event counters."""
+        vals = (float(q[0]), float(q[1]), float(dq[0]), float(dq[1]))
+        if not all(math.isfinite(v) for v in vals):
+            raise ValueError(f"initial state must be finite, got q={q!r}, dq={dq!r}")
+        self.t = float(t0)
+        self._x = [vals[0], vals[1], vals[2], vals[3], 0.0, 0.0]
+        self._tau = 0.0
+        self.event_count = 0
+        # transitions[i]: stick<->slip changes of joint i since reset
+        self.transitions = [0, 0]
+        # (t, joint index 0/1, "stick" | "slip"), the most recent ones
+        self.events: deque[tuple[float, int, str]] = deque(maxlen=10000)
+        self._mode = self._select_mode(self._x, 0.0)
+
+    @property
+    def state(self) -> PlantState:
+        x = self._x
+        return PlantState(
+            t=self.t,
+            q=(x[0], x[1]),
+            dq=(x[2], x[3]),
+            stuck=(self._mode[0] == 0, self._mode[1] == 0),
+            work_in=x[4],
+            dissipated=x[5],
+        )
+
+    @property
+    def x(self) -> tuple[float, float, float, float]:
+        """Current state (q1, q2, dq1, dq2) in rad, rad/s."""
+        x = self._x
+        return (x[0], x[1], x[2], x[3])
+
+    @property
+    def stuck(self) -> tuple[bool, bool]:
+        return (self._mode[0] == 0, self._mode[1] == 0)
+
+    # -------------------------------------------------------------- dynamics
+    def _dynamics(self, x, tau: float, mode):
+        """Accelerations (a1, a2) and static-friction needs (f1, f2) in one mode.
+
+        For a sliding joint its need is reported as 0; for a stuck joint its
+        acceleration is 0 and its need is what static friction must supply.
+        """
+        p = self.params
+        q2, dq1, dq2 = x[1], x[2], x[3]
+        c = math.cos(q2)
+        s3 = p.c3 * math.sin(q2)
+        m11 = p.c1 + p.c2 + 2.0 * p.c3 * c
+        m12 = p.c2 + p.c3 * c
+        m22 = p.c2
+        r1 = tau + s3 * (2.0 * dq1 * dq2 + dq2 * dq2)
+        r2 = -s3 * dq1 * dq1
+        k1, k2 = mode
+        if k1 and k2:
+            g1 = r1 - p.F1 * k1 - p.b1 * dq1
+            g2 = r2 - p.F2 * k2 - p.b2 * dq2
+            det = m11 * m22 - m12 * m12
+            return (m22 * g1 - m12 * g2) / det, (m11 * g2 - m12 * g1) / det, 0.0, 0.0
+        if k2:
+            a2 = (r2 - p.F2 * k2 - p.b2 * dq2) / m22
+            return 0.0, a2, r1 - m12 * a2, 0.0
+        if k1:
+            a1 = (r1 - p.F1 * k1 - p.b1 * dq1) / m11
+            return a1, 0.0, 0.0, r2 - m12 * a1
+        return 0.0, 0.0, r1, r2
+
+    def _deriv(self, x, tau: float, mode):
+        a1, a2, _, _ = self._dynamics(x, tau, mode)
+        p = self.params
+        dq1 = x[2] if mode[0] else 0.0
+        dq2 = x[3] if mode[1] else 0.0
+        loss = p.F1 * abs(dq1) + p.b1 * dq1 * dq1 + p.F2 * abs(dq2) + p.b2 * dq2 * dq2
+        return (dq1, dq2, a1, a2, tau * dq1, loss)
+
+    def _rk4(self, x, tau: float, mode, h: float):
+        d = self._deriv
+        k1 = d(x, tau, mode)
+        x2 = [x[i] + 0.5 * h * k1[i] for i in range(6)]
+        k2 = d(x2, tau, mode)
+        x3 = [x[i] + 0.5 * h * k2[i] for i in range(6)]
+        k3 = d(x3, tau, mode)
+        x4 = [x[i] + h * k3[i] for i in range(6)]
+        k4 = d(x4, tau, mode)
+        h6 = h / 6.0
+        out = [x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(6)]
+        # A stuck joint is exactly still, not merely still to round-off.
+        if mode[0] == 0:
+            out[0], out[2] = x[0], 0.0
+        if mode[1] == 0:
+            out[1], out[3] = x[1], 0.0
+        return out
+
+    def _event_value(self, x, tau: float, mode) -> tuple[bool, float]:
+        """(holds, g): whether the mode is still valid at x, and a continuous margin g.
+
+        A stuck joint holds while its need |f_i| <= F_i (margin F_i - |f_i|);
+        a sliding joint while its velocity keeps the sliding sign (margin k_i q̇_i > 0).
+        """
+        p = self.params
+        _, _, f1, f2 = self._dynamics(x, tau, mode)
+        holds, g = True, math.inf
+        for k, v, f, F in ((mode[0], x[2], f1, p.F1), (mode[1], x[3], f2, p.F2)):
+            gi = k * v if k else F - abs(f)
+            holds = holds and (gi > 0.0 if k else gi >= 0.0)
+            g = min(g, gi)
+        return holds, g
+
+    def _select_mode(self, x, tau: float):
+        """The friction mode consistent with the set-valued law at state x.
+
+        Joints with non-zero velocity slide in its direction; for each joint at
+        exactly zero velocity try stuck, then sliding either way, and keep the
+        first combination whose stuck joints need at most F_i and whose
+        released joints accelerate the way they slide. With a positive-definite
+        inertia this combination is unique (the friction LCP has a P-matrix).
+        """
+        p = self.params
+        opts = []
+        for v in (x[2], x[3]):
+            opts.append((1 if v > 0.0 else -1,) if v != 0.0 else _CANDIDATES_AT_REST)
+        best, best_violation = None, math.inf
+        for k1 in opts[0]:
+            for k2 in opts[1]:
+                mode = (k1, k2)
+                a1, a2, f1, f2 = self._dynamics(x, tau, mode)
+                violation = 0.0
+                for k, v, a, f, F in ((k1, x[2], a1, f1, p.F1), (k2, x[3], a2, f2, p.F2)):
+                    if k == 0:
+                        violation += max(0.0, abs(f) - F)
+                    elif v == 0.0 and k * a <= 0.0:
+                        violation += -k * a + 1e-300
+                if violation == 0.0:
+                    return mode
+                if violation < best_violation:
+                    best, best_violation = mode, violation
+        return best
+
+    def _set_mode(self, mode) -> None:
+        for i in (0, 1):
+            if (self._mode[i] == 0) != (mode[i] == 0):
+                self.transitions[i] += 1
+                self.events.append((self.t, i, "stick" if mode[i] == 0 else "slip"))
+        self._mode = mode
+
+    # ------------------------------------------------------------ integration
+    def _advance(self, tau: float, h: float) -> None:
+        """Integrate h seconds at torque tau, splitting at every mode change."""
+        remaining = h
+        guard = 0
+        while remaining > 0.0:
+            guard += 1
+            if guard > 100000:
+                raise RuntimeError("stick-slip events do not stop accumulating (Zeno behaviour)")
+            mode = self._mode
+            x0 = self._x
+            x1 = self._rk4(x0, tau, mode, remaining)
+            holds, gb = self._event_value(x1, tau, mode)
+            if holds:
+                self._x = x1
+                self.t += remaining
+                return
+            # Bracket [a, b]: the mode holds at a, has failed by b. Illinois regula falsi.
+            a, b = 0.0, remaining
+            ga = max(self._event_value(x0, tau, mode)[1], 0.0)  # 0: starts on the boundary
+            xb = x1
+            side = 0
+            while b - a > self.event_tol:
+                if ga > 0.0 and gb < 0.0:
+                    m = b - gb * (b - a) / (gb - ga)
+                else:
+                    m = 0.5 * (a + b)
+                # keep the trial well inside so the bracket always shrinks
+                m = min(max(m, a + 0.1 * (b - a) * (side == 1) + 0.25 * self.event_tol),
+                        b - 0.1 * (b - a) * (side == -1) - 0.25 * self.event_tol)
+                xm = self._rk4(x0, tau, mode, m)
+                hm, gm = self._event_value(xm, tau, mode)
+                if hm:
+                    a, ga = m, max(gm, 0.0)
+                    if side == -1:
+                        gb *= 0.5
+                    side = -1
+                else:
+                    b, xb, gb = m, xm, gm
+                    if side == 1:
+                        ga *= 0.5
+                    side = 1
+            self._x = list(xb)
+            self.t += b
+            remaining -= b
+            self.event_count += 1
+            # A velocity that reached zero is set to exactly zero.
+            for i in (0, 1):
+                if mode[i] and mode[i] * self._x[2 + i] <= 0.0:
+                    self._x[2 + i] = 0.0
+            self._set_mode(self._select_mode(self._x, tau))
+
+    def step(self, tau: float, dt: float) -> tuple[float, float, float, float]:
+        """Hold torque tau (N·m) on joint 1 for dt seconds; return (q1, q2, dq1, dq2)."""
+        tau = float(tau)
+        if not math.isfinite(tau):
+            raise ValueError(f"tau must be finite, got {tau!r}")
+        if not (dt > 0.0):
+            raise ValueError(f"dt must be > 0 s, got {dt!r}")
+        if tau != self._tau:
+            # The torque is discontinuous at the period start: re-decide who is stuck.
+            self._tau = tau
+            self._set_mode(self._select_mode(self._x, tau))
+        n = max(1, math.ceil(dt / self.max_substep - 1e-9))
+        h = dt / n
+        t_end = self.t + dt
+        for _ in range(n):
+            self._advance(tau, h)
+        self.t = t_end
+        return self.x
+
+
+def simulate_torques(
+    params: ArmParams,
+    q0: tuple[float, float],
+    times: np.ndarray,
+    taus: np.ndarray,
+    dq0: tuple[float, float] = (0.0, 0.0),
+    max_substep: float = 5e-4,
+) -> np.ndarray:
+    """Open-loop run: tau[k] is held from times[k] to times[k+1].
+
+    Returns an array of shape (len(times), 4): the state [q1, q2, dq1, dq2] at
+    each times[k] (the first row is the initial state).
+    """
+    times = np.asarray(times, dtype=float)
+    taus = np.asarray(taus, dtype=float)
+    if times.ndim != 1 or taus.shape != times.shape:
+        raise ValueError("times and taus must be 1-D arrays of the same length")
+    if len(times) > 1 and not np.all(np.diff(times) > 0.0):
+        raise ValueError("times must be strictly increasing")
+    plant = StickSlipPlant(params, q0, dq0, max_substep=max_substep, t0=float(times[0]) if len(times) else 0.0)
+    out = np.empty((len(times), 4))
+    for k in range(len(times)):
+        out[k] = plant.x
+        if k + 1 < len(times):
+            plant.step(taus[k], times[k + 1] - times[k])
+    return out

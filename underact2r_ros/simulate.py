@@ -1,0 +1,181 @@
+"""Offline simulator: the paper's scenario (or yours) end to end, no ROS.
+
+    python -m underact2r_ros.simulate                      # the paper's scenario
+    python -m underact2r_ros.simulate --law bhat_bernstein --json out.json --csv out.csv --plot out.png
+    python -m underact2r_ros.simulate --torque-csv profile.csv --csv traj.csv   # open loop
+
+The plant uses the ``underact2r_plant`` section of the params file (the true
+arm), the controller the ``underact2r_controller`` section (its belief).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from dataclasses import replace
+
+import numpy as np
+
+from .controller import TwoStageController
+from .model import ConfigError, kinetic_energy
+from .params import load_params_file
+from .plant import StickSlipPlant
+from .predict import GoalRefused, Trajectory, choose_joint_goal, rollout
+
+PAPER_GOAL = (math.pi, math.pi / 6)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="simulate", description=__doc__.split("\n\n")[0])
+    p.add_argument("--params-file", help="ROS 2 params YAML (default: built-in paper values)")
+    p.add_argument("--start", nargs=2, type=float, metavar=("Q1", "Q2"),
+                   help="start angles, rad (default: the plant's initial_positions)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--goal", nargs=2, type=float, metavar=("Q1", "Q2"), help="goal angles, rad (default: pi, pi/6)")
+    g.add_argument("--goal-point", nargs=2, type=float, metavar=("X", "Y"), help="goal end-effector point, m")
+    p.add_argument("--law", choices=("paper", "bhat_bernstein"), help="Stage-1a law (overrides the params file)")
+    p.add_argument("--rate", type=float, default=1000.0, help="control rate, Hz (default 1000)")
+    p.add_argument("--json", metavar="PATH", help="write the outcome as JSON")
+    p.add_argument("--csv", metavar="PATH", help="write the trajectory: t, tau, q1, q2, dq1, dq2, stage")
+    p.add_argument("--plot", metavar="PATH", help="write a PNG like the paper's Fig. 3")
+    p.add_argument("--torque-csv", metavar="PATH",
+                   help="open loop: apply this file's (t, tau) rows, each held until the next row's t")
+    return p
+
+
+def _write_csv(path: str, traj: Trajectory) -> None:
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(["t", "tau", "q1", "q2", "dq1", "dq2", "stage"])
+        for k in range(len(traj.t)):
+            w.writerow([f"{traj.t[k]:.9f}", repr(float(traj.tau[k]))] + [repr(float(v)) for v in traj.x[k]]
+                       + [traj.stage[k]])
+
+
+def _read_torque_csv(path: str) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = list(csv.DictReader(f))
+    except OSError as exc:
+        raise ConfigError("--torque-csv", f"cannot read {path!r}: {exc.strerror}") from exc
+    if not rows or "t" not in rows[0] or "tau" not in rows[0]:
+        raise ConfigError("--torque-csv", f"{path!r} needs a header with columns t and tau and at least one row")
+    try:
+        t = np.array([float(r["t"]) for r in rows])
+        tau = np.array([float(r["tau"]) for r in rows])
+    except (TypeError, ValueError) as exc:
+        raise ConfigError("--torque-csv", f"{path!r} has a non-numeric t or tau: {exc}") from exc
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(tau))):
+        raise ConfigError("--torque-csv", "t and tau must be finite")
+    if len(t) > 1 and not np.all(np.diff(t) > 0.0):
+        raise ConfigError("--torque-csv", "t must be strictly increasing")
+    return t, tau
+
+
+def run_open_loop(args, plant_cfg) -> int:
+    t, tau = _read_torque_csv(args.torque_csv)
+    start = tuple(args.start) if args.start else plant_cfg.initial_positions
+    plant = StickSlipPlant(plant_cfg.arm, start, max_substep=plant_cfg.max_substep, t0=float(t[0]))
+    xs = np.empty((len(t), 4))
+    for k in range(len(t)):
+        xs[k] = plant.x
+        if k + 1 < len(t):
+            plant.step(float(tau[k]), float(t[k + 1] - t[k]))
+    traj = Trajectory(t, tau, xs, ["OPEN_LOOP"] * len(t))
+    st = plant.state
+    ke = kinetic_energy(plant_cfg.arm, st.q[1], st.dq[0], st.dq[1])
+    summary = {
+        "mode": "open_loop",
+        "rows": len(t),
+        "t_end": float(t[-1]),
+        "final_state": {"q1": st.q[0], "q2": st.q[1], "dq1": st.dq[0], "dq2": st.dq[1]},
+        "work_in": st.work_in,
+        "dissipated": st.dissipated,
+        "kinetic_energy": ke,
+        "stick_slip_transitions": {"joint1": plant.transitions[0], "joint2": plant.transitions[1]},
+    }
+    print(f"open loop: {len(t)} torque rows over {t[-1] - t[0]:.3f} s from q = ({start[0]:.4f}, {start[1]:.4f}) rad")
+    print(f"final q = ({st.q[0]:.6f}, {st.q[1]:.6f}) rad, dq = ({st.dq[0]:.3g}, {st.dq[1]:.3g}) rad/s")
+    print(f"stick/slip transitions: joint 1 {plant.transitions[0]}, joint 2 {plant.transitions[1]}")
+    print(f"energy: work in {st.work_in:.6f} J = kinetic {ke:.6f} J + dissipated {st.dissipated:.6f} J "
+          f"(residual {st.work_in - ke - st.dissipated:.2e} J)")
+    _outputs(args, traj, summary, "open loop")
+    return 0
+
+
+def _outputs(args, traj: Trajectory, doc: dict, title: str) -> None:
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as f:
+            json.dump(doc, f, indent=2)
+    if args.csv:
+        _write_csv(args.csv, traj)
+    if args.plot:
+        from .plot import plot_trajectory
+
+        plot_trajectory(traj, args.plot, title)
+
+
+def summary_lines(o, settings) -> list[str]:
+    """A short human summary of an Outcome."""
+    lines = [
+        f"law {o.law}, control {o.control_rate_hz:g} Hz; start ({o.start[0]:.4f}, {o.start[1]:.4f}) rad "
+        f"-> goal ({o.goal[0]:.4f}, {o.goal[1]:.4f}) rad",
+    ]
+    for s in o.stages:
+        end = f"{s.t_end:8.3f}" if s.t_end is not None else "     ..."
+        lines.append(f"  {s.name:<8} {s.t_start:8.3f} -> {end} s")
+    if o.stage2_case is not None:
+        lines.append(f"stage 2: case {o.stage2_case}, q10 = {o.q10:.4f} rad, alpha = {o.alpha:.5f} rad/s^2, "
+                     f"T = {o.stage2_time:.3f} s")
+    if o.final_error is not None:
+        e = o.final_error
+        lines.append(f"final error: q1 {e[0]:.2e} rad, q2 {e[1]:.2e} rad, end effector {e[2]:.2e} m")
+    if o.maneuver_time is not None:
+        lines.append(f"maneuver time {o.maneuver_time:.3f} s")
+    lines.append(f"peak |tau| {o.peak_torque:.4f} N m; max coupling {o.max_coupling_ratio:.4f} F2; "
+                 f"link 2 slipped: {'yes' if o.link2_slipped else 'no'}")
+    lines.append("tolerances: q2 {q2_tolerance:g} rad, dq2 {dq2_tolerance:g} rad/s, rest {rest_velocity:g} rad/s, "
+                 "slip {slip_tolerance:g} rad, final {final_tolerance:g} rad, c {margin:g} N m, "
+                 "eps {deadband:g} rad/s".format(**o.tolerances))
+    lines.append(f"outcome: {o.outcome}" + (f" ({o.reason})" if o.reason else ""))
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        if not (args.rate > 0.0 and math.isfinite(args.rate)):
+            raise ConfigError("--rate", f"must be a finite rate > 0 Hz, got {args.rate!r}")
+        for flag in ("start", "goal", "goal_point"):
+            v = getattr(args, flag)
+            if v is not None and not all(math.isfinite(x) for x in v):
+                raise ConfigError("--" + flag.replace("_", "-"), f"must be finite, got {v!r}")
+        plant_cfg, ctrl_cfg = load_params_file(args.params_file)
+        if args.torque_csv:
+            return run_open_loop(args, plant_cfg)
+        settings = ctrl_cfg.settings if args.law is None else replace(ctrl_cfg.settings, law=args.law)
+        start = tuple(args.start) if args.start else plant_cfg.initial_positions
+        if args.goal_point:
+            goal, _ = choose_joint_goal(tuple(args.goal_point), start, ctrl_cfg.arm, settings, args.rate)
+        else:
+            goal = tuple(args.goal) if args.goal else PAPER_GOAL
+    except (ConfigError, GoalRefused) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    plant = StickSlipPlant(plant_cfg.arm, start, max_substep=plant_cfg.max_substep)
+    pred = rollout(plant, TwoStageController(ctrl_cfg.arm, settings), goal, args.rate)
+    o = pred.outcome
+    print("\n".join(summary_lines(o, settings)))
+    try:
+        _outputs(args, pred.trajectory, o.to_json(), f"law {o.law}, {o.control_rate_hz:g} Hz")
+    except RuntimeError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0 if o.succeeded else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
