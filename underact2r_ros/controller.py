@@ -100,6 +100,7 @@ class TwoStageController:
         self.stage = Stage.IDLE
         self.outcome: Outcome | None = None
         self.goal: tuple[float, float] | None = None
+        self.ee_tolerance: float | None = None
         self.profile: laws.Stage2Profile | None = None
         self._t_stage = 0.0
         self._t_start = 0.0
@@ -111,14 +112,18 @@ class TwoStageController:
     def busy(self) -> bool:
         return self.stage in ACTIVE
 
-    def start(self, goal: tuple[float, float], t: float, x) -> Outcome:
-        """Begin a move from measured state x = [q1, q2, dq1, dq2] at time t (s) to goal (q1d, q2d) rad."""
+    def start(self, goal: tuple[float, float], t: float, x, ee_tolerance: float | None = None) -> Outcome:
+        """Begin a move from measured state x = [q1, q2, dq1, dq2] at time t (s) to goal (q1d, q2d) rad.
+
+        ee_tolerance (m), when given, is also required of the final end-effector error for success.
+        """
         q1d, q2d = float(goal[0]), float(goal[1])
         if not (math.isfinite(q1d) and math.isfinite(q2d)):
             raise ValueError(f"goal must be finite, got {goal!r}")
         if self.busy:
             raise RuntimeError(f"controller is busy in {self.stage.value}")
         self.goal = (q1d, q2d)
+        self.ee_tolerance = ee_tolerance
         self.profile = None
         self._t_start = float(t)
         self.outcome = Outcome(
@@ -285,6 +290,9 @@ class TwoStageController:
                 t,
                 f"final joint error ({e1:.3g}, {e2:.3g}) rad exceeds final_tolerance={s.final_tolerance} rad",
             )
+            return
+        if self.ee_tolerance is not None and o.final_error[2] > self.ee_tolerance:
+            self._fault(t, f"final end-effector error {o.final_error[2]:.3g} m exceeds {self.ee_tolerance} m")
             return
         self._enter(Stage.DONE, t)
         o.outcome = "success"

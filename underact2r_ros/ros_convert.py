@@ -1,0 +1,178 @@
+"""Message and parameter translation between ROS 2 and the core (pure functions).
+
+Times: builtin_interfaces/Time <-> float seconds. States: [q1, q2, dq1, dq2] in
+rad, rad/s. Torques in N·m.
+"""
+
+from __future__ import annotations
+
+import array
+import math
+import os
+import sys
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PointStamped, PoseStamped
+from nav_msgs.msg import Path
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from .model import ArmParams, ConfigError, forward_kinematics
+from .params import ParamSpec
+from .predict import Trajectory
+
+_BIG = sys.float_info.max
+
+
+def ros_environment(domain_id: int | None = None) -> None:
+    """Keep DDS on this machine (and optionally pick a domain) before rclpy.init.
+
+    A value the user already set for ROS_AUTOMATIC_DISCOVERY_RANGE wins.
+    """
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if domain_id is not None:
+        os.environ["ROS_DOMAIN_ID"] = str(int(domain_id))
+
+
+# ---------------------------------------------------------------- time
+def to_stamp(t: float) -> Time:
+    """Seconds (>= 0) to a Time message, rounded to the nanosecond."""
+    ns = round(t * 1e9)
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def from_stamp(stamp: Time) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+# ---------------------------------------------------------------- states and commands
+def joint_state(t: float, x: Sequence[float], tau: float, names: Sequence[str], frame_id: str) -> JointState:
+    """JointState for the arm: positions not wrapped, effort = [applied τ, 0.0]."""
+    msg = JointState()
+    msg.header.stamp = to_stamp(t)
+    msg.header.frame_id = frame_id
+    msg.name = list(names)
+    msg.position = [float(x[0]), float(x[1])]
+    msg.velocity = [float(x[2]), float(x[3])]
+    msg.effort = [float(tau), 0.0]
+    return msg
+
+
+def state_from_joint_state(msg: JointState, names: Sequence[str]) -> tuple[float, tuple[float, float, float, float]]:
+    """(t, [q1, q2, dq1, dq2]) from a JointState, looking joints up by name.
+
+    Raises ValueError saying what is wrong (missing joint, short arrays, not finite).
+    """
+    idx = []
+    for n in names:
+        try:
+            idx.append(list(msg.name).index(n))
+        except ValueError:
+            raise ValueError(f"joint state has no joint {n!r} (names: {list(msg.name)})") from None
+    pos, vel = msg.position, msg.velocity
+    if max(idx) >= len(pos) or max(idx) >= len(vel):
+        raise ValueError(f"joint state needs position and velocity for {list(names)}: "
+                         f"got {len(pos)} positions, {len(vel)} velocities for {len(msg.name)} names")
+    x = (pos[idx[0]], pos[idx[1]], vel[idx[0]], vel[idx[1]])
+    if not all(math.isfinite(v) for v in x):
+        raise ValueError(f"joint state is not finite: {x}")
+    return from_stamp(msg.header.stamp), x
+
+
+def effort_command(tau: float) -> Float64MultiArray:
+    """The JointGroupEffortController command: one element, τ for joint 1 (N·m)."""
+    return Float64MultiArray(data=[float(tau)])
+
+
+def end_effector_point(t: float, arm: ArmParams, x: Sequence[float], frame_id: str) -> PointStamped:
+    msg = PointStamped()
+    msg.header.stamp = to_stamp(t)
+    msg.header.frame_id = frame_id
+    msg.point.x, msg.point.y = forward_kinematics(arm, x[0], x[1])
+    return msg
+
+
+def plan_path(traj: Trajectory, arm: ArmParams, t0: float, frame_id: str, max_poses: int = 1000) -> Path:
+    """The predicted end-effector path, poses stamped at t0 + their predicted times (s)."""
+    path = Path()
+    path.header.stamp = to_stamp(t0)
+    path.header.frame_id = frame_id
+    n = len(traj.t)
+    if n == 0:
+        return path
+    stride = max(1, math.ceil(n / max_poses))
+    rows = list(range(0, n, stride))
+    if rows[-1] != n - 1:
+        rows.append(n - 1)
+    tstart = traj.t[0]
+    for k in rows:
+        ps = PoseStamped()
+        ps.header.stamp = to_stamp(t0 + float(traj.t[k] - tstart))
+        ps.header.frame_id = frame_id
+        ps.pose.position.x, ps.pose.position.y = forward_kinematics(arm, traj.x[k, 0], traj.x[k, 1])
+        ps.pose.orientation.w = 1.0
+        path.poses.append(ps)
+    return path
+
+
+def diagnostic(name: str, level: int, message: str, values: dict[str, str], hardware_id: str = "") -> DiagnosticStatus:
+    levels = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
+    return DiagnosticStatus(
+        level=levels[level],
+        name=name,
+        message=message,
+        hardware_id=hardware_id,
+        values=[KeyValue(key=k, value=str(v)) for k, v in values.items()],
+    )
+
+
+def diagnostic_values(msg: DiagnosticStatus) -> dict[str, str]:
+    return {kv.key: kv.value for kv in msg.values}
+
+
+# ---------------------------------------------------------------- parameters
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """A ParameterDescriptor from a ParamSpec: description, range and read_only."""
+    d = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+    if spec.range_text():
+        d.additional_constraints = spec.range_text()
+    if spec.type == "double" and (spec.lo is not None or spec.hi is not None):
+        d.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.lo) if spec.lo is not None else -_BIG,
+            to_value=float(spec.hi) if spec.hi is not None else _BIG,
+            step=0.0,
+        )]
+    if spec.type == "int" and spec.lo is not None and spec.hi is not None:
+        d.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi), step=1)]
+    return d
+
+
+def plain(value: Any) -> Any:
+    """A parameter value as a plain Python value (arrays as lists)."""
+    if isinstance(value, (array.array, tuple)):
+        return list(value)
+    return value
+
+
+def declare_specs(node, specs: Iterable[ParamSpec]) -> dict[str, Any]:
+    """Declare every spec on node; return name -> value. Raises ConfigError naming the parameter."""
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
+    values = {}
+    for spec in specs:
+        try:
+            p = node.declare_parameter(spec.name, spec.default, descriptor(spec))
+        except InvalidParameterTypeException as exc:
+            raise ConfigError(spec.name, f"must be of type {spec.type} ({exc.args[0]})") from None
+        except InvalidParameterValueException:
+            raise ConfigError(spec.name, f"must be in {spec.range_text()}") from None
+        values[spec.name] = plain(p.value)
+    return values
+
+
+def set_result(ok: bool, reason: str = "") -> SetParametersResult:
+    return SetParametersResult(successful=ok, reason=reason)
