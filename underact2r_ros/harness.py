@@ -8,9 +8,9 @@
         print(result.outcome["final_error"], len(result.plan.poses), h.last_state())
 
 Each harness has its own rclpy Context on a private ROS_DOMAIN_ID, with
-discovery kept on localhost, and spins a MultiThreadedExecutor in a
-background thread (see plant_node.make_executor for why one thread). ``result.outcome`` has the same fields as the offline
-``simulate --json`` document.
+discovery kept on localhost, and spins one executor in a background thread
+(plant_node.make_executor says why one thread). ``result.outcome`` has the
+same fields as the offline ``simulate --json`` document.
 """
 
 from __future__ import annotations
