@@ -1,6 +1,11 @@
 import math
+import os
 
 import pytest
+
+# Every ROS test process keeps DDS on this machine, on a domain of its own, before rclpy.init.
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.setdefault("ROS_DOMAIN_ID", str(10 + os.getpid() % 90))
 
 from underact2r_ros.controller import ControllerSettings
 from underact2r_ros.model import ArmParams
@@ -17,3 +22,17 @@ def paper_arm() -> ArmParams:
 @pytest.fixture
 def settings() -> ControllerSettings:
     return ControllerSettings()
+
+
+def ros_available() -> bool:
+    try:
+        import rclpy  # noqa: F401
+        import sensor_msgs.msg  # noqa: F401
+    except ImportError:
+        if os.environ.get("UNDERACT2R_REQUIRE_ROS") == "1":
+            raise
+        return False
+    return True
+
+
+requires_ros = pytest.mark.skipif(not ros_available(), reason="rclpy and the ROS messages are not installed")

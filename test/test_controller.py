@@ -4,8 +4,8 @@ import math
 
 import numpy as np
 import pytest
-from conftest import PAPER_GOAL, PAPER_START
 
+from conftest import PAPER_GOAL, PAPER_START
 from underact2r_ros import laws
 from underact2r_ros.controller import ControllerSettings, Stage, TwoStageController
 from underact2r_ros.model import ArmParams, coupling_torque, mass_matrix, wrap_angle

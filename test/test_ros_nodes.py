@@ -1,0 +1,298 @@
+"""plant_sim and controller with real rclpy and DDS (on localhost), driven through the harness."""
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from conftest import PAPER_GOAL, PAPER_START, requires_ros
+
+pytestmark = requires_ros
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def harness(**kw):
+    from underact2r_ros.harness import Harness
+
+    return Harness(**kw)
+
+
+def wait_until(pred, timeout, what):
+    deadline = time.monotonic() + timeout
+    while not pred():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.01)
+
+
+def test_paper_scenario_through_ros_matches_offline_run():
+    from underact2r_ros.controller import ControllerSettings
+    from underact2r_ros.model import ArmParams
+    from underact2r_ros.predict import predict
+
+    with harness() as h:
+        r = h.move_to_joints(*PAPER_GOAL)
+        assert r.accepted, r.reason
+        o = r.outcome
+        assert o["outcome"] == "success", o["reason"]
+        assert not o["link2_slipped"] and o["stage2_case"] == 2
+        assert o["control_rate_hz"] == pytest.approx(250.0)
+        wait_until(lambda: h.last_state()[0] > h.states[0][0] + o["maneuver_time"] + 0.5, 10, "states after DONE")
+        final = h.last_state()
+    # The offline simulator at the same control rate (250 Hz), same plant substep (0.5 ms).
+    off = predict(PAPER_START, PAPER_GOAL, ArmParams(), ControllerSettings(), rate_hz=250.0, max_substep=5e-4)
+    assert off.outcome.outcome == "success"
+    q_off = off.trajectory.x[-1]
+    assert abs(final[1] - q_off[0]) < 1e-6 and abs(final[2] - q_off[1]) < 1e-6
+    assert final[3] == 0.0 and final[4] == 0.0  # at rest, both joints stuck
+    assert o["final_error"]["q1"] == pytest.approx(off.outcome.final_error[0], abs=1e-6)
+    # The plan is the predicted end-effector path, stamped over the maneuver.
+    from underact2r_ros.ros_convert import from_stamp
+
+    span = from_stamp(r.plan.poses[-1].header.stamp) - from_stamp(r.plan.poses[0].header.stamp)
+    assert span == pytest.approx(off.outcome.maneuver_time, abs=0.01)
+    assert r.plan.header.frame_id == "base_link"
+
+
+def test_move_to_point_and_refusals():
+    from underact2r_ros.model import ArmParams, forward_kinematics
+
+    arm = ArmParams()
+    target = forward_kinematics(arm, 1.2, 0.9)
+    with harness(controller={"law": "bhat_bernstein"}) as h:
+        for bad, words in [((5.0, 0.0), "unreachable"), ((math.nan, 0.1), "not finite"), ((0.0, 0.0), "predicted")]:
+            r = h.move_to_point(*bad)
+            assert not r.accepted and not r.plan.poses
+            assert words in r.reason, r.reason
+            assert words in h.status()["refusal"]
+        r = h.move_to_joints(math.nan, 0.0)
+        assert not r.accepted and "not finite" in r.reason
+
+        r = h.move_to_point(*target, tolerance=0.002, wait=False)
+        assert r.accepted and len(r.plan.poses) > 10
+        busy = h.move_to_joints(0.0, 0.0)
+        assert not busy.accepted and "busy" in busy.reason
+        h.wait_for(lambda: h._status.get("stage") in ("DONE", "FAULT"), 60, "the point move")
+        import json
+
+        o = json.loads(h.status()["outcome_json"])
+        assert o["outcome"] == "success", o["reason"]
+        assert o["final_error"]["end_effector"] <= 0.002
+        last = h.last_state()
+        reached = forward_kinematics(arm, last[1], last[2])
+        assert math.dist(reached, target) <= 0.002
+
+
+def test_goal_before_any_joint_state_is_refused():
+    import rclpy
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.srv import GetPlan
+    from rclpy.context import Context
+    from rclpy.node import Node
+
+    from underact2r_ros.controller_node import ControllerNode
+    from underact2r_ros.plant_node import make_executor
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    try:
+        ctrl = ControllerNode(context=ctx)
+        client = Node("probe", context=ctx)
+        cli = client.create_client(GetPlan, "/move_to_joints")
+        ex = make_executor(ctx)
+        ex.add_node(ctrl)
+        ex.add_node(client)
+        assert cli.wait_for_service(timeout_sec=5.0)
+        req = GetPlan.Request(goal=PoseStamped())
+        req.goal.pose.position.x = 1.0
+        fut = cli.call_async(req)
+        ex.spin_until_future_complete(fut, timeout_sec=5.0)
+        assert fut.done() and not fut.result().plan.poses
+        assert ctrl.sup.status()[2]["refusal"] == "no joint state received yet"
+        ex.shutdown()
+        ctrl.destroy_node()
+        client.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_bad_commands_leave_the_plant_running_at_zero_torque():
+    from std_msgs.msg import Float64MultiArray
+
+    with harness(step_mode="realtime", plant={"command_timeout": 0.0}) as h:
+        # Take the controller out of the loop: only our commands reach the plant.
+        h.executor.remove_node(h.controller)
+        pub = h.client.create_publisher(Float64MultiArray, "/effort_controller/commands", 10)
+        time.sleep(0.3)
+        pub.publish(Float64MultiArray(data=[0.8]))
+        wait_until(lambda: h.last_state()[5] == 0.8, 5, "the valid command to apply")
+        for data in ([], [0.1, 0.2], [math.nan], [math.inf], [-math.inf]):
+            pub.publish(Float64MultiArray(data=data))
+            time.sleep(0.05)
+        wait_until(lambda: h.plant_status().get("rejected_commands") == "5", 5, "5 refusals on ~/status")
+        n = len(h.states)
+        time.sleep(0.3)
+        assert len(h.states) > n + 20  # still publishing at ~250 Hz
+        assert h.last_state()[5] == 0.0  # zero torque after a refused command
+        assert "last refused command" in h.plant_status()["_message"]
+
+
+def test_effort_is_clamped_and_command_watchdog_zeroes_torque():
+    from std_msgs.msg import Float64MultiArray
+
+    with harness(step_mode="realtime", plant={"command_timeout": 0.1, "effort_limit": 0.5}) as h:
+        h.executor.remove_node(h.controller)
+        pub = h.client.create_publisher(Float64MultiArray, "/effort_controller/commands", 10)
+        time.sleep(0.3)
+        pub.publish(Float64MultiArray(data=[3.0]))
+        wait_until(lambda: h.last_state()[5] == 0.5, 5, "the clamped command")
+        t_cmd = h.last_state()[0]
+        wait_until(lambda: h.last_state()[5] == 0.0, 5, "the watchdog")
+        assert 0.09 < h.last_state()[0] - t_cmd < 0.2
+        wait_until(lambda: h.plant_status().get("watchdog_trips") == "1", 5, "the trip count")
+        assert h.plant_status()["clamped_commands"] == "1"
+
+
+def test_state_watchdog_faults_the_move_with_zero_torque():
+    from std_msgs.msg import Float64MultiArray
+
+    cmds = []
+    with harness(controller={"state_timeout": 0.3}) as h:
+        h.client.create_subscription(Float64MultiArray, "/effort_controller/commands",
+                                     lambda m: cmds.append(list(m.data)), 50)
+        r = h.move_to_joints(*PAPER_GOAL, wait=False)
+        assert r.accepted
+        wait_until(lambda: h.status().get("stage") == "STAGE1A", 5, "the move to start")
+        h.executor.remove_node(h.plant)  # the arm stops reporting
+        h.wait_for(lambda: h._status.get("stage") == "FAULT", 5, "the state watchdog")
+        assert "no joint state" in h.status()["fault"]
+        n = len(cmds)
+        wait_until(lambda: len(cmds) > n, 2, "a command after the fault")
+        assert cmds[-1] == [0.0]
+
+
+def test_cancel_and_reset():
+    with harness() as h:
+        r = h.move_to_joints(*PAPER_GOAL, wait=False)
+        assert r.accepted
+        wait_until(lambda: h.status().get("stage") == "STAGE1A", 5, "the move to start")
+        resp = h.cancel()
+        assert resp.success
+        h.wait_for(lambda: h._status.get("stage") == "FAULT", 5, "cancel")
+        assert "cancelled" in h.status()["fault"]
+        wait_until(lambda: h.last_state()[5] == 0.0, 5, "zero torque")
+        assert h.reset().success
+        wait_until(lambda: h.last_state()[1:5] == (*PAPER_START, 0.0, 0.0), 5, "the reset state")
+        # A new move is accepted after a fault.
+        assert h.move_to_joints(PAPER_START[0], 0.6, wait=False).accepted
+
+
+def test_invalid_parameters_are_rejected_at_startup():
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+
+    from underact2r_ros.controller_node import ControllerNode
+    from underact2r_ros.model import ConfigError
+    from underact2r_ros.plant_node import PlantNode
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    try:
+        for cls, name, value, words in [
+            (PlantNode, "F2", -1.0, "F2"),
+            (PlantNode, "c1", 1, "c1"),
+            (PlantNode, "publish_rate", 300.0, "whole multiple"),
+            (ControllerNode, "margin", 0.5, "margin"),
+            (ControllerNode, "law", "pid", "law"),
+            (ControllerNode, "c2", 0.2, "c2 > c3"),
+        ]:
+            with pytest.raises(ConfigError) as exc:
+                cls(context=ctx, parameter_overrides=[Parameter(name, value=value)])
+            assert words in str(exc.value)
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_invalid_parameters_are_rejected_at_runtime():
+    from rclpy.parameter import Parameter
+
+    with harness() as h:
+        res = h.controller.set_parameters([Parameter("margin", value=0.2)])
+        assert not res[0].successful and "margin" in res[0].reason
+        res = h.controller.set_parameters([Parameter("c1", value=1.0)])
+        assert not res[0].successful and "read-only" in res[0].reason
+        res = h.plant.set_parameters([Parameter("effort_limit", value=-1.0)])
+        assert not res[0].successful
+        res = h.plant.set_parameters([Parameter("effort_limit", value=2.0)])
+        assert res[0].successful and h.plant.driver.cfg.effort_limit == 2.0
+        res = h.controller.set_parameters([Parameter("law", value="bhat_bernstein")])
+        assert res[0].successful and h.controller.sup.ctrl.settings.law == "bhat_bernstein"
+        r = h.move_to_joints(*PAPER_GOAL, wait=False)
+        assert r.accepted
+        res = h.controller.set_parameters([Parameter("gain", value=2.0)])
+        assert not res[0].successful and "during a move" in res[0].reason
+        h.cancel()
+
+
+def test_realtime_smoke_move_at_250_hz():
+    with harness(step_mode="realtime", plant={"initial_positions": [0.0, 0.8]}) as h:
+        r = h.move_to_joints(0.3, 0.8, timeout=30.0)
+        assert r.accepted, r.reason
+        o = r.outcome
+        assert o["outcome"] == "success", o["reason"]
+        assert abs(o["final_error"]["q1"]) < 1e-2 and abs(o["final_error"]["q2"]) < 1e-3
+        assert 200.0 < o["control_rate_hz"] < 260.0
+
+
+def test_bad_params_file_stops_bringup_with_one_line(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("underact2r_controller:\n  ros__parameters:\n    deadband: -0.5\n")
+    r = subprocess.run([sys.executable, "-m", "underact2r_ros.bringup", "--ros-args", "--params-file", str(bad)],
+                       capture_output=True, text=True, timeout=60, env=dict(os.environ))
+    assert r.returncode == 2
+    assert "deadband" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_plant_sim_script_runs_with_the_shipped_params_file():
+    """`plant_sim --ros-args --params-file config/params.yaml`, as ros2 run would start it."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from underact2r_ros.plant_node import make_executor
+
+    exe = Path(sys.executable).with_name("plant_sim")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "underact2r_ros.plant_node"]
+    proc = subprocess.Popen(cmd + ["--ros-args", "--params-file", str(ROOT / "config" / "params.yaml")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    got = []
+    try:
+        node = Node("echo", context=ctx)
+        node.create_subscription(JointState, "/joint_states", got.append, 10)
+        ex = make_executor(ctx)
+        ex.add_node(node)
+        deadline = time.monotonic() + 20
+        while len(got) < 20 and time.monotonic() < deadline and proc.poll() is None:
+            ex.spin_once(timeout_sec=0.1)
+        assert len(got) >= 20, proc.stderr.read() if proc.poll() is not None else "no joint states"
+        assert list(got[-1].name) == ["joint1", "joint2"] and got[-1].header.frame_id == "base_link"
+        assert tuple(got[-1].position) == pytest.approx((math.pi / 5, math.pi / 4))
+        ex.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    assert proc.returncode == 0, proc.stderr.read()
