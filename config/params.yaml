@@ -57,6 +57,12 @@ underact2r_controller:
     settle_timeout: 2.0            # s
     wrap_joint1: true
     max_recoveries: 0
+    recovery_factor: 0.8
+    stage2_profile: paper          # or time_optimal
+    feedforward: zoh               # or sampled_exact
+    stage2_tracking: open_loop     # or feedback
+    tracking_bandwidth: 3.0        # rad/s
+    settle_tolerance: 0.0001       # rad (feedback only)
     state_timeout: 0.5             # s; 0 disables
     expected_rate: 250.0           # Hz of incoming joint states (for the move rollout)
     frame_id: base_link

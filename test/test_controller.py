@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import PAPER_GOAL, PAPER_START
-from underact2r_ros import laws
+from underact2r_ros import laws, profiles
 from underact2r_ros.controller import ControllerSettings, Stage, TwoStageController
 from underact2r_ros.model import ArmParams, coupling_torque, mass_matrix, wrap_angle
 from underact2r_ros.plant import StickSlipPlant
@@ -66,7 +66,7 @@ CASES = [
 @pytest.mark.parametrize("q10,q1d,q2d,case", CASES)
 def test_stage2_cases_hold_link2_and_reach_goal(q10, q1d, q2d, case, paper_arm):
     s = ControllerSettings()
-    prof = laws.plan_stage2(paper_arm, wrap_angle(q1d - q10), q2d, s.margin)
+    prof = profiles.plan_paper(paper_arm, wrap_angle(q1d - q10), q2d, s.margin)
     assert prof.case == case
     # Closed-form check of the unified alpha: the bound binds in one half at peak speed, holds in both.
     _, m12, _ = mass_matrix(paper_arm, q2d)
@@ -86,7 +86,7 @@ def test_stage2_cases_hold_link2_and_reach_goal(q10, q1d, q2d, case, paper_arm):
 
 
 def test_stage2_with_sin_q2d_zero(paper_arm):
-    prof = laws.plan_stage2(paper_arm, 1.2, 0.0, 0.01)
+    prof = profiles.plan_paper(paper_arm, 1.2, 0.0, 0.01)
     assert prof.alpha == pytest.approx((paper_arm.F2 - 0.01) / (paper_arm.c2 + paper_arm.c3))
     o = predict((0.0, 0.0), (1.2, 0.0), paper_arm, ControllerSettings()).outcome
     assert o.outcome == "success" and o.stage2_case == 1
@@ -94,7 +94,7 @@ def test_stage2_with_sin_q2d_zero(paper_arm):
 
 
 def test_zero_distance_needs_no_stage2(paper_arm):
-    prof = laws.plan_stage2(paper_arm, 0.0, 0.5, 0.01)
+    prof = profiles.plan_paper(paper_arm, 0.0, 0.5, 0.01)
     assert prof.alpha == 0.0 and prof.T == 0.0 and prof.torque(paper_arm, 0.1) == 0.0
     pred = predict((0.3, 0.5), (0.3, 0.5), paper_arm, ControllerSettings())
     o = pred.outcome

@@ -9,7 +9,9 @@ Feed it the measured state, get the torque to hold until the next sample:
 It never sees the plant, so it runs unchanged against hardware. Stages:
 IDLE → STAGE1A (place link 2 at q2d by partial feedback linearisation)
 → STAGE1B (brake link 1, link 2 held by static friction) → STAGE2 (move link 1
-with link 2 held) → DONE, or FAULT (zero torque, with a reason).
+with link 2 held) → DONE, or FAULT (zero torque, with a reason). With
+``max_recoveries`` > 0 a slip of link 2 leads to RECOVER (brake link 1 with a
+lowered coupling limit) and back to STAGE1A.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import math
 from dataclasses import dataclass, replace
 from enum import Enum
 
-from . import laws
+from . import laws, profiles
 from .model import ArmParams, forward_kinematics, mass_matrix, wrap_angle
 from .outcome import Outcome, StageSpan
 
@@ -28,11 +30,14 @@ class Stage(str, Enum):
     STAGE1A = "STAGE1A"
     STAGE1B = "STAGE1B"
     STAGE2 = "STAGE2"
+    RECOVER = "RECOVER"
     DONE = "DONE"
     FAULT = "FAULT"
 
 
-ACTIVE = (Stage.STAGE1A, Stage.STAGE1B, Stage.STAGE2)
+ACTIVE = (Stage.STAGE1A, Stage.STAGE1B, Stage.STAGE2, Stage.RECOVER)
+FEEDFORWARDS = ("zoh", "sampled_exact")
+TRACKINGS = ("open_loop", "feedback")
 
 
 @dataclass(frozen=True)
@@ -52,6 +57,15 @@ class ControllerSettings:
     stage1a_timeout, stage1b_timeout, settle_timeout: s.
     wrap_joint1: move link 1 the shortest way round (s wrapped to (−π, π]).
     max_recoveries: slips after which Stage 1 is re-entered before FAULT.
+    recovery_factor: after a slip the controller believes F2 = factor × (F2 − c): the elbow let go
+        under at most the coupling F2 − c it was asked to bear. Every later stage uses that F2.
+    stage2_profile: "paper" (constant ±α) or "time_optimal" (coupling at the bound throughout).
+    feedforward: "zoh" (torque sampled at the period start, the paper) or
+        "sampled_exact" (the profile's exact mean torque over the coming period).
+    stage2_tracking: "open_loop" (the paper) or "feedback" (PID on the Stage-2 reference,
+        its acceleration clamped to the coupling bound at the measured q̇1).
+    tracking_bandwidth: natural frequency of the feedback, rad/s.
+    settle_tolerance: with feedback, |q1 − q1d| (rad) at which link 1 may stop.
     """
 
     law: str = "paper"
@@ -71,6 +85,12 @@ class ControllerSettings:
     settle_timeout: float = 2.0
     wrap_joint1: bool = True
     max_recoveries: int = 0
+    recovery_factor: float = 0.8
+    stage2_profile: str = "paper"
+    feedforward: str = "zoh"
+    stage2_tracking: str = "open_loop"
+    tracking_bandwidth: float = 3.0
+    settle_tolerance: float = 1e-4
 
     def tolerances(self) -> dict[str, float]:
         return {
@@ -81,7 +101,13 @@ class ControllerSettings:
             "final_tolerance": self.final_tolerance,
             "margin": self.margin,
             "deadband": self.deadband,
+            "settle_tolerance": self.settle_tolerance,
         }
+
+    def strategy(self) -> str:
+        """One line naming every choice that changes the behaviour."""
+        return (f"law={self.law} stage2_profile={self.stage2_profile} feedforward={self.feedforward} "
+                f"stage2_tracking={self.stage2_tracking} max_recoveries={self.max_recoveries}")
 
 
 class TwoStageController:
@@ -95,17 +121,31 @@ class TwoStageController:
     def __init__(self, model: ArmParams, settings: ControllerSettings | None = None) -> None:
         self.model = model
         self.settings = settings or ControllerSettings()
-        if not 0.0 <= self.settings.margin < model.F2:
-            raise ValueError(f"margin must be in [0, F2={model.F2}) N·m, got {self.settings.margin}")
+        st = self.settings
+        if not 0.0 <= st.margin < model.F2:
+            raise ValueError(f"margin must be in [0, F2={model.F2}) N·m, got {st.margin}")
+        if st.law not in laws.LAWS:
+            raise ValueError(f"law must be one of {laws.LAWS}, got {st.law!r}")
+        if st.stage2_profile not in profiles.PROFILES:
+            raise ValueError(f"stage2_profile must be one of {profiles.PROFILES}, got {st.stage2_profile!r}")
+        if st.feedforward not in FEEDFORWARDS:
+            raise ValueError(f"feedforward must be one of {FEEDFORWARDS}, got {st.feedforward!r}")
+        if st.stage2_tracking not in TRACKINGS:
+            raise ValueError(f"stage2_tracking must be one of {TRACKINGS}, got {st.stage2_tracking!r}")
         self.stage = Stage.IDLE
         self.outcome: Outcome | None = None
         self.goal: tuple[float, float] | None = None
         self.ee_tolerance: float | None = None
-        self.profile: laws.Stage2Profile | None = None
+        self.profile: profiles.Profile | None = None
         self._t_stage = 0.0
         self._t_start = 0.0
         self._q2_hold = 0.0
-        self._q1_at_stage2 = 0.0
+        self._q10 = 0.0
+        self.belief = model                  # the model in use: F2 lowered after each slip
+        self._t_last: float | None = None
+        self._h = 0.0                        # last sample interval, s (the period ahead is taken alike)
+        self._integral = 0.0
+        self._just_slipped = False
 
     # ---------------------------------------------------------------- public
     @property
@@ -126,6 +166,8 @@ class TwoStageController:
         self.ee_tolerance = ee_tolerance
         self.profile = None
         self._t_start = float(t)
+        self.belief = self.model
+        self._integral = 0.0
         self.outcome = Outcome(
             law=self.settings.law,
             start=(float(x[0]), float(x[1])),
@@ -145,9 +187,13 @@ class TwoStageController:
         if not self.busy:
             return 0.0
         q1, q2, dq1, dq2 = (float(v) for v in x)
+        if self._t_last is not None and t > self._t_last:
+            self._h = t - self._t_last
+        self._t_last = t
         if not all(math.isfinite(v) for v in (q1, q2, dq1, dq2)):
             self._fault(t, "measured state is not finite")
             return 0.0
+        self._just_slipped = False
         tau = self._stage_torque(t, q1, q2, dq1, dq2)
         if not self.busy:
             return 0.0
@@ -155,13 +201,13 @@ class TwoStageController:
         tau = max(-lim, min(lim, tau))
         o = self.outcome
         o.peak_torque = max(o.peak_torque, abs(tau))
-        if self.stage in (Stage.STAGE1B, Stage.STAGE2):
+        if self.stage in (Stage.STAGE1B, Stage.STAGE2) and not self._just_slipped:
             o.max_coupling_ratio = max(o.max_coupling_ratio, self._coupling_ratio(tau, q2, dq1))
         return tau
 
     # --------------------------------------------------------------- stages
     def _stage_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
-        s, m = self.settings, self.model
+        s, m = self.settings, self.belief
         q1d, q2d = self.goal
         if self.stage is Stage.STAGE1A:
             e = wrap_angle(q2 - q2d)
@@ -175,12 +221,16 @@ class TwoStageController:
                 v2 = laws.finite_time_v2(s.law, e, dq2, s.a, s.gain)
                 return laws.pfl_torque(m, q2, dq1, dq2, v2)[0]
 
+        if self.stage is Stage.RECOVER:
+            return self._recover_torque(t, q1, q2, dq1, dq2)
+
         if self._slipped(q2, dq2):
             return self._on_slip(t, q1, q2, dq1, dq2)
 
         if self.stage is Stage.STAGE1B:
-            if abs(dq1) <= s.rest_velocity:
-                self._begin_stage2(t, q1)
+            # Both links at rest: link 2 may still coast on what Stage 1a left it (<= dq2_tolerance).
+            if abs(dq1) <= s.rest_velocity and abs(dq2) <= s.rest_velocity:
+                self._begin_stage2(t, q1, q2)
             elif not laws.brake_feasible(m, self._q2_hold, dq1, s.margin):
                 cent = m.c3 * abs(math.sin(self._q2_hold)) * dq1 * dq1
                 self._fault(
@@ -196,39 +246,74 @@ class TwoStageController:
                 return laws.brake_torque(m, self._q2_hold, dq1, s.margin, s.deadband)
 
         if self.stage is Stage.STAGE2:
-            tau_t = t - self._t_stage
-            prof = self.profile
-            if tau_t >= prof.T and abs(dq1) <= s.rest_velocity and abs(dq2) <= s.rest_velocity:
-                self._finish(t, q1, q2)
-                return 0.0
-            if tau_t >= prof.T + s.settle_timeout:
-                self._finish(t, q1, q2)
-                return 0.0
-            return prof.torque(m, tau_t)
+            return self._stage2_torque(t, q1, q2, dq1, dq2)
         return 0.0
 
-    def _begin_stage2(self, t: float, q1: float) -> None:
-        s, m = self.settings, self.model
+    def _stage2_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
+        s, m, prof = self.settings, self.belief, self.profile
+        tt = t - self._t_stage
+        h = self._h
+        at_rest = abs(dq1) <= s.rest_velocity and abs(dq2) <= s.rest_velocity
+        feedback = s.stage2_tracking == "feedback"
+        if tt >= prof.T:
+            error = self._q10 + prof.s - q1
+            settled = not feedback or abs(error) <= s.settle_tolerance
+            if (at_rest and settled) or tt >= prof.T + s.settle_timeout:
+                self._finish(t, q1, q2)
+                return 0.0
+        exact = s.feedforward == "sampled_exact" and h > 0.0
+        if not feedback:
+            return prof.mean_torque(m, tt, tt + h) if exact else prof.torque(m, tt)
+        # Feedback: PID on the reference, acceleration clamped to the coupling bound at the measured speed.
+        qr, wr, ar = prof.state(tt)
+        if exact and tt < prof.T:
+            ar = (prof.state(tt + h)[1] - wr) / h
+        e = self._q10 + qr - q1
+        wn = s.tracking_bandwidth
+        if h > 0.0:
+            self._integral = max(-0.05, min(0.05, self._integral + e * h))
+        a_cmd = ar + 3.0 * wn * wn * e + 3.0 * wn * (wr - dq1) + wn ** 3 * self._integral
+        if tt >= prof.T and at_rest and abs(e) <= s.settle_tolerance:
+            return 0.0
+        m11, m12, _ = mass_matrix(m, self._q2_hold)
+        cent = m.c3 * math.sin(self._q2_hold) * dq1 * dq1
+        lim = m.F2 - s.margin
+        a_cmd = max((-lim - cent) / m12, min((lim - cent) / m12, a_cmd))
+        sg = math.copysign(1.0, dq1) if dq1 != 0.0 else (math.copysign(1.0, a_cmd) if a_cmd != 0.0 else 0.0)
+        return m11 * a_cmd + sg * m.F1 + m.b1 * dq1
+
+    def _recover_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
+        """Bring link 1 to rest with the coupling at the lowered limit, then Stage 1 again."""
+        s, m = self.settings, self.belief
+        if abs(dq1) <= s.rest_velocity and abs(dq2) <= s.rest_velocity:
+            self._enter(Stage.STAGE1A, t)
+            return self._stage_torque(t, q1, q2, dq1, dq2)
+        if t - self._t_stage > s.stage1b_timeout:
+            self._fault(t, f"recovery did not bring the arm to rest within stage1b_timeout={s.stage1b_timeout} s")
+            return 0.0
+        return laws.brake_torque(m, q2, dq1, s.margin, s.deadband)
+
+    def _begin_stage2(self, t: float, q1: float, q2: float) -> None:
+        s, m = self.settings, self.belief
         q1d, _ = self.goal
-        q2d = self._q2_hold
+        q2d = q2  # where link 2 actually came to rest
         dist = wrap_angle(q1d - q1) if s.wrap_joint1 else q1d - q1
-        prof = laws.plan_stage2(m, dist, q2d, s.margin)
+        prof = profiles.plan_stage2(m, dist, q2d, s.margin, s.stage2_profile)
         o = self.outcome
+        self._q10 = q1
         o.q10 = q1
-        o.alpha = prof.alpha
+        o.alpha = prof.state(1e-9 * prof.T)[2] if prof.T > 0.0 else 0.0
         o.stage2_time = prof.T
         o.stage2_case = prof.case or None
         self.profile = prof
-        if prof.T == 0.0:
-            self._finish(t, q1, self.outcome.goal[1] + wrap_angle(q2d - self.outcome.goal[1]))
-            return
-        m11, _, _ = mass_matrix(m, q2d)
-        peak = m11 * abs(prof.alpha) + m.F1 + m.b1 * abs(prof.alpha) * 0.5 * prof.T
-        if peak > s.effort_limit:
-            self._enter(Stage.STAGE2, t)
-            self._fault(t, f"stage 2 needs {peak:.4g} N·m, above effort_limit={s.effort_limit} N·m")
+        self._integral = 0.0
+        if prof.T == 0.0 and s.stage2_tracking == "open_loop":
+            self._finish(t, q1, q2)
             return
         self._enter(Stage.STAGE2, t)
+        peak = prof.peak_torque(m)
+        if peak > s.effort_limit:
+            self._fault(t, f"stage 2 needs {peak:.4g} N·m, above effort_limit={s.effort_limit} N·m")
 
     def _slipped(self, q2: float, dq2: float) -> bool:
         s = self.settings
@@ -238,17 +323,22 @@ class TwoStageController:
         o = self.outcome
         o.link2_slipped = True
         stage = self.stage.value
-        if o.recoveries < self.settings.max_recoveries:
+        self._just_slipped = True
+        # It let go under at most the coupling we asked of it, F2 - c: believe less than that.
+        lowered = (self.belief.F2 - self.settings.margin) * self.settings.recovery_factor
+        if o.recoveries < self.settings.max_recoveries and lowered > self.settings.margin:
             o.recoveries += 1
-            self._enter(Stage.STAGE1A, t)
-            return self._stage_torque(t, q1, q2, dq1, dq2)
+            # The elbow's static friction is weaker than believed: ask less of it from now on.
+            self.belief = self.belief.replace(F2=lowered)
+            self._enter(Stage.RECOVER, t)
+            return self._recover_torque(t, q1, q2, dq1, dq2)
         drift = wrap_angle(q2 - self._q2_hold)
         self._fault(t, f"link 2 slipped in {stage}: drift {drift:.3g} rad, dq2 {dq2:.3g} rad/s")
         return 0.0
 
     def _coupling_ratio(self, tau: float, q2: float, dq1: float) -> float:
-        """|coupling torque| / F2 the model predicts for tau with link 2 still."""
-        m = self.model
+        """|coupling torque| / F2 (of the model as configured) predicted for tau with link 2 still."""
+        m = self.belief
         m11, m12, _ = mass_matrix(m, q2)
         if dq1 != 0.0:
             ddq1 = (tau - math.copysign(m.F1, dq1) - m.b1 * dq1) / m11
@@ -257,7 +347,7 @@ class TwoStageController:
         else:
             ddq1 = 0.0
         coupling = m12 * ddq1 + m.c3 * math.sin(q2) * dq1 * dq1
-        return abs(coupling) / m.F2 if m.F2 > 0.0 else math.inf
+        return abs(coupling) / self.model.F2
 
     # ------------------------------------------------------------ bookkeeping
     def _enter(self, stage: Stage, t: float) -> None:

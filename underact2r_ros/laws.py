@@ -7,7 +7,7 @@ times in s.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from functools import lru_cache
 
 from .model import ArmParams, mass_matrix
 
@@ -91,50 +91,37 @@ def brake_feasible(p: ArmParams, q2d: float, dq1: float, margin: float) -> bool:
     return p.c3 * abs(s) * dq1 * dq1 < p.F2 - margin
 
 
-def stage2_case(s: float, q2d: float) -> int:
-    """The paper's Stage 2 case: 1 (s>0, sin q2d>=0), 2 (s<0, sin>=0), 3 (s>0, sin<0), 4 (s<0, sin<0)."""
-    up = s > 0.0
-    if math.sin(q2d) >= 0.0:
-        return 1 if up else 2
-    return 3 if up else 4
+@lru_cache(maxsize=32)
+def unit_settling_time(a: float = 1.0 / 3.0) -> float:
+    """Settling time (s) of ë = v(e, ė) under the Bhat–Bernstein law, gain 1, from e = 1, ė = 0.
 
-
-@dataclass(frozen=True)
-class Stage2Profile:
-    """The paper's bang–bang Stage 2 move of link 1 by s rad with link 2 held at q2d.
-
-    alpha (rad/s²) for T/2, then −alpha for T/2; T (s); case 1–4 as in the paper
-    (0 when s = 0 and nothing moves).
+    The curve φ = 0 is invariant (on it φ̇ = ė − sign(ė)|ė| = 0) and on it
+    ë = −sign(ė)|ė|^a, which stops in |ė|^(1−a)/(1−a). So integrate (scipy,
+    tight tolerances) only until the trajectory meets φ = 0, then add that.
     """
+    from scipy.integrate import solve_ivp
 
-    s: float
-    q2d: float
-    alpha: float
-    T: float
-    case: int
+    def rhs(_t, y):
+        return [y[1], finite_time_v2("bhat_bernstein", y[0], y[1], a)]
 
-    def velocity(self, t: float) -> float:
-        """Reference q̇1 (rad/s) at time t since the start of Stage 2."""
-        if t <= 0.0 or t >= self.T:
-            return 0.0
-        return self.alpha * (t if t < 0.5 * self.T else self.T - t)
+    def on_curve(_t, y):
+        return y[0] + _spow(y[1], 2.0 - a) / (2.0 - a)
 
-    def torque(self, p: ArmParams, t: float) -> float:
-        """Feed-forward torque (N·m) at time t since the start of Stage 2 (link 2 fixed)."""
-        if self.alpha == 0.0 or t < 0.0 or t >= self.T:
-            return 0.0
-        m11, _, _ = mass_matrix(p, self.q2d)
-        sa = math.copysign(p.F1, self.alpha)
-        if t < 0.5 * self.T:
-            return m11 * self.alpha + sa + p.b1 * self.alpha * t
-        return -m11 * self.alpha + sa + p.b1 * self.alpha * (self.T - t)
+    on_curve.terminal = True
+    on_curve.direction = -1.0
+    sol = solve_ivp(rhs, (0.0, 100.0), [1.0, 0.0], method="DOP853", rtol=1e-12, atol=1e-14, events=on_curve)
+    if not sol.t_events[0].size:  # pragma: no cover - the law always reaches the curve
+        raise RuntimeError("Bhat-Bernstein law did not reach its sliding curve")
+    w = abs(sol.y_events[0][0][1])
+    return float(sol.t_events[0][0]) + w ** (1.0 - a) / (1.0 - a)
 
 
-def plan_stage2(p: ArmParams, s: float, q2d: float, margin: float) -> Stage2Profile:
-    """α = sign(s)(F2 − c)/(m12 + c3|s sin q2d|), T = 2√(s/α) (all four cases in one formula)."""
-    if s == 0.0:
-        return Stage2Profile(s=0.0, q2d=q2d, alpha=0.0, T=0.0, case=0)
-    _, m12, _ = mass_matrix(p, q2d)
-    alpha = math.copysign((p.F2 - margin) / (m12 + p.c3 * abs(s * math.sin(q2d))), s)
-    T = 2.0 * math.sqrt(s / alpha)
-    return Stage2Profile(s=s, q2d=q2d, alpha=alpha, T=T, case=stage2_case(s, q2d))
+def stage1a_time(e0: float, a: float = 1.0 / 3.0, gain: float = 1.0) -> float:
+    """Predicted Stage-1a duration (s) from rest with elbow error e0 (rad), Bhat–Bernstein law.
+
+    The closed loop is homogeneous of degree a − 1 under the dilation
+    (e, ė) → (κ^(2−a) e, κ ė), so T(e0) = T(1) |e0|^((1−a)/(2−a)) / gain.
+    """
+    if e0 == 0.0:
+        return 0.0
+    return unit_settling_time(a) * abs(e0) ** ((1.0 - a) / (2.0 - a)) / gain
