@@ -63,6 +63,7 @@ underact2r_controller:
     stage2_tracking: open_loop     # or feedback
     tracking_bandwidth: 3.0        # rad/s
     settle_tolerance: 0.0001       # rad (feedback only)
+    tracking_reserve: 0.0          # feedback only: share of the coupling bound kept for corrections
     state_timeout: 0.5             # s; 0 disables
     expected_rate: 250.0           # Hz of incoming joint states (for the move rollout)
     frame_id: base_link

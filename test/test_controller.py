@@ -224,3 +224,19 @@ def test_model_mismatch_in_c1_changes_final_error_but_link2_held():
     o = predict((0.0, 0.8), (1.0, 0.8), nominal, ControllerSettings(), plant_arm=plant_arm).outcome
     assert not o.link2_slipped
     assert o.final_error is not None and abs(o.final_error[0]) > 1e-4  # open-loop Stage 2 shows model error
+
+
+def test_rollout_delay_shifts_the_torque_in_time(paper_arm):
+    # Open loop with a delay of 2.5 periods equals the undelayed plant fed the shifted torque.
+    from underact2r_ros.plant import StickSlipPlant
+
+    h = 1e-3
+    ctrl = TwoStageController(paper_arm, ControllerSettings())
+    pred = rollout(StickSlipPlant(paper_arm, (0.0, 0.8)), ctrl, (1.0, 0.8), 1000.0, delay=2.5e-3,
+                   t_max=1.0)
+    taus = pred.trajectory.tau
+    ref = StickSlipPlant(paper_arm, (0.0, 0.8))
+    for k in range(200):
+        ref.step(taus[k - 3] if k >= 3 else 0.0, 0.5 * h)
+        ref.step(taus[k - 2] if k >= 2 else 0.0, 0.5 * h)
+    assert np.allclose(ref.x, pred.trajectory.x[200], atol=1e-12)

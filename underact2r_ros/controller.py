@@ -65,6 +65,8 @@ class ControllerSettings:
     stage2_tracking: "open_loop" (the paper) or "feedback" (PID on the Stage-2 reference,
         its acceleration clamped to the coupling bound at the measured q̇1).
     tracking_bandwidth: natural frequency of the feedback, rad/s.
+    tracking_reserve: with feedback, the fraction of the coupling bound F2 − c that the Stage-2
+        profile leaves unused, so that corrections have room (the clamp still allows all of it).
     settle_tolerance: with feedback, |q1 − q1d| (rad) at which link 1 may stop.
     """
 
@@ -91,6 +93,7 @@ class ControllerSettings:
     stage2_tracking: str = "open_loop"
     tracking_bandwidth: float = 3.0
     settle_tolerance: float = 1e-4
+    tracking_reserve: float = 0.0
 
     def tolerances(self) -> dict[str, float]:
         return {
@@ -264,17 +267,24 @@ class TwoStageController:
         exact = s.feedforward == "sampled_exact" and h > 0.0
         if not feedback:
             return prof.mean_torque(m, tt, tt + h) if exact else prof.torque(m, tt)
-        # Feedback: PID on the reference, acceleration clamped to the coupling bound at the measured speed.
+        # Feedback, acceleration clamped to the coupling bound at the measured speed. While the profile
+        # runs: critically damped PD around the exact feed-forward. After it: PD to the goal plus an
+        # integral that grows only while link 1 is stuck or creeping, to beat the friction a model error leaves.
         qr, wr, ar = prof.state(tt)
         if exact and tt < prof.T:
             ar = (prof.state(tt + h)[1] - wr) / h
         e = self._q10 + qr - q1
         wn = s.tracking_bandwidth
-        if h > 0.0:
-            self._integral = max(-0.05, min(0.05, self._integral + e * h))
-        a_cmd = ar + 3.0 * wn * wn * e + 3.0 * wn * (wr - dq1) + wn ** 3 * self._integral
-        if tt >= prof.T and at_rest and abs(e) <= s.settle_tolerance:
-            return 0.0
+        a_cmd = ar + wn * wn * e + 2.0 * wn * (wr - dq1)
+        if tt >= prof.T:
+            if at_rest and abs(e) <= s.settle_tolerance:
+                return 0.0
+            if e * self._integral < 0.0:
+                self._integral = 0.0
+            # Integrate while link 1 approaches slower than half the PD's own pace (stuck or creeping).
+            if dq1 * math.copysign(1.0, e) < 0.5 * wn * abs(e) and h > 0.0:
+                self._integral += e * h
+            a_cmd += wn ** 3 * self._integral
         m11, m12, _ = mass_matrix(m, self._q2_hold)
         cent = m.c3 * math.sin(self._q2_hold) * dq1 * dq1
         lim = m.F2 - s.margin
@@ -298,7 +308,10 @@ class TwoStageController:
         q1d, _ = self.goal
         q2d = q2  # where link 2 actually came to rest
         dist = wrap_angle(q1d - q1) if s.wrap_joint1 else q1d - q1
-        prof = profiles.plan_stage2(m, dist, q2d, s.margin, s.stage2_profile)
+        margin = s.margin
+        if s.stage2_tracking == "feedback" and s.tracking_reserve > 0.0:
+            margin = m.F2 - (1.0 - s.tracking_reserve) * (m.F2 - s.margin)
+        prof = profiles.plan_stage2(m, dist, q2d, margin, s.stage2_profile)
         o = self.outcome
         self._q10 = q1
         o.q10 = q1

@@ -198,6 +198,9 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
               choices=("open_loop", "feedback")),
     ParamSpec("tracking_bandwidth", "double", 3.0, "Stage-2 feedback natural frequency, rad/s",
               lo=0.0, hi=100.0, lo_open=True),
+    ParamSpec("tracking_reserve", "double", 0.0,
+              "with feedback, fraction of the coupling bound the Stage-2 profile leaves for corrections",
+              lo=0.0, hi=0.9),
     ParamSpec("settle_tolerance", "double", 1e-4, "with feedback, |q1 - q1d| at which link 1 may stop, rad",
               lo=0.0, lo_open=True),
     ParamSpec("state_timeout", "double", 0.5, "FAULT with zero torque when no joint state arrives for this long, s; "

@@ -58,15 +58,25 @@ def rollout(
     actuate: Actuate | None = None,
     t_max: float | None = None,
     record: bool = True,
+    delay: float = 0.0,
 ) -> Prediction:
     """Run controller against plant at rate_hz (zero-order hold) until the move ends.
 
     observe(t, x) -> x' maps the true state to what the controller measures;
-    actuate(t, tau) -> tau' maps the command to the torque the plant receives.
+    actuate(t, tau) -> tau' maps the command to the torque the plant receives;
+    delay (s, >= 0): a command computed at t reaches the plant at t + delay
+    (zero torque before the first one arrives). ``tau`` in the trajectory is
+    what the controller commanded.
     """
     if not (rate_hz > 0.0 and math.isfinite(rate_hz)):
         raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
+    if not (delay >= 0.0 and math.isfinite(delay)):
+        raise ValueError(f"delay must be >= 0 s, got {delay!r}")
     h = 1.0 / rate_hz
+    whole, part = divmod(delay, h)
+    lag = int(round(whole)) if abs(part - h) > 1e-12 * h else int(round(whole)) + 1
+    part = 0.0 if abs(part - h) <= 1e-12 * h else part
+    sent: list[float] = [0.0] * (lag + 2)  # commands in flight, oldest first
     t0 = plant.t
     t_max = time_budget(controller.settings) if t_max is None else t_max
     ts, taus, xs, stages = [], [], [], []
@@ -87,7 +97,16 @@ def rollout(
         if t - t0 > t_max:
             controller.cancel(t, f"move did not end within {t_max:.1f} s")
             break
-        plant.step(actuate(t, tau) if actuate else tau, h)
+        applied = actuate(t, tau) if actuate else tau
+        if delay == 0.0:
+            plant.step(applied, h)
+        else:
+            sent.append(applied)
+            sent.pop(0)
+            # Over [t, t + h): the command of lag + 1 periods ago until t + part, then that of lag ago.
+            if part > 0.0:
+                plant.step(sent[-lag - 2], part)
+            plant.step(sent[-lag - 1], h - part)
         k += 1
     controller.outcome.control_rate_hz = rate_hz
     traj = Trajectory(np.array(ts), np.array(taus), np.array(xs).reshape(-1, 4), stages)

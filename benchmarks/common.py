@@ -1,0 +1,161 @@
+"""Shared pieces of the benchmarks: machine info, tables, strategies, seeded goal sets, a process pool."""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import sys
+import time
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from underact2r_ros.controller import ControllerSettings  # noqa: E402
+from underact2r_ros.model import ArmParams  # noqa: E402
+from underact2r_ros.params import load_params_file  # noqa: E402
+from underact2r_ros.predict import predict  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+SEED = 20061
+PAPER_START = (math.pi / 5, math.pi / 4)
+PAPER_GOAL = (math.pi, math.pi / 6)
+ARM = ArmParams()
+
+# The strategies compared side by side. "paper" is the paper's method exactly.
+STRATEGIES: dict[str, ControllerSettings] = {
+    "paper": ControllerSettings(),
+    "recommended": load_params_file(str(ROOT / "config" / "recommended.yaml"))[1].settings
+    if (ROOT / "config" / "recommended.yaml").exists() else ControllerSettings(),
+}
+
+
+def machine_info() -> str:
+    import numpy
+    import scipy
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return (f"{platform.system()} {platform.release()}, {cpu}, {os.cpu_count()} cores; "
+            f"Python {platform.python_version()}, numpy {numpy.__version__}, scipy {scipy.__version__}; "
+            f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
+
+
+def table(headers: Sequence[str], rows: Iterable[Sequence]) -> str:
+    """A markdown table; floats in compact scientific or fixed form."""
+    def fmt(v):
+        if isinstance(v, float):
+            if v != v:
+                return "–"
+            if v == 0.0:
+                return "0"
+            return f"{v:.3g}" if 1e-3 <= abs(v) < 1e5 else f"{v:.2e}"
+        return str(v)
+
+    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def percentile(xs: Sequence[float], q: float) -> float:
+    return float(np.percentile(np.asarray(xs, dtype=float), q)) if len(xs) else float("nan")
+
+
+def pool_map(fn: Callable, items: list, processes: int | None = None, label: str = "") -> list:
+    """Map over items on all cores, printing progress to stderr."""
+    n = len(items)
+    out = [None] * n
+    t0 = time.monotonic()
+    with ProcessPoolExecutor(max_workers=processes or os.cpu_count()) as ex:
+        futures = {ex.submit(fn, it): i for i, it in enumerate(items)}
+        from concurrent.futures import as_completed
+
+        for done, fut in enumerate(as_completed(futures), 1):
+            out[futures[fut]] = fut.result()
+            if done % max(1, n // 20) == 0 or done == n:
+                el = time.monotonic() - t0
+                print(f"  {label} {done}/{n} ({el:.0f} s, ~{el / done * (n - done):.0f} s left)",
+                      file=sys.stderr, flush=True)
+    return out
+
+
+def elbow_bucket(q2d: float) -> str:
+    s = abs(math.sin(q2d))
+    return "sin~0" if s < 0.25 else ("sin~±1" if s > 0.9 else "mid")
+
+
+def random_pair(rng: np.random.Generator) -> tuple[tuple[float, float], tuple[float, float]]:
+    """A start and goal at rest; the elbow kept 0.6 rad away from the fold q2 = ±π (m12 ≈ 0 there)."""
+    def q2():
+        while True:
+            q = rng.uniform(-math.pi, math.pi)
+            if math.pi - abs(q) > 0.6:
+                return q
+
+    return (rng.uniform(-math.pi, math.pi), q2()), (rng.uniform(-math.pi, math.pi), q2())
+
+
+def _nominal(args):
+    start, goal, names = args
+    res = {}
+    for name in names:
+        o = predict(start, goal, ARM, STRATEGIES[name], rate_hz=250.0).outcome
+        res[name] = (o.outcome, o.stage2_case, o.reason)
+    return start, goal, res
+
+
+def goal_set(n: int, names: Sequence[str], seed: int = SEED) -> tuple[list, dict]:
+    """n seeded start/goal pairs that every named strategy accepts (its nominal prediction succeeds),
+    balanced over the four Stage-2 cases (of the first strategy) and the elbow's sin q2d.
+
+    Returns (pairs, stats) where stats counts candidates and refusals per strategy.
+    """
+    rng = np.random.default_rng(seed)
+    cand = [random_pair(rng) for _ in range(max(8 * n, 64))]
+    results = pool_map(_nominal, [(s, g, list(names)) for s, g in cand], label="nominal goal screen")
+    refused = {k: 0 for k in names}
+    by_case: dict[int, list] = {1: [], 2: [], 3: [], 4: []}
+    for start, goal, res in results:
+        ok = True
+        for k in names:
+            if res[k][0] != "success":
+                refused[k] += 1
+                ok = False
+        case = res[names[0]][1]
+        if ok and case in by_case:
+            by_case[case].append((start, goal))
+    picked: list = []
+    per = math.ceil(n / 4)
+    for c in by_case:
+        # within a case, interleave elbow buckets so sin q2d ~ 0 and ~ ±1 are both represented
+        buckets: dict[str, list] = {}
+        for pr in by_case[c]:
+            buckets.setdefault(elbow_bucket(pr[1][1]), []).append(pr)
+        order = []
+        while any(buckets.values()):
+            for b in list(buckets):
+                if buckets[b]:
+                    order.append(buckets[b].pop(0))
+        picked += order[:per]
+    picked = picked[:n] if len(picked) >= n else picked
+    stats = {"candidates": len(cand), "refused": refused,
+             "cases": {c: sum(1 for p in picked if p in by_case[c]) for c in by_case},
+             "buckets": {b: sum(1 for p in picked if elbow_bucket(p[1][1]) == b) for b in ("sin~0", "mid", "sin~±1")}}
+    return picked, stats
+
+
+def with_changes(settings: ControllerSettings, **kw) -> ControllerSettings:
+    return replace(settings, **kw)
