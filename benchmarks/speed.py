@@ -56,8 +56,9 @@ def per_call_costs(quick: bool) -> str:
 
 def predict_cost(quick: bool) -> str:
     rows = []
-    for name, st in [("paper", ControllerSettings()), ("paper, bhat_bernstein", ControllerSettings(law="bhat_bernstein")),
-                     ("recommended", STRATEGIES["recommended"])]:
+    variants = [("paper", ControllerSettings()), ("paper, bhat_bernstein", ControllerSettings(law="bhat_bernstein")),
+                ("recommended", STRATEGIES["recommended"])]
+    for name, st in variants:
         ts = []
         for _ in range(2 if quick else 5):
             t0 = time.perf_counter()
@@ -95,7 +96,8 @@ def ros_rates(quick: bool) -> str:
 
 def run(quick: bool) -> str:
     parts = [
-        "### Offline real-time factor (paper's scenario, exact plant with 0.5 ms substeps)\n\n" + realtime_factor(quick),
+        "### Offline real-time factor (paper's scenario, exact plant with 0.5 ms substeps)\n\n"
+        + realtime_factor(quick),
         "### Cost per call over the paper's move at 1 kHz\n\n" + per_call_costs(quick),
         "### One predict() rollout (what the move service pays per goal; one RK4 step per period)\n\n"
         + predict_cost(quick),

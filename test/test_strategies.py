@@ -109,8 +109,9 @@ def test_feedback_removes_model_error_that_open_loop_keeps(name, factor, paper_a
     plant = paper_arm.replace(**{name: getattr(paper_arm, name) * factor})
     start, goal = (0.0, 0.8), (1.5, 0.8)
     ol = predict(start, goal, paper_arm, ControllerSettings(final_tolerance=1.0), plant_arm=plant).outcome
-    fb = predict(start, goal, paper_arm, ControllerSettings(stage2_tracking="feedback", feedforward="sampled_exact"),
-                 rate_hz=250.0, plant_arm=plant).outcome
+    fb_settings = ControllerSettings(stage2_tracking="feedback", feedforward="sampled_exact", tracking_reserve=0.3,
+                                     settle_timeout=5.0)
+    fb = predict(start, goal, paper_arm, fb_settings, rate_hz=250.0, plant_arm=plant).outcome
     assert abs(ol.final_error[0]) > 1e-3
     assert fb.outcome == "success", fb.reason
     assert abs(fb.final_error[0]) <= 1e-3 and not fb.link2_slipped
