@@ -109,23 +109,24 @@ def random_pair(rng: np.random.Generator) -> tuple[tuple[float, float], tuple[fl
 
 
 def _nominal(args):
-    start, goal, names = args
+    start, goal, strategies = args
     res = {}
-    for name in names:
-        o = predict(start, goal, ARM, STRATEGIES[name], rate_hz=250.0).outcome
+    for name, settings in strategies.items():
+        o = predict(start, goal, ARM, settings, rate_hz=250.0).outcome
         res[name] = (o.outcome, o.stage2_case, o.reason)
     return start, goal, res
 
 
-def goal_set(n: int, names: Sequence[str], seed: int = SEED) -> tuple[list, dict]:
+def goal_set(n: int, strategies: dict[str, ControllerSettings], seed: int = SEED) -> tuple[list, dict]:
     """n seeded start/goal pairs that every named strategy accepts (its nominal prediction succeeds),
     balanced over the four Stage-2 cases (of the first strategy) and the elbow's sin q2d.
 
     Returns (pairs, stats) where stats counts candidates and refusals per strategy.
     """
+    names = list(strategies)
     rng = np.random.default_rng(seed)
     cand = [random_pair(rng) for _ in range(max(8 * n, 64))]
-    results = pool_map(_nominal, [(s, g, list(names)) for s, g in cand], label="nominal goal screen")
+    results = pool_map(_nominal, [(s, g, strategies) for s, g in cand], label="nominal goal screen")
     refused = {k: 0 for k in names}
     by_case: dict[int, list] = {1: [], 2: [], 3: [], 4: []}
     for start, goal, res in results:

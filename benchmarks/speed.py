@@ -80,8 +80,8 @@ def ros_rates(quick: bool) -> str:
         n0, t0 = h.plant.published, time.monotonic()
         time.sleep(dur)
         n1, t1 = h.plant.published, time.monotonic()
-        sim = h.last_state()[0]
-        rows.append(("lockstep", "–", (n1 - n0) / (t1 - t0), "–", f"{sim / (t1 - t0 + 0.5) * 1:.0f}× sim/wall"))
+        rt = (n1 - n0) / (t1 - t0)
+        rows.append(("lockstep", "–", rt, "–", f"{rt / h.plant.cfg.publish_rate:.1f}× real time at 250 Hz"))
     for rate in (250.0, 500.0, 1000.0):
         with Harness(step_mode="realtime", plant={"publish_rate": rate}) as h:
             time.sleep(0.5)

@@ -77,10 +77,9 @@ def test_move_to_point_and_refusals():
         assert r.accepted and len(r.plan.poses) > 10
         busy = h.move_to_joints(0.0, 0.0)
         assert not busy.accepted and "busy" in busy.reason
-        h.wait_for(lambda: h._status.get("stage") in ("DONE", "FAULT"), 60, "the point move")
         import json
 
-        o = json.loads(h.status()["outcome_json"])
+        o = json.loads(h.wait_for_stage(("DONE", "FAULT"), 60)["outcome_json"])
         assert o["outcome"] == "success", o["reason"]
         assert o["final_error"]["end_effector"] <= 0.002
         last = h.last_state()
@@ -151,9 +150,14 @@ def test_effort_is_clamped_and_command_watchdog_zeroes_torque():
         time.sleep(0.3)
         pub.publish(Float64MultiArray(data=[3.0]))
         wait_until(lambda: h.last_state()[5] == 0.5, 5, "the clamped command")
-        t_cmd = h.last_state()[0]
         wait_until(lambda: h.last_state()[5] == 0.0, 5, "the watchdog")
-        assert 0.09 < h.last_state()[0] - t_cmd < 0.2
+        # In simulation time, from the first state with the command applied to the first with zero torque:
+        # command_timeout, give or take one publish gap (up to 10 periods when the machine is loaded).
+        with h._lock:
+            rows = list(h.states)
+        on = next(r[0] for r in rows if r[5] == 0.5)
+        off = next(r[0] for r in rows if r[0] > on and r[5] == 0.0)
+        assert 0.06 <= off - on <= 0.15
         wait_until(lambda: h.plant_status().get("watchdog_trips") == "1", 5, "the trip count")
         assert h.plant_status()["clamped_commands"] == "1"
 
@@ -169,7 +173,7 @@ def test_state_watchdog_faults_the_move_with_zero_torque():
         assert r.accepted
         wait_until(lambda: h.status().get("stage") == "STAGE1A", 5, "the move to start")
         h.executor.remove_node(h.plant)  # the arm stops reporting
-        h.wait_for(lambda: h._status.get("stage") == "FAULT", 5, "the state watchdog")
+        h.wait_for_stage("FAULT", 5)
         assert "no joint state" in h.status()["fault"]
         n = len(cmds)
         wait_until(lambda: len(cmds) > n, 2, "a command after the fault")
@@ -183,7 +187,7 @@ def test_cancel_and_reset():
         wait_until(lambda: h.status().get("stage") == "STAGE1A", 5, "the move to start")
         resp = h.cancel()
         assert resp.success
-        h.wait_for(lambda: h._status.get("stage") == "FAULT", 5, "cancel")
+        h.wait_for_stage("FAULT", 5)
         assert "cancelled" in h.status()["fault"]
         wait_until(lambda: h.last_state()[5] == 0.0, 5, "zero torque")
         assert h.reset().success
@@ -241,12 +245,16 @@ def test_invalid_parameters_are_rejected_at_runtime():
 
 
 def test_realtime_smoke_move_at_250_hz():
-    with harness(step_mode="realtime", plant={"initial_positions": [0.0, 0.8]}) as h:
+    # Wall-clock timing is never exact, so close the loop in Stage 2 (open loop turns a starved
+    # period into final error; measured 1.08e-2 rad with both cores busy).
+    fb = {"stage2_tracking": "feedback", "feedforward": "sampled_exact", "tracking_reserve": 0.3,
+          "settle_timeout": 5.0}
+    with harness(step_mode="realtime", plant={"initial_positions": [0.0, 0.8]}, controller=fb) as h:
         r = h.move_to_joints(0.3, 0.8, timeout=30.0)
         assert r.accepted, r.reason
         o = r.outcome
         assert o["outcome"] == "success", o["reason"]
-        assert abs(o["final_error"]["q1"]) < 1e-2 and abs(o["final_error"]["q2"]) < 1e-3
+        assert abs(o["final_error"]["q1"]) < 1e-3 and abs(o["final_error"]["q2"]) < 1e-3
         assert 200.0 < o["control_rate_hz"] < 260.0
 
 

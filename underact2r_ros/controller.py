@@ -17,7 +17,7 @@ lowered coupling limit) and back to STAGE1A.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from enum import Enum
 
 from . import laws, profiles
@@ -401,8 +401,3 @@ class TwoStageController:
         o.outcome = "success"
         o.reason = ""
         o.maneuver_time = t - self._t_start
-
-
-def with_settings(ctrl: TwoStageController, **changes) -> TwoStageController:
-    """A fresh controller with the same model and some settings changed."""
-    return TwoStageController(ctrl.model, replace(ctrl.settings, **changes))

@@ -18,7 +18,6 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from . import ros_convert as rc
-from .model import ConfigError
 from .params import CONTROLLER_NODE, CONTROLLER_SPECS, controller_config
 from .predict import GoalRefused
 from .supervisor import MoveSupervisor
@@ -112,16 +111,10 @@ class ControllerNode(Node):
     def _on_set(self, params):
         if self.sup.busy:
             return rc.set_result(False, "cannot change parameters during a move; cancel it first")
-        merged = dict(self._values)
-        merged.update({p.name: rc.plain(p.value) for p in params})
-        try:
-            controller_config(merged)
-        except ConfigError as exc:
-            return rc.set_result(False, str(exc))
-        return rc.set_result(True)
+        return rc.check_update(self._values, params, controller_config)
 
     def _after_set(self, params) -> None:
-        self._values.update({p.name: rc.plain(p.value) for p in params})
+        self._values = rc.merged_values(self._values, params)
         self.cfg = controller_config(self._values)
         self.sup.reconfigure(self.cfg)
 

@@ -165,6 +165,13 @@ class Harness:
                     raise TimeoutError(f"timed out after {timeout} s waiting for {what}")
                 self._status_event.wait(min(left, 0.05))
 
+    def wait_for_stage(self, stages, timeout: float = 60.0) -> dict[str, str]:
+        """Block until the controller's ~/status reports one of `stages` (names like "DONE", "FAULT");
+        return that status."""
+        wanted = {stages} if isinstance(stages, str) else set(stages)
+        self.wait_for(lambda: self._status.get("stage") in wanted, timeout, f"stage in {sorted(wanted)}")
+        return self.status()
+
     def status(self) -> dict[str, str]:
         """The latest controller ~/status values (plus '_message')."""
         with self._lock:

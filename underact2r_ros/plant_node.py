@@ -133,16 +133,10 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------ parameters
     def _on_set(self, params):
-        merged = dict(self._values)
-        merged.update({p.name: rc.plain(p.value) for p in params})
-        try:
-            plant_config(merged)
-        except ConfigError as exc:
-            return rc.set_result(False, str(exc))
-        return rc.set_result(True)
+        return rc.check_update(self._values, params, plant_config)
 
     def _after_set(self, params) -> None:
-        self._values.update({p.name: rc.plain(p.value) for p in params})
+        self._values = rc.merged_values(self._values, params)
         self.cfg = plant_config(self._values)
         self.driver.reconfigure(self.cfg)
 

@@ -52,7 +52,7 @@ class Profile:
         if self.T == 0.0 or t < 0.0 or t >= self.T:
             return 0.0
         m11 = mass_matrix(p, self.q2d)[0]
-        _, w, a = self._state(max(t, 0.0)) if t > 0.0 else (0.0, 0.0, self._state(1e-12 * self.T)[2])
+        _, w, a = self._state(t if t > 0.0 else 1e-12 * self.T)  # at t = 0: the acceleration just after
         return m11 * a + math.copysign(p.F1, self.s) + p.b1 * w
 
     def mean_torque(self, p: ArmParams, t0: float, t1: float) -> float:

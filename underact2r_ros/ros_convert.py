@@ -176,3 +176,19 @@ def declare_specs(node, specs: Iterable[ParamSpec]) -> dict[str, Any]:
 
 def set_result(ok: bool, reason: str = "") -> SetParametersResult:
     return SetParametersResult(successful=ok, reason=reason)
+
+
+def merged_values(values: dict[str, Any], params) -> dict[str, Any]:
+    """The current parameter values with a requested change (list of rclpy Parameters) applied."""
+    out = dict(values)
+    out.update({p.name: plain(p.value) for p in params})
+    return out
+
+
+def check_update(values: dict[str, Any], params, validate) -> SetParametersResult:
+    """Accept a parameter change only if the whole set still validates; the reason names the field."""
+    try:
+        validate(merged_values(values, params))
+    except ConfigError as exc:
+        return set_result(False, str(exc))
+    return set_result(True)

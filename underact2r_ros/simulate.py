@@ -136,7 +136,9 @@ def summary_lines(o, settings) -> list[str]:
     if o.maneuver_time is not None:
         lines.append(f"maneuver time {o.maneuver_time:.3f} s")
     lines.append(f"peak |tau| {o.peak_torque:.4f} N m; max coupling {o.max_coupling_ratio:.4f} F2; "
-                 f"link 2 slipped: {'yes' if o.link2_slipped else 'no'}")
+                 f"link 2 slipped: {'yes' if o.link2_slipped else 'no'}"
+                 + (f" (recovered {o.recoveries}x)" if o.recoveries else ""))
+    lines.append("strategy: " + settings.strategy())
     lines.append("tolerances: q2 {q2_tolerance:g} rad, dq2 {dq2_tolerance:g} rad/s, rest {rest_velocity:g} rad/s, "
                  "slip {slip_tolerance:g} rad, final {final_tolerance:g} rad, c {margin:g} N m, "
                  "eps {deadband:g} rad/s".format(**o.tolerances))

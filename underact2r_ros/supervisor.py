@@ -211,6 +211,8 @@ class MoveSupervisor:
                     values["elapsed"] = repr(t - o.stages[0].t_start)
             if self.accepted is not None:
                 values["predicted_time"] = repr(self.accepted.prediction.outcome.maneuver_time)
+            if o is not None:
+                values["recoveries"] = str(o.recoveries)
             if o is not None and st in (Stage.DONE, Stage.FAULT):
                 values["outcome_json"] = json.dumps(o.to_json())
             values["refusal"] = self.last_refusal

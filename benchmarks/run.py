@@ -1,0 +1,74 @@
+"""Run every benchmark and write benchmarks/RESULTS.md (and the PNGs beside it).
+
+    python benchmarks/run.py            # full: about 15 minutes on 2 cores
+    python benchmarks/run.py --quick    # short version: about 2 minutes, fewer goals and repeats
+
+Each section prints markdown tables; the full run also writes RESULTS.md. Needs the `bench` extra
+(matplotlib, mujoco) and, for the ROS rows, the `ros` extra.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import accuracy
+import peer_mujoco
+import robustness
+import speed
+import strategies
+from common import ARM, HERE, PAPER_GOAL, PAPER_START, machine_info
+
+from underact2r_ros.controller import ControllerSettings
+from underact2r_ros.plot import plot_trajectory
+from underact2r_ros.predict import predict
+
+
+def pictures() -> str:
+    lines = []
+    for law in ("paper", "bhat_bernstein"):
+        pred = predict(PAPER_START, PAPER_GOAL, ARM, ControllerSettings(law=law), rate_hz=1000.0, max_substep=5e-4)
+        name = f"fig3_{law}.png"
+        o = pred.outcome
+        plot_trajectory(pred.trajectory, str(HERE / name),
+                        f"{law} law, 1 kHz: case {o.stage2_case}, q10 = {o.q10:.3f} rad")
+        lines.append(f"![{law} law on the paper's scenario]({name})")
+    return "\n\n".join(lines)
+
+
+def main() -> int:
+    quick = "--quick" in sys.argv
+    t0 = time.monotonic()
+    out = [f"# Benchmark results{' (quick run)' if quick else ''}\n", f"Machine: {machine_info()}.\n",
+           "Command: `python benchmarks/run.py" + (" --quick" if quick else "") + "`. Seeded; every number below is "
+           "from this run.\n"]
+    sections = [("1. Speed", speed.run), ("2. Accuracy", accuracy.run)]
+    for title, fn in sections:
+        print(f"[{title}]", file=sys.stderr, flush=True)
+        out.append(f"## {title}\n\n" + fn(quick))
+    print("[strategies]", file=sys.stderr, flush=True)
+    out.append("## 3. Beyond the paper, side by side\n\n" + strategies.run(quick))
+    print("[robustness]", file=sys.stderr, flush=True)
+    text, extra = robustness.run(quick)
+    out.append("## 4. Robustness sweep\n\n"
+               "The controller keeps the nominal model while one factor varies. Encoder noise is added to the "
+               "positions the controller sees (velocities as the drive reports them, except in the 'by differencing' "
+               "row); command delay shifts every torque in time; torque noise is added per control period.\n\n"
+               "Success under ±10% mismatch of any single parameter (F1, F2, b1, b2, c1–c3):\n\n"
+               + extra["summary"] + "\n\n" + f"![success-rate heat map]({extra['heatmap']})\n\n" + text)
+    print("[mujoco]", file=sys.stderr, flush=True)
+    out.append("## 5. MuJoCo side by side\n\n" + peer_mujoco.run(quick))
+    out.append("## 6. Pictures\n\n" + pictures())
+    out.append(f"\nTotal benchmark time: {time.monotonic() - t0:.0f} s.\n")
+    doc = "\n\n".join(out)
+    print(doc)
+    path = HERE / ("RESULTS_quick.md" if quick else "RESULTS.md")
+    path.write_text(doc)
+    print(f"wrote {path}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    math.isfinite(0.0)
+    sys.exit(main())
