@@ -184,6 +184,9 @@ def _heatmap(z, rows, cols, path) -> None:
 if __name__ == "__main__":
     import sys
 
+    from common import machine_info
+
+    print(f"Machine: {machine_info()}\n")
     text, extra = run("--quick" in sys.argv)
     print(text)
     print(extra["summary"])

@@ -109,4 +109,7 @@ def run(quick: bool) -> str:
 if __name__ == "__main__":
     import sys
 
+    from common import machine_info
+
+    print(f"Machine: {machine_info()}\n")
     print(run("--quick" in sys.argv))

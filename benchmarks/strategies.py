@@ -33,3 +33,12 @@ def run(quick: bool) -> str:
             "The bound T* is the time-optimal rest-to-rest move with |m12 q̈1 + c3 sin(q2d) q̇1²| <= F2 − c at every "
             "instant (closed form; the tests check it against a brute-force integration). On the plant the Stage-2 "
             "duration is counted until both links are at rest.\n\n" + t)
+
+
+if __name__ == "__main__":
+    import sys
+
+    from common import machine_info
+
+    print(f"Machine: {machine_info()}\n")
+    print(run("--quick" in sys.argv))

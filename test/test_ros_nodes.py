@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from conftest import PAPER_GOAL, PAPER_START, requires_ros
@@ -304,3 +305,23 @@ def test_plant_sim_script_runs_with_the_shipped_params_file():
         except subprocess.TimeoutExpired:
             proc.kill()
     assert proc.returncode == 0, proc.stderr.read()
+
+
+def test_clock_and_end_effector_topics():
+    from geometry_msgs.msg import PointStamped
+    from rosgraph_msgs.msg import Clock
+
+    from underact2r_ros.model import ArmParams, forward_kinematics
+    from underact2r_ros.ros_convert import from_stamp
+
+    clocks, points = [], []
+    with harness(plant={"publish_clock": True}) as h:
+        h.client.create_subscription(Clock, "/clock", clocks.append, 50)
+        h.client.create_subscription(PointStamped, "/underact2r_plant/end_effector", points.append, 50)
+        wait_until(lambda: len(clocks) > 20 and len(points) > 20, 10, "clock and end-effector messages")
+        p = points[-1]
+        assert p.header.frame_id == "base_link"
+        assert (p.point.x, p.point.y) == pytest.approx(forward_kinematics(ArmParams(), *PAPER_START))
+        ts = [from_stamp(c.clock) for c in clocks[-10:]]
+        assert all(np.diff(ts) > 0)  # simulation time, advancing
+        assert ts[-1] - ts[-2] == pytest.approx(0.004, abs=1e-9)  # one publish period per lockstep step
