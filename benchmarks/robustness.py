@@ -7,6 +7,7 @@ The stricter column also asks final joint errors <= 1e-3 rad (issue 5's target f
 
 from __future__ import annotations
 
+import zlib
 from collections import Counter
 from dataclasses import replace
 
@@ -62,7 +63,8 @@ def _run(args):
     if "param" in kind:
         name, f = kind["param"]
         plant_arm = ARM.replace(**{name: getattr(ARM, name) * f})
-    rng = np.random.default_rng([SEED, k, hash(strat) % 1000, hash(str(sorted(kind.items()))) % 100000])
+    # str hash() is salted per process: use a stable checksum so every run draws the same noise.
+    rng = np.random.default_rng([SEED, k, zlib.crc32(strat.encode()), zlib.crc32(repr(cond).encode())])
     observe = actuate = None
     if "noise" in kind:
         sigma, diff = kind["noise"], kind.get("diff", False)
