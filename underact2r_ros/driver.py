@@ -9,7 +9,6 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from .model import forward_kinematics
 from .params import PlantConfig
 from .plant import StickSlipPlant
 
@@ -103,7 +102,3 @@ class PlantDriver:
         self._tau = 0.0
         self.applied = 0.0
         self._t_cmd = None
-
-    def end_effector(self) -> tuple[float, float]:
-        x = self.plant.x
-        return forward_kinematics(self.cfg.arm, x[0], x[1])

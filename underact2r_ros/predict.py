@@ -73,9 +73,11 @@ def rollout(
     if not (delay >= 0.0 and math.isfinite(delay)):
         raise ValueError(f"delay must be >= 0 s, got {delay!r}")
     h = 1.0 / rate_hz
-    whole, part = divmod(delay, h)
-    lag = int(round(whole)) if abs(part - h) > 1e-12 * h else int(round(whole)) + 1
-    part = 0.0 if abs(part - h) <= 1e-12 * h else part
+    # delay = lag whole periods + part (s); a delay within round-off of a whole period counts as whole.
+    lag = math.floor(delay / h + 1e-9)
+    part = max(0.0, delay - lag * h)
+    if part <= 1e-12 * h:
+        part = 0.0
     sent: list[float] = [0.0] * (lag + 2)  # commands in flight, oldest first
     t0 = plant.t
     t_max = time_budget(controller.settings) if t_max is None else t_max

@@ -101,37 +101,31 @@ class MoveSupervisor:
 
     def _refuse(self, reason: str) -> GoalRefused:
         with self._lock:
-            self.last_refusal = reason
-            self.refusals += 1
+            return self._refused(reason)
+
+    def _refused(self, reason: str) -> GoalRefused:
+        """Record a refusal (caller holds the lock) and return the exception to raise."""
+        self.last_refusal = reason
+        self.refusals += 1
         return GoalRefused(reason)
 
     def _request(self, plan, ee_tol: float | None) -> Accepted:
         with self._lock:
-            reason = None
             if self._state is None:
-                reason = "no joint state received yet"
-            elif self.ctrl.busy or self._pending is not None or self._predicting:
-                reason = f"busy: a move is in progress ({self.ctrl.stage.value})"
-            if reason:
-                self.last_refusal = reason
-                self.refusals += 1
-                raise GoalRefused(reason)
+                raise self._refused("no joint state received yet")
+            if self.ctrl.busy or self._pending is not None or self._predicting:
+                raise self._refused(f"busy: a move is in progress ({self.ctrl.stage.value})")
             self._predicting = True
             t, x = self._state
         try:
             goal, pred = plan((x[0], x[1]), (x[2], x[3]))
         except GoalRefused as exc:
             with self._lock:
-                self._predicting = False
-                self.last_refusal = str(exc)
-                self.refusals += 1
-            raise
-        except Exception:
+                raise self._refused(str(exc)) from None
+        finally:
             with self._lock:
                 self._predicting = False
-            raise
         with self._lock:
-            self._predicting = False
             self._pending = (goal, ee_tol)
             self.move_id += 1
             self.last_refusal = ""
