@@ -7,7 +7,8 @@
     elbow's static friction as a brake (Mahindrakar, Rao and Banavar, 2006): exact stick-slip plant,
     two-stage controller, offline simulator and ROS 2 nodes.</description>
   <maintainer email="maintainers@underact2r.invalid">underact2r_ros maintainers</maintainer>
-  <license>Apache-2.0</license>
+  <license file="LICENSE">Apache-2.0</license>
+  <url type="website">https://example.invalid/underact2r_ros</url>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
@@ -16,10 +17,12 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -15,6 +15,7 @@ ROS_WHEELS = [
     "ros-jazzy-nav-msgs",
     "ros-jazzy-std-srvs",
     "ros-jazzy-diagnostic-msgs",
+    "ros-jazzy-visualization-msgs",
 ]
 
 setup(

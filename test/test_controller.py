@@ -131,14 +131,73 @@ def test_stage2_torque_above_limit_is_a_fault(paper_arm):
     assert o.outcome == "fault" and "effort_limit" in o.reason
 
 
-def test_cancel_gives_zero_torque(paper_arm):
+def test_abort_gives_zero_torque(paper_arm):
     ctrl = TwoStageController(paper_arm, ControllerSettings())
     plant = StickSlipPlant(paper_arm, PAPER_START)
     ctrl.start(PAPER_GOAL, 0.0, plant.x)
     assert ctrl.update(0.0, plant.x) != 0.0
-    ctrl.cancel(0.001, "user cancel")
+    ctrl.abort(0.001, "state watchdog")
     assert ctrl.stage is Stage.FAULT and ctrl.update(0.002, plant.x) == 0.0
-    assert ctrl.outcome.reason == "user cancel"
+    assert ctrl.outcome.reason == "state watchdog" and ctrl.outcome.outcome == "fault"
+
+
+def _run_until(ctrl, plant, h, t, done):
+    """Close the loop at period h from time t until done(t); returns (t, taus, states)."""
+    taus, xs = [], []
+    while not done(t):
+        tau = ctrl.update(t, plant.x)
+        taus.append(tau)
+        xs.append(plant.x)
+        plant.step(tau, h)
+        t += h
+    return t, taus, xs
+
+
+@pytest.mark.parametrize("law", ["paper", "bhat_bernstein"])
+def test_cancel_brakes_the_arm_to_rest_inside_the_friction_cone(paper_arm, law):
+    """A cancel in the middle of Stage 1a (both links moving) stops the arm, it does not let it coast."""
+    settings = ControllerSettings(law=law)
+    ctrl = TwoStageController(paper_arm, settings)
+    plant = StickSlipPlant(paper_arm, PAPER_START)
+    h = 1e-3
+    ctrl.start(PAPER_GOAL, 0.0, plant.x)
+    t, _, _ = _run_until(ctrl, plant, h, 0.0, lambda t: t >= 1.0)
+    assert ctrl.stage is Stage.STAGE1A and abs(plant.x[2]) > 0.1  # link 1 is moving
+    x_cancel = plant.x
+    coast = StickSlipPlant(paper_arm, x_cancel[:2], x_cancel[2:])  # the same arm, left at zero torque
+    while coast.x[2] != 0.0 or coast.x[3] != 0.0:
+        coast.step(0.0, h)
+    ctrl.cancel(t, "cancelled on request")
+    assert ctrl.stage is Stage.STOPPING and ctrl.busy
+    t_cancel = t
+    t, taus, xs = _run_until(ctrl, plant, h, t, lambda t: not ctrl.busy)
+    o = ctrl.outcome
+    assert ctrl.stage is Stage.CANCELLED and o.outcome == "cancelled" and o.reason == "cancelled on request"
+    assert plant.x[2] == 0.0 and plant.x[3] == 0.0  # both joints stuck: exactly still
+    assert ctrl.update(t, plant.x) == 0.0
+    # Once link 2 sticks during the stop it stays stuck: the brake keeps the coupling below F2.
+    k = next(k for k in range(len(xs)) if all(y[3] == 0.0 for y in xs[k:]))
+    assert all(y[1] == xs[k][1] for y in xs[k:])
+    # From then on link 1 decelerates at least at (F2 - c)/m12 (sin q2 dq1 >= 0 here, so the
+    # centripetal term only adds), then coasts out of the dead band on its own friction F1.
+    _, m12, _ = mass_matrix(paper_arm, xs[k][1])
+    m11 = mass_matrix(paper_arm, xs[k][1])[0]
+    assert math.sin(xs[k][1]) * xs[k][2] >= 0.0
+    bound = abs(xs[k][2]) * m12 / (paper_arm.F2 - settings.margin) + settings.deadband * m11 / paper_arm.F1
+    assert (t - t_cancel) - k * h <= bound + 2 * h
+    # Zero torque instead would have dragged the elbow farther.
+    assert abs(coast.x[1] - x_cancel[1]) > 2 * abs(plant.x[1] - x_cancel[1])
+    assert o.maneuver_time == pytest.approx(t, abs=1.5 * h)
+
+
+def test_cancel_while_stopping_keeps_stopping(paper_arm):
+    ctrl = TwoStageController(paper_arm, ControllerSettings())
+    ctrl.start(PAPER_GOAL, 0.0, (*PAPER_START, 0.0, 0.0))
+    ctrl.cancel(0.0, "first")
+    ctrl.cancel(0.0, "second")
+    assert ctrl.stage is Stage.STOPPING
+    ctrl.update(0.001, (*PAPER_START, 0.0, 0.0))
+    assert ctrl.stage is Stage.CANCELLED and ctrl.outcome.reason == "first"
 
 
 def test_controller_refuses_non_finite_measurements(paper_arm):

@@ -13,12 +13,15 @@ pytestmark = requires_ros
 def test_joint_state_round_trip():
     from underact2r_ros import ros_convert as rc
 
-    msg = rc.joint_state(12.345678901, (1.0, -7.5, 0.25, -0.125), 0.4, ("joint1", "joint2"), "base_link")
+    ns = 1_797_000_012_345_678_901  # a ROS-clock stamp, 2026
+    msg = rc.joint_state(ns, (1.0, -7.5, 0.25, -0.125), 0.4, ("joint1", "joint2"), "base_link")
     assert msg.header.frame_id == "base_link" and list(msg.name) == ["joint1", "joint2"]
     assert list(msg.effort) == [0.4, 0.0]
     assert list(msg.position) == [1.0, -7.5]  # not wrapped
-    t, x = rc.state_from_joint_state(msg, ("joint1", "joint2"))
-    assert t == pytest.approx(12.345678901, abs=1e-9) and x == (1.0, -7.5, 0.25, -0.125)
+    assert rc.stamp_ns(msg.header.stamp) == ns
+    t, x, effort = rc.state_from_joint_state(msg, ("joint1", "joint2"), epoch_sec=1_797_000_000)
+    # Seconds since a whole-second epoch keep nanosecond resolution (as seconds since 1970 could not).
+    assert t == 12.345678901 and x == (1.0, -7.5, 0.25, -0.125) and effort == 0.4
 
 
 def test_joint_state_by_name_in_any_order():
@@ -27,8 +30,37 @@ def test_joint_state_by_name_in_any_order():
     from underact2r_ros import ros_convert as rc
 
     msg = JointState(name=["elbow", "other", "shoulder"], position=[2.0, 9.0, 1.0], velocity=[0.2, 9.0, 0.1])
-    _, x = rc.state_from_joint_state(msg, ("shoulder", "elbow"))
-    assert x == (1.0, 2.0, 0.1, 0.2)
+    _, x, effort = rc.state_from_joint_state(msg, ("shoulder", "elbow"))
+    assert x == (1.0, 2.0, 0.1, 0.2) and effort is None  # no effort reported
+
+
+def test_commands_carry_the_stamp_they_answer():
+    from std_msgs.msg import Float64MultiArray
+
+    from underact2r_ros import ros_convert as rc
+    from underact2r_ros.monitors import LockstepGate
+
+    ns = 1_797_000_012_345_678_901
+    cmd = rc.effort_command(0.5, ns)
+    assert list(cmd.data) == [0.5] and rc.command_answers(cmd) == ns
+    assert rc.command_answers(rc.effort_command(0.0)) == LockstepGate.UNSOLICITED
+    assert rc.command_answers(Float64MultiArray(data=[0.5])) is None  # e.g. ros2 topic pub
+
+
+def test_markers_put_the_elbow_and_tip_where_kinematics_says():
+    from visualization_msgs.msg import Marker
+
+    from underact2r_ros import ros_convert as rc
+    from underact2r_ros.model import ArmParams, forward_kinematics
+
+    arm = ArmParams()
+    m = rc.arm_markers(0, arm, (0.3, 1.1, 0.0, 0.0), True, "base_link").markers
+    strip = m[0]
+    assert strip.type == Marker.LINE_STRIP and strip.header.frame_id == "base_link"
+    assert (strip.points[1].x, strip.points[1].y) == pytest.approx((arm.l1 * math.cos(0.3), arm.l1 * math.sin(0.3)))
+    assert (strip.points[2].x, strip.points[2].y) == pytest.approx(forward_kinematics(arm, 0.3, 1.1))
+    stuck, sliding = m[2].color, rc.arm_markers(0, arm, (0.3, 1.1, 0.0, 0.0), False, "base_link").markers[2].color
+    assert stuck.g > stuck.r and sliding.r > sliding.g
 
 
 @pytest.mark.parametrize(

@@ -49,9 +49,10 @@ def test_paper_scenario_through_ros_matches_offline_run():
     off = predict(PAPER_START, PAPER_GOAL, ArmParams(), ControllerSettings(), rate_hz=250.0, max_substep=5e-4)
     assert off.outcome.outcome == "success"
     q_off = off.trajectory.x[-1]
-    assert abs(final[1] - q_off[0]) < 1e-6 and abs(final[2] - q_off[1]) < 1e-6
+    # Lockstep is the offline run, period for period.
+    assert abs(final[1] - q_off[0]) < 1e-9 and abs(final[2] - q_off[1]) < 1e-9
     assert final[3] == 0.0 and final[4] == 0.0  # at rest, both joints stuck
-    assert o["final_error"]["q1"] == pytest.approx(off.outcome.final_error[0], abs=1e-6)
+    assert o["final_error"]["q1"] == pytest.approx(off.outcome.final_error[0], abs=1e-9)
     # The plan is the predicted end-effector path, stamped over the maneuver.
     from underact2r_ros.ros_convert import from_stamp
 
@@ -96,7 +97,7 @@ def test_goal_before_any_joint_state_is_refused():
     from rclpy.node import Node
 
     from underact2r_ros.controller_node import ControllerNode
-    from underact2r_ros.plant_node import make_executor
+    from underact2r_ros.ros_runtime import make_executor
 
     ctx = Context()
     rclpy.init(context=ctx, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
@@ -149,6 +150,7 @@ def test_effort_is_clamped_and_command_watchdog_zeroes_torque():
         h.executor.remove_node(h.controller)
         pub = h.client.create_publisher(Float64MultiArray, "/effort_controller/commands", 10)
         time.sleep(0.3)
+        trips = int(h.plant_status()["watchdog_trips"])  # the controller's commands stopped: one trip
         pub.publish(Float64MultiArray(data=[3.0]))
         wait_until(lambda: h.last_state()[5] == 0.5, 5, "the clamped command")
         wait_until(lambda: h.last_state()[5] == 0.0, 5, "the watchdog")
@@ -159,7 +161,7 @@ def test_effort_is_clamped_and_command_watchdog_zeroes_torque():
         on = next(r[0] for r in rows if r[5] == 0.5)
         off = next(r[0] for r in rows if r[0] > on and r[5] == 0.0)
         assert 0.06 <= off - on <= 0.15
-        wait_until(lambda: h.plant_status().get("watchdog_trips") == "1", 5, "the trip count")
+        wait_until(lambda: h.plant_status().get("watchdog_trips") == str(trips + 1), 5, "the trip count")
         assert h.plant_status()["clamped_commands"] == "1"
 
 
@@ -175,25 +177,34 @@ def test_state_watchdog_faults_the_move_with_zero_torque():
         wait_until(lambda: h.status().get("stage") == "STAGE1A", 5, "the move to start")
         h.executor.remove_node(h.plant)  # the arm stops reporting
         h.wait_for_stage("FAULT", 5)
-        assert "no joint state" in h.status()["fault"]
+        assert "no joint state" in h.status()["end_reason"]
         n = len(cmds)
         wait_until(lambda: len(cmds) > n, 2, "a command after the fault")
         assert cmds[-1] == [0.0]
 
 
-def test_cancel_and_reset():
-    with harness() as h:
+def test_cancel_is_a_controlled_stop_and_reset_starts_afresh():
+    with harness(controller={"law": "bhat_bernstein"}) as h:
         r = h.move_to_joints(*PAPER_GOAL, wait=False)
         assert r.accepted
-        wait_until(lambda: h.status().get("stage") == "STAGE1A", 5, "the move to start")
+        # Cancel with link 1 moving (Stage 1a).
+        wait_until(lambda: h.status().get("stage") == "STAGE1A" and abs(h.last_state()[3]) > 0.1, 10,
+                   "link 1 moving")
         resp = h.cancel()
-        assert resp.success
-        h.wait_for_stage("FAULT", 5)
-        assert "cancelled" in h.status()["fault"]
-        wait_until(lambda: h.last_state()[5] == 0.0, 5, "zero torque")
+        assert resp.success and "braking" in resp.message
+        st = h.wait_for_stage("CANCELLED", 10)
+        assert st["phase"] == "CANCELLED" and "cancelled on request" in st["_message"]
+        import json
+
+        o = json.loads(st["outcome_json"])
+        assert o["outcome"] == "cancelled"
+        wait_until(lambda: h.last_state()[3:6] == (0.0, 0.0, 0.0), 5, "rest at zero torque")
+        n = len(h.states)
+        wait_until(lambda: len(h.states) > n + 50, 5, "more states")
+        assert all(row[3:6] == (0.0, 0.0, 0.0) for row in h.states[n:])  # it stays at rest, no torque
         assert h.reset().success
-        wait_until(lambda: h.last_state()[1:5] == (*PAPER_START, 0.0, 0.0), 5, "the reset state")
-        # A new move is accepted after a fault.
+        assert h.last_state()[1:5] == (*PAPER_START, 0.0, 0.0)  # reset() returns after the reset state
+        # A new move is accepted after a cancel.
         assert h.move_to_joints(PAPER_START[0], 0.6, wait=False).accepted
 
 
@@ -275,7 +286,7 @@ def test_plant_sim_script_runs_with_the_shipped_params_file():
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
-    from underact2r_ros.plant_node import make_executor
+    from underact2r_ros.ros_runtime import make_executor
 
     exe = Path(sys.executable).with_name("plant_sim")
     cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "underact2r_ros.plant_node"]

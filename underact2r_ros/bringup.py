@@ -8,11 +8,14 @@ from __future__ import annotations
 import sys
 
 from .controller_node import ControllerNode
-from .plant_node import PlantNode, run_nodes
+from .params import CONTROLLER_NODE, PLANT_NODE
+from .plant_node import PlantNode
+from .ros_runtime import run_nodes
 
 
 def main(args=None) -> None:
-    sys.exit(run_nodes([PlantNode, ControllerNode], args))
+    sys.exit(run_nodes([PlantNode, ControllerNode], (PLANT_NODE, CONTROLLER_NODE),
+                       "the simulated arm and the controller in one process (bringup)", args))
 
 
 if __name__ == "__main__":

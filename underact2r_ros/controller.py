@@ -11,7 +11,9 @@ IDLE → STAGE1A (place link 2 at q2d by partial feedback linearisation)
 → STAGE1B (brake link 1, link 2 held by static friction) → STAGE2 (move link 1
 with link 2 held) → DONE, or FAULT (zero torque, with a reason). With
 ``max_recoveries`` > 0 a slip of link 2 leads to RECOVER (brake link 1 with a
-lowered coupling limit) and back to STAGE1A.
+lowered coupling limit) and back to STAGE1A. ``cancel`` is a controlled stop:
+STOPPING (brake link 1 inside the friction cone until both links rest) → CANCELLED;
+``abort`` ends a move at once with zero torque (FAULT).
 """
 
 from __future__ import annotations
@@ -31,11 +33,14 @@ class Stage(str, Enum):
     STAGE1B = "STAGE1B"
     STAGE2 = "STAGE2"
     RECOVER = "RECOVER"
+    STOPPING = "STOPPING"
     DONE = "DONE"
     FAULT = "FAULT"
+    CANCELLED = "CANCELLED"
 
 
-ACTIVE = (Stage.STAGE1A, Stage.STAGE1B, Stage.STAGE2, Stage.RECOVER)
+ACTIVE = (Stage.STAGE1A, Stage.STAGE1B, Stage.STAGE2, Stage.RECOVER, Stage.STOPPING)
+ENDED = (Stage.DONE, Stage.FAULT, Stage.CANCELLED)
 FEEDFORWARDS = ("zoh", "sampled_exact")
 TRACKINGS = ("open_loop", "feedback")
 
@@ -149,6 +154,7 @@ class TwoStageController:
         self._h = 0.0                        # last sample interval, s (the period ahead is taken alike)
         self._integral = 0.0
         self._just_slipped = False
+        self._stop_reason = ""
 
     # ---------------------------------------------------------------- public
     @property
@@ -180,8 +186,15 @@ class TwoStageController:
         self._enter(Stage.STAGE1A, t)
         return self.outcome
 
-    def cancel(self, t: float, reason: str = "cancelled") -> None:
-        """Stop the move: zero torque from now on, outcome "fault" with the reason."""
+    def cancel(self, t: float, reason: str = "cancelled on request") -> None:
+        """Controlled stop: brake link 1 inside the friction cone until both links rest, then
+        zero torque and outcome "cancelled" with the reason. A stop already under way goes on."""
+        if self.busy and self.stage is not Stage.STOPPING:
+            self._stop_reason = reason
+            self._enter(Stage.STOPPING, t)
+
+    def abort(self, t: float, reason: str) -> None:
+        """End the move now: zero torque from now on, outcome "fault" with the reason."""
         if self.busy:
             self._fault(t, reason)
 
@@ -226,6 +239,8 @@ class TwoStageController:
 
         if self.stage is Stage.RECOVER:
             return self._recover_torque(t, q1, q2, dq1, dq2)
+        if self.stage is Stage.STOPPING:
+            return self._stop_torque(t, q1, q2, dq1, dq2)
 
         if self._slipped(q2, dq2):
             return self._on_slip(t, q1, q2, dq1, dq2)
@@ -300,6 +315,19 @@ class TwoStageController:
             return self._stage_torque(t, q1, q2, dq1, dq2)
         if t - self._t_stage > s.stage1b_timeout:
             self._fault(t, f"recovery did not bring the arm to rest within stage1b_timeout={s.stage1b_timeout} s")
+            return 0.0
+        return laws.brake_torque(m, q2, dq1, s.margin, s.deadband)
+
+    def _stop_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
+        """Cancel: the Stage-1b brake at the current q2 (link 2 sliding, if it is, stops on its own
+        friction, since the coupling stays below F2 - c), then CANCELLED once both links rest."""
+        s, m = self.settings, self.belief
+        if abs(dq1) <= s.rest_velocity and abs(dq2) <= s.rest_velocity:
+            self._end_cancelled(t, q1, q2)
+            return 0.0
+        if t - self._t_stage > s.stage1b_timeout:
+            self._fault(t, f"{self._stop_reason}: the arm did not come to rest within "
+                           f"stage1b_timeout={s.stage1b_timeout} s")
             return 0.0
         return laws.brake_torque(m, q2, dq1, s.margin, s.deadband)
 
@@ -379,15 +407,28 @@ class TwoStageController:
         o.reason = reason
         o.maneuver_time = t - self._t_start
 
-    def _finish(self, t: float, q1: float, q2: float) -> None:
+    def _final_error(self, q1: float, q2: float) -> tuple[float, float, float]:
         s, m = self.settings, self.model
         q1d, q2d = self.goal
         e1 = wrap_angle(q1 - q1d) if s.wrap_joint1 else q1 - q1d
         e2 = wrap_angle(q2 - q2d)
         xd, yd = forward_kinematics(m, q1d, q2d)
         x, y = forward_kinematics(m, q1, q2)
+        return e1, e2, math.hypot(x - xd, y - yd)
+
+    def _end_cancelled(self, t: float, q1: float, q2: float) -> None:
+        self._enter(Stage.CANCELLED, t)
         o = self.outcome
-        o.final_error = (e1, e2, math.hypot(x - xd, y - yd))
+        o.final_error = self._final_error(q1, q2)
+        o.outcome = "cancelled"
+        o.reason = self._stop_reason
+        o.maneuver_time = t - self._t_start
+
+    def _finish(self, t: float, q1: float, q2: float) -> None:
+        s = self.settings
+        o = self.outcome
+        o.final_error = self._final_error(q1, q2)
+        e1, e2, _ = o.final_error
         if max(abs(e1), abs(e2)) > s.final_tolerance:
             self._fault(
                 t,

@@ -9,6 +9,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from .monitors import LockstepGate
 from .params import PlantConfig
 from .plant import StickSlipPlant
 
@@ -18,6 +19,7 @@ class DriverCounters:
     rejected: int = 0
     clamped: int = 0
     watchdog_trips: int = 0
+    stale: int = 0
     last_rejection: str = ""
 
 
@@ -28,12 +30,18 @@ class PlantDriver:
     the next valid one) when it does not have exactly one finite element; it
     is clamped to ``effort_limit``. With ``command_timeout`` > 0, no valid
     command for that long (sim time) also gives zero torque.
+
+    In lockstep a command advances the plant only when it answers the latest
+    published state (see :class:`~underact2r_ros.monitors.LockstepGate`).
+    Stamps are integer ns: ``stamp_offset_ns`` + simulation time.
     """
 
-    def __init__(self, cfg: PlantConfig) -> None:
+    def __init__(self, cfg: PlantConfig, stamp_offset_ns: int = 0) -> None:
         self.cfg = cfg
         self.plant = StickSlipPlant(cfg.arm, cfg.initial_positions, max_substep=cfg.max_substep)
         self.counters = DriverCounters()
+        self.gate = LockstepGate()
+        self.stamp_offset_ns = int(stamp_offset_ns)
         self._tau = 0.0
         self._t_cmd: float | None = None
         self._tripped = False
@@ -52,6 +60,39 @@ class PlantDriver:
         """Take new runtime settings (limits, timeout, substep); the arm and rates stay."""
         self.cfg = cfg
         self.plant.max_substep = cfg.max_substep
+
+    @property
+    def lockstep(self) -> bool:
+        return self.cfg.step_mode == "lockstep"
+
+    def stamp_ns(self) -> int:
+        """The stamp of the current state, ns."""
+        return self.stamp_offset_ns + round(self.plant.t * 1e9)
+
+    def published(self) -> int:
+        """The current state is being published: returns its stamp (ns)."""
+        ns = self.stamp_ns()
+        self.gate.published(ns)
+        return ns
+
+    def on_command(self, data: Sequence[float], answers: int | str | None = None) -> tuple[str | None, bool]:
+        """Take a command that answers the state stamped ``answers`` (ns; ``LockstepGate.UNSOLICITED``;
+        None: unknown). Returns (the reason it was refused or None, whether to advance now: lockstep only).
+
+        A stale answer in lockstep is ignored altogether; a refused command gives zero torque and
+        never advances the plant.
+        """
+        if not self.lockstep:
+            return self.command(data), False
+        verdict = self.gate.verdict(answers)
+        if verdict == "stale":
+            self.counters.stale += 1
+            return None, False
+        reason = self.command(data)
+        if verdict == "answer" and reason is None:
+            self.gate.consume()
+            return None, True
+        return reason, False
 
     def command(self, data: Sequence[float]) -> str | None:
         """Take a command; return None if accepted, or the reason it was refused."""
@@ -94,6 +135,12 @@ class PlantDriver:
                 tau = self._tau
             self.applied = tau
             self.plant.step(tau, h)
+
+    def stop(self) -> None:
+        """Zero torque from now on (the process is ending)."""
+        self._tau = 0.0
+        self.applied = 0.0
+        self._t_cmd = None
 
     def reset(self, q: Sequence[float] | None = None) -> None:
         """Back to rest at q (default initial_positions), zero torque, simulation time kept."""

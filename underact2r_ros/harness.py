@@ -7,10 +7,12 @@
         assert result.accepted and result.outcome["outcome"] == "success"
         print(result.outcome["final_error"], len(result.plan.poses), h.last_state())
 
-Each harness has its own rclpy Context on a private ROS_DOMAIN_ID, with
-discovery kept on localhost, and spins one executor in a background thread
-(plant_node.make_executor says why one thread). ``result.outcome`` has the
-same fields as the offline ``simulate --json`` document.
+Each harness has its own rclpy Context on a ROS_DOMAIN_ID (the exported one, or
+a private one derived from the process id), with discovery kept on localhost,
+and spins one executor in a background thread (ros_runtime.make_executor says
+why one thread). ``namespace`` puts the arm under a namespace, so several
+harnesses can share one graph. ``result.outcome`` has the same fields as the
+offline ``simulate --json`` document.
 """
 
 from __future__ import annotations
@@ -35,7 +37,8 @@ from std_srvs.srv import Trigger
 
 from . import ros_convert as rc
 from .controller_node import ControllerNode
-from .plant_node import PlantNode, make_executor
+from .plant_node import PlantNode
+from .ros_runtime import make_executor
 
 
 @dataclass
@@ -61,8 +64,10 @@ class Harness:
         params_file: ROS params YAML (default: built-in defaults = the paper's values).
         plant, controller: parameter overrides, name -> value (they win over the file).
         step_mode: "lockstep" (deterministic, as fast as possible) or "realtime".
-        domain_id: ROS_DOMAIN_ID to use (default: derived from the process id).
+        domain_id: ROS_DOMAIN_ID to use (default: the exported ROS_DOMAIN_ID, else one derived
+            from the process id). The environment is restored on exit.
         record: keep every joint state seen, as (t, q1, q2, dq1, dq2, effort1).
+        namespace: e.g. "/arm1": both nodes and every name of theirs go under it.
     """
 
     def __init__(
@@ -73,12 +78,17 @@ class Harness:
         step_mode: str = "lockstep",
         domain_id: int | None = None,
         record: bool = True,
+        namespace: str = "",
     ) -> None:
         self.params_file = params_file
         self.plant_overrides = dict(plant or {})
         self.plant_overrides.setdefault("step_mode", step_mode)
         self.controller_overrides = dict(controller or {})
-        self.domain_id = default_domain_id() if domain_id is None else domain_id
+        if domain_id is None:
+            env = os.environ.get("ROS_DOMAIN_ID", "")
+            domain_id = int(env) if env.isdigit() else default_domain_id()
+        self.domain_id = domain_id
+        self.namespace = namespace.rstrip("/")
         self.record = record
         self.states: list[tuple[float, float, float, float, float, float]] = []
         self._lock = threading.Lock()
@@ -88,28 +98,36 @@ class Harness:
         self.context: Context | None = None
 
     # ------------------------------------------------------------ lifecycle
+    def name(self, relative: str) -> str:
+        """The absolute name of one of the arm's topics or services ("joint_states" → "/arm1/joint_states")."""
+        return f"{self.namespace}/{relative}"
+
     def __enter__(self) -> Harness:
+        self._saved_env = {k: os.environ.get(k) for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")}
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         os.environ["ROS_DOMAIN_ID"] = str(self.domain_id)
         self.context = Context()
         args = ["--ros-args", "--params-file", self.params_file] if self.params_file else None
         rclpy.init(args=args, context=self.context, domain_id=self.domain_id)
+        ns = self.namespace or None
         try:
-            self.plant = PlantNode(context=self.context, parameter_overrides=_overrides(self.plant_overrides))
+            self.plant = PlantNode(context=self.context, namespace=ns,
+                                   parameter_overrides=_overrides(self.plant_overrides))
             self.controller = ControllerNode(
-                context=self.context, parameter_overrides=_overrides(self.controller_overrides))
-            self.client = Node("underact2r_harness", context=self.context)
+                context=self.context, namespace=ns, parameter_overrides=_overrides(self.controller_overrides))
+            self.client = Node("underact2r_harness", context=self.context, namespace=ns)
         except BaseException:
             rclpy.try_shutdown(context=self.context)
+            self._restore_env()
             raise
-        c = self.client
-        c.create_subscription(JointState, "/joint_states", self._on_state, 50)
-        c.create_subscription(DiagnosticStatus, "/underact2r_controller/status", self._on_status, 50)
-        c.create_subscription(DiagnosticStatus, "/underact2r_plant/status", self._on_plant_status, 10)
-        self._cli_point = c.create_client(GetPlan, "/move_to_point")
-        self._cli_joints = c.create_client(GetPlan, "/move_to_joints")
-        self._cli_cancel = c.create_client(Trigger, "/underact2r_controller/cancel")
-        self._cli_reset = c.create_client(Trigger, "/underact2r_plant/reset")
+        c, n = self.client, self.name
+        c.create_subscription(JointState, n("joint_states"), self._on_state, 50)
+        c.create_subscription(DiagnosticStatus, n("underact2r_controller/status"), self._on_status, 50)
+        c.create_subscription(DiagnosticStatus, n("underact2r_plant/status"), self._on_plant_status, 10)
+        self._cli_point = c.create_client(GetPlan, n("move_to_point"))
+        self._cli_joints = c.create_client(GetPlan, n("move_to_joints"))
+        self._cli_cancel = c.create_client(Trigger, n("underact2r_controller/cancel"))
+        self._cli_reset = c.create_client(Trigger, n("underact2r_plant/reset"))
         self.executor = make_executor(self.context)
         for n in (self.plant, self.controller, self.client):
             self.executor.add_node(n)
@@ -135,6 +153,14 @@ class Harness:
             n.destroy_node()
         rclpy.try_shutdown(context=self.context)
         self.context = None
+        self._restore_env()
+
+    def _restore_env(self) -> None:
+        for k, v in self._saved_env.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
     # ------------------------------------------------------------ callbacks
     def _on_state(self, msg: JointState) -> None:
@@ -221,7 +247,7 @@ class Harness:
             mid = int(before.get("move_id", "0")) + 1
             self.wait_for(
                 lambda: int(self._status.get("move_id", "0")) >= mid and "outcome_json" in self._status
-                and self._status.get("stage") in ("DONE", "FAULT"),
+                and self._status.get("stage") in ("DONE", "FAULT", "CANCELLED"),
                 timeout, "the move to end")
             result.outcome = json.loads(self.status()["outcome_json"])
         return result
@@ -229,8 +255,20 @@ class Harness:
     def cancel(self) -> Trigger.Response:
         return self._call(self._cli_cancel, Trigger.Request())
 
-    def reset(self) -> Trigger.Response:
-        return self._call(self._cli_reset, Trigger.Request())
+    def reset(self, timeout: float = 10.0) -> Trigger.Response:
+        """Reset the plant; returns once a joint state showing the reset (at rest at the initial
+        positions, stamped after the request) has arrived."""
+        q0 = tuple(self.plant.cfg.initial_positions)
+        with self._lock:
+            n0 = len(self.states)
+        resp = self._call(self._cli_reset, Trigger.Request())
+        if resp.success:
+            def arrived():
+                rows = self.states[n0:]
+                return any(r[1:5] == (*q0, 0.0, 0.0) for r in rows)
+
+            self.wait_for(arrived, timeout, "the reset state")
+        return resp
 
 
 def _overrides(values: dict[str, Any]) -> list[Parameter]:

@@ -26,7 +26,8 @@ class Outcome:
     ``max_coupling_ratio`` is the largest |m12 q̈1 + c3 sin(q2) q̇1²| / F2 while
     link 2 was meant to be still (Stages 1b and 2), computed from the
     controller's model, the measured state and the torque it applied.
-    ``outcome`` is "success", "fault", or "running" while the move goes on.
+    ``outcome`` is "success", "fault", "cancelled" (a controlled stop on request), or
+    "running" while the move goes on.
     """
 
     law: str

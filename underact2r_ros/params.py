@@ -50,6 +50,7 @@ class ParamSpec:
     choices: tuple[str, ...] = ()
     length: int | None = None
     read_only: bool = False
+    unique: bool = False
 
     def range_text(self) -> str:
         if self.choices:
@@ -90,6 +91,8 @@ class ParamSpec:
                     raise ConfigError(n, f"elements must be finite floats (write 1.0, not 1), got {v!r}")
                 if t == "string_array" and (not isinstance(v, str) or not v):
                     raise ConfigError(n, f"elements must be non-empty strings, got {v!r}")
+            if self.unique and len(set(value)) != len(value):
+                raise ConfigError(n, f"elements must be unique, got {list(value)!r}")
             value = list(value)
         else:  # pragma: no cover - a bug in the tables below
             raise AssertionError(t)
@@ -136,7 +139,8 @@ def _arm_specs(role: str) -> list[ParamSpec]:
 
 def _joint_names() -> ParamSpec:
     return ParamSpec("joint_names", "string_array", ["joint1", "joint2"],
-                     "names of the active and the passive joint in JointState", length=2, read_only=True)
+                     "names of the active and the passive joint in JointState", length=2, read_only=True,
+                     unique=True)
 
 
 PLANT_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("true plant") + [
@@ -205,6 +209,12 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
               lo=0.0, lo_open=True),
     ParamSpec("state_timeout", "double", 0.5, "FAULT with zero torque when no joint state arrives for this long, s; "
               "0 disables", lo=0.0),
+    ParamSpec("effort_tolerance", "double", 0.01,
+              "FAULT when the joint-1 effort the arm reports stays this far from every recent command, N m; "
+              "0 disables (for drives that report no or a measured effort)", lo=0.0),
+    ParamSpec("jump_tolerance", "double", 0.05,
+              "FAULT when a joint moves this much more than its reported velocity explains between states, rad",
+              lo=0.0, lo_open=True),
     ParamSpec("expected_rate", "double", 250.0, "rate of incoming joint states, Hz, used by the move rollout",
               lo=1.0, hi=100000.0),
     ParamSpec("frame_id", "string", "base_link", "frame of goals and plans", read_only=True),
@@ -243,6 +253,8 @@ class ControllerConfig:
     joint_names: tuple[str, str] = ("joint1", "joint2")
     goal_tolerance: float = 0.01
     state_timeout: float = 0.5
+    effort_tolerance: float = 0.01
+    jump_tolerance: float = 0.05
     expected_rate: float = 250.0
     frame_id: str = "base_link"
 
@@ -313,16 +325,25 @@ def controller_config(values: dict[str, Any] | None = None) -> ControllerConfig:
         joint_names=tuple(v["joint_names"]),
         goal_tolerance=v["goal_tolerance"],
         state_timeout=v["state_timeout"],
+        effort_tolerance=v["effort_tolerance"],
+        jump_tolerance=v["jump_tolerance"],
         expected_rate=v["expected_rate"],
         frame_id=v["frame_id"],
     )
 
 
+def _node_of(key: str) -> str:
+    """The node a params-file section is for: its last name ('/arm1/underact2r_plant' → 'underact2r_plant');
+    '**' for wildcards ('/**', '/arm1/**')."""
+    return str(key).strip("/").split("/")[-1]
+
+
 def read_sections(path: str) -> dict[str, dict[str, Any]]:
     """The ros__parameters of each of our nodes in a ROS 2 params file.
 
-    Keys may be the node name, '/name' or the wildcard '/**' (applied to both,
-    node-specific keys win). Raises ConfigError naming the problem.
+    Keys may be the node name with any namespace ('underact2r_plant', '/arm1/underact2r_plant')
+    or a wildcard ('/**', '/arm1/**'), which applies to both nodes (node-specific keys win;
+    a wildcard key neither node knows is an error). Raises ConfigError naming the problem.
     """
     try:
         with open(path, encoding="utf-8") as f:
@@ -330,33 +351,127 @@ def read_sections(path: str) -> dict[str, dict[str, Any]]:
     except OSError as exc:
         raise ConfigError("params_file", f"cannot read {path!r}: {exc.strerror}") from exc
     except yaml.YAMLError as exc:
-        raise ConfigError("params_file", f"{path!r} is not valid YAML: {exc}") from exc
+        raise ConfigError("params_file", f"{path!r} is not valid YAML: {' '.join(str(exc).split())}") from exc
     if doc is None:
         doc = {}
     if not isinstance(doc, dict):
         raise ConfigError("params_file", f"{path!r} must map node names to ros__parameters")
     out: dict[str, dict[str, Any]] = {PLANT_NODE: {}, CONTROLLER_NODE: {}}
-    order = sorted(doc, key=lambda k: 0 if str(k).strip("/") == "**" else 1)
+    order = sorted(doc, key=lambda k: 0 if _node_of(k) == "**" else 1)
     for key in order:
-        name = str(key).strip("/")
+        name = _node_of(key)
         if name not in ("**", PLANT_NODE, CONTROLLER_NODE):
-            raise ConfigError(str(key), f"unknown section in {path!r}; expected {PLANT_NODE}, {CONTROLLER_NODE} or /**")
+            raise ConfigError(str(key), f"unknown section in {path!r}; expected {PLANT_NODE}, {CONTROLLER_NODE} "
+                                        f"or /** (optionally under a namespace)")
         body = doc[key]
         if not isinstance(body, dict) or not isinstance(body.get("ros__parameters"), dict):
             raise ConfigError(f"{key}.ros__parameters", "missing or not a mapping")
-        for node in (PLANT_NODE, CONTROLLER_NODE) if name == "**" else (name,):
-            vals = dict(body["ros__parameters"])
-            if name == "**":
-                known = {s.name for s in SPECS[node]}
-                vals = {k: v for k, v in vals.items() if k in known}
+        vals = dict(body["ros__parameters"])
+        if name == "**":
+            known = {s.name for node in SPECS for s in SPECS[node]}
+            for k in vals:
+                if k not in known:
+                    raise ConfigError(str(k), f"in section {key!r} of {path!r} is not a parameter of "
+                                              f"{PLANT_NODE} or {CONTROLLER_NODE} (known: {', '.join(sorted(known))})")
+            for node in SPECS:
+                node_known = {s.name for s in SPECS[node]}
+                out[node].update({k: v for k, v in vals.items() if k in node_known})
+        else:
+            out[name].update(vals)
+    return out
+
+
+def read_stack(paths: list[str]) -> dict[str, dict[str, Any]]:
+    """Several params files, later ones overriding earlier ones key by key (as ROS stacks
+    repeated --params-file)."""
+    out: dict[str, dict[str, Any]] = {PLANT_NODE: {}, CONTROLLER_NODE: {}}
+    for p in paths:
+        for node, vals in read_sections(p).items():
             out[node].update(vals)
     return out
 
 
-def load_params_file(path: str | None) -> tuple[PlantConfig, ControllerConfig]:
-    """Read and validate both sections of a params file (None → built-in defaults)."""
-    sections = read_sections(path) if path else {PLANT_NODE: {}, CONTROLLER_NODE: {}}
+def load_params_file(path: str | list[str] | None) -> tuple[PlantConfig, ControllerConfig]:
+    """Read and validate both sections of one params file or a stack of them (None → built-in defaults)."""
+    paths = [path] if isinstance(path, str) else list(path or [])
+    sections = read_stack(paths)
     return plant_config(sections[PLANT_NODE]), controller_config(sections[CONTROLLER_NODE])
+
+
+@dataclass(frozen=True)
+class RosArgs:
+    """What a node's command line asks for: --help, params files and -p overrides (name -> text)."""
+
+    help: bool
+    params_files: tuple[str, ...]
+    overrides: tuple[tuple[str, str], ...]
+
+
+# ROS arguments that take a value, besides the ones read here.
+_ROS_VALUE_FLAGS = ("-r", "--remap", "-e", "--enclave", "--log-level", "--log-config-file")
+
+
+def parse_ros_args(argv: list[str]) -> RosArgs:
+    """Read the arguments a node gets (``--ros-args ... [--]`` sections and plain ones).
+
+    Raises ConfigError for a flag missing its value or a malformed -p.
+    """
+    help_ = False
+    files: list[str] = []
+    overrides: list[tuple[str, str]] = []
+    ros = False
+    it = iter(argv)
+    for a in it:
+        if a == "--ros-args":
+            ros = True
+        elif a == "--" and ros:
+            ros = False
+        elif not ros:
+            help_ = help_ or a in ("-h", "--help")
+        elif a == "--params-file":
+            f = next(it, None)
+            if f is None:
+                raise ConfigError("--params-file", "needs a file path")
+            files.append(f)
+        elif a in ("-p", "--param"):
+            kv = next(it, None)
+            if kv is None or ":=" not in kv:
+                raise ConfigError(a, f"needs name:=value, got {kv!r}")
+            name, value = kv.split(":=", 1)
+            overrides.append((name, value))
+        elif a in _ROS_VALUE_FLAGS:
+            next(it, None)
+    return RosArgs(help_, tuple(files), tuple(overrides))
+
+
+def check_ros_args(argv: list[str], nodes: tuple[str, ...]) -> tuple[RosArgs, list[str]]:
+    """Validate a node process's arguments before ROS starts: every params file (stacked, both
+    sections, unknown keys and sections are errors) and every -p name (it must belong to one of
+    ``nodes``). Returns the parsed arguments and warnings. Raises ConfigError naming the problem.
+    """
+    args = parse_ros_args(argv)
+    warnings = []
+    sections = read_stack(list(args.params_files))
+    for f in args.params_files:
+        if not any(read_sections(f).values()):
+            warnings.append(f"params file {f!r} sets no parameter of {' or '.join(nodes)}: running on defaults")
+    for name, _ in args.overrides:
+        # "-p node:name:=value" is for that node only (rcl's syntax); "-p name:=value" for every node.
+        target, _, pname = name.rpartition(":")
+        targets = [n for n in nodes if not target or _node_of(target) == n]
+        if target and not targets:
+            continue  # another node's parameter
+        known = {s.name for n in targets for s in SPECS[n]}
+        if pname not in known and pname not in ROS_OWN_PARAMS:
+            raise ConfigError(pname, f"(-p) is not a parameter of {' or '.join(targets)} "
+                                     f"(known: {', '.join(sorted(known))})")
+    plant_config(sections[PLANT_NODE])
+    controller_config(sections[CONTROLLER_NODE])
+    return args, warnings
+
+
+# Parameters every rclpy node may be given, that are not ours to check.
+ROS_OWN_PARAMS = frozenset({"use_sim_time", "start_type_description_service"})
 
 
 def dump_defaults() -> str:

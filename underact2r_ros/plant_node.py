@@ -1,7 +1,9 @@
 """plant_sim: the exact stick–slip arm as a ROS 2 node (node name ``underact2r_plant``).
 
-Publishes /joint_states, ~/end_effector, ~/status (and /clock if asked); takes
-/effort_controller/commands (std_msgs/Float64MultiArray, [τ joint 1]); ~/reset.
+Publishes joint_states, robot_description (latched), ~/end_effector, ~/markers,
+~/status and /diagnostics (and /clock in lockstep); takes
+effort_controller/commands (std_msgs/Float64MultiArray, [τ joint 1]); ~/reset.
+Names are relative: ``-r __ns:=/arm1`` moves them all.
 """
 
 from __future__ import annotations
@@ -9,22 +11,24 @@ from __future__ import annotations
 import sys
 import time
 
-import rclpy
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
 
 from . import ros_convert as rc
 from .driver import PlantDriver
-from .model import ConfigError
-from .params import PLANT_NODE, PLANT_SPECS, plant_config
+from .params import CONTROLLER_SPECS, PLANT_NODE, PLANT_SPECS, plant_config
+from .ros_runtime import run_nodes
+from .urdf import arm_urdf
 
-# In lockstep, re-publish the state after this long (wall s) without a command, so that a
-# controller that joins late (or missed the first state) gets the loop going.
+# In lockstep, re-send the latest state after this long (wall s) without its answer, so that a
+# controller that joins late (or missed it) gets the loop going. A re-send keeps its stamp.
 LOCKSTEP_KICK_S = 0.25
 # In realtime, never integrate more than this many publish periods in one timer tick.
 MAX_CATCH_UP = 10
@@ -33,46 +37,68 @@ MAX_CATCH_UP = 10
 class PlantNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__(PLANT_NODE, **kwargs)
-        self._values = rc.declare_specs(self, PLANT_SPECS)
+        self._values = rc.declare_specs(self, PLANT_SPECS, also_known=[s.name for s in CONTROLLER_SPECS])
         self.cfg = plant_config(self._values)
-        self.driver = PlantDriver(self.cfg)
+        lockstep = self.cfg.step_mode == "lockstep"
+        # Simulation-time stamps need /clock to mean anything to RViz or rosbag; realtime states
+        # are stamped on the ROS clock instead (its value at start + simulation time).
+        self.sim_stamps = lockstep or self.cfg.publish_clock
+        offset = 0 if self.sim_stamps else self.get_clock().now().nanoseconds
+        self.driver = PlantDriver(self.cfg, stamp_offset_ns=offset)
         self.add_on_set_parameters_callback(self._on_set)
         self.add_post_set_parameters_callback(self._after_set)
 
-        self._js_pub = self.create_publisher(JointState, "/joint_states", 10)
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self._js_pub = self.create_publisher(JointState, "joint_states", 10)
         self._ee_pub = self.create_publisher(PointStamped, "~/end_effector", 10)
+        self._marker_pub = self.create_publisher(MarkerArray, "~/markers", 10)
         self._status_pub = self.create_publisher(DiagnosticStatus, "~/status", 10)
-        self._clock_pub = self.create_publisher(Clock, "/clock", 10) if self.cfg.publish_clock else None
-        self.create_subscription(Float64MultiArray, "/effort_controller/commands", self._on_command, 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._clock_pub = self.create_publisher(Clock, "/clock", 10) if self.sim_stamps else None
+        self._urdf_pub = self.create_publisher(String, "robot_description", latched)
+        self._urdf_pub.publish(String(data=arm_urdf(self.cfg.arm, self.cfg.joint_names, self.cfg.frame_id)))
+        self.create_subscription(Float64MultiArray, "effort_controller/commands", self._on_command, 10)
         self.create_service(Trigger, "~/reset", self._on_reset)
 
-        self._last_cmd_wall = None
+        self._last_answer_wall = time.monotonic()
         self._wall0 = time.monotonic()
         self._steps = 0
         self.overruns = 0
         self.published = 0
         self.worst_gap = 0.0
         self._last_pub_wall = None
-        if self.cfg.step_mode == "lockstep":
+        self._last_status = None
+        self._stopped = False
+        if lockstep:
             self.create_timer(0.05, self._kick)
         else:
             self.create_timer(1.0 / self.cfg.publish_rate, self._tick)
-        self.create_timer(0.5, self._publish_status)
+        self.create_timer(0.5, lambda: self._publish_status(force=True))
+        self.create_timer(0.1, self._publish_markers)
         self._publish_state()
+
+    def startup_line(self, params_files) -> str:
+        stamps = "simulation time, /clock published" if self.sim_stamps else "ROS clock (no /clock)"
+        return (f"plant_sim: step_mode {self.cfg.step_mode}, physics {self.cfg.physics_rate:g} Hz, "
+                f"states {self.cfg.publish_rate:g} Hz stamped on {stamps}; params files: "
+                f"{', '.join(params_files) or 'none (built-in defaults)'}")
 
     # ------------------------------------------------------------ loop
     def _on_command(self, msg: Float64MultiArray) -> None:
-        reason = self.driver.command(list(msg.data))
+        if self._stopped:
+            return
+        reason, advance = self.driver.on_command(list(msg.data), rc.command_answers(msg))
         if reason:
             self.get_logger().warning(f"refused command: {reason}; zero torque", throttle_duration_sec=1.0)
             self._publish_status()
-        self._last_cmd_wall = time.monotonic()
-        if self.cfg.step_mode == "lockstep":
+        if advance:
+            self._last_answer_wall = time.monotonic()
             self.driver.advance(self.cfg.physics_per_publish)
             self._publish_state()
 
     def _kick(self) -> None:
-        if self._last_cmd_wall is None or time.monotonic() - self._last_cmd_wall > LOCKSTEP_KICK_S:
+        if time.monotonic() - self._last_answer_wall > LOCKSTEP_KICK_S:
+            self._last_answer_wall = time.monotonic()
             self._publish_state()
 
     def _tick(self) -> None:
@@ -90,18 +116,26 @@ class PlantNode(Node):
 
     def _publish_state(self) -> None:
         d, cfg = self.driver, self.cfg
-        t, x = d.t, d.plant.x
-        self._js_pub.publish(rc.joint_state(t, x, d.applied, cfg.joint_names, cfg.frame_id))
-        self._ee_pub.publish(rc.end_effector_point(t, cfg.arm, x, cfg.frame_id))
+        x = d.plant.x
+        ns = d.published()
+        self._js_pub.publish(rc.joint_state(ns, x, d.applied, cfg.joint_names, cfg.frame_id))
+        self._ee_pub.publish(rc.end_effector_point(ns, cfg.arm, x, cfg.frame_id))
         if self._clock_pub is not None:
-            self._clock_pub.publish(Clock(clock=rc.to_stamp(t)))
+            self._clock_pub.publish(Clock(clock=rc.stamp_from_ns(ns)))
         now = time.monotonic()
         if self._last_pub_wall is not None:
             self.worst_gap = max(self.worst_gap, now - self._last_pub_wall)
         self._last_pub_wall = now
         self.published += 1
+        self._publish_status()
 
-    def _publish_status(self) -> None:
+    def _publish_markers(self) -> None:
+        d = self.driver
+        self._marker_pub.publish(rc.arm_markers(d.stamp_ns(), self.cfg.arm, d.plant.x, d.plant.stuck[1],
+                                                self.cfg.frame_id))
+
+    def _publish_status(self, force: bool = False) -> None:
+        """~/status and /diagnostics: on a timer, and at once when level or message change."""
         d = self.driver
         c = d.counters
         wd = d.watchdog_active()
@@ -109,27 +143,51 @@ class PlantNode(Node):
         msg = "zero torque: no command within command_timeout" if wd else "running"
         if c.last_rejection:
             msg += f"; last refused command: {c.last_rejection}"
+        if not force and (level, msg) == self._last_status:
+            return
+        self._last_status = (level, msg)
         values = {
             "sim_time": repr(d.t),
             "step_mode": self.cfg.step_mode,
             "applied_torque": repr(d.applied),
             "rejected_commands": str(c.rejected),
             "clamped_commands": str(c.clamped),
+            "stale_commands": str(c.stale),
             "watchdog_trips": str(c.watchdog_trips),
             "watchdog_active": str(wd).lower(),
             "overruns": str(self.overruns),
             "published": str(self.published),
             "worst_gap_s": repr(self.worst_gap),
         }
-        self._status_pub.publish(rc.diagnostic(PLANT_NODE, level, msg, values))
+        status = rc.diagnostic(self.get_fully_qualified_name(), level, msg, values)
+        self._status_pub.publish(status)
+        self._diag_pub.publish(rc.diagnostic_array(d.stamp_ns(), [status]))
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        # No state is published here: the next one (the answer to the latest, or the next tick)
+        # shows the reset, so that lockstep stays one state per command.
         self.driver.reset()
         q = self.cfg.initial_positions
         response.success = True
         response.message = f"arm at rest at initial_positions ({q[0]:.6g}, {q[1]:.6g}) rad"
-        self._publish_state()
+        self.get_logger().info(f"reset: {response.message}")
         return response
+
+    # ------------------------------------------------------------ exit
+    def safe_stop(self) -> None:
+        """Zero torque and a last state that shows it."""
+        if self._stopped:
+            return
+        self._stopped = True
+        self.driver.stop()
+        self._publish_state()
+
+    def destroy_node(self) -> None:
+        try:
+            self.safe_stop()
+        except Exception:  # the context may already be gone; nothing left to tell
+            pass
+        super().destroy_node()
 
     # ------------------------------------------------------------ parameters
     def _on_set(self, params):
@@ -141,52 +199,8 @@ class PlantNode(Node):
         self.driver.reconfigure(self.cfg)
 
 
-def make_executor(context=None):
-    """The executor every process of ours spins.
-
-    SingleThreadedExecutor on purpose: rclpy's MultiThreadedExecutor in the
-    Jazzy wheels re-yields tasks still queued in its thread pool and spins
-    without waiting, starving the workers (ros2/rclpy#1452, fixed by #1547).
-    Measured here with plant and controller in one process, lockstep: 2271
-    round trips/s single-threaded, 1.6 to 6 with MultiThreadedExecutor. No
-    callback of ours waits on another, and a goal's rollout takes tens of ms,
-    so one thread suffices; the controller's callback groups still keep the
-    loop apart from the services for users who spin a MultiThreadedExecutor.
-    """
-    from rclpy.executors import SingleThreadedExecutor
-
-    return SingleThreadedExecutor(context=context)
-
-
-def run_nodes(factories, args=None) -> int:
-    """Init ROS, build nodes (a bad parameter stops with one line), spin, shut down."""
-    rc.ros_environment()
-    rclpy.init(args=args)
-    nodes = []
-    try:
-        try:
-            nodes = [f() for f in factories]
-        except ConfigError as exc:
-            print(f"error: invalid parameter {exc}", file=sys.stderr)
-            return 2
-        from rclpy.executors import ExternalShutdownException
-
-        executor = make_executor()
-        for n in nodes:
-            executor.add_node(n)
-        try:
-            executor.spin()
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        return 0
-    finally:
-        for n in nodes:
-            n.destroy_node()
-        rclpy.try_shutdown()
-
-
 def main(args=None) -> None:
-    sys.exit(run_nodes([PlantNode], args))
+    sys.exit(run_nodes([PlantNode], (PLANT_NODE,), "the simulated arm (plant_sim)", args))
 
 
 if __name__ == "__main__":

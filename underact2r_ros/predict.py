@@ -97,7 +97,7 @@ def rollout(
         if not controller.busy:
             break
         if t - t0 > t_max:
-            controller.cancel(t, f"move did not end within {t_max:.1f} s")
+            controller.abort(t, f"move did not end within {t_max:.1f} s")
             break
         applied = actuate(t, tau) if actuate else tau
         if delay == 0.0:

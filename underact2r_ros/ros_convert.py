@@ -14,15 +14,17 @@ from collections.abc import Iterable, Sequence
 from typing import Any
 
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PointStamped, PoseStamped
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, PointStamped, PoseStamped
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import ColorRGBA, Float64MultiArray, MultiArrayDimension
+from visualization_msgs.msg import Marker, MarkerArray
 
 from .model import ArmParams, ConfigError, forward_kinematics
-from .params import ParamSpec
+from .monitors import LockstepGate
+from .params import ROS_OWN_PARAMS, ParamSpec
 from .predict import Trajectory
 
 _BIG = sys.float_info.max
@@ -45,15 +47,24 @@ def to_stamp(t: float) -> Time:
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
-def from_stamp(stamp: Time) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
+def from_stamp(stamp: Time, epoch_sec: int = 0) -> float:
+    """Seconds since epoch_sec (a whole second, so that nearby stamps keep full float precision)."""
+    return (stamp.sec - epoch_sec) + stamp.nanosec * 1e-9
+
+
+def stamp_ns(stamp: Time) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def stamp_from_ns(ns: int) -> Time:
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 # ---------------------------------------------------------------- states and commands
-def joint_state(t: float, x: Sequence[float], tau: float, names: Sequence[str], frame_id: str) -> JointState:
-    """JointState for the arm: positions not wrapped, effort = [applied τ, 0.0]."""
+def joint_state(ns: int, x: Sequence[float], tau: float, names: Sequence[str], frame_id: str) -> JointState:
+    """JointState for the arm stamped ns: positions not wrapped, effort = [applied τ, 0.0]."""
     msg = JointState()
-    msg.header.stamp = to_stamp(t)
+    msg.header.stamp = stamp_from_ns(ns)
     msg.header.frame_id = frame_id
     msg.name = list(names)
     msg.position = [float(x[0]), float(x[1])]
@@ -62,17 +73,23 @@ def joint_state(t: float, x: Sequence[float], tau: float, names: Sequence[str], 
     return msg
 
 
-def state_from_joint_state(msg: JointState, names: Sequence[str]) -> tuple[float, tuple[float, float, float, float]]:
-    """(t, [q1, q2, dq1, dq2]) from a JointState, looking joints up by name.
+class MissingJoints(ValueError):
+    """A JointState that does not carry our joints (another device's states on the topic)."""
 
-    Raises ValueError saying what is wrong (missing joint, short arrays, not finite).
+
+def state_from_joint_state(msg: JointState, names: Sequence[str], epoch_sec: int = 0
+                           ) -> tuple[float, tuple[float, float, float, float], float | None]:
+    """(t s since epoch_sec, [q1, q2, dq1, dq2], joint-1 effort or None) from a JointState, by joint name.
+
+    Raises MissingJoints when our joints are not in it, ValueError saying what else is wrong
+    (short arrays, not finite).
     """
     idx = []
     for n in names:
         try:
             idx.append(list(msg.name).index(n))
         except ValueError:
-            raise ValueError(f"joint state has no joint {n!r} (names: {list(msg.name)})") from None
+            raise MissingJoints(f"joint state has no joint {n!r} (names: {list(msg.name)})") from None
     pos, vel = msg.position, msg.velocity
     if max(idx) >= len(pos) or max(idx) >= len(vel):
         raise ValueError(f"joint state needs position and velocity for {list(names)}: "
@@ -80,17 +97,44 @@ def state_from_joint_state(msg: JointState, names: Sequence[str]) -> tuple[float
     x = (pos[idx[0]], pos[idx[1]], vel[idx[0]], vel[idx[1]])
     if not all(math.isfinite(v) for v in x):
         raise ValueError(f"joint state is not finite: {x}")
-    return from_stamp(msg.header.stamp), x
+    effort = float(msg.effort[idx[0]]) if idx[0] < len(msg.effort) else None
+    return from_stamp(msg.header.stamp, epoch_sec), x, effort
 
 
-def effort_command(tau: float) -> Float64MultiArray:
-    """The JointGroupEffortController command: one element, τ for joint 1 (N·m)."""
-    return Float64MultiArray(data=[float(tau)])
+_ANSWERS = "answers "
 
 
-def end_effector_point(t: float, arm: ArmParams, x: Sequence[float], frame_id: str) -> PointStamped:
+def effort_command(tau: float, answers: int | None = None) -> Float64MultiArray:
+    """The JointGroupEffortController command: one element, τ for joint 1 (N·m).
+
+    Its one layout dimension is labelled with the stamp (ns) of the joint state it answers,
+    ``"answers <ns>"``, or ``"unsolicited"`` (None: a zero on a fault or at exit), so that a
+    lockstep plant advances once per state. ros2_control reads only ``data``.
+    """
+    label = LockstepGate.UNSOLICITED if answers is None else f"{_ANSWERS}{int(answers)}"
+    msg = Float64MultiArray(data=[float(tau)])
+    msg.layout.dim = [MultiArrayDimension(label=label, size=1, stride=1)]
+    return msg
+
+
+def command_answers(msg: Float64MultiArray) -> int | str | None:
+    """What a command answers: a state stamp (ns), ``LockstepGate.UNSOLICITED``, or None (unlabelled)."""
+    if len(msg.layout.dim) != 1:
+        return None
+    label = msg.layout.dim[0].label
+    if label == LockstepGate.UNSOLICITED:
+        return label
+    if label.startswith(_ANSWERS):
+        try:
+            return int(label[len(_ANSWERS):])
+        except ValueError:
+            return None
+    return None
+
+
+def end_effector_point(ns: int, arm: ArmParams, x: Sequence[float], frame_id: str) -> PointStamped:
     msg = PointStamped()
-    msg.header.stamp = to_stamp(t)
+    msg.header.stamp = stamp_from_ns(ns)
     msg.header.frame_id = frame_id
     msg.point.x, msg.point.y = forward_kinematics(arm, x[0], x[1])
     return msg
@@ -130,6 +174,41 @@ def diagnostic(name: str, level: int, message: str, values: dict[str, str], hard
     )
 
 
+def diagnostic_array(ns: int, statuses: Sequence[DiagnosticStatus]) -> DiagnosticArray:
+    """/diagnostics: what rqt_robot_monitor and diagnostic_aggregator read."""
+    msg = DiagnosticArray(status=list(statuses))
+    msg.header.stamp = stamp_from_ns(ns)
+    return msg
+
+
+def arm_markers(ns: int, arm: ArmParams, x: Sequence[float], stuck2: bool, frame_id: str) -> MarkerArray:
+    """The arm for RViz: the two links as a line strip, joint 1 grey, joint 2 green while stuck
+    and red while sliding, and the end effector."""
+    ex, ey = arm.l1 * math.cos(x[0]), arm.l1 * math.sin(x[0])
+    tx, ty = forward_kinematics(arm, x[0], x[1])
+    stamp = stamp_from_ns(ns)
+
+    def marker(mid: int, kind: int, scale: float, rgba: tuple[float, float, float, float], pts) -> Marker:
+        m = Marker(ns="underact2r_arm", id=mid, type=kind, action=Marker.ADD)
+        m.header.stamp, m.header.frame_id = stamp, frame_id
+        m.pose.orientation.w = 1.0
+        m.scale.x = m.scale.y = m.scale.z = scale
+        m.color = ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
+        if kind == Marker.LINE_STRIP:
+            m.points = [Point(x=float(px), y=float(py)) for px, py in pts]
+        else:
+            m.pose.position.x, m.pose.position.y = float(pts[0][0]), float(pts[0][1])
+        return m
+
+    joint2 = (0.1, 0.8, 0.2, 1.0) if stuck2 else (0.9, 0.1, 0.1, 1.0)
+    return MarkerArray(markers=[
+        marker(0, Marker.LINE_STRIP, 0.02, (0.2, 0.4, 0.8, 1.0), [(0.0, 0.0), (ex, ey), (tx, ty)]),
+        marker(1, Marker.SPHERE, 0.05, (0.5, 0.5, 0.5, 1.0), [(0.0, 0.0)]),
+        marker(2, Marker.SPHERE, 0.045, joint2, [(ex, ey)]),
+        marker(3, Marker.SPHERE, 0.03, (0.9, 0.6, 0.1, 1.0), [(tx, ty)]),
+    ])
+
+
 def diagnostic_values(msg: DiagnosticStatus) -> dict[str, str]:
     return {kv.key: kv.value for kv in msg.values}
 
@@ -158,8 +237,10 @@ def plain(value: Any) -> Any:
     return value
 
 
-def declare_specs(node, specs: Iterable[ParamSpec]) -> dict[str, Any]:
-    """Declare every spec on node; return name -> value. Raises ConfigError naming the parameter."""
+def declare_specs(node, specs: Iterable[ParamSpec], also_known: Iterable[str] = ()) -> dict[str, Any]:
+    """Declare every spec on node; return name -> value. Raises ConfigError naming the parameter,
+    also for an override (params file or -p) of a name that is neither a spec nor in also_known
+    (the parameters of the other nodes that share the process's arguments)."""
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
     values = {}
@@ -171,6 +252,10 @@ def declare_specs(node, specs: Iterable[ParamSpec]) -> dict[str, Any]:
         except InvalidParameterValueException:
             raise ConfigError(spec.name, f"must be in {spec.range_text()}") from None
         values[spec.name] = plain(p.value)
+    known = {s.name for s in specs} | set(ROS_OWN_PARAMS) | set(also_known)
+    unknown = sorted(k for k in node._parameter_overrides if k not in known and not k.startswith("qos_overrides."))
+    if unknown:
+        raise ConfigError(unknown[0], f"is not a parameter of {node.get_name()} (known: {', '.join(sorted(known))})")
     return values
 
 

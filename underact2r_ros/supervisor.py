@@ -1,7 +1,13 @@
-"""The controller as a node runs it: goals, refusals, cancel, state watchdog, status.
+"""The controller as a node runs it: goal lifecycle, vetting, cancel, watchdogs, status.
 
 ROS-free, so the node stays a translator. ``t`` is the time stamped on the
 joint states (s); watchdog times come from an injected monotonic clock (s).
+
+A goal goes VETTING → ACCEPTED → RUNNING → DONE | FAULT | CANCELLED, or ends
+DROPPED (accepted but could not start) or REFUSED. Vetting (the rollout of the
+goal) is a pure function, :func:`vet`, that the node runs off the control loop
+(in a worker process) between :meth:`MoveSupervisor.begin` and
+:meth:`MoveSupervisor.complete`, so states keep being answered at rate.
 """
 
 from __future__ import annotations
@@ -12,10 +18,64 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from enum import Enum
 
-from .controller import Stage, TwoStageController
+from .controller import ENDED, ControllerSettings, Stage, TwoStageController
+from .model import ArmParams
+from .monitors import EffortMonitor, SourceMonitor, state_jump
 from .params import ControllerConfig
 from .predict import GoalRefused, Prediction, check_joint_goal, choose_joint_goal
+
+# A goal angle beyond this (rad) is a unit mistake or garbage, not a place to go.
+MAX_GOAL_ANGLE = 100.0
+# A goal point beyond this (m) likewise.
+MAX_GOAL_DISTANCE = 1000.0
+
+
+class Phase(str, Enum):
+    IDLE = "IDLE"
+    VETTING = "VETTING"
+    ACCEPTED = "ACCEPTED"
+    RUNNING = "RUNNING"
+    DONE = "DONE"
+    FAULT = "FAULT"
+    CANCELLED = "CANCELLED"
+    DROPPED = "DROPPED"
+
+
+BUSY = (Phase.VETTING, Phase.ACCEPTED, Phase.RUNNING)
+_END = {Stage.DONE: Phase.DONE, Stage.FAULT: Phase.FAULT, Stage.CANCELLED: Phase.CANCELLED}
+
+
+@dataclass(frozen=True)
+class VetJob:
+    """Everything vetting needs (picklable, so it can run in another process).
+
+    kind "joints": target = (q1d, q2d) rad; kind "point": target = (x, y) m with
+    ee_tolerance (m). start = [q1, q2, dq1, dq2] (rad, rad/s) at stamp t_request (s).
+    """
+
+    ticket: int
+    kind: str
+    target: tuple[float, float]
+    ee_tolerance: float | None
+    start: tuple[float, float, float, float]
+    t_request: float
+    arm: ArmParams
+    settings: ControllerSettings
+    rate_hz: float
+
+
+def vet(job: VetJob) -> tuple[tuple[float, float], Prediction]:
+    """Predict the goal against the controller's model: (joint goal, prediction), or raise GoalRefused."""
+    start, v = job.start[:2], job.start[2:]
+    if job.kind == "joints":
+        return job.target, check_joint_goal(job.target, start, job.arm, job.settings, job.rate_hz, v)
+    goal, pred = choose_joint_goal(job.target, start, job.arm, job.settings, job.rate_hz, v)
+    err = pred.outcome.final_error[2]
+    if err > job.ee_tolerance:
+        raise GoalRefused(f"predicted end-effector error {err:.3g} m exceeds tolerance {job.ee_tolerance:.3g} m")
+    return goal, pred
 
 
 @dataclass
@@ -28,126 +88,236 @@ class Accepted:
     move_id: int
 
 
-class MoveSupervisor:
-    """Runs the two-stage controller on incoming states and vets goals before they start.
+Log = Callable[[str, str], None]  # (level "info" | "warning" | "error", text)
 
-    Thread-safe: states, goal requests and the watchdog may come from
-    different threads. The prediction of a goal runs outside the lock.
+
+class MoveSupervisor:
+    """Runs the two-stage controller on incoming states; goals are vetted off the loop.
+
+    Thread-safe: states, goal requests, vetting results and the watchdog may
+    come from different threads.
     """
 
-    def __init__(self, cfg: ControllerConfig, clock: Callable[[], float] = time.monotonic) -> None:
-        self.cfg = cfg
-        self.ctrl = TwoStageController(cfg.arm, cfg.settings)
+    def __init__(self, cfg: ControllerConfig, clock: Callable[[], float] = time.monotonic,
+                 log: Log | None = None) -> None:
         self._clock = clock
+        self._log = log or (lambda level, text: None)
         self._lock = threading.Lock()
         self._state: tuple[float, tuple[float, float, float, float]] | None = None
         self._rx_time: float | None = None
-        self._pending: tuple[tuple[float, float], float | None] | None = None
-        self._predicting = False
+        self._last_tau = 0.0
         self._move_samples = (0.0, 0)
+        self._ticket = 0
+        self._vetting: VetJob | None = None
+        self._cancel_vetting = False
+        self._pending: tuple[tuple[float, float], float | None] | None = None
+        self._t_end: float | None = None
+        self.phase = Phase.IDLE
         self.move_id = 0
         self.last_refusal = ""
         self.refusals = 0
-        self.fault_reason = ""
+        self.dropped = 0
+        self.end_reason = ""
         self.accepted: Accepted | None = None
         self.bad_states = 0
+        self.sources_reason = ""
+        self._apply_config(cfg)
 
-    # --------------------------------------------------------------- inputs
-    def on_state(self, t: float, x: tuple[float, float, float, float]) -> float:
-        """A measured state at stamp t (s): returns the torque to command (N·m)."""
+    def _apply_config(self, cfg: ControllerConfig) -> None:
+        self.cfg = cfg
+        self.ctrl = TwoStageController(cfg.arm, cfg.settings)
+        self._sources = SourceMonitor()
+        self._effort = EffortMonitor(cfg.effort_tolerance)
+
+    # --------------------------------------------------------------- the loop
+    def on_state(self, t: float, x: tuple[float, float, float, float], effort: float | None = None,
+                 seq: int | None = None) -> float:
+        """A measured state at stamp t (s), with the reported joint-1 effort (N·m) and the
+        publication sequence number if known: returns the torque to command (N·m).
+
+        The same state delivered again (a re-sent message) gets the same answer and does
+        not step the controller.
+        """
+        x = tuple(float(v) for v in x)
         with self._lock:
-            self._state = (t, tuple(x))
+            prev = self._state
             self._rx_time = self._clock()
-            if self._pending is not None:
-                goal, ee_tol = self._pending
-                self._pending = None
-                self.ctrl.start(goal, t, x, ee_tolerance=ee_tol)
-                self._move_samples = (t, 0)
+            if prev is not None and prev == (t, x):
+                return self._last_tau
+            self._state = (t, x)
+            reason = self._sources.update(t, seq)
+            if reason and not self.sources_reason:
+                self.sources_reason = reason
+                self._log("error", reason)
+            if self.sources_reason and not self.ctrl.busy and self._sources.clean:
+                # While idle a second source only blocks new goals; it clears once the stream is clean.
+                self.sources_reason = ""
+            if self.phase is Phase.ACCEPTED:
+                self._start_pending(t, x)
+            if self.phase is Phase.RUNNING:
+                why = (self.sources_reason
+                       or (state_jump(*prev, t, x, self.cfg.jump_tolerance) if prev is not None else None)
+                       or self._effort.update(effort))
+                if why:
+                    self.ctrl.abort(t, why)
+                    self._ended(t)
+                    self._last_tau = 0.0
+                    return 0.0
             was_busy = self.ctrl.busy
             tau = self.ctrl.update(t, x)
             if was_busy:
+                self._effort.commanded(tau)
                 t_first, n = self._move_samples
                 self._move_samples = (t_first, n + 1)
-                if not self.ctrl.busy and n > 0 and t > t_first:
-                    # The rate the move actually ran at, from the state stamps.
-                    self.ctrl.outcome.control_rate_hz = n / (t - t_first)
-            if self.ctrl.stage is Stage.FAULT:
-                self.fault_reason = self.ctrl.outcome.reason
+                if not self.ctrl.busy:
+                    if n > 0 and t > t_first:
+                        # The rate the move actually ran at, from the state stamps.
+                        self.ctrl.outcome.control_rate_hz = n / (t - t_first)
+                    self._ended(t)
+            self._last_tau = tau
             return tau
 
-    def request_joints(self, q1d: float, q2d: float) -> Accepted:
-        """Vet and queue a joint goal (rad). Raises GoalRefused with the reason."""
-        return self._request(lambda start, v: (
-            (q1d, q2d),
-            check_joint_goal((q1d, q2d), start, self.cfg.arm, self.cfg.settings, self.cfg.expected_rate, v),
-        ), None)
+    def _start_pending(self, t: float, x) -> None:
+        goal, ee_tol = self._pending
+        self._pending = None
+        self.ctrl.start(goal, t, x, ee_tolerance=ee_tol)
+        self._effort.reset()
+        self._effort.commanded(self._last_tau)
+        self._move_samples = (t, 0)
+        self._t_end = None
+        self.phase = Phase.RUNNING
 
-    def request_point(self, x: float, y: float, tolerance: float = 0.0) -> Accepted:
-        """Vet and queue an end-effector goal (m); tolerance (m) <= 0 means goal_tolerance."""
-        if not (math.isfinite(x) and math.isfinite(y)):
-            raise self._refuse(f"goal point ({x!r}, {y!r}) is not finite")
-        if not math.isfinite(tolerance) or tolerance < 0.0:
-            raise self._refuse(f"tolerance must be a finite number >= 0 m, got {tolerance!r}")
-        tol = tolerance if tolerance > 0.0 else self.cfg.goal_tolerance
+    def _ended(self, t: float) -> None:
+        o = self.ctrl.outcome
+        self.phase = _END[self.ctrl.stage]
+        self._t_end = t
+        self.end_reason = o.reason
+        mid = self.move_id
+        if self.phase is Phase.DONE:
+            e = o.final_error
+            self._log("info", f"move {mid} succeeded in {o.maneuver_time:.3f} s: final error q1 {e[0]:.3g} rad, "
+                              f"q2 {e[1]:.3g} rad, end effector {e[2]:.3g} m")
+        elif self.phase is Phase.CANCELLED:
+            self._log("info", f"move {mid} cancelled after {o.maneuver_time:.3f} s ({o.reason}); arm at rest")
+        else:
+            self._log("error", f"move {mid} FAULT after {o.maneuver_time:.3f} s: {o.reason}; zero torque")
 
-        def plan(start, v):
-            goal, pred = choose_joint_goal((x, y), start, self.cfg.arm, self.cfg.settings, self.cfg.expected_rate, v)
-            err = pred.outcome.final_error[2]
-            if err > tol:
-                raise GoalRefused(f"predicted end-effector error {err:.3g} m exceeds tolerance {tol:.3g} m")
-            return goal, pred
+    # --------------------------------------------------------------- goals
+    def begin(self, kind: str, a: float, b: float, tolerance: float = 0.0, frame_id: str = "") -> VetJob:
+        """Check a request at once and take the vetting slot; raises GoalRefused with the reason.
 
-        return self._request(plan, tol)
-
-    def _refuse(self, reason: str) -> GoalRefused:
+        kind "joints": (a, b) = (q1d, q2d) rad. kind "point": (a, b) = (x, y) m in frame_id
+        (empty: the configured frame), tolerance (m) <= 0 meaning goal_tolerance.
+        """
         with self._lock:
-            return self._refused(reason)
+            target = (float(a), float(b))
+            if not all(math.isfinite(v) for v in target):
+                raise self._refused(f"goal ({a!r}, {b!r}) is not finite")
+            ee_tol = None
+            if kind == "joints":
+                if max(abs(v) for v in target) > MAX_GOAL_ANGLE:
+                    raise self._refused(f"goal ({a!r}, {b!r}) rad is out of range: each joint goal must be "
+                                        f"within [-{MAX_GOAL_ANGLE}, {MAX_GOAL_ANGLE}] rad")
+            elif kind == "point":
+                if frame_id not in ("", self.cfg.frame_id):
+                    raise self._refused(f"goal frame_id {frame_id!r} is not {self.cfg.frame_id!r}: "
+                                        f"give the point in {self.cfg.frame_id!r} (or leave frame_id empty)")
+                if math.hypot(*target) > MAX_GOAL_DISTANCE:
+                    raise self._refused(f"goal point ({a!r}, {b!r}) m is out of range (farther than "
+                                        f"{MAX_GOAL_DISTANCE} m)")
+                if not math.isfinite(tolerance) or tolerance < 0.0:
+                    raise self._refused(f"tolerance must be a finite number >= 0 m, got {tolerance!r}")
+                ee_tol = tolerance if tolerance > 0.0 else self.cfg.goal_tolerance
+            else:  # pragma: no cover - a bug in the node
+                raise ValueError(kind)
+            if self._state is None:
+                raise self._refused("no joint state received yet")
+            if self.phase in BUSY:
+                raise self._refused(f"busy: a goal is {self.phase.value.lower()} ({self.ctrl.stage.value})")
+            age = self._clock() - self._rx_time
+            if self.cfg.state_timeout > 0.0 and age > self.cfg.state_timeout:
+                raise self._refused(f"last joint state is {age:.3f} s old (state_timeout="
+                                    f"{self.cfg.state_timeout} s): is the arm running?")
+            if self.sources_reason:
+                raise self._refused(self.sources_reason)
+            t, x = self._state
+            self._ticket += 1
+            job = VetJob(self._ticket, kind, target, ee_tol, x, t, self.cfg.arm, self.cfg.settings,
+                         self.cfg.expected_rate)
+            self._vetting = job
+            self._cancel_vetting = False
+            self.phase = Phase.VETTING
+            return job
+
+    def complete(self, job: VetJob, result: tuple[tuple[float, float], Prediction] | GoalRefused) -> Accepted:
+        """Take vetting's result for job: the accepted goal, or GoalRefused with the reason.
+
+        Refuses also when, meanwhile, the goal was cancelled, the joint states stopped or the
+        arm moved from where vetting started it.
+        """
+        with self._lock:
+            if self._vetting is None or job.ticket != self._vetting.ticket:  # pragma: no cover - a node bug
+                raise GoalRefused("vetting result for a goal that is no longer vetting")
+            self._vetting = None
+            self.phase = Phase.IDLE
+            if self._cancel_vetting:
+                raise self._refused("cancelled while vetting")
+            if isinstance(result, GoalRefused):
+                raise self._refused(str(result))
+            age = self._clock() - self._rx_time
+            if self.cfg.state_timeout > 0.0 and age > self.cfg.state_timeout:
+                raise self._refused(f"joint states stopped while vetting (last one {age:.3f} s old, "
+                                    f"state_timeout={self.cfg.state_timeout} s)")
+            x = self._state[1]
+            moved = max(abs(a - b) for a, b in zip(x[:2], job.start[:2], strict=True))
+            if moved > self.cfg.settings.slip_tolerance:
+                raise self._refused(f"the arm moved {moved:.3g} rad while the goal was vetted")
+            goal, pred = result
+            self._pending = (goal, job.ee_tolerance)
+            self.phase = Phase.ACCEPTED
+            self.move_id += 1
+            self.last_refusal = ""
+            self.end_reason = ""
+            self.accepted = Accepted(goal, pred, job.t_request, self.move_id)
+            o = pred.outcome
+            self._log("info", f"move {self.move_id} accepted: goal ({goal[0]:.4f}, {goal[1]:.4f}) rad, "
+                              f"predicted {o.maneuver_time:.2f} s, stage-2 case {o.stage2_case}")
+            return self.accepted
 
     def _refused(self, reason: str) -> GoalRefused:
         """Record a refusal (caller holds the lock) and return the exception to raise."""
         self.last_refusal = reason
         self.refusals += 1
+        self._log("warning", f"goal refused: {reason}")
         return GoalRefused(reason)
 
-    def _request(self, plan, ee_tol: float | None) -> Accepted:
-        with self._lock:
-            if self._state is None:
-                raise self._refused("no joint state received yet")
-            if self.ctrl.busy or self._pending is not None or self._predicting:
-                raise self._refused(f"busy: a move is in progress ({self.ctrl.stage.value})")
-            self._predicting = True
-            t, x = self._state
-        try:
-            goal, pred = plan((x[0], x[1]), (x[2], x[3]))
-        except GoalRefused as exc:
-            with self._lock:
-                raise self._refused(str(exc)) from None
-        finally:
-            with self._lock:
-                self._predicting = False
-        with self._lock:
-            self._pending = (goal, ee_tol)
-            self.move_id += 1
-            self.last_refusal = ""
-            self.fault_reason = ""
-            self.accepted = Accepted(goal, pred, t, self.move_id)
-            return self.accepted
-
     def cancel(self) -> tuple[bool, str]:
-        """Stop any move (zero torque). Returns (success, message)."""
+        """Cancel the goal: a running move brakes to rest (controlled stop). Returns (success, message)."""
         with self._lock:
-            if self._pending is not None:
+            if self.phase is Phase.VETTING:
+                self._cancel_vetting = True
+                return True, "goal cancelled while vetting; it will not start"
+            if self.phase is Phase.ACCEPTED:
                 self._pending = None
-                return True, "pending goal dropped"
+                self._drop("cancelled before it started", level="info", phase=Phase.CANCELLED)
+                return True, "goal cancelled before it started"
             if not self.ctrl.busy:
                 return False, "no move in progress"
-            t = self._state[0] if self._state else 0.0
-            self.ctrl.cancel(t, "cancelled on request")
-            self.fault_reason = "cancelled on request"
-            return True, "move cancelled; zero torque"
+            if self.ctrl.stage is Stage.STOPPING:
+                return True, "already stopping"
+            self.ctrl.cancel(self._state[0], "cancelled on request")
+            return True, "stopping: braking link 1 inside the friction cone until the arm rests"
+
+    def _drop(self, reason: str, level: str = "error", phase: Phase = Phase.DROPPED) -> None:
+        self.phase = phase
+        self.end_reason = reason
+        if phase is Phase.DROPPED:
+            self.dropped += 1
+        self._log(level, f"move {self.move_id} {phase.value.lower()}: {reason}")
 
     def check_watchdog(self) -> str | None:
-        """If no state arrived for state_timeout, FAULT the move and return the reason."""
+        """If no state arrived for state_timeout: FAULT a running move, DROP an accepted one, and
+        return the reason (None while states arrive)."""
         timeout = self.cfg.state_timeout
         with self._lock:
             if timeout <= 0.0 or self._rx_time is None:
@@ -157,31 +327,48 @@ class MoveSupervisor:
                 return None
             reason = f"no joint state for {age:.3f} s (state_timeout={timeout} s): zero torque"
             if self.ctrl.busy:
-                self.ctrl.cancel(self._state[0], reason)
-                self.fault_reason = reason
-            self._pending = None
+                self.ctrl.abort(self._state[0], reason)
+                self._ended(self._state[0])
+            elif self.phase is Phase.ACCEPTED:
+                self._pending = None
+                self._drop(reason)
             return reason
+
+    def publishers(self, count: int, topic: str) -> None:
+        """The number of publishers the graph shows on the joint-state topic: more than one is a fault."""
+        with self._lock:
+            if count <= 1:
+                return
+            reason = f"joint states from two sources: {count} publishers on {topic}"
+            if not self.sources_reason:
+                self._log("error", reason)
+            self.sources_reason = reason
+            if self.ctrl.busy:
+                self.ctrl.abort(self._state[0], reason)
+                self._ended(self._state[0])
 
     def fault(self, reason: str) -> None:
         """End any move now with zero torque and the given reason."""
         with self._lock:
-            self._pending = None
-            if self.ctrl.busy:
-                self.ctrl.cancel(self._state[0] if self._state else 0.0, reason)
-            self.fault_reason = reason
+            if self.phase is Phase.ACCEPTED:
+                self._pending = None
+                self._drop(reason)
+            elif self.ctrl.busy:
+                t = self._state[0] if self._state else 0.0
+                self.ctrl.abort(t, reason)
+                self._ended(t)
 
     def reconfigure(self, cfg: ControllerConfig) -> None:
-        """New parameters; only while idle (a move keeps the settings it started with)."""
+        """New parameters; only while no goal is under way (a move keeps the settings it started with)."""
         with self._lock:
-            if self.ctrl.busy or self._pending is not None:
+            if self.phase in BUSY:
                 raise RuntimeError("cannot reconfigure during a move")
-            self.cfg = cfg
-            self.ctrl = TwoStageController(cfg.arm, cfg.settings)
+            self._apply_config(cfg)
 
     @property
     def busy(self) -> bool:
         with self._lock:
-            return self.ctrl.busy or self._pending is not None or self._predicting
+            return self.phase in BUSY
 
     # --------------------------------------------------------------- status
     @property
@@ -191,9 +378,9 @@ class MoveSupervisor:
     def status(self) -> tuple[int, str, dict[str, str]]:
         """(level 0 OK | 1 WARN | 2 ERROR, message, key-values) for the status topic."""
         with self._lock:
-            st = self.ctrl.stage
-            o = self.ctrl.outcome
-            values = {"stage": st.value, "move_id": str(self.move_id),
+            st, ph = self.ctrl.stage, self.phase
+            o = self.ctrl.outcome if self.move_id else None
+            values = {"phase": ph.value, "stage": st.value, "move_id": str(self.move_id),
                       "has_state": str(self._state is not None).lower()}
             if self.ctrl.goal is not None:
                 values["goal_q1"], values["goal_q2"] = (repr(v) for v in self.ctrl.goal)
@@ -202,21 +389,24 @@ class MoveSupervisor:
                 values["error_q1"] = repr(x[0] - self.ctrl.goal[0])
                 values["error_q2"] = repr(x[1] - self.ctrl.goal[1])
                 if o is not None and o.stages:
-                    values["elapsed"] = repr(t - o.stages[0].t_start)
+                    values["elapsed"] = repr((self._t_end if self._t_end is not None else t) - o.stages[0].t_start)
             if self.accepted is not None:
                 values["predicted_time"] = repr(self.accepted.prediction.outcome.maneuver_time)
             if o is not None:
                 values["recoveries"] = str(o.recoveries)
-            if o is not None and st in (Stage.DONE, Stage.FAULT):
-                values["outcome_json"] = json.dumps(o.to_json())
+                if st in ENDED:
+                    values["outcome_json"] = json.dumps(o.to_json())
             values["refusal"] = self.last_refusal
             values["refusals"] = str(self.refusals)
+            values["dropped"] = str(self.dropped)
             values["bad_states"] = str(self.bad_states)
-            values["fault"] = self.fault_reason
-            level = 2 if st is Stage.FAULT else (1 if self.last_refusal else 0)
-            msg = st.value
-            if st is Stage.FAULT and self.fault_reason:
-                msg += ": " + self.fault_reason
-            elif self.last_refusal:
-                msg += " (refused: " + self.last_refusal + ")"
+            values["end_reason"] = self.end_reason
+            if self.sources_reason:
+                values["sources"] = self.sources_reason
+            level = 2 if ph in (Phase.FAULT, Phase.DROPPED) or self.sources_reason else 0
+            msg = ph.value if ph not in (Phase.RUNNING,) else f"{ph.value} {st.value}"
+            if ph in (Phase.FAULT, Phase.DROPPED, Phase.CANCELLED) and self.end_reason:
+                msg += ": " + self.end_reason
+            elif self.sources_reason:
+                msg += ": " + self.sources_reason
             return level, msg, values

@@ -1,0 +1,273 @@
+"""The node cores without ROS: goal lifecycle, monitors, lockstep gate, argument checks, URDF."""
+
+import math
+import xml.etree.ElementTree as ET
+
+import pytest
+
+from conftest import PAPER_GOAL, PAPER_START
+from underact2r_ros.controller import Stage
+from underact2r_ros.driver import PlantDriver
+from underact2r_ros.model import ArmParams, ConfigError
+from underact2r_ros.monitors import EffortMonitor, LockstepGate, SourceMonitor, state_jump
+from underact2r_ros.params import check_ros_args, controller_config, parse_ros_args, plant_config
+from underact2r_ros.predict import GoalRefused, predict
+from underact2r_ros.supervisor import MoveSupervisor, Phase, vet
+from underact2r_ros.urdf import arm_urdf
+
+REST = (*PAPER_START, 0.0, 0.0)
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def supervisor(**values):
+    clock = Clock()
+    logs = []
+    sup = MoveSupervisor(controller_config(values), clock=clock, log=lambda lv, text: logs.append((lv, text)))
+    return sup, clock, logs
+
+
+def accept(sup, goal=PAPER_GOAL):
+    job = sup.begin("joints", *goal)
+    return sup.complete(job, vet(job))
+
+
+# ---------------------------------------------------------------- lifecycle
+def test_goal_lifecycle_vetting_accepted_running_done_against_the_plant():
+    from underact2r_ros.plant import StickSlipPlant
+
+    sup, clock, logs = supervisor(law="bhat_bernstein")
+    plant = StickSlipPlant(ArmParams(), PAPER_START, max_substep=1e-3)
+    h = 1e-3
+    assert sup.on_state(0.0, plant.x) == 0.0
+    job = sup.begin("joints", *PAPER_GOAL)
+    assert sup.phase is Phase.VETTING and sup.busy
+    with pytest.raises(GoalRefused, match="busy"):
+        sup.begin("joints", 0.0, 0.0)  # one goal at a time, refused at once
+    acc = sup.complete(job, vet(job))
+    assert sup.phase is Phase.ACCEPTED and acc.move_id == 1
+    t = h
+    tau = sup.on_state(t, plant.x)  # the next state starts it
+    while sup.phase is Phase.RUNNING:
+        plant.step(tau, h)
+        t += h
+        tau = sup.on_state(t, plant.x)
+    assert sup.phase is Phase.DONE, sup.end_reason
+    # The supervised run is the offline prediction, state for state.
+    off = predict(PAPER_START, PAPER_GOAL, ArmParams(), sup.cfg.settings, rate_hz=1000.0, max_substep=1e-3)
+    assert plant.x[:2] == pytest.approx(tuple(off.trajectory.x[-1, :2]), abs=1e-12)
+    assert any("succeeded" in text and lv == "info" for lv, text in logs)
+    level, msg, values = sup.status()
+    assert level == 0 and msg == "DONE" and values["phase"] == "DONE"
+    assert float(values["elapsed"]) == pytest.approx(sup.ctrl.outcome.maneuver_time, abs=2 * h)
+    # elapsed stops at the move's end
+    sup.on_state(t + 5.0, plant.x)
+    assert float(sup.status()[2]["elapsed"]) == pytest.approx(sup.ctrl.outcome.maneuver_time, abs=2 * h)
+
+
+def test_a_goal_is_refused_on_a_stale_state_and_dropped_if_states_stop_before_it_starts():
+    sup, clock, logs = supervisor(state_timeout=0.3)
+    with pytest.raises(GoalRefused, match="no joint state"):
+        sup.begin("joints", *PAPER_GOAL)
+    sup.on_state(0.0, REST)
+    clock.now = 0.5
+    with pytest.raises(GoalRefused, match="old"):
+        sup.begin("joints", *PAPER_GOAL)
+    sup.on_state(0.004, REST)
+    job = sup.begin("joints", *PAPER_GOAL)
+    clock.now = 0.9  # vetting took longer than state_timeout and no state came meanwhile
+    with pytest.raises(GoalRefused, match="stopped while vetting"):
+        sup.complete(job, vet(job))
+    assert sup.phase is Phase.IDLE
+    sup.on_state(0.008, REST)
+    accept(sup)
+    assert sup.phase is Phase.ACCEPTED
+    clock.now = 1.5
+    assert "no joint state" in sup.check_watchdog()
+    assert sup.phase is Phase.DROPPED and sup.dropped == 1
+    level, msg, values = sup.status()
+    assert level == 2 and "no joint state" in msg and values["dropped"] == "1"
+    assert any(lv == "error" and "dropped" in text for lv, text in logs)
+
+
+def test_cancel_while_vetting_refuses_the_goal_and_an_arm_that_moved_is_refused():
+    sup, clock, _ = supervisor()
+    sup.on_state(0.0, REST)
+    job = sup.begin("joints", *PAPER_GOAL)
+    assert sup.cancel() == (True, "goal cancelled while vetting; it will not start")
+    with pytest.raises(GoalRefused, match="cancelled while vetting"):
+        sup.complete(job, vet(job))
+    job = sup.begin("joints", *PAPER_GOAL)
+    sup.on_state(0.004, (PAPER_START[0] + 0.01, PAPER_START[1], 0.0, 0.0))
+    with pytest.raises(GoalRefused, match="moved"):
+        sup.complete(job, vet(job))
+
+
+def test_cancel_before_start_and_during_the_move():
+    sup, clock, logs = supervisor()
+    sup.on_state(0.0, REST)
+    accept(sup)
+    ok, _ = sup.cancel()
+    assert ok and sup.phase is Phase.CANCELLED
+    assert sup.on_state(0.004, REST) == 0.0 and not sup.ctrl.busy  # it never starts
+    accept(sup)
+    sup.on_state(0.008, REST)
+    assert sup.phase is Phase.RUNNING
+    ok, msg = sup.cancel()
+    assert ok and "braking" in msg and sup.ctrl.stage is Stage.STOPPING
+    sup.on_state(0.012, REST)  # already at rest: the stop ends at once
+    assert sup.phase is Phase.CANCELLED and sup.status()[0] == 0
+    assert any(lv == "info" and "cancelled" in text for lv, text in logs)
+
+
+def test_goal_requests_out_of_range_wrong_frame_and_bad_tolerance_are_refused():
+    sup, _, _ = supervisor()
+    sup.on_state(0.0, REST)
+    for args, words in [(("joints", 1e300, 0.0), "out of range"), (("joints", math.nan, 0.0), "not finite"),
+                        (("point", 1e300, 0.0), "out of range"), (("point", 0.3, 0.3, -1.0), "tolerance"),
+                        (("point", 0.3, 0.3, 0.0, "map"), "frame_id 'map'")]:
+        with pytest.raises(GoalRefused, match=words):
+            sup.begin(*args)
+    assert sup.refusals == 5 and sup.phase is Phase.IDLE
+    assert sup.begin("point", 0.3, 0.3, 0.0, "base_link").kind == "point"
+
+
+def test_a_repeated_state_gets_the_same_answer_without_stepping_the_controller():
+    sup, _, _ = supervisor(stage2_tracking="feedback")
+    sup.on_state(0.0, REST)
+    accept(sup)
+    tau = sup.on_state(0.004, REST)
+    samples = sup._move_samples
+    assert sup.on_state(0.004, REST) == tau and sup._move_samples == samples
+
+
+def test_state_jump_effort_mismatch_and_two_sources_end_a_running_move():
+    sup, _, _ = supervisor()
+    sup.on_state(0.0, REST)
+    accept(sup)
+    sup.on_state(0.004, REST)
+    sup.on_state(0.008, (PAPER_START[0] + 1.0, PAPER_START[1], 0.0, 0.0))
+    assert sup.phase is Phase.FAULT and sup.end_reason.startswith("state jumped")
+    assert sup.on_state(0.012, REST) == 0.0
+
+    sup, _, _ = supervisor()
+    sup.on_state(0.0, REST, effort=0.0)
+    accept(sup)
+    sup.on_state(0.004, REST, effort=0.0)
+    assert sup.phase is Phase.RUNNING
+    t, n = 0.008, 0
+    while sup.phase is Phase.RUNNING:
+        sup.on_state(t, REST, effort=0.25)  # the drive applies a constant 0.25 N m, whatever we command
+        t += 0.004
+        n += 1
+    assert "applied torque differs" in sup.end_reason and n == 5  # EffortMonitor.periods
+
+    sup, _, _ = supervisor()
+    sup.on_state(0.0, REST, seq=1)
+    accept(sup)
+    seq = [2, 1, 3, 2, 4, 3, 5, 4]  # two publishers interleaved
+    for k, s in enumerate(seq):
+        sup.on_state(0.004 * (k + 1), REST, seq=s)
+    assert sup.phase is Phase.FAULT and "two sources" in sup.end_reason
+    with pytest.raises(GoalRefused, match="two sources"):
+        sup.begin("joints", *PAPER_GOAL)
+
+
+def test_state_jump_closed_form():
+    # Constant acceleration: the trapezoid rule is exact, so no jump however fast the arm goes.
+    a, h = 3.0, 0.004
+    x0 = (0.0, 0.0, 5.0, -2.0)
+    x1 = (5.0 * h + 0.5 * a * h * h, -2.0 * h - 0.5 * a * h * h, 5.0 + a * h, -2.0 - a * h)
+    assert state_jump(0.0, x0, h, x1, 1e-9) is None
+    assert "q2 changed" in state_jump(0.0, x0, h, (x1[0], x1[1] + 0.1, x1[2], x1[3]), 0.05)
+
+
+def test_monitors_do_not_fire_on_a_clean_stream():
+    src = SourceMonitor()
+    assert all(src.update(0.004 * k, k) is None for k in range(200)) and src.clean
+    eff = EffortMonitor(0.01)
+    for k in range(100):
+        eff.commanded(0.1 * k)
+        assert eff.update(0.1 * (k - 3)) is None  # applied three periods late: still a match
+
+
+def test_lockstep_gate_one_answer_per_published_state():
+    g = LockstepGate()
+    g.published(10)
+    assert g.verdict(10) == "answer"
+    g.consume()
+    assert g.verdict(10) == "stale"  # a second answer to the same state
+    g.published(10)  # a re-send of the same state changes nothing
+    assert g.verdict(10) == "stale"
+    g.published(20)
+    assert g.verdict(10) == "stale" and g.verdict(LockstepGate.UNSOLICITED) == "apply"
+    assert g.verdict(None) == "answer"  # a foreign controller's unlabelled command answers the latest
+    g.consume()
+    assert g.verdict(None) == "apply"
+
+
+def test_driver_lockstep_refused_and_stale_commands_never_advance():
+    d = PlantDriver(plant_config({"step_mode": "lockstep"}))
+    ns = d.published()
+    assert d.on_command([math.nan], ns) == ("command torque must be finite, got nan", False)
+    assert d.on_command([0.2], ns - 1) == (None, False) and d.counters.stale == 1
+    assert d.on_command([0.2], ns) == (None, True)
+    assert d.on_command([0.2], ns) == (None, False) and d.counters.stale == 2
+
+
+# ---------------------------------------------------------------- arguments
+def test_parse_ros_args():
+    a = parse_ros_args(["--ros-args", "--params-file", "a.yaml", "-p", "F2:=0.5", "-r", "__ns:=/x",
+                        "--params-file", "b.yaml", "--", "--help"])
+    assert a.params_files == ("a.yaml", "b.yaml") and a.overrides == (("F2", "0.5"),) and a.help
+    assert not parse_ros_args(["--ros-args", "-r", "--help:=x"]).help
+
+
+@pytest.mark.parametrize("text, words", [
+    ("underact2r_plant:\n  ros__parameters:\n    efort_limit: 1.0\n", "efort_limit"),
+    ("underact2r_controller:\n  ros__parameters:\n    F_2: 1.0\n", "F_2"),
+    ("underact2r_controler:\n  ros__parameters:\n    F2: 1.0\n", "underact2r_controler"),
+    ("/**:\n  ros__parameters:\n    state_timeot: 1.0\n", "state_timeot"),
+    ("underact2r_plant:\n  ros__parameters:\n    joint_names: [a, a]\n", "unique"),
+    ("underact2r_plant: [\n", "not valid YAML"),
+])
+def test_bad_params_files_are_rejected_naming_the_key(tmp_path, text, words):
+    f = tmp_path / "p.yaml"
+    f.write_text(text)
+    with pytest.raises(ConfigError) as exc:
+        check_ros_args(["--ros-args", "--params-file", str(f)], ("underact2r_plant", "underact2r_controller"))
+    assert words in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_namespaced_sections_stacked_files_and_overrides(tmp_path):
+    a, b = tmp_path / "a.yaml", tmp_path / "b.yaml"
+    a.write_text("/arm1/underact2r_controller:\n  ros__parameters:\n    gain: 2.0\n")
+    b.write_text("/**:\n  ros__parameters:\n    effort_limit: 3.0\n")
+    args, warnings = check_ros_args(["--ros-args", "--params-file", str(a), "--params-file", str(b),
+                                     "-p", "underact2r_plant:publish_rate:=500.0"], ("underact2r_controller",))
+    assert not warnings and len(args.params_files) == 2
+    with pytest.raises(ConfigError, match="law"):
+        check_ros_args(["--ros-args", "-p", "law:=pid"], ("underact2r_plant",))  # not the plant's
+    with pytest.raises(ConfigError, match="cannot read"):
+        check_ros_args(["--ros-args", "--params-file", str(tmp_path / "missing.yaml")], ("underact2r_plant",))
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("")
+    _, warnings = check_ros_args(["--ros-args", "--params-file", str(empty)], ("underact2r_plant",))
+    assert "sets no parameter" in warnings[0]
+
+
+def test_urdf_marks_the_passive_joint():
+    arm = ArmParams()
+    root = ET.fromstring(arm_urdf(arm, ("joint1", "joint2"), "base_link"))
+    joints = {j.get("name"): j for j in root.findall("joint")}
+    assert joints["joint2"].find("origin").get("xyz").split()[0] == repr(arm.l1)
+    assert float(joints["joint2"].find("dynamics").get("friction")) == arm.F2
+    hw = {j.get("name"): j for j in root.find("ros2_control").findall("joint")}
+    assert hw["joint1"].find("command_interface").get("name") == "effort"
+    assert hw["joint2"].find("command_interface") is None  # passive

@@ -1,0 +1,147 @@
+"""Checks on the measurement stream that a real setup gets wrong (ROS-free).
+
+Each monitor sees one joint state at a time and says, in words, what is wrong:
+
+- :func:`state_jump`: a position change the reported velocities cannot explain
+  (a reset of the plant, an encoder re-zeroed, another arm's states);
+- :class:`SourceMonitor`: joint states from more than one publisher;
+- :class:`EffortMonitor`: the torque the arm reports applying is not one the
+  controller commanded (clamped by the drive, a second controller on the topic).
+
+States are x = [q1, q2, dq1, dq2] in rad, rad/s; times in s; torques in N·m.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Sequence
+
+
+def state_jump(t0: float, x0: Sequence[float], t1: float, x1: Sequence[float], tolerance: float) -> str | None:
+    """The reason, if the move from (t0, x0) to (t1, x1) cannot be explained by the velocities.
+
+    The trapezoid rule predicts each position change from the two velocities; its error is
+    of order h^2 |q̈|, far below ``tolerance`` (rad) for any motion this arm makes at the
+    sample rates it runs at, so an excess is a jump, not dynamics.
+    """
+    h = max(0.0, t1 - t0)
+    for j in (0, 1):
+        dq = x1[j] - x0[j]
+        explained = 0.5 * h * (x0[j + 2] + x1[j + 2])
+        if abs(dq - explained) > tolerance:
+            return (f"state jumped: q{j + 1} changed by {dq:.4g} rad in {h:.4g} s, "
+                    f"the velocities explain {explained:.4g} rad (jump_tolerance={tolerance} rad)")
+    return None
+
+
+class SourceMonitor:
+    """Notices joint states that come from two publishers at once.
+
+    One publisher numbers its messages in increasing order and stamps them in
+    increasing time. Two interleave: the numbers (when the middleware gives
+    them) and the stamps then go backwards again and again. ``anomalies`` of
+    those within the last ``window`` states mean two sources.
+    """
+
+    def __init__(self, anomalies: int = 3, window: int = 50) -> None:
+        self.anomalies = anomalies
+        self.window = window
+        self.reset()
+
+    def reset(self) -> None:
+        self._seq: int | None = None
+        self._t: float | None = None
+        self._recent: deque[int] = deque(maxlen=self.window)
+
+    @property
+    def clean(self) -> bool:
+        """A full window of states without an anomaly."""
+        return len(self._recent) == self.window and not any(self._recent)
+
+    def update(self, t: float, seq: int | None = None) -> str | None:
+        """Take one state's stamp t (s) and publication sequence number; the reason when two sources."""
+        back = (seq is not None and self._seq is not None and seq <= self._seq) or (
+            self._t is not None and t < self._t)
+        self._recent.append(1 if back else 0)
+        self._seq = seq if seq is not None else self._seq
+        self._t = t
+        if sum(self._recent) >= self.anomalies:
+            return (f"joint states from two sources: stamps or sequence numbers went backwards "
+                    f"{sum(self._recent)} times in the last {len(self._recent)} states")
+        return None
+
+
+class EffortMonitor:
+    """Compares the torque the arm reports applying with the torques commanded.
+
+    A reported effort counts as matching when it is within ``tolerance`` (N·m)
+    of any of the last ``history`` commands (the drive may apply a command one
+    or more periods late). ``periods`` mismatches in a row give the reason.
+    """
+
+    def __init__(self, tolerance: float, history: int = 25, periods: int = 5) -> None:
+        self.tolerance = tolerance
+        self.periods = periods
+        self._sent: deque[float] = deque(maxlen=history)
+        self._bad = 0
+
+    def reset(self) -> None:
+        self._sent.clear()
+        self._bad = 0
+
+    def commanded(self, tau: float) -> None:
+        self._sent.append(float(tau))
+
+    def update(self, effort: float | None) -> str | None:
+        """Take the reported joint-1 effort (None: not reported); the reason on a persistent mismatch."""
+        if effort is None or self.tolerance <= 0.0 or not self._sent or not math.isfinite(effort):
+            return None
+        nearest = min(self._sent, key=lambda c: abs(c - effort))
+        if abs(nearest - effort) <= self.tolerance:
+            self._bad = 0
+            return None
+        self._bad += 1
+        if self._bad >= self.periods:
+            return (f"applied torque differs from the commanded one: the arm reports {effort:.4g} N m, "
+                    f"the nearest recent command is {nearest:.4g} N m (effort_tolerance={self.tolerance} N m), "
+                    f"{self._bad} states in a row; clamped by the drive, or another controller on the topic?")
+        return None
+
+
+class LockstepGate:
+    """The plant's side of lockstep: advance once per published state, on its answer.
+
+    A command carries the stamp (ns) of the state it answers, or ``UNSOLICITED``
+    (the controller's zero torque on a fault or at exit), or nothing (``None``,
+    a foreign controller). Only the first answer to the latest published state
+    advances the plant; an answer to an older state is stale and ignored, so
+    extra messages on either side never leave a second exchange in flight.
+    """
+
+    UNSOLICITED = "unsolicited"
+
+    def __init__(self) -> None:
+        self.latest: int | None = None
+        self.answered = True
+
+    def published(self, stamp_ns: int) -> None:
+        """A state with this stamp went out (the same stamp again, a re-send, changes nothing)."""
+        if stamp_ns != self.latest:
+            self.answered = False
+        self.latest = stamp_ns
+
+    def verdict(self, answers: int | str | None) -> str:
+        """'answer' (the first answer to the latest state: apply, then step), 'apply' (take the
+        torque, do not step) or 'stale' (ignore: it answers an older state, or one already answered)."""
+        if answers == self.UNSOLICITED:
+            return "apply"
+        if answers is None or answers == self.latest:
+            if not self.answered:
+                return "answer"
+            return "apply" if answers is None else "stale"
+        return "stale"
+
+    def consume(self) -> None:
+        """The latest state got its answer."""
+        self.answered = True
