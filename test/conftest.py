@@ -1,5 +1,7 @@
 import math
 import os
+import subprocess
+import sys
 
 import pytest
 
@@ -36,3 +38,12 @@ def ros_available() -> bool:
 
 
 requires_ros = pytest.mark.skipif(not ros_available(), reason="rclpy and the ROS messages are not installed")
+
+
+@pytest.fixture
+def cpu_hog():
+    """A process burning one of the machine's cores for the length of the test."""
+    p = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    yield p
+    p.kill()
+    p.wait()

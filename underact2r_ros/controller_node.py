@@ -15,6 +15,7 @@ import sys
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.srv import GetPlan
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
@@ -46,13 +47,18 @@ class ControllerNode(Node):
         self._worker.start()
 
         services = QoSProfile(depth=SERVICE_QUEUE)
+        # A service awaiting its vetting is "executing" until it answers: in the node's default
+        # (mutually exclusive) group it would hold back the joint-state loop, and a cancel.
+        calls = ReentrantCallbackGroup()
         self._cmd_pub = self.create_publisher(Float64MultiArray, "effort_controller/commands", 10)
         self._status_pub = self.create_publisher(DiagnosticStatus, "~/status", 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._js_sub = self.create_subscription(JointState, "joint_states", self._on_state, 10)
-        self.create_service(GetPlan, "move_to_point", self._on_move_to_point, qos_profile=services)
-        self.create_service(GetPlan, "move_to_joints", self._on_move_to_joints, qos_profile=services)
-        self.create_service(Trigger, "~/cancel", self._on_cancel, qos_profile=services)
+        self.create_service(GetPlan, "move_to_point", self._on_move_to_point, qos_profile=services,
+                            callback_group=calls)
+        self.create_service(GetPlan, "move_to_joints", self._on_move_to_joints, qos_profile=services,
+                            callback_group=calls)
+        self.create_service(Trigger, "~/cancel", self._on_cancel, qos_profile=services, callback_group=calls)
         self.create_timer(0.1, self._publish_status)
         self.create_timer(0.05, self._watchdog)
         self.create_timer(1.0, self._count_sources)
@@ -76,7 +82,8 @@ class ControllerNode(Node):
             lg.info(text)
 
     # ------------------------------------------------------------ loop
-    def _on_state(self, msg: JointState, info=None) -> None:
+    def _on_state(self, msg: JointState, info) -> None:
+        # Two parameters: rclpy then passes the message info (publication sequence number).
         if self._stopped:
             return
         if self._epoch is None:

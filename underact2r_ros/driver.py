@@ -148,4 +148,6 @@ class PlantDriver:
         self.plant.reset(q, (0.0, 0.0), self.plant.t)
         self._tau = 0.0
         self.applied = 0.0
-        self._t_cmd = None
+        # Until the next command: zero torque, without counting a watchdog trip.
+        self._t_cmd = self.plant.t
+        self._tripped = False

@@ -226,15 +226,16 @@ class Harness:
         return self._move(self._cli_joints, q1, q2, 0.0, timeout, wait)
 
     def move_to_point(self, x: float, y: float, tolerance: float = 0.0, timeout: float = 120.0,
-                      wait: bool = True) -> MoveResult:
-        """Ask for end-effector point (x, y) m; tolerance m (0: the controller's goal_tolerance)."""
-        return self._move(self._cli_point, x, y, tolerance, timeout, wait)
+                      wait: bool = True, frame_id: str = "base_link") -> MoveResult:
+        """Ask for end-effector point (x, y) m in frame_id; tolerance m (0: the controller's goal_tolerance)."""
+        return self._move(self._cli_point, x, y, tolerance, timeout, wait, frame_id)
 
-    def _move(self, client, a: float, b: float, tolerance: float, timeout: float, wait: bool) -> MoveResult:
+    def _move(self, client, a: float, b: float, tolerance: float, timeout: float, wait: bool,
+              frame_id: str = "base_link") -> MoveResult:
         before = self.status()
         req = GetPlan.Request()
         req.goal = PoseStamped()
-        req.goal.header.frame_id = "base_link"
+        req.goal.header.frame_id = frame_id
         req.goal.pose.position.x, req.goal.pose.position.y = float(a), float(b)
         req.tolerance = float(tolerance)
         resp = self._call(client, req)

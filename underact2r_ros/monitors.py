@@ -53,6 +53,7 @@ class SourceMonitor:
         self._seq: int | None = None
         self._t: float | None = None
         self._recent: deque[int] = deque(maxlen=self.window)
+        self.went_back = False  # the latest state's number or stamp went backwards
 
     @property
     def clean(self) -> bool:
@@ -63,6 +64,7 @@ class SourceMonitor:
         """Take one state's stamp t (s) and publication sequence number; the reason when two sources."""
         back = (seq is not None and self._seq is not None and seq <= self._seq) or (
             self._t is not None and t < self._t)
+        self.went_back = back
         self._recent.append(1 if back else 0)
         self._seq = seq if seq is not None else self._seq
         self._t = t

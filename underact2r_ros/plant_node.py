@@ -164,9 +164,13 @@ class PlantNode(Node):
         self._diag_pub.publish(rc.diagnostic_array(d.stamp_ns(), [status]))
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        # No state is published here: the next one (the answer to the latest, or the next tick)
-        # shows the reset, so that lockstep stays one state per command.
+        # In lockstep the reset state replaces the one awaiting its answer: one period at rest (zero
+        # torque, both joints stuck: exactly still) gives it a stamp of its own, and the answer to
+        # the old state is then stale. One state stays in flight. In realtime the next tick shows it.
         self.driver.reset()
+        if self.driver.lockstep:
+            self.driver.advance(self.cfg.physics_per_publish)
+            self._publish_state()
         q = self.cfg.initial_positions
         response.success = True
         response.message = f"arm at rest at initial_positions ({q[0]:.6g}, {q[1]:.6g}) rad"

@@ -155,9 +155,13 @@ class MoveSupervisor:
             if self.phase is Phase.ACCEPTED:
                 self._start_pending(t, x)
             if self.phase is Phase.RUNNING:
-                why = (self.sources_reason
-                       or (state_jump(*prev, t, x, self.cfg.jump_tolerance) if prev is not None else None)
-                       or self._effort.update(effort))
+                jump = state_jump(*prev, t, x, self.cfg.jump_tolerance) if prev is not None else None
+                if jump and self._sources.went_back:
+                    # A jump with the numbering going backwards: another publisher, not a reset.
+                    self.sources_reason = f"joint states from two sources: {jump}, from a state numbered " \
+                                          f"or stamped before the previous one"
+                    self._log("error", self.sources_reason)
+                why = self.sources_reason or jump or self._effort.update(effort)
                 if why:
                     self.ctrl.abort(t, why)
                     self._ended(t)

@@ -1,0 +1,415 @@
+"""What a real setup does to the ROS layer: load, extra messages, signals, bad input, a second
+plant, a drive that clamps, namespaces. Real rclpy and DDS on localhost; several tests run
+with a CPU-burning process beside them."""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from conftest import PAPER_GOAL, PAPER_START, requires_ros
+
+pytestmark = requires_ros
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def harness(**kw):
+    from underact2r_ros.harness import Harness
+
+    return Harness(**kw)
+
+
+def wait_until(pred, timeout, what):
+    deadline = time.monotonic() + timeout
+    while not pred():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.005)
+
+
+def record_commands(h):
+    """(wall time, data, layout label) of every command on the arm's topic."""
+    from std_msgs.msg import Float64MultiArray
+
+    rows = []
+    h.client.create_subscription(
+        Float64MultiArray, h.name("effort_controller/commands"),
+        lambda m: rows.append((time.monotonic(), list(m.data), m.layout.dim[0].label if m.layout.dim else "")),
+        100)
+    return rows
+
+
+# ---------------------------------------------------------------- 1. goals under load
+def test_vetting_never_stalls_the_loop_under_load_at_expected_rate_1000(cpu_hog):
+    """A 1 kHz rollout of the paper's 21 s move takes longer than state_timeout here; the
+    loop keeps answering states meanwhile, and the accepted goal runs."""
+    with harness(step_mode="realtime", plant={"command_timeout": 0.1},
+                 controller={"expected_rate": 1000.0, "state_timeout": 0.2}) as h:
+        cmds = record_commands(h)
+        time.sleep(0.5)
+        trips = int(h.plant_status()["watchdog_trips"])
+        t0 = time.monotonic()
+        r = h.move_to_joints(*PAPER_GOAL, wait=False)
+        t1 = time.monotonic()
+        assert r.accepted, r.reason
+        assert t1 - t0 > 0.2  # vetting took longer than state_timeout: the old design dropped this goal
+        during = [c[0] for c in cmds if t0 <= c[0] <= t1]
+        gaps = [b - a for a, b in zip([t0, *during], [*during, t1], strict=True)]
+        assert max(gaps) < 0.1  # commands kept flowing within the plant's command_timeout
+        assert len(during) > 0.5 * 250 * (t1 - t0)
+        st = h.wait_for_stage(("STAGE1A", "FAULT", "DONE"), 5)
+        assert st["phase"] == "RUNNING" and st["stage"] == "STAGE1A", st
+        assert int(h.plant_status()["watchdog_trips"]) == trips
+        assert h.cancel().success
+        assert h.wait_for_stage("CANCELLED", 10)["phase"] == "CANCELLED"
+
+
+def test_goal_on_a_dead_plant_is_refused():
+    with harness(controller={"state_timeout": 0.3}) as h:
+        h.executor.remove_node(h.plant)
+        time.sleep(0.6)
+        r = h.move_to_joints(*PAPER_GOAL)
+        assert not r.accepted and "old" in r.reason and "state_timeout" in r.reason
+
+
+# ---------------------------------------------------------------- 2. lockstep one to one
+def test_lockstep_stays_one_state_per_command_after_resets_cancels_and_kicks(cpu_hog):
+    from underact2r_ros.controller import ControllerSettings
+    from underact2r_ros.model import ArmParams
+    from underact2r_ros.predict import predict
+
+    with harness() as h:
+        for _ in range(5):
+            assert h.reset().success
+        for _ in range(4):
+            assert not h.cancel().success  # idle: nothing to cancel
+        h.executor.remove_node(h.controller)  # the controller stalls: the plant re-sends (kicks)
+        time.sleep(0.7)
+        h.executor.add_node(h.controller)
+        wait_until(lambda: h.status().get("has_state") == "true", 5, "the loop again")
+        r = h.move_to_joints(*PAPER_GOAL)
+        assert r.accepted and r.outcome["outcome"] == "success", r
+        wait_until(lambda: h.last_state()[0] > h.states[-1][0] - 1 and h.last_state()[3] == 0.0, 10, "rest")
+        final = h.last_state()
+        stale = int(h.plant_status()["stale_commands"])
+    off = predict(PAPER_START, PAPER_GOAL, ArmParams(), ControllerSettings(), rate_hz=250.0, max_substep=5e-4)
+    q_off = off.trajectory.x[-1]
+    assert abs(final[1] - q_off[0]) < 1e-9 and abs(final[2] - q_off[1]) < 1e-9
+    assert r.outcome["maneuver_time"] == pytest.approx(off.outcome.maneuver_time, abs=1e-9)
+    assert stale >= 1  # the re-sent states' extra answers were recognised and ignored
+
+
+# ---------------------------------------------------------------- 3. zero torque on every way out
+SCRIPTS = {"plant_node": "plant_sim", "controller_node": "controller", "bringup": "bringup"}
+
+
+def _node_process(module: str, *args: str) -> subprocess.Popen:
+    """A node started as `ros2 run` would: its console script (or python -m where none is installed)."""
+    path = Path(sys.executable).with_name(SCRIPTS[module])
+    cmd = [str(path)] if path.exists() else [sys.executable, "-m", f"underact2r_ros.{module}"]
+    return subprocess.Popen(cmd + list(args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ), start_new_session=True)
+
+
+class Probe:
+    """A client of our own in the test process: commands, joint states, move service."""
+
+    def __init__(self):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.node import Node
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
+
+        from underact2r_ros.ros_runtime import make_executor
+
+        self.ctx = Context()
+        rclpy.init(context=self.ctx, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+        self.node = Node("probe", context=self.ctx)
+        self.cmds, self.states = [], []
+        self.node.create_subscription(Float64MultiArray, "/effort_controller/commands",
+                                      lambda m: self.cmds.append(list(m.data)), 100)
+        self.node.create_subscription(JointState, "/joint_states", self.states.append, 100)
+        self.ex = make_executor(self.ctx)
+        self.ex.add_node(self.node)
+        self.thread = threading.Thread(target=self.ex.spin, daemon=True)
+        self.thread.start()
+
+    def move(self, q1, q2):
+        from nav_msgs.srv import GetPlan
+
+        cli = self.node.create_client(GetPlan, "/move_to_joints")
+        assert cli.wait_for_service(timeout_sec=20.0)
+        req = GetPlan.Request()
+        req.goal.pose.position.x, req.goal.pose.position.y = q1, q2
+        fut = cli.call_async(req)
+        wait_until(fut.done, 30, "the move service")
+        return fut.result()
+
+    def close(self):
+        import rclpy
+
+        self.ex.shutdown(timeout_sec=5.0)
+        self.thread.join(timeout=5.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.ctx)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_mid_move_leaves_zero_torque_and_exits_0(sig, cpu_hog):
+    params = str(ROOT / "config" / "params.yaml")
+    plant = _node_process("plant_node", "--ros-args", "--params-file", params)
+    ctrl = _node_process("controller_node", "--ros-args", "--params-file", params, "-p", "law:=bhat_bernstein")
+    probe = Probe()
+    try:
+        assert probe.move(*PAPER_GOAL).plan.poses  # accepted
+        wait_until(lambda: len(probe.cmds) > 20 and abs(probe.cmds[-1][0]) > 0.05, 10, "torque on the arm")
+        ctrl.send_signal(sig)
+        out, err = ctrl.communicate(timeout=20)
+        assert ctrl.returncode == 0, err
+        assert "Traceback" not in err and "RCLError" not in err, err
+        time.sleep(0.3)
+        assert probe.cmds[-1] == [0.0]  # the last word on the command topic
+        wait_until(lambda: probe.states[-1].effort[0] == 0.0, 5, "the plant to apply it")
+        plant.send_signal(sig)
+        out, err = plant.communicate(timeout=20)
+        assert plant.returncode == 0 and "Traceback" not in err, err
+        assert probe.states[-1].effort[0] == 0.0  # the plant's own last state: zero torque
+    finally:
+        for p in (ctrl, plant):
+            if p.poll() is None:
+                p.kill()
+                p.communicate()
+        probe.close()
+
+
+def test_an_exception_in_the_loop_faults_the_move_with_zero_torque():
+    with harness() as h:
+        cmds = record_commands(h)
+        assert h.move_to_joints(*PAPER_GOAL, wait=False).accepted
+        wait_until(lambda: h.status().get("stage") == "STAGE1A", 5, "the move")
+
+        def broken(*a, **k):
+            raise RuntimeError("boom")
+
+        h.controller.sup.ctrl.update = broken
+        st = h.wait_for_stage("FAULT", 5)
+        assert "internal error" in st["end_reason"] and "boom" in st["end_reason"]
+        n = len(cmds)
+        wait_until(lambda: len(cmds) > n + 5, 5, "more commands")
+        assert all(c[1] == [0.0] for c in cmds[n:])
+
+
+# ---------------------------------------------------------------- 4. reset mid-move
+def test_a_reset_mid_move_ends_it_with_state_jumped():
+    with harness() as h:
+        cmds = record_commands(h)
+        assert h.move_to_joints(*PAPER_GOAL, wait=False).accepted
+        wait_until(lambda: h.status().get("stage") == "STAGE1A" and abs(h.last_state()[3]) > 0.05, 10, "motion")
+        h.reset()
+        st = h.wait_for_stage("FAULT", 5)
+        assert st["end_reason"].startswith("state jumped"), st
+        assert json.loads(st["outcome_json"])["outcome"] == "fault"
+        n = len(cmds)
+        wait_until(lambda: len(cmds) > n + 200, 10, "more commands")
+        assert all(c[1] == [0.0] for c in cmds[n:])  # it does not drive on to the old goal
+
+
+# ---------------------------------------------------------------- 5. strict parameters at start
+@pytest.mark.parametrize("exe, text, extra, words", [
+    ("plant_node", "underact2r_plant:\n  ros__parameters:\n    efort_limit: 1.0\n", [], "efort_limit"),
+    ("controller_node", "underact2r_controller:\n  ros__parameters:\n    F_2: 0.5\n", [], "F_2"),
+    ("controller_node", "underact2r_controler:\n  ros__parameters:\n    F2: 0.5\n", [], "underact2r_controler"),
+    ("controller_node", None, ["-p", "state_timeot:=1.0"], "state_timeot"),
+    ("plant_node", "underact2r_plant:\n  ros__parameters:\n    joint_names: [j, j]\n", [], "unique"),
+    ("plant_node", "underact2r_plant: {ros__parameters: {F2: [\n", [], "not valid YAML"),
+    ("plant_node", "MISSING", [], "cannot read"),
+])
+def test_bad_parameters_stop_a_node_with_one_line_and_exit_2(tmp_path, exe, text, extra, words):
+    args = ["--ros-args"]
+    if text is not None:
+        f = tmp_path / "p.yaml"
+        if text != "MISSING":
+            f.write_text(text)
+        args += ["--params-file", str(f)]
+    p = _node_process(exe, *args, *extra)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and words in lines[0], err
+    assert "known" in lines[0] or words in ("unique", "not valid YAML", "cannot read")
+
+
+def test_help_prints_usage_and_starts_nothing():
+    p = _node_process("controller_node", "--help")
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 0 and "usage:" in out and "--params-file" in out
+    assert "controller:" not in err  # the node's start-up line never came
+
+
+def test_an_empty_params_file_warns_and_runs(tmp_path):
+    f = tmp_path / "empty.yaml"
+    f.write_text("")
+    p = _node_process("plant_node", "--ros-args", "--params-file", str(f))
+    time.sleep(3.0)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=20)
+    assert p.returncode == 0, err
+    assert "warning:" in err and "sets no parameter" in err
+    assert "plant_sim: step_mode realtime" in err  # the start-up line names the mode and the file
+    assert str(f) in err
+
+
+# ---------------------------------------------------------------- 6. every request gets an answer
+def test_fifty_concurrent_calls_get_fifty_answers(cpu_hog):
+    from nav_msgs.srv import GetPlan
+
+    with harness() as h:
+        clients = [h.client.create_client(GetPlan, h.name("move_to_joints")) for _ in range(50)]
+        for c in clients:
+            assert c.wait_for_service(timeout_sec=10.0)
+        futures = []
+        for k, c in enumerate(clients):
+            req = GetPlan.Request()
+            req.goal.pose.position.x, req.goal.pose.position.y = PAPER_START[0] + 0.01 * (k + 1), PAPER_START[1]
+            futures.append(c.call_async(req))
+        wait_until(lambda: all(f.done() for f in futures), 60, "50 answers")
+        accepted = sum(1 for f in futures if f.result().plan.poses)
+        assert accepted >= 1
+        wait_until(lambda: int(h.status()["refusals"]) == 50 - accepted, 5, "every refusal counted")
+
+
+# ---------------------------------------------------------------- 7. what a real setup does wrong
+def test_a_second_plant_on_the_topic_faults_the_move_quickly():
+    from underact2r_ros.plant_node import PlantNode
+
+    with harness(step_mode="realtime", controller={"law": "bhat_bernstein"}) as h:
+        assert h.move_to_joints(*PAPER_GOAL, wait=False).accepted
+        wait_until(lambda: h.status().get("stage") == "STAGE1A", 5, "the move")
+        from rclpy.parameter import Parameter
+
+        second = PlantNode(context=h.context, parameter_overrides=[Parameter("initial_positions",
+                                                                             value=[0.0, 0.0])])
+        second._stopped = False
+        t0 = time.monotonic()
+        h.executor.add_node(second)
+        try:
+            st = h.wait_for_stage("FAULT", 5)
+            assert time.monotonic() - t0 < 2.5
+            assert "two sources" in st["end_reason"], st
+            r = h.move_to_joints(*PAPER_START)
+            assert not r.accepted and "two sources" in r.reason
+        finally:
+            h.executor.remove_node(second)
+            second.destroy_node()
+
+
+def test_a_drive_that_clamps_the_torque_faults_within_a_few_periods():
+    with harness(plant={"effort_limit": 0.3}) as h:
+        r = h.move_to_joints(*PAPER_GOAL)
+        o = r.outcome
+        assert o["outcome"] == "fault" and "applied torque differs" in o["reason"], o
+        assert o["maneuver_time"] <= 10 * 0.004  # periods, not the 30 s stage-1a timeout
+
+
+def test_goals_in_another_frame_and_absurd_goals_are_refused():
+    with harness() as h:
+        for frame in ("map", "tool0"):
+            r = h.move_to_point(0.3, 0.3, frame_id=frame)
+            assert not r.accepted and f"frame_id {frame!r}" in r.reason
+        r = h.move_to_joints(1e300, 0.0)
+        assert not r.accepted and "out of range" in r.reason
+        r = h.move_to_point(1e300, 1.0)
+        assert not r.accepted and "out of range" in r.reason
+        from underact2r_ros.model import ArmParams, forward_kinematics
+
+        target = forward_kinematics(ArmParams(), PAPER_START[0], 0.6)
+        r = h.move_to_point(*target, frame_id="", wait=False)  # empty frame: the configured one
+        assert r.accepted or "frame" not in r.reason
+
+
+# ---------------------------------------------------------------- 8. ROS conventions
+def test_two_arms_in_their_namespaces_each_reach_their_own_goal():
+    """/arm1 in this process (the harness), /arm2 a `bringup -r __ns:=/arm2` process: one graph."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from nav_msgs.srv import GetPlan
+    from sensor_msgs.msg import JointState
+
+    from underact2r_ros import ros_convert as rc
+
+    goals = {"/arm1": (PAPER_START[0] + 0.4, PAPER_START[1]), "/arm2": (PAPER_START[0] - 0.3, PAPER_START[1])}
+    arm2 = _node_process("bringup", "--ros-args", "-r", "__ns:=/arm2", "-p", "law:=bhat_bernstein",
+                         "-p", "step_mode:=lockstep")
+    try:
+        with harness(namespace="/arm1", controller={"law": "bhat_bernstein"}) as a:
+            names, states2, status2 = set(), [], {}
+            c = a.client
+            c.create_subscription(DiagnosticArray, "/diagnostics", lambda m: names.update(s.name for s in m.status), 50)
+            c.create_subscription(JointState, "/arm2/joint_states", states2.append, 50)
+            c.create_subscription(DiagnosticStatus, "/arm2/underact2r_controller/status",
+                                  lambda m: status2.update(rc.diagnostic_values(m)), 50)
+            cli = c.create_client(GetPlan, "/arm2/move_to_joints")
+            assert cli.wait_for_service(timeout_sec=30.0)
+            wait_until(lambda: status2.get("has_state") == "true", 20, "arm2's loop")
+            req = GetPlan.Request()
+            req.goal.pose.position.x, req.goal.pose.position.y = goals["/arm2"]
+            fut = cli.call_async(req)
+            ra = a.move_to_joints(*goals["/arm1"], wait=False)
+            wait_until(fut.done, 30, "arm2's answer")
+            assert ra.accepted and fut.result().plan.poses
+            st = a.wait_for_stage(("DONE", "FAULT"), 60)
+            assert st["stage"] == "DONE", st
+            wait_until(lambda: status2.get("stage") in ("DONE", "FAULT"), 60, "arm2's move")
+            assert status2["stage"] == "DONE", status2
+            last1, last2 = a.last_state(), states2[-1]
+            assert last1[1:3] == pytest.approx(goals["/arm1"], abs=1e-2)
+            assert tuple(last2.position) == pytest.approx(goals["/arm2"], abs=1e-2)
+            assert not any(abs(r[1] - goals["/arm2"][0]) < 1e-2 for r in a.states)  # arm1 never saw arm2's states
+            wait_until(lambda: {"/arm1/underact2r_controller", "/arm2/underact2r_plant"} <= names, 5, "diagnostics")
+    finally:
+        arm2.send_signal(signal.SIGINT)
+        out, err = arm2.communicate(timeout=20)
+    assert arm2.returncode == 0, err
+
+
+def test_robot_description_markers_and_realtime_stamps_on_the_ros_clock():
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from std_msgs.msg import String
+    from visualization_msgs.msg import MarkerArray
+
+    with harness(step_mode="realtime") as h:
+        time.sleep(0.5)
+        urdf, markers = [], []
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        h.client.create_subscription(String, h.name("robot_description"), urdf.append, latched)  # joins late
+        h.client.create_subscription(MarkerArray, h.name("underact2r_plant/markers"), markers.append, 10)
+        wait_until(lambda: urdf and markers, 5, "robot_description and markers")
+        assert 'name="joint2"' in urdf[0].data and "passive" in urdf[0].data
+        assert len(markers[-1].markers) == 4
+        # Realtime states are stamped on the ROS clock (here: the system clock), not from 1970.
+        assert abs(h.last_state()[0] - time.time()) < 5.0
+
+
+def test_plant_status_is_published_per_change_not_per_refused_command():
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from std_msgs.msg import Float64MultiArray
+
+    with harness(step_mode="realtime", plant={"command_timeout": 0.0}) as h:
+        h.executor.remove_node(h.controller)
+        seen = []
+        h.client.create_subscription(DiagnosticStatus, h.name("underact2r_plant/status"), seen.append, 100)
+        pub = h.client.create_publisher(Float64MultiArray, h.name("effort_controller/commands"), 100)
+        time.sleep(0.3)
+        n = len(seen)
+        for _ in range(100):
+            pub.publish(Float64MultiArray(data=[math.nan]))
+            time.sleep(0.002)
+        wait_until(lambda: h.plant_status().get("rejected_commands") == "100", 5, "100 refusals")
+        assert len(seen) - n <= 4  # one on the change, and the 2 Hz timer
