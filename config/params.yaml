@@ -19,7 +19,8 @@ underact2r_plant:
     physics_rate: 1000.0           # Hz, torque held (ZOH) per physics period
     publish_rate: 250.0            # Hz, joint states
     step_mode: realtime            # or lockstep
-    publish_clock: false
+    publish_clock: false           # lockstep always stamps simulation time and publishes /clock;
+                                   # realtime stamps the ROS clock unless this is true
     effort_limit: 10.0             # N m
     command_timeout: 0.1           # s; 0 disables the watchdog
     max_substep: 0.0005            # s, RK4 substep
@@ -65,5 +66,7 @@ underact2r_controller:
     settle_tolerance: 0.0001       # rad (feedback only)
     tracking_reserve: 0.0          # feedback only: share of the coupling bound kept for corrections
     state_timeout: 0.5             # s; 0 disables
+    effort_tolerance: 0.01         # N m: reported joint-1 effort vs commands; 0 disables
+    jump_tolerance: 0.05           # rad: position change the velocities cannot explain
     expected_rate: 250.0           # Hz of incoming joint states (for the move rollout)
     frame_id: base_link
