@@ -43,7 +43,8 @@ def test_paper_scenario_through_ros_matches_offline_run():
         assert o["outcome"] == "success", o["reason"]
         assert not o["link2_slipped"] and o["stage2_case"] == 2
         assert o["control_rate_hz"] == pytest.approx(250.0)
-        wait_until(lambda: h.last_state()[0] > h.states[0][0] + o["maneuver_time"] + 0.5, 10, "states after DONE")
+        t_end = o["stages"][-1]["t_end"]  # lockstep: stamps are simulation time
+        wait_until(lambda: h.last_state()[0] > t_end + 0.5, 10, "states after DONE")
         final = h.last_state()
     # The offline simulator at the same control rate (250 Hz), same plant substep (0.5 ms).
     off = predict(PAPER_START, PAPER_GOAL, ArmParams(), ControllerSettings(), rate_hz=250.0, max_substep=5e-4)

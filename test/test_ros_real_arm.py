@@ -96,7 +96,8 @@ def test_lockstep_stays_one_state_per_command_after_resets_cancels_and_kicks(cpu
         wait_until(lambda: h.status().get("has_state") == "true", 5, "the loop again")
         r = h.move_to_joints(*PAPER_GOAL)
         assert r.accepted and r.outcome["outcome"] == "success", r
-        wait_until(lambda: h.last_state()[0] > h.states[-1][0] - 1 and h.last_state()[3] == 0.0, 10, "rest")
+        t_end = r.outcome["stages"][-1]["t_end"]  # lockstep: stamps are simulation time
+        wait_until(lambda: h.last_state()[0] > t_end + 0.5, 10, "states after the move")
         final = h.last_state()
         stale = int(h.plant_status()["stale_commands"])
     off = predict(PAPER_START, PAPER_GOAL, ArmParams(), ControllerSettings(), rate_hz=250.0, max_substep=5e-4)
@@ -133,9 +134,15 @@ class Probe:
         self.ctx = Context()
         rclpy.init(context=self.ctx, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
         self.node = Node("probe", context=self.ctx)
-        self.cmds, self.states = [], []
+        from diagnostic_msgs.msg import DiagnosticStatus
+
+        from underact2r_ros import ros_convert as rc
+
+        self.cmds, self.states, self.status = [], [], {}
         self.node.create_subscription(Float64MultiArray, "/effort_controller/commands",
                                       lambda m: self.cmds.append(list(m.data)), 100)
+        self.node.create_subscription(DiagnosticStatus, "/underact2r_controller/status",
+                                      lambda m: self.status.update(rc.diagnostic_values(m)), 10)
         self.node.create_subscription(JointState, "/joint_states", self.states.append, 100)
         self.ex = make_executor(self.ctx)
         self.ex.add_node(self.node)
@@ -147,6 +154,7 @@ class Probe:
 
         cli = self.node.create_client(GetPlan, "/move_to_joints")
         assert cli.wait_for_service(timeout_sec=20.0)
+        wait_until(lambda: self.status.get("has_state") == "true", 20, "the controller's first joint state")
         req = GetPlan.Request()
         req.goal.pose.position.x, req.goal.pose.position.y = q1, q2
         fut = cli.call_async(req)
@@ -212,7 +220,9 @@ def test_a_reset_mid_move_ends_it_with_state_jumped():
     with harness() as h:
         cmds = record_commands(h)
         assert h.move_to_joints(*PAPER_GOAL, wait=False).accepted
-        wait_until(lambda: h.status().get("stage") == "STAGE1A" and abs(h.last_state()[3]) > 0.05, 10, "motion")
+        # Far enough from the reset position for the jump to exceed jump_tolerance (0.05 rad).
+        wait_until(lambda: abs(h.last_state()[1] - PAPER_START[0]) > 0.2, 20, "motion")
+        assert h.status()["phase"] == "RUNNING"
         h.reset()
         st = h.wait_for_stage("FAULT", 5)
         assert st["end_reason"].startswith("state jumped"), st
