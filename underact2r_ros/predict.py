@@ -33,6 +33,16 @@ class Trajectory:
     x: np.ndarray
     stage: list[str]
 
+    def thinned(self, max_rows: int) -> Trajectory:
+        """Every k-th row (k = ceil(N / max_rows)) and the last: at most max_rows + 1 rows."""
+        n = len(self.t)
+        if n <= max_rows:
+            return self
+        rows = list(range(0, n, math.ceil(n / max_rows)))
+        if rows[-1] != n - 1:
+            rows.append(n - 1)
+        return Trajectory(self.t[rows], self.tau[rows], self.x[rows], [self.stage[k] for k in rows])
+
     def end_effector(self, arm: ArmParams) -> np.ndarray:
         """(N, 2) end-effector positions, m."""
         return np.array([forward_kinematics(arm, q1, q2) for q1, q2 in self.x[:, :2]])

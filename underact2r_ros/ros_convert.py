@@ -141,19 +141,16 @@ def end_effector_point(ns: int, arm: ArmParams, x: Sequence[float], frame_id: st
 
 
 def plan_path(traj: Trajectory, arm: ArmParams, t0: float, frame_id: str, max_poses: int = 1000) -> Path:
-    """The predicted end-effector path, poses stamped at t0 + their predicted times (s)."""
+    """The predicted end-effector path (at most max_poses + 1 poses, the last one included),
+    poses stamped at t0 + their predicted times (s)."""
     path = Path()
     path.header.stamp = to_stamp(t0)
     path.header.frame_id = frame_id
-    n = len(traj.t)
-    if n == 0:
+    if len(traj.t) == 0:
         return path
-    stride = max(1, math.ceil(n / max_poses))
-    rows = list(range(0, n, stride))
-    if rows[-1] != n - 1:
-        rows.append(n - 1)
+    traj = traj.thinned(max_poses)
     tstart = traj.t[0]
-    for k in rows:
+    for k in range(len(traj.t)):
         ps = PoseStamped()
         ps.header.stamp = to_stamp(t0 + float(traj.t[k] - tstart))
         ps.header.frame_id = frame_id

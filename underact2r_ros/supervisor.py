@@ -26,6 +26,10 @@ from .monitors import EffortMonitor, SourceMonitor, state_jump
 from .params import ControllerConfig
 from .predict import GoalRefused, Prediction, check_joint_goal, choose_joint_goal
 
+# Vetting returns the predicted trajectory thinned to this many rows: the plan's poses, not every
+# period (a 1 kHz rollout is ~20,000 rows, and unpickling them would cost the loop's process time).
+PLAN_ROWS = 1000
+
 # A goal angle beyond this (rad) is a unit mistake or garbage, not a place to go.
 MAX_GOAL_ANGLE = 100.0
 # A goal point beyond this (m) likewise.
@@ -67,15 +71,17 @@ class VetJob:
 
 
 def vet(job: VetJob) -> tuple[tuple[float, float], Prediction]:
-    """Predict the goal against the controller's model: (joint goal, prediction), or raise GoalRefused."""
+    """Predict the goal against the controller's model: (joint goal, prediction with the trajectory
+    thinned to PLAN_ROWS), or raise GoalRefused."""
     start, v = job.start[:2], job.start[2:]
     if job.kind == "joints":
-        return job.target, check_joint_goal(job.target, start, job.arm, job.settings, job.rate_hz, v)
-    goal, pred = choose_joint_goal(job.target, start, job.arm, job.settings, job.rate_hz, v)
-    err = pred.outcome.final_error[2]
-    if err > job.ee_tolerance:
-        raise GoalRefused(f"predicted end-effector error {err:.3g} m exceeds tolerance {job.ee_tolerance:.3g} m")
-    return goal, pred
+        goal, pred = job.target, check_joint_goal(job.target, start, job.arm, job.settings, job.rate_hz, v)
+    else:
+        goal, pred = choose_joint_goal(job.target, start, job.arm, job.settings, job.rate_hz, v)
+        err = pred.outcome.final_error[2]
+        if err > job.ee_tolerance:
+            raise GoalRefused(f"predicted end-effector error {err:.3g} m exceeds tolerance {job.ee_tolerance:.3g} m")
+    return goal, Prediction(pred.outcome, pred.trajectory.thinned(PLAN_ROWS))
 
 
 @dataclass
