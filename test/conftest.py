@@ -2,6 +2,7 @@ import math
 import os
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -47,3 +48,18 @@ def cpu_hog():
     yield p
     p.kill()
     p.wait()
+
+
+def harness(**kw):
+    """A launch-free Harness (imported late: only ROS tests use it)."""
+    from underact2r_ros.harness import Harness
+
+    return Harness(**kw)
+
+
+def wait_until(pred, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not pred():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.005)

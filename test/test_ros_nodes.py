@@ -11,24 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import PAPER_GOAL, PAPER_START, requires_ros
+from conftest import PAPER_GOAL, PAPER_START, harness, requires_ros, wait_until
 
 pytestmark = requires_ros
 ROOT = Path(__file__).resolve().parent.parent
 
-
-def harness(**kw):
-    from underact2r_ros.harness import Harness
-
-    return Harness(**kw)
-
-
-def wait_until(pred, timeout, what):
-    deadline = time.monotonic() + timeout
-    while not pred():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.01)
 
 
 def test_paper_scenario_through_ros_matches_offline_run():

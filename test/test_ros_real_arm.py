@@ -14,24 +14,11 @@ from pathlib import Path
 
 import pytest
 
-from conftest import PAPER_GOAL, PAPER_START, requires_ros
+from conftest import PAPER_GOAL, PAPER_START, harness, requires_ros, wait_until
 
 pytestmark = requires_ros
 ROOT = Path(__file__).resolve().parent.parent
 
-
-def harness(**kw):
-    from underact2r_ros.harness import Harness
-
-    return Harness(**kw)
-
-
-def wait_until(pred, timeout, what):
-    deadline = time.monotonic() + timeout
-    while not pred():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.005)
 
 
 def record_commands(h):
@@ -307,7 +294,6 @@ def test_a_second_plant_on_the_topic_faults_the_move_quickly():
 
         second = PlantNode(context=h.context, parameter_overrides=[Parameter("initial_positions",
                                                                              value=[0.0, 0.0])])
-        second._stopped = False
         t0 = time.monotonic()
         h.executor.add_node(second)
         try:

@@ -17,7 +17,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.srv import GetPlan
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.duration import Duration
-from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
@@ -27,7 +26,7 @@ from std_srvs.srv import Trigger
 from . import ros_convert as rc
 from .params import CONTROLLER_NODE, CONTROLLER_SPECS, PLANT_SPECS, controller_config
 from .predict import GoalRefused
-from .ros_runtime import run_nodes
+from .ros_runtime import SafeNode, run_nodes
 from .supervisor import MoveSupervisor, Phase, vet
 from .vet_worker import VetWorker
 
@@ -35,7 +34,8 @@ from .vet_worker import VetWorker
 SERVICE_QUEUE = 256
 
 
-class ControllerNode(Node):
+class ControllerNode(SafeNode):
+    stop_order = 0
     def __init__(self, **kwargs) -> None:
         super().__init__(CONTROLLER_NODE, **kwargs)
         self._values = rc.declare_specs(self, CONTROLLER_SPECS, also_known=[s.name for s in PLANT_SPECS])
@@ -64,7 +64,6 @@ class ControllerNode(Node):
         self.create_timer(1.0, self._count_sources)
         self._epoch: int | None = None
         self._shown: tuple | None = None
-        self._stopped = False
 
     def startup_line(self, params_files) -> str:
         s = self.cfg.settings
@@ -184,22 +183,12 @@ class ControllerNode(Node):
         self._diag_pub.publish(rc.diagnostic_array(self.get_clock().now().nanoseconds, [status]))
 
     # ------------------------------------------------------------ exit
-    def safe_stop(self) -> None:
+    def _put_safe_state(self) -> None:
         """End any goal and put zero torque on the command topic, waiting (briefly) until it is delivered."""
-        if self._stopped:
-            return
-        self._stopped = True
         self.sup.fault("controller shutting down")
         self._cmd_pub.publish(rc.effort_command(0.0))
         self._cmd_pub.wait_for_all_acked(Duration(seconds=1.0))
         self._worker.shutdown()
-
-    def destroy_node(self) -> None:
-        try:
-            self.safe_stop()
-        except Exception:  # the context may already be gone; nothing left to tell
-            pass
-        super().destroy_node()
 
     # ------------------------------------------------------------ parameters
     def _on_set(self, params):

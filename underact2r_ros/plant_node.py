@@ -13,7 +13,6 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PointStamped
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -24,7 +23,7 @@ from visualization_msgs.msg import MarkerArray
 from . import ros_convert as rc
 from .driver import PlantDriver
 from .params import CONTROLLER_SPECS, PLANT_NODE, PLANT_SPECS, plant_config
-from .ros_runtime import run_nodes
+from .ros_runtime import SafeNode, run_nodes
 from .urdf import arm_urdf
 
 # In lockstep, re-send the latest state after this long (wall s) without its answer, so that a
@@ -34,7 +33,7 @@ LOCKSTEP_KICK_S = 0.25
 MAX_CATCH_UP = 10
 
 
-class PlantNode(Node):
+class PlantNode(SafeNode):
     def __init__(self, **kwargs) -> None:
         super().__init__(PLANT_NODE, **kwargs)
         self._values = rc.declare_specs(self, PLANT_SPECS, also_known=[s.name for s in CONTROLLER_SPECS])
@@ -68,7 +67,6 @@ class PlantNode(Node):
         self.worst_gap = 0.0
         self._last_pub_wall = None
         self._last_status = None
-        self._stopped = False
         if lockstep:
             self.create_timer(0.05, self._kick)
         else:
@@ -178,20 +176,10 @@ class PlantNode(Node):
         return response
 
     # ------------------------------------------------------------ exit
-    def safe_stop(self) -> None:
+    def _put_safe_state(self) -> None:
         """Zero torque and a last state that shows it."""
-        if self._stopped:
-            return
-        self._stopped = True
         self.driver.stop()
         self._publish_state()
-
-    def destroy_node(self) -> None:
-        try:
-            self.safe_stop()
-        except Exception:  # the context may already be gone; nothing left to tell
-            pass
-        super().destroy_node()
 
     # ------------------------------------------------------------ parameters
     def _on_set(self, params):

@@ -47,8 +47,32 @@ def make_executor(context=None) -> SingleThreadedExecutor:
     return SingleThreadedExecutor(context=context)
 
 
+class SafeNode(Node):
+    """A node with a safe state to put out before it goes (zero torque): ``safe_stop`` does it once,
+    whichever comes first of a signal, an error and the node's destruction."""
+
+    _stopped = False
+    # Lower stops first: a controller's zero torque must go out before the plant stops listening.
+    stop_order = 1
+
+    def _put_safe_state(self) -> None:  # pragma: no cover - every node of ours overrides it
+        raise NotImplementedError
+
+    def safe_stop(self) -> None:
+        if not self._stopped:
+            self._stopped = True
+            self._put_safe_state()
+
+    def destroy_node(self) -> None:
+        try:
+            self.safe_stop()
+        except Exception:  # the context may already be gone; nothing left to tell
+            pass
+        super().destroy_node()
+
+
 def safe_stop(nodes: Sequence[Node]) -> None:
-    """Every node puts its safe state out (zero torque), controllers first."""
+    """Every node puts its safe state out (zero torque), in the order given."""
     for n in nodes:
         stop = getattr(n, "safe_stop", None)
         if stop is not None:
@@ -104,8 +128,7 @@ def run_nodes(factories: Sequence[Callable[[], Node]], node_names: tuple[str, ..
 
             traceback.print_exc()
             code = 1
-        # Controllers first: their zero torque must go out before the plant stops listening.
-        safe_stop(sorted(nodes, key=lambda n: 0 if hasattr(n, "sup") else 1))
+        safe_stop(sorted(nodes, key=lambda n: getattr(n, "stop_order", 1)))
         return code
     finally:
         for n in nodes:
