@@ -271,3 +271,16 @@ def test_urdf_marks_the_passive_joint():
     hw = {j.get("name"): j for j in root.find("ros2_control").findall("joint")}
     assert hw["joint1"].find("command_interface").get("name") == "effort"
     assert hw["joint2"].find("command_interface") is None  # passive
+
+
+def test_two_publishers_in_the_graph_fault_a_move_and_block_goals_until_one_is_left():
+    sup, _, logs = supervisor()
+    sup.on_state(0.0, REST)
+    accept(sup)
+    sup.on_state(0.004, REST)
+    sup.publishers(2, "/joint_states")
+    assert sup.phase is Phase.FAULT and sup.end_reason == "joint states from two sources: 2 publishers on /joint_states"
+    with pytest.raises(GoalRefused, match="2 publishers"):
+        sup.begin("joints", *PAPER_GOAL)
+    sup.publishers(1, "/joint_states")
+    assert sup.begin("joints", *PAPER_GOAL).kind == "joints"

@@ -126,8 +126,14 @@ class MoveSupervisor:
         self.end_reason = ""
         self.accepted: Accepted | None = None
         self.bad_states = 0
-        self.sources_reason = ""
+        self._stream_sources = ""  # from the states themselves (numbering, stamps)
+        self._graph_sources = ""   # from the graph (publisher count)
         self._apply_config(cfg)
+
+    @property
+    def sources_reason(self) -> str:
+        """Why the joint states are believed to come from two sources ("" if they are not)."""
+        return self._graph_sources or self._stream_sources
 
     def _apply_config(self, cfg: ControllerConfig) -> None:
         self.cfg = cfg
@@ -152,21 +158,21 @@ class MoveSupervisor:
                 return self._last_tau
             self._state = (t, x)
             reason = self._sources.update(t, seq)
-            if reason and not self.sources_reason:
-                self.sources_reason = reason
+            if reason and not self._stream_sources:
+                self._stream_sources = reason
                 self._log("error", reason)
-            if self.sources_reason and not self.ctrl.busy and self._sources.clean:
+            if self._stream_sources and not self.ctrl.busy and self._sources.clean:
                 # While idle a second source only blocks new goals; it clears once the stream is clean.
-                self.sources_reason = ""
+                self._stream_sources = ""
             if self.phase is Phase.ACCEPTED:
                 self._start_pending(t, x)
             if self.phase is Phase.RUNNING:
                 jump = state_jump(*prev, t, x, self.cfg.jump_tolerance) if prev is not None else None
                 if jump and self._sources.went_back:
                     # A jump with the numbering going backwards: another publisher, not a reset.
-                    self.sources_reason = f"joint states from two sources: {jump}, from a state numbered " \
-                                          f"or stamped before the previous one"
-                    self._log("error", self.sources_reason)
+                    self._stream_sources = (f"joint states from two sources: {jump}, from a state numbered "
+                                            f"or stamped before the previous one")
+                    self._log("error", self._stream_sources)
                 why = self.sources_reason or jump or self._effort.update(effort)
                 if why:
                     self.ctrl.abort(t, why)
@@ -348,11 +354,12 @@ class MoveSupervisor:
         """The number of publishers the graph shows on the joint-state topic: more than one is a fault."""
         with self._lock:
             if count <= 1:
+                self._graph_sources = ""
                 return
             reason = f"joint states from two sources: {count} publishers on {topic}"
-            if not self.sources_reason:
+            if not self._graph_sources:
                 self._log("error", reason)
-            self.sources_reason = reason
+            self._graph_sources = reason
             if self.ctrl.busy:
                 self.ctrl.abort(self._state[0], reason)
                 self._ended(self._state[0])
