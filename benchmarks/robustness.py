@@ -142,7 +142,7 @@ def run(quick: bool) -> tuple[str, dict]:
             rows.append((cname, s, f"{100 * a['ok'] / a['n']:.1f}%", f"{100 * a['ok3'] / a['n']:.1f}%",
                          float(np.median(a["T"])), percentile(a["T"], 95), float(np.median(a["e"])),
                          percentile(a["e"], 95), why or "–"))
-    heat_path = HERE / "robustness_heatmap.png"
+    heat_path = HERE / ("robustness_heatmap_quick.png" if quick else "robustness_heatmap.png")
     _heatmap(heat, [v[0] for v in valid], list(COMPARED), heat_path)
     head = (f"{len(pairs)} start/goal pairs (seed {SEED}) out of {stats['candidates']} candidates; nominal refusals "
             f"per strategy: " + ", ".join(f"{k} {v}" for k, v in stats["refused"].items())

@@ -53,6 +53,22 @@ def test_torque_csv_open_loop_rows_at_the_same_times(tmp_path):
     assert "residual" in r.stdout
 
 
+def test_open_loop_applies_the_effort_limit_and_says_so(tmp_path):
+    prof = tmp_path / "tau.csv"
+    prof.write_text("t,tau\n0.0,50.0\n0.01,0.0\n0.2,0.0\n")
+    p = tmp_path / "lim.yaml"
+    p.write_text("underact2r_plant:\n  ros__parameters:\n    effort_limit: 2.0\n")
+    out, j = tmp_path / "traj.csv", tmp_path / "o.json"
+    r = run("--torque-csv", str(prof), "--params-file", str(p), "--csv", str(out), "--json", str(j))
+    assert r.returncode == 0, r.stderr
+    assert "1 torque rows exceed effort_limit=2.0 N m" in r.stdout
+    assert [float(x["tau"]) for x in csv.DictReader(out.open())] == [2.0, 0.0, 0.0]
+    doc = json.loads(j.read_text())
+    assert doc["clamped_rows"] == 1
+    # The energy balance holds for the torque applied: work in = kinetic + dissipated.
+    assert doc["work_in"] == pytest.approx(doc["kinetic_energy"] + doc["dissipated"], abs=1e-9)
+
+
 @pytest.mark.parametrize(
     "args,words",
     [
@@ -66,6 +82,47 @@ def test_bad_arguments_exit_nonzero_with_one_line(args, words):
     assert r.returncode != 0
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and words in lines[0]
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--rate", "1e9"], "--rate: must be in (0, 100000] Hz"),
+    (["--json", "/nonexistent-folder/o.json"], "--json: folder '/nonexistent-folder' does not exist"),
+    (["--csv", "/nonexistent-folder/o.csv"], "--csv: folder"),
+    (["--plot", "/nonexistent-folder/o.png"], "--plot: folder"),
+])
+def test_bad_outputs_and_rates_are_refused_before_simulating(args, words):
+    import time
+
+    t = time.monotonic()
+    r = run(*args)
+    assert r.returncode == 2 and words in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and time.monotonic() - t < 20  # no 20 s simulation first
+
+
+def test_a_rate_whose_trajectory_would_not_fit_in_memory_is_refused():
+    import os
+
+    from underact2r_ros.model import ConfigError
+    from underact2r_ros.simulate import BYTES_PER_ROW, _check_memory
+
+    avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    rate = avail / (BYTES_PER_ROW * 162.0)  # over the default 162 s time budget: all of the free memory
+
+    with pytest.raises(ConfigError, match="GiB"):
+        _check_memory(rate, 162.0)
+    _check_memory(1000.0, 162.0)  # the default is far from it
+
+
+def test_a_goal_predicted_to_fail_is_refused_with_its_own_code_and_force_runs_it():
+    # Stage 1a leaves link 1 too fast to brake at this elbow angle: predicted to fail against the model.
+    args = ["--rate", "250", "--start", "-1.3", "-1.12", "--goal", "-1.12", "0.46"]
+    r = run(*args)
+    assert r.returncode == 3 and r.stderr.startswith("refused: predicted to fail: braking infeasible"), r.stderr
+    assert "--force" in r.stderr and "outcome" not in r.stdout
+    r = run(*args, "--force")
+    assert r.returncode == 1 and "outcome: fault" in r.stdout
+    r = run("--goal-point", "5.0", "0.0")
+    assert r.returncode == 3 and "unreachable" in r.stderr
 
 
 def test_bad_params_file_names_the_field(tmp_path):

@@ -324,3 +324,14 @@ def test_clock_and_end_effector_topics():
         ts = [from_stamp(c.clock) for c in clocks[-10:]]
         assert all(np.diff(ts) > 0)  # simulation time, advancing
         assert ts[-1] - ts[-2] == pytest.approx(0.004, abs=1e-9)  # one publish period per lockstep step
+
+
+def test_harness_honours_the_exported_domain_and_restores_the_environment(monkeypatch):
+    domain = 10 + (os.getpid() + 45) % 90  # not this process's usual one
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    monkeypatch.delenv("ROS_AUTOMATIC_DISCOVERY_RANGE", raising=False)
+    with harness() as h:
+        assert h.domain_id == domain and h.context.get_domain_id() == domain
+        assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+        os.environ["ROS_DOMAIN_ID"] = "3"  # whatever happens meanwhile, exit restores what was exported
+    assert os.environ["ROS_DOMAIN_ID"] == str(domain) and "ROS_AUTOMATIC_DISCOVERY_RANGE" not in os.environ

@@ -6,6 +6,7 @@ all views of :class:`Outcome`.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -53,8 +54,12 @@ class Outcome:
     def succeeded(self) -> bool:
         return self.outcome == "success"
 
-    def to_json(self) -> dict[str, Any]:
-        """The offline ``--json`` document: exactly the keys the CLI promises."""
+    def to_json(self) -> str:
+        """The offline ``--json`` document as JSON text."""
+        return json.dumps(self.to_dict(), indent=2)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The offline ``--json`` document as a dict: exactly the keys the CLI promises."""
         fe = self.final_error
         return {
             "law": self.law,

@@ -6,6 +6,9 @@
 
 The plant uses the ``underact2r_plant`` section of the params file (the true
 arm), the controller the ``underact2r_controller`` section (its belief).
+
+Exit codes: 0 success, 1 the move faulted, 2 a bad argument or parameter file,
+3 the goal was refused (predicted to fail against the controller's model; ``--force`` runs it anyway).
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import argparse
 import csv
 import json
 import math
+import os
 import sys
 from dataclasses import replace
 
@@ -23,9 +27,14 @@ from .controller import TwoStageController
 from .model import ConfigError, kinetic_energy
 from .params import load_params_file
 from .plant import StickSlipPlant
-from .predict import GoalRefused, Trajectory, choose_joint_goal, rollout
+from .predict import GoalRefused, Trajectory, check_joint_goal, choose_joint_goal, rollout, time_budget
 
 PAPER_GOAL = (math.pi, math.pi / 6)
+MAX_RATE_HZ = 100_000.0
+# What one recorded control period costs in memory, bytes: tracemalloc's peak for the paper's move at
+# 1 kHz is about 300 per row on CPython 3.11 (lists of floats and states, then the arrays); rounded up.
+BYTES_PER_ROW = 400
+EXIT_FAULT, EXIT_BAD_ARGUMENT, EXIT_REFUSED = 1, 2, 3
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -37,7 +46,10 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--goal", nargs=2, type=float, metavar=("Q1", "Q2"), help="goal angles, rad (default: pi, pi/6)")
     g.add_argument("--goal-point", nargs=2, type=float, metavar=("X", "Y"), help="goal end-effector point, m")
     p.add_argument("--law", choices=("paper", "bhat_bernstein"), help="Stage-1a law (overrides the params file)")
-    p.add_argument("--rate", type=float, default=1000.0, help="control rate, Hz (default 1000)")
+    p.add_argument("--rate", type=float, default=1000.0,
+                   help=f"control rate, Hz (default 1000; at most {MAX_RATE_HZ:g})")
+    p.add_argument("--force", action="store_true",
+                   help="run a --goal even when it is predicted to fail (it is vetted like --goal-point otherwise)")
     p.add_argument("--json", metavar="PATH", help="write the outcome as JSON")
     p.add_argument("--csv", metavar="PATH", help="write the trajectory: t, tau, q1, q2, dq1, dq2, stage")
     p.add_argument("--plot", metavar="PATH", help="write a PNG like the paper's Fig. 3")
@@ -79,12 +91,15 @@ def run_open_loop(args, plant_cfg) -> int:
     t, tau = _read_torque_csv(args.torque_csv)
     start = tuple(args.start) if args.start else plant_cfg.initial_positions
     plant = StickSlipPlant(plant_cfg.arm, start, max_substep=plant_cfg.max_substep, t0=float(t[0]))
+    lim = plant_cfg.effort_limit
+    applied = np.clip(tau, -lim, lim)  # as the plant node would apply them
+    clamped = int(np.count_nonzero(applied != tau))
     xs = np.empty((len(t), 4))
     for k in range(len(t)):
         xs[k] = plant.x
         if k + 1 < len(t):
-            plant.step(float(tau[k]), float(t[k + 1] - t[k]))
-    traj = Trajectory(t, tau, xs, ["OPEN_LOOP"] * len(t))
+            plant.step(float(applied[k]), float(t[k + 1] - t[k]))
+    traj = Trajectory(t, applied, xs, ["OPEN_LOOP"] * len(t))
     st = plant.state
     ke = kinetic_energy(plant_cfg.arm, st.q[1], st.dq[0], st.dq[1])
     summary = {
@@ -96,14 +111,49 @@ def run_open_loop(args, plant_cfg) -> int:
         "dissipated": st.dissipated,
         "kinetic_energy": ke,
         "stick_slip_transitions": {"joint1": plant.transitions[0], "joint2": plant.transitions[1]},
+        "clamped_rows": clamped,
     }
     print(f"open loop: {len(t)} torque rows over {t[-1] - t[0]:.3f} s from q = ({start[0]:.4f}, {start[1]:.4f}) rad")
+    if clamped:
+        print(f"warning: {clamped} torque rows exceed effort_limit={lim} N m and were clamped to it "
+              f"(the CSV's tau column has the applied torque)")
     print(f"final q = ({st.q[0]:.6f}, {st.q[1]:.6f}) rad, dq = ({st.dq[0]:.3g}, {st.dq[1]:.3g}) rad/s")
     print(f"stick/slip transitions: joint 1 {plant.transitions[0]}, joint 2 {plant.transitions[1]}")
     print(f"energy: work in {st.work_in:.6f} J = kinetic {ke:.6f} J + dissipated {st.dissipated:.6f} J "
           f"(residual {st.work_in - ke - st.dissipated:.2e} J)")
     _outputs(args, traj, summary, "open loop")
     return 0
+
+
+def _check_outputs(args) -> None:
+    """Before any simulating: every output's folder exists and is writable, and --plot has matplotlib."""
+    for flag in ("json", "csv", "plot"):
+        path = getattr(args, flag)
+        if path is None:
+            continue
+        folder = os.path.dirname(os.path.abspath(path))
+        if not os.path.isdir(folder):
+            raise ConfigError("--" + flag, f"folder {folder!r} does not exist")
+        if not os.access(folder, os.W_OK):
+            raise ConfigError("--" + flag, f"folder {folder!r} is not writable")
+    if args.plot:
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            raise ConfigError("--plot", "needs matplotlib: pip install 'underact2r_ros[plot]'") from None
+
+
+def _check_memory(rate: float, seconds: float) -> None:
+    """Refuse a run whose recorded trajectory would not fit in the memory available now."""
+    need = rate * seconds * BYTES_PER_ROW
+    try:
+        avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not Linux
+        return
+    if need > 0.5 * avail:
+        raise ConfigError("--rate", f"{rate:g} Hz over the move's time budget of {seconds:.0f} s would record "
+                                    f"{rate * seconds:.3g} periods, about {need / 2**30:.1f} GiB; "
+                                    f"{avail / 2**30:.1f} GiB are available: lower --rate")
 
 
 def _outputs(args, traj: Trajectory, doc: dict, title: str) -> None:
@@ -149,34 +199,39 @@ def summary_lines(o, settings) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        if not (args.rate > 0.0 and math.isfinite(args.rate)):
-            raise ConfigError("--rate", f"must be a finite rate > 0 Hz, got {args.rate!r}")
+        if not (math.isfinite(args.rate) and 0.0 < args.rate <= MAX_RATE_HZ):
+            raise ConfigError("--rate", f"must be in (0, {MAX_RATE_HZ:g}] Hz, got {args.rate!r}")
         for flag in ("start", "goal", "goal_point"):
             v = getattr(args, flag)
             if v is not None and not all(math.isfinite(x) for x in v):
                 raise ConfigError("--" + flag.replace("_", "-"), f"must be finite, got {v!r}")
+        _check_outputs(args)
         plant_cfg, ctrl_cfg = load_params_file(args.params_file)
         if args.torque_csv:
             return run_open_loop(args, plant_cfg)
         settings = ctrl_cfg.settings if args.law is None else replace(ctrl_cfg.settings, law=args.law)
+        _check_memory(args.rate, time_budget(settings))
         start = tuple(args.start) if args.start else plant_cfg.initial_positions
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_ARGUMENT
+    try:
         if args.goal_point:
             goal, _ = choose_joint_goal(tuple(args.goal_point), start, ctrl_cfg.arm, settings, args.rate)
         else:
             goal = tuple(args.goal) if args.goal else PAPER_GOAL
-    except (ConfigError, GoalRefused) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+            if not args.force:
+                check_joint_goal(goal, start, ctrl_cfg.arm, settings, args.rate)
+    except GoalRefused as exc:
+        hint = "" if args.goal_point else " (--force runs it anyway)"
+        print(f"refused: {exc}{hint}", file=sys.stderr)
+        return EXIT_REFUSED
     plant = StickSlipPlant(plant_cfg.arm, start, max_substep=plant_cfg.max_substep)
     pred = rollout(plant, TwoStageController(ctrl_cfg.arm, settings), goal, args.rate)
     o = pred.outcome
     print("\n".join(summary_lines(o, settings)))
-    try:
-        _outputs(args, pred.trajectory, o.to_json(), f"law {o.law}, {o.control_rate_hz:g} Hz")
-    except RuntimeError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    return 0 if o.succeeded else 1
+    _outputs(args, pred.trajectory, o.to_dict(), f"law {o.law}, {o.control_rate_hz:g} Hz")
+    return 0 if o.succeeded else EXIT_FAULT
 
 
 if __name__ == "__main__":

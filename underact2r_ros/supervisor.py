@@ -412,7 +412,7 @@ class MoveSupervisor:
             if o is not None:
                 values["recoveries"] = str(o.recoveries)
                 if st in ENDED:
-                    values["outcome_json"] = json.dumps(o.to_json())
+                    values["outcome_json"] = json.dumps(o.to_dict())
             values["refusal"] = self.last_refusal
             values["refusals"] = str(self.refusals)
             values["dropped"] = str(self.dropped)
