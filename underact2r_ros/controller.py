@@ -23,7 +23,15 @@ from dataclasses import dataclass
 from enum import Enum
 
 from . import laws, profiles
-from .model import ArmParams, forward_kinematics, mass_matrix, wrap_angle
+from .model import (
+    ArmParams,
+    centripetal,
+    forward_kinematics,
+    held_link2_coupling,
+    joint1_torque,
+    mass_matrix,
+    wrap_angle,
+)
 from .outcome import Outcome, StageSpan
 
 
@@ -130,6 +138,9 @@ class TwoStageController:
         self.model = model
         self.settings = settings or ControllerSettings()
         st = self.settings
+        why = model.method_applies()
+        if why:
+            raise ValueError(why)
         if not 0.0 <= st.margin < model.F2:
             raise ValueError(f"margin must be in [0, F2={model.F2}) N·m, got {st.margin}")
         if st.law not in laws.LAWS:
@@ -250,7 +261,7 @@ class TwoStageController:
             if abs(dq1) <= s.rest_velocity and abs(dq2) <= s.rest_velocity:
                 self._begin_stage2(t, q1, q2)
             elif not laws.brake_feasible(m, self._q2_hold, dq1, s.margin):
-                cent = m.c3 * abs(math.sin(self._q2_hold)) * dq1 * dq1
+                cent = abs(centripetal(m, self._q2_hold)) * dq1 * dq1
                 self._fault(
                     t,
                     f"braking infeasible: centripetal push c3|sin q2d|dq1^2 = {cent:.4g} N·m "
@@ -300,12 +311,12 @@ class TwoStageController:
             if dq1 * math.copysign(1.0, e) < 0.5 * wn * abs(e) and h > 0.0:
                 self._integral += e * h
             a_cmd += wn ** 3 * self._integral
-        m11, m12, _ = mass_matrix(m, self._q2_hold)
-        cent = m.c3 * math.sin(self._q2_hold) * dq1 * dq1
+        m12 = mass_matrix(m, self._q2_hold)[1]
+        cent = centripetal(m, self._q2_hold) * dq1 * dq1
         lim = m.F2 - s.margin
         a_cmd = max((-lim - cent) / m12, min((lim - cent) / m12, a_cmd))
         sg = math.copysign(1.0, dq1) if dq1 != 0.0 else (math.copysign(1.0, a_cmd) if a_cmd != 0.0 else 0.0)
-        return m11 * a_cmd + sg * m.F1 + m.b1 * dq1
+        return joint1_torque(m, self._q2_hold, dq1, 0.0, a_cmd, 0.0, sg)
 
     def _recover_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
         """Bring link 1 to rest with the coupling at the lowered limit, then Stage 1 again."""
@@ -379,16 +390,7 @@ class TwoStageController:
 
     def _coupling_ratio(self, tau: float, q2: float, dq1: float) -> float:
         """|coupling torque| / F2 (of the model as configured) predicted for tau with link 2 still."""
-        m = self.belief
-        m11, m12, _ = mass_matrix(m, q2)
-        if dq1 != 0.0:
-            ddq1 = (tau - math.copysign(m.F1, dq1) - m.b1 * dq1) / m11
-        elif abs(tau) > m.F1:
-            ddq1 = (tau - math.copysign(m.F1, tau)) / m11
-        else:
-            ddq1 = 0.0
-        coupling = m12 * ddq1 + m.c3 * math.sin(q2) * dq1 * dq1
-        return abs(coupling) / self.model.F2
+        return abs(held_link2_coupling(self.belief, q2, dq1, tau)) / self.model.F2
 
     # ------------------------------------------------------------ bookkeeping
     def _enter(self, stage: Stage, t: float) -> None:

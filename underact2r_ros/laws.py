@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 
-from .model import ArmParams, mass_matrix
+from .model import ArmParams, bias, centripetal, joint1_torque, mass_matrix
 
 LAWS = ("paper", "bhat_bernstein")
 
@@ -51,16 +51,13 @@ def pfl_torque(p: ArmParams, q2: float, dq1: float, dq2: float, v2: float) -> tu
     produces under the model. At zero velocity the Coulomb sign is that of
     the commanded motion (v2 for joint 2, the resulting q̈1 for joint 1).
     """
-    m11, m12, m22 = mass_matrix(p, q2)
-    s3 = p.c3 * math.sin(q2)
-    h1 = -s3 * (2.0 * dq1 * dq2 + dq2 * dq2)
-    h2 = s3 * dq1 * dq1
+    _, m12, m22 = mass_matrix(p, q2)
+    _, h2 = bias(p, q2, dq1, dq2)
     sg2 = _sgn(dq2) if dq2 != 0.0 else _sgn(v2)
     n2 = h2 + sg2 * p.F2 + p.b2 * dq2
     ddq1 = -(m22 * v2 + n2) / m12
     sg1 = _sgn(dq1) if dq1 != 0.0 else _sgn(ddq1)
-    tau = m11 * ddq1 + m12 * v2 + h1 + sg1 * p.F1 + p.b1 * dq1
-    return tau, ddq1
+    return joint1_torque(p, q2, dq1, dq2, ddq1, v2, sg1), ddq1
 
 
 def brake_torque(p: ArmParams, q2d: float, dq1: float, margin: float, deadband: float) -> float:
@@ -69,13 +66,13 @@ def brake_torque(p: ArmParams, q2d: float, dq1: float, margin: float, deadband: 
     Puts the coupling torque m12 q̈1 + c3 sin(q2d) q̇1² at −sign(q̇1)(F2 − margin);
     zero inside the dead band |q̇1| <= deadband (rad/s).
     """
-    m11, m12, _ = mass_matrix(p, q2d)
-    h2 = p.c3 * math.sin(q2d) * dq1 * dq1
+    m12 = mass_matrix(p, q2d)[1]
+    h2 = centripetal(p, q2d) * dq1 * dq1
     lim = p.F2 - margin
     if dq1 > deadband:
-        return -(m11 / m12) * (lim + h2) + p.F1 + p.b1 * dq1
+        return joint1_torque(p, q2d, dq1, 0.0, -(lim + h2) / m12, 0.0, 1.0)
     if dq1 < -deadband:
-        return (m11 / m12) * (lim - h2) - p.F1 + p.b1 * dq1
+        return joint1_torque(p, q2d, dq1, 0.0, (lim - h2) / m12, 0.0, -1.0)
     return 0.0
 
 
@@ -85,10 +82,10 @@ def brake_feasible(p: ArmParams, q2d: float, dq1: float, margin: float) -> bool:
     It fails when sign(q̇1) sin(q2d) < 0 and c3 |sin q2d| q̇1² >= F2 − margin:
     the centripetal push on link 2 alone already uses up static friction.
     """
-    s = math.sin(q2d)
-    if dq1 * s >= 0.0:
+    k = centripetal(p, q2d)
+    if dq1 * k >= 0.0:
         return True
-    return p.c3 * abs(s) * dq1 * dq1 < p.F2 - margin
+    return abs(k) * dq1 * dq1 < p.F2 - margin
 
 
 @lru_cache(maxsize=32)

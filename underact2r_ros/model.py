@@ -1,7 +1,17 @@
-"""Arm model: inertia, velocity terms, friction levels and kinematics.
+"""Arm model: inertia, velocity terms, friction, the dynamics in each stick/slip mode, kinematics.
+
+This module is the one place that knows the equations of motion:
+
+    M(q2) q̈ + h(q2, q̇) + f = [τ, 0],   M = [[c1 + c2 + 2 c3 cos q2, c2 + c3 cos q2], [c2 + c3 cos q2, c2]],
+    h = (−c3 sin q2 (2 q̇1 q̇2 + q̇2²), c3 sin q2 q̇1²),
+
+with f_i = F_i sgn q̇_i + b_i q̇_i for a sliding joint and, for a stuck joint, whatever
+keeps it still while |f_i| <= F_i. The plant, the laws, the profiles and the controller
+all ask it.
 
 Angles in rad, velocities in rad/s, torques in N·m, lengths in m.
-State vectors are ordered ``[q1, q2, dq1, dq2]``.
+State vectors are ordered ``[q1, q2, dq1, dq2]``. A *mode* is (k1, k2), each 0 for a
+stuck joint or ±1 for one sliding in that direction.
 """
 
 from __future__ import annotations
@@ -61,12 +71,21 @@ class ArmParams:
         for name in ("F1", "F2", "b1", "b2"):
             if getattr(self, name) < 0.0:
                 raise ConfigError(name, f"must be >= 0, got {getattr(self, name)!r}")
-        if self.c2 <= self.c3:
+        if self.c1 * self.c2 <= self.c3 * self.c3:
+            # det M = c1 c2 - c3² cos² q2: positive for every q2 only then.
             raise ConfigError(
-                "c2",
-                f"strong inertial coupling needs c2 > c3 (got c2={self.c2!r}, c3={self.c3!r}); "
-                "m12 = c2 + c3 cos q2 would vanish",
+                "c1",
+                f"the inertia matrix must be positive definite for every q2, which needs c1*c2 > c3^2 "
+                f"(got c1={self.c1!r}, c2={self.c2!r}, c3={self.c3!r}: c1*c2 = {self.c1 * self.c2:.6g}, "
+                f"c3^2 = {self.c3 * self.c3:.6g})",
             )
+
+    def method_applies(self) -> str:
+        """"" if the two-stage method applies to this arm, else why not (it needs c2 > c3)."""
+        if self.c2 > self.c3:
+            return ""
+        return (f"the two-stage method needs strong inertial coupling, c2 > c3 (got c2={self.c2!r}, "
+                f"c3={self.c3!r}): m12 = c2 + c3 cos q2 would vanish")
 
     @classmethod
     def from_physical(
@@ -120,12 +139,101 @@ def kinetic_energy(p: ArmParams, q2: float, dq1: float, dq2: float) -> float:
     return 0.5 * (m11 * dq1 * dq1 + 2.0 * m12 * dq1 * dq2 + m22 * dq2 * dq2)
 
 
+def joint1_torque(p: ArmParams, q2: float, dq1: float, dq2: float, ddq1: float, ddq2: float,
+                  sign1: float) -> float:
+    """Inverse dynamics of joint 1 (N·m): m11 q̈1 + m12 q̈2 + h1 + sign1 F1 + b1 q̇1.
+
+    sign1 is the Coulomb direction of joint 1 (±1 while it slides or is about to, 0 for none).
+    With link 2 held (q̇2 = q̈2 = 0) this is the torque that moves link 1 alone.
+    """
+    m11, m12, _ = mass_matrix(p, q2)
+    h1, _ = bias(p, q2, dq1, dq2)
+    return m11 * ddq1 + m12 * ddq2 + h1 + sign1 * p.F1 + p.b1 * dq1
+
+
+def centripetal(p: ArmParams, q2: float) -> float:
+    """c3 sin q2 (N·m·s²/rad²): the velocity term on link 2 is h2 = centripetal · q̇1²."""
+    return p.c3 * math.sin(q2)
+
+
 def coupling_torque(p: ArmParams, q2: float, dq1: float, ddq1: float) -> float:
     """Torque that link 1's motion puts on a still link 2: m12 q̈1 + c3 sin(q2) q̇1² (N·m).
 
     Link 2 stays at rest while |coupling| <= F2.
     """
-    return (p.c2 + p.c3 * math.cos(q2)) * ddq1 + p.c3 * math.sin(q2) * dq1 * dq1
+    return mass_matrix(p, q2)[1] * ddq1 + centripetal(p, q2) * dq1 * dq1
+
+
+def mode_dynamics(p: ArmParams, x, tau: float, mode) -> tuple[float, float, float, float]:
+    """(a1, a2, need1, need2) in a stick/slip mode at state x = [q1, q2, dq1, dq2] under τ on joint 1.
+
+    a_i is joint i's acceleration (rad/s², 0 for a stuck joint); need_i the friction torque (N·m)
+    a stuck joint needs to stay still (0 for a sliding one). Link 2's need with link 2 stuck is
+    minus the coupling torque, −(m12 q̈1 + c3 sin q2 q̇1²).
+    """
+    q2, dq1, dq2 = x[1], x[2], x[3]
+    c = math.cos(q2)
+    s3 = p.c3 * math.sin(q2)
+    m11 = p.c1 + p.c2 + 2.0 * p.c3 * c
+    m12 = p.c2 + p.c3 * c
+    m22 = p.c2
+    r1 = tau + s3 * (2.0 * dq1 * dq2 + dq2 * dq2)  # τ − h1
+    r2 = -s3 * dq1 * dq1                           # −h2
+    k1, k2 = mode
+    if k1 and k2:
+        g1 = r1 - p.F1 * k1 - p.b1 * dq1
+        g2 = r2 - p.F2 * k2 - p.b2 * dq2
+        det = m11 * m22 - m12 * m12
+        return (m22 * g1 - m12 * g2) / det, (m11 * g2 - m12 * g1) / det, 0.0, 0.0
+    if k2:
+        a2 = (r2 - p.F2 * k2 - p.b2 * dq2) / m22
+        return 0.0, a2, r1 - m12 * a2, 0.0
+    if k1:
+        a1 = (r1 - p.F1 * k1 - p.b1 * dq1) / m11
+        return a1, 0.0, 0.0, r2 - m12 * a1
+    return 0.0, 0.0, r1, r2
+
+
+_AT_REST = (0, 1, -1)
+
+
+def consistent_mode(p: ArmParams, x, tau: float) -> tuple[int, int]:
+    """The stick/slip mode the set-valued friction law picks at state x under τ.
+
+    Joints with non-zero velocity slide in its direction; for each joint at exactly zero
+    velocity try stuck, then sliding either way, and keep the first combination whose stuck
+    joints need at most F_i and whose released joints accelerate the way they slide. With a
+    positive-definite inertia this combination is unique (the friction LCP has a P-matrix);
+    at a round-off tie the least violating one is returned.
+    """
+    opts = [(1 if v > 0.0 else -1,) if v != 0.0 else _AT_REST for v in (x[2], x[3])]
+    best, best_violation = None, math.inf
+    for k1 in opts[0]:
+        for k2 in opts[1]:
+            mode = (k1, k2)
+            a1, a2, f1, f2 = mode_dynamics(p, x, tau, mode)
+            violation = 0.0
+            for k, v, a, f, F in ((k1, x[2], a1, f1, p.F1), (k2, x[3], a2, f2, p.F2)):
+                if k == 0:
+                    violation += max(0.0, abs(f) - F)
+                elif v == 0.0 and k * a <= 0.0:
+                    violation += -k * a + 1e-300
+            if violation == 0.0:
+                return mode
+            if violation < best_violation:
+                best, best_violation = mode, violation
+    return best
+
+
+def held_link2_coupling(p: ArmParams, q2: float, dq1: float, tau: float) -> float:
+    """The coupling torque (N·m) on link 2 held still at q2 while τ acts on link 1 moving at dq1."""
+    x = (0.0, q2, dq1, 0.0)
+    if dq1 != 0.0:
+        k1 = 1 if dq1 > 0.0 else -1
+    else:
+        need = mode_dynamics(p, x, tau, (0, 0))[2]
+        k1 = 0 if abs(need) <= p.F1 else (1 if need > 0.0 else -1)
+    return -mode_dynamics(p, x, tau, (k1, 0))[3]
 
 
 def forward_kinematics(p: ArmParams, q1: float, q2: float) -> tuple[float, float]:

@@ -118,7 +118,8 @@ def _arm_specs(role: str) -> list[ParamSpec]:
                   f"{d} 'constants': use c1 c2 c3; 'physical': compute them from m1 m2 r1 r2 I1 I2 and l1",
                   choices=("constants", "physical"), read_only=True),
         ParamSpec("c1", "double", _PAPER.c1, f"{d} c1 = m1 r1^2 + m2 l1^2 + I1, kg m^2", **pos, read_only=True),
-        ParamSpec("c2", "double", _PAPER.c2, f"{d} c2 = m2 r2^2 + I2, kg m^2; must exceed c3", **pos, read_only=True),
+        ParamSpec("c2", "double", _PAPER.c2, f"{d} c2 = m2 r2^2 + I2, kg m^2; c1*c2 > c3^2 (M positive definite)"
+                  + ("" if role == "true plant" else "; the method needs c2 > c3"), **pos, read_only=True),
         ParamSpec("c3", "double", _PAPER.c3, f"{d} c3 = m2 l1 r2, kg m^2", **pos, read_only=True),
         ParamSpec("m1", "double", 0.0, f"{d} mass of link 1, kg (inertia_source physical)", **nonneg, read_only=True),
         ParamSpec("m2", "double", 0.0, f"{d} mass of link 2, kg (inertia_source physical)", **nonneg, read_only=True),
@@ -312,6 +313,10 @@ def controller_config(values: dict[str, Any] | None = None) -> ControllerConfig:
     """Validate the controller node's parameters (missing ones take their defaults)."""
     v = check_values(CONTROLLER_NODE, values or {})
     arm = _arm(v)
+    why = arm.method_applies()
+    if why:
+        # The true arm may be any physical one; the controller's belief must be one the method fits.
+        raise ConfigError("c2", why)
     if v["margin"] >= arm.F2:
         raise ConfigError("margin", f"must be in [0, F2={arm.F2}) N m, got {v['margin']!r}")
     if v["dq2_tolerance"] >= v["slip_velocity"]:

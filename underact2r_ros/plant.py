@@ -22,10 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .model import ArmParams
-
-# Mode of one joint: 0 stuck, +1 / -1 sliding in that direction.
-_CANDIDATES_AT_REST = (0, 1, -1)
+from .model import ArmParams, consistent_mode, mode_dynamics
 
 
 @dataclass(frozen=True)
@@ -120,33 +117,8 @@ class StickSlipPlant:
 
     # -------------------------------------------------------------- dynamics
     def _dynamics(self, x, tau: float, mode):
-        """Accelerations (a1, a2) and static-friction needs (f1, f2) in one mode.
-
-        For a sliding joint its need is reported as 0; for a stuck joint its
-        acceleration is 0 and its need is what static friction must supply.
-        """
-        p = self.params
-        q2, dq1, dq2 = x[1], x[2], x[3]
-        c = math.cos(q2)
-        s3 = p.c3 * math.sin(q2)
-        m11 = p.c1 + p.c2 + 2.0 * p.c3 * c
-        m12 = p.c2 + p.c3 * c
-        m22 = p.c2
-        r1 = tau + s3 * (2.0 * dq1 * dq2 + dq2 * dq2)
-        r2 = -s3 * dq1 * dq1
-        k1, k2 = mode
-        if k1 and k2:
-            g1 = r1 - p.F1 * k1 - p.b1 * dq1
-            g2 = r2 - p.F2 * k2 - p.b2 * dq2
-            det = m11 * m22 - m12 * m12
-            return (m22 * g1 - m12 * g2) / det, (m11 * g2 - m12 * g1) / det, 0.0, 0.0
-        if k2:
-            a2 = (r2 - p.F2 * k2 - p.b2 * dq2) / m22
-            return 0.0, a2, r1 - m12 * a2, 0.0
-        if k1:
-            a1 = (r1 - p.F1 * k1 - p.b1 * dq1) / m11
-            return a1, 0.0, 0.0, r2 - m12 * a1
-        return 0.0, 0.0, r1, r2
+        """Accelerations (a1, a2) and static-friction needs (f1, f2) in one mode (see model.mode_dynamics)."""
+        return mode_dynamics(self.params, x, tau, mode)
 
     def _deriv(self, x, tau: float, mode):
         a1, a2, _, _ = self._dynamics(x, tau, mode)
@@ -190,34 +162,8 @@ class StickSlipPlant:
         return holds, g
 
     def _select_mode(self, x, tau: float):
-        """The friction mode consistent with the set-valued law at state x.
-
-        Joints with non-zero velocity slide in its direction; for each joint at
-        exactly zero velocity try stuck, then sliding either way, and keep the
-        first combination whose stuck joints need at most F_i and whose
-        released joints accelerate the way they slide. With a positive-definite
-        inertia this combination is unique (the friction LCP has a P-matrix).
-        """
-        p = self.params
-        opts = []
-        for v in (x[2], x[3]):
-            opts.append((1 if v > 0.0 else -1,) if v != 0.0 else _CANDIDATES_AT_REST)
-        best, best_violation = None, math.inf
-        for k1 in opts[0]:
-            for k2 in opts[1]:
-                mode = (k1, k2)
-                a1, a2, f1, f2 = self._dynamics(x, tau, mode)
-                violation = 0.0
-                for k, v, a, f, F in ((k1, x[2], a1, f1, p.F1), (k2, x[3], a2, f2, p.F2)):
-                    if k == 0:
-                        violation += max(0.0, abs(f) - F)
-                    elif v == 0.0 and k * a <= 0.0:
-                        violation += -k * a + 1e-300
-                if violation == 0.0:
-                    return mode
-                if violation < best_violation:
-                    best, best_violation = mode, violation
-        return best
+        """The friction mode consistent with the set-valued law at state x (model.consistent_mode)."""
+        return consistent_mode(self.params, x, tau)
 
     def _set_mode(self, mode) -> None:
         for i in (0, 1):

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .model import ArmParams, mass_matrix
+from .model import ArmParams, centripetal, joint1_torque, mass_matrix
 
 PROFILES = ("paper", "time_optimal")
 
@@ -51,14 +51,14 @@ class Profile:
         """Continuous feed-forward torque at t (link 2 fixed, so h1 = 0); 0 outside [0, T)."""
         if self.T == 0.0 or t < 0.0 or t >= self.T:
             return 0.0
-        m11 = mass_matrix(p, self.q2d)[0]
         _, w, a = self._state(t if t > 0.0 else 1e-12 * self.T)  # at t = 0: the acceleration just after
-        return m11 * a + math.copysign(p.F1, self.s) + p.b1 * w
+        return joint1_torque(p, self.q2d, w, 0.0, a, 0.0, math.copysign(1.0, self.s))
 
     def mean_torque(self, p: ArmParams, t0: float, t1: float) -> float:
         """Exact mean of the feed-forward torque over [t0, t1] (s), zero outside [0, T].
 
-        ∫τ dt = m11 Δq̇1 + F1 sign(s) Δt + b1 Δq over the part of [t0, t1] inside [0, T].
+        ∫τ dt = m11 Δq̇1 + F1 sign(s) Δt + b1 Δq over the part of [t0, t1] inside [0, T]
+        (the integral of model.joint1_torque with link 2 held).
         """
         if t1 <= t0:
             return self.torque(p, t0)
@@ -99,7 +99,7 @@ def plan_paper(p: ArmParams, s: float, q2d: float, margin: float) -> PaperProfil
     if s == 0.0:
         return PaperProfile(s=0.0, q2d=q2d, T=0.0, case=0, alpha=0.0)
     m12 = mass_matrix(p, q2d)[1]
-    alpha = math.copysign((p.F2 - margin) / (m12 + p.c3 * abs(s * math.sin(q2d))), s)
+    alpha = math.copysign((p.F2 - margin) / (m12 + abs(s * centripetal(p, q2d))), s)
     return PaperProfile(s=s, q2d=q2d, T=2.0 * math.sqrt(s / alpha), case=stage2_case(s, q2d), alpha=alpha)
 
 
@@ -177,7 +177,7 @@ def plan_time_optimal(p: ArmParams, s: float, q2d: float, margin: float) -> Time
         return TimeOptimalProfile(s=0.0, q2d=q2d, T=0.0, case=0)
     m12 = mass_matrix(p, q2d)[1]
     lim = p.F2 - margin
-    k = p.c3 * math.sin(q2d) * math.copysign(1.0, s)
+    k = centripetal(p, q2d) * math.copysign(1.0, s)
     d = abs(s)
     if k == 0.0:
         w2 = lim * d / m12
