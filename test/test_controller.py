@@ -299,3 +299,26 @@ def test_rollout_delay_shifts_the_torque_in_time(paper_arm):
         ref.step(taus[k - 3] if k >= 3 else 0.0, 0.5 * h)
         ref.step(taus[k - 2] if k >= 2 else 0.0, 0.5 * h)
     assert np.allclose(ref.x, pred.trajectory.x[200], atol=1e-12)
+
+
+def test_stage2_never_starts_while_link1_creeps_against_the_move(paper_arm):
+    """The cross-check's example: Stage 1b ended with link 1 creeping backwards (within rest_velocity),
+    the feed-forward assumed friction against the move, and the coupling hit 2 F2 for a moment."""
+    s = ControllerSettings(law="bhat_bernstein")
+    pred = predict((1.50819, 2.72418), (-3.13388, 0.90026), paper_arm, s, rate_hz=1000.0)
+    o = pred.outcome
+    assert o.outcome == "success" and not o.link2_slipped and o.plant_link2_slipped is False
+    # Inside the friction cone (it was 2.0 before the fix); the zero-order hold adds ~5e-5 to the planned
+    # (F2 - c)/F2 = 0.914, well inside the margin c.
+    assert o.max_coupling_ratio < (paper_arm.F2 - 0.5 * s.margin) / paper_arm.F2
+    traj = pred.trajectory
+    k = next(i for i, st in enumerate(traj.stage) if st == "STAGE2")
+    dist = wrap_angle(-3.13388 - traj.x[k, 0])
+    assert traj.x[k, 2] * dist >= 0.0  # at the entry link 1 is still or already moving the right way
+
+
+def test_the_plant_reports_a_true_slip_beside_the_controllers_detection(paper_arm):
+    pred = predict((0.0, 0.8), (1.5, 0.8), paper_arm, ControllerSettings(), plant_arm=paper_arm.replace(F2=0.08))
+    assert pred.outcome.link2_slipped and pred.outcome.plant_link2_slipped
+    ok = predict((0.0, 0.8), (1.5, 0.8), paper_arm, ControllerSettings())
+    assert ok.outcome.plant_link2_slipped is False

@@ -258,7 +258,11 @@ class TwoStageController:
 
         if self.stage is Stage.STAGE1B:
             # Both links at rest: link 2 may still coast on what Stage 1a left it (<= dq2_tolerance).
-            if abs(dq1) <= s.rest_velocity and abs(dq2) <= s.rest_velocity:
+            # Link 1 must not creep against the coming move either: Stage 2's feed-forward assumes its
+            # Coulomb friction opposes the move, and a creep the other way would get 2 F1 too much
+            # torque for a moment, enough to drag link 2. Inside the dead band it stops on its own.
+            creeping_back = dq1 * self._stage2_distance(q1) < 0.0
+            if abs(dq1) <= s.rest_velocity and abs(dq2) <= s.rest_velocity and not creeping_back:
                 self._begin_stage2(t, q1, q2)
             elif not laws.brake_feasible(m, self._q2_hold, dq1, s.margin):
                 cent = abs(centripetal(m, self._q2_hold)) * dq1 * dq1
@@ -342,11 +346,15 @@ class TwoStageController:
             return 0.0
         return laws.brake_torque(m, q2, dq1, s.margin, s.deadband)
 
+    def _stage2_distance(self, q1: float) -> float:
+        """Signed Stage-2 distance from q1 to the goal, rad (the shortest way round with wrap_joint1)."""
+        d = self.goal[0] - q1
+        return wrap_angle(d) if self.settings.wrap_joint1 else d
+
     def _begin_stage2(self, t: float, q1: float, q2: float) -> None:
         s, m = self.settings, self.belief
-        q1d, _ = self.goal
         q2d = q2  # where link 2 actually came to rest
-        dist = wrap_angle(q1d - q1) if s.wrap_joint1 else q1d - q1
+        dist = self._stage2_distance(q1)
         margin = s.margin
         if s.stage2_tracking == "feedback" and s.tracking_reserve > 0.0:
             margin = m.F2 - (1.0 - s.tracking_reserve) * (m.F2 - s.margin)

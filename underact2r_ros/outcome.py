@@ -27,6 +27,9 @@ class Outcome:
     ``max_coupling_ratio`` is the largest |m12 q̈1 + c3 sin(q2) q̇1²| / F2 while
     link 2 was meant to be still (Stages 1b and 2), computed from the
     controller's model, the measured state and the torque it applied.
+    ``link2_slipped`` is the controller's detection (from what it measures);
+    ``plant_link2_slipped`` what the simulated plant knows: link 2 broke away from stuck while
+    it was meant to be held (Stages 1b and 2). None when no simulator is behind the move.
     ``outcome`` is "success", "fault", "cancelled" (a controlled stop on request), or
     "running" while the move goes on.
     """
@@ -45,6 +48,7 @@ class Outcome:
     peak_torque: float = 0.0
     max_coupling_ratio: float = 0.0
     link2_slipped: bool = False
+    plant_link2_slipped: bool | None = None
     recoveries: int = 0
     outcome: str = "running"
     reason: str = ""
@@ -79,6 +83,7 @@ class Outcome:
             "peak_torque": self.peak_torque,
             "max_coupling_ratio": self.max_coupling_ratio,
             "link2_slipped": self.link2_slipped,
+            "plant_link2_slipped": self.plant_link2_slipped,
             "outcome": self.outcome,
             "reason": self.reason,
         }

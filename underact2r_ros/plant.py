@@ -89,6 +89,8 @@ class StickSlipPlant:
         self.event_count = 0
         # transitions[i]: stick<->slip changes of joint i since reset
         self.transitions = [0, 0]
+        # breakaways[i]: stuck -> sliding changes of joint i since reset
+        self.breakaways = [0, 0]
         # (t, joint index 0/1, "stick" | "slip"), the most recent ones
         self.events: deque[tuple[float, int, str]] = deque(maxlen=10000)
         self._mode = self._select_mode(self._x, 0.0)
@@ -169,6 +171,8 @@ class StickSlipPlant:
         for i in (0, 1):
             if (self._mode[i] == 0) != (mode[i] == 0):
                 self.transitions[i] += 1
+                if mode[i] != 0:
+                    self.breakaways[i] += 1
                 self.events.append((self.t, i, "stick" if mode[i] == 0 else "slip"))
         self._mode = mode
 

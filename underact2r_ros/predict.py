@@ -94,6 +94,8 @@ def rollout(
     ts, taus, xs, stages = [], [], [], []
     x = plant.x
     controller.start(goal, t0, observe(t0, x) if observe else x)
+    held = {Stage.STAGE1B.value, Stage.STAGE2.value}
+    true_slip = False
     k = 0
     while True:
         t = t0 + k * h
@@ -110,6 +112,7 @@ def rollout(
             controller.abort(t, f"move did not end within {t_max:.1f} s")
             break
         applied = actuate(t, tau) if actuate else tau
+        breakaways = plant.breakaways[1]
         if delay == 0.0:
             plant.step(applied, h)
         else:
@@ -119,8 +122,10 @@ def rollout(
             if part > 0.0:
                 plant.step(sent[-lag - 2], part)
             plant.step(sent[-lag - 1], h - part)
+        true_slip = true_slip or (plant.breakaways[1] > breakaways and controller.stage.value in held)
         k += 1
     controller.outcome.control_rate_hz = rate_hz
+    controller.outcome.plant_link2_slipped = true_slip
     traj = Trajectory(np.array(ts), np.array(taus), np.array(xs).reshape(-1, 4), stages)
     return Prediction(controller.outcome, traj)
 

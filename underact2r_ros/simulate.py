@@ -185,8 +185,9 @@ def summary_lines(o, settings) -> list[str]:
         lines.append(f"final error: q1 {e[0]:.2e} rad, q2 {e[1]:.2e} rad, end effector {e[2]:.2e} m")
     if o.maneuver_time is not None:
         lines.append(f"maneuver time {o.maneuver_time:.3f} s")
+    truth = "" if o.plant_link2_slipped is None else f" (plant: {'yes' if o.plant_link2_slipped else 'no'})"
     lines.append(f"peak |tau| {o.peak_torque:.4f} N m; max coupling {o.max_coupling_ratio:.4f} F2; "
-                 f"link 2 slipped: {'yes' if o.link2_slipped else 'no'}"
+                 f"link 2 slipped: {'yes' if o.link2_slipped else 'no'}{truth}"
                  + (f" (recovered {o.recoveries}x)" if o.recoveries else ""))
     lines.append("strategy: " + settings.strategy())
     lines.append("tolerances: q2 {q2_tolerance:g} rad, dq2 {dq2_tolerance:g} rad/s, rest {rest_velocity:g} rad/s, "
