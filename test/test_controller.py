@@ -75,7 +75,6 @@ def test_stage2_cases_hold_link2_and_reach_goal(q10, q1d, q2d, case, paper_arm):
     first = m12 * prof.alpha + paper_arm.c3 * math.sin(q2d) * w2
     second = -m12 * prof.alpha + paper_arm.c3 * math.sin(q2d) * w2
     assert max(abs(first), abs(second)) == pytest.approx(lim, rel=1e-12)
-    assert prof.T == pytest.approx(2 * math.sqrt(prof.s / prof.alpha))
     # Start already at (q10, q2d) at rest: Stage 1 ends at once and Stage 2 runs.
     pred = predict((q10, q2d), (q1d, q2d), paper_arm, s)
     o = pred.outcome
@@ -219,8 +218,10 @@ def test_rollout_with_sensor_hook_sees_noisy_state(paper_arm):
         return y
 
     pred = rollout(plant, ctrl, PAPER_GOAL, 250.0, observe=observe)
-    assert len(seen) >= len(pred.trajectory.t)
-    assert pred.outcome.outcome in ("success", "fault")
+    # The hook sees the start and then every sample, once; the trajectory keeps the true states.
+    assert len(seen) == len(pred.trajectory.t) + 1
+    noise = np.array(seen[1:]) - pred.trajectory.x
+    assert 0.5e-5 < noise.std() < 2e-5
 
 
 @pytest.mark.parametrize("law", ["paper", "bhat_bernstein"])

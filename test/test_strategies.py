@@ -10,7 +10,7 @@ import pytest
 from conftest import PAPER_GOAL, PAPER_START
 from underact2r_ros import laws, profiles
 from underact2r_ros.controller import ControllerSettings
-from underact2r_ros.model import ArmParams, coupling_torque, mass_matrix
+from underact2r_ros.model import coupling_torque, mass_matrix
 from underact2r_ros.predict import predict
 
 CASES = [(2.7, 0.52, 1), (-2.7, 0.52, 2), (2.7, -0.52, 3), (-2.7, -0.52, 4), (1.3, 0.0, 1), (0.4, 1.5, 1),
@@ -178,8 +178,9 @@ def test_paper_defaults_are_unchanged(paper_arm):
     assert (s.law, s.stage2_profile, s.feedforward, s.stage2_tracking, s.max_recoveries) == (
         "paper", "paper", "zoh", "open_loop", 0)
     o = predict(PAPER_START, PAPER_GOAL, paper_arm, s).outcome
-    assert o.stage2_time == pytest.approx(2 * math.sqrt(o.alpha * (PAPER_GOAL[0] - o.q10 + 2 * math.pi * 0)
-                                                         / o.alpha ** 2), rel=1e-9)
+    # Open loop: Stage 2 lasts the planned T, to the control period (1 ms), and ends at rest.
+    span = next(sp for sp in o.stages if sp.name == "STAGE2")
+    assert span.t_end - span.t_start == pytest.approx(o.stage2_time, abs=1.5e-3)
 
 
 def test_settings_are_validated(paper_arm):
@@ -190,5 +191,14 @@ def test_settings_are_validated(paper_arm):
             TwoStageController(paper_arm, replace(ControllerSettings(), **{field: value}))
 
 
-def test_arm_params_unchanged_by_recovery(paper_arm):
-    assert ArmParams() == paper_arm
+def test_recovery_lowers_the_belief_and_the_next_move_starts_from_the_model(paper_arm):
+    from underact2r_ros.controller import TwoStageController
+    from underact2r_ros.plant import StickSlipPlant
+    from underact2r_ros.predict import rollout
+
+    ctrl = TwoStageController(paper_arm, ControllerSettings(law="bhat_bernstein", max_recoveries=2))
+    plant = StickSlipPlant(paper_arm.replace(F2=0.75 * paper_arm.F2), (0.0, 0.8))
+    rollout(plant, ctrl, (1.5, 0.8), 1000.0)
+    assert ctrl.outcome.recoveries >= 1 and ctrl.belief.F2 < paper_arm.F2
+    ctrl.start((0.0, 0.8), 0.0, plant.x)
+    assert ctrl.belief is paper_arm
