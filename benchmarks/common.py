@@ -31,8 +31,8 @@ ARM = ArmParams()
 # The strategies compared side by side. "paper" is the paper's method exactly.
 STRATEGIES: dict[str, ControllerSettings] = {
     "paper": ControllerSettings(),
-    "recommended": load_params_file(str(ROOT / "config" / "recommended.yaml"))[1].settings
-    if (ROOT / "config" / "recommended.yaml").exists() else ControllerSettings(),
+    # No fallback: without the file there is nothing to call "recommended" (load_params_file says so).
+    "recommended": load_params_file(str(ROOT / "config" / "recommended.yaml"))[1].settings,
 }
 
 

@@ -1,73 +1,16 @@
-# underact2r_ros RECOMMENDED parameters: the paper's arm, with the controller strategies the benchmarks
-# support (benchmarks/RESULTS.md). config/params.yaml keeps the paper's method.
-# A ROS 2 params file, read by the nodes (--ros-args --params-file) and by the offline simulator.
-# Floats are written with a decimal point: ROS rejects 1 for a float parameter.
-underact2r_plant:
-  ros__parameters:
-    # the true arm
-    inertia_source: constants      # or "physical": then give m1 m2 r1 r2 I1 I2 (and l1)
-    c1: 0.725                      # kg m^2
-    c2: 0.3179
-    c3: 0.3147
-    F1: 0.26                       # Coulomb = static friction, N m
-    F2: 0.116
-    b1: 0.6236                     # viscous friction, N m s/rad
-    b2: 0.1223
-    l1: 0.3                        # link lengths, m (kinematics only; the paper gives none)
-    l2: 0.3
-    joint_names: [joint1, joint2]
-    initial_positions: [0.6283185307179586, 0.7853981633974483]   # (pi/5, pi/4) rad
-    physics_rate: 1000.0           # Hz, torque held (ZOH) per physics period
-    publish_rate: 250.0            # Hz, joint states
-    step_mode: realtime            # or lockstep
-    publish_clock: false           # lockstep always stamps simulation time and publishes /clock;
-                                   # realtime stamps the ROS clock unless this is true
-    effort_limit: 10.0             # N m
-    command_timeout: 0.1           # s; 0 disables the watchdog
-    max_substep: 0.0005            # s, RK4 substep
-    frame_id: base_link
-
+# underact2r_ros RECOMMENDED controller strategy: only what it changes from config/params.yaml (the paper's
+# method), stacked on it as ROS stacks repeated --params-file, later files winning:
+#   simulate --params-file config/params.yaml --params-file config/recommended.yaml
+#   ros2 run underact2r_ros controller --ros-args --params-file $PARAMS --params-file $RECOMMENDED
+# Alone it stacks on the built-in defaults, which are params.yaml's values. benchmarks/RESULTS.md has the numbers.
 underact2r_controller:
   ros__parameters:
-    # the controller's model of the arm (set it apart from the plant's to study mismatch)
-    inertia_source: constants
-    c1: 0.725
-    c2: 0.3179
-    c3: 0.3147
-    F1: 0.26
-    F2: 0.116
-    b1: 0.6236
-    b2: 0.1223
-    l1: 0.3
-    l2: 0.3
-    joint_names: [joint1, joint2]
     law: bhat_bernstein            # exact finite-time law: settles in finite time, predictable duration
-    a: 0.3333333333333333          # Bhat-Bernstein exponent
     gain: 2.0                      # faster Stage 1a: less link-1 speed to brake, more goals accepted
     margin: 0.02                   # c, N m: tolerates F2 over-estimated by 10%
-    deadband: 0.01                 # epsilon, rad/s
-    effort_limit: 10.0             # N m
-    q2_tolerance: 0.0001           # Stage-1a exit, rad
-    dq2_tolerance: 0.001           # Stage-1a exit, rad/s
-    rest_velocity: 0.0001          # rad/s
-    slip_tolerance: 0.001          # rad
-    slip_velocity: 0.02            # rad/s
-    final_tolerance: 0.01          # rad
-    goal_tolerance: 0.01           # m, default for /move_to_point
-    stage1a_timeout: 30.0          # s
-    stage1b_timeout: 10.0          # s
     settle_timeout: 5.0            # s: time for the feedback to beat stiction at the goal
-    wrap_joint1: true
     max_recoveries: 2
-    recovery_factor: 0.8
     stage2_profile: time_optimal
     feedforward: sampled_exact
     stage2_tracking: feedback
-    tracking_bandwidth: 3.0        # rad/s
-    settle_tolerance: 0.0001       # rad (feedback only)
     tracking_reserve: 0.3          # feedback only: 30% of the coupling bound kept for corrections
-    state_timeout: 0.5             # s; 0 disables
-    effort_tolerance: 0.01         # N m: reported joint-1 effort vs commands; 0 disables
-    jump_tolerance: 0.05           # rad: position change the velocities cannot explain
-    expected_rate: 250.0           # Hz of incoming joint states (for the move rollout)
-    frame_id: base_link

@@ -79,3 +79,28 @@ def test_wildcard_section_applies_to_both_nodes(tmp_path):
 def test_defaults_round_trip_through_yaml(tmp_path):
     plant, ctrl = params.load_params_file(write(tmp_path, params.dump_defaults()))
     assert plant == params.plant_config() and ctrl == params.controller_config()
+
+
+def test_recommended_stacks_on_params_and_holds_only_its_changes():
+    import dataclasses
+
+    from underact2r_ros.params import read_sections
+
+    root = Path(__file__).resolve().parent.parent / "config"
+    load_params_file = params.load_params_file
+    base_plant, base = load_params_file(str(root / "params.yaml"))
+    plant, rec = load_params_file([str(root / "params.yaml"), str(root / "recommended.yaml")])
+    changed = {f.name for f in dataclasses.fields(rec.settings)
+               if getattr(rec.settings, f.name) != getattr(base.settings, f.name)}
+    # Every key the file sets changes something, and nothing else differs from params.yaml.
+    assert changed == set(read_sections(str(root / "recommended.yaml"))["underact2r_controller"])
+    assert plant == base_plant and rec.arm == base.arm
+    assert load_params_file(str(root / "recommended.yaml"))[1] == rec  # alone: the same (defaults are params.yaml)
+
+
+def test_later_files_win_key_by_key(tmp_path):
+    a, b = tmp_path / "a.yaml", tmp_path / "b.yaml"
+    a.write_text("underact2r_controller:\n  ros__parameters:\n    gain: 2.0\n    margin: 0.02\n")
+    b.write_text("underact2r_controller:\n  ros__parameters:\n    gain: 3.0\n")
+    _, c = params.load_params_file([str(a), str(b)])
+    assert (c.settings.gain, c.settings.margin) == (3.0, 0.02)

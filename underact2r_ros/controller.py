@@ -25,6 +25,7 @@ from enum import Enum
 from . import laws, profiles
 from .model import (
     ArmParams,
+    ConfigError,
     centripetal,
     forward_kinematics,
     held_link2_coupling,
@@ -108,6 +109,25 @@ class ControllerSettings:
     settle_tolerance: float = 1e-4
     tracking_reserve: float = 0.0
 
+    def validate(self, model: ArmParams) -> None:
+        """The controller's cross-field rules, for this belief of the arm: raises ConfigError naming the field.
+
+        (Each field's own type and range is the parameter table's job: :mod:`underact2r_ros.params`.)
+        """
+        why = model.method_applies()
+        if why:
+            raise ConfigError("c2", why)
+        if not 0.0 <= self.margin < model.F2:
+            raise ConfigError("margin", f"must be in [0, F2={model.F2}) N m, got {self.margin!r}")
+        if self.dq2_tolerance >= self.slip_velocity:
+            raise ConfigError("dq2_tolerance", f"must be below slip_velocity={self.slip_velocity} rad/s, "
+                                               f"got {self.dq2_tolerance!r}")
+        for name, allowed in (("law", laws.LAWS), ("stage2_profile", profiles.PROFILES),
+                              ("feedforward", FEEDFORWARDS), ("stage2_tracking", TRACKINGS)):
+            if getattr(self, name) not in allowed:
+                raise ConfigError(name, f"must be one of {', '.join(map(repr, allowed))}, "
+                                        f"got {getattr(self, name)!r}")
+
     def tolerances(self) -> dict[str, float]:
         return {
             "q2_tolerance": self.q2_tolerance,
@@ -137,20 +157,7 @@ class TwoStageController:
     def __init__(self, model: ArmParams, settings: ControllerSettings | None = None) -> None:
         self.model = model
         self.settings = settings or ControllerSettings()
-        st = self.settings
-        why = model.method_applies()
-        if why:
-            raise ValueError(why)
-        if not 0.0 <= st.margin < model.F2:
-            raise ValueError(f"margin must be in [0, F2={model.F2}) N·m, got {st.margin}")
-        if st.law not in laws.LAWS:
-            raise ValueError(f"law must be one of {laws.LAWS}, got {st.law!r}")
-        if st.stage2_profile not in profiles.PROFILES:
-            raise ValueError(f"stage2_profile must be one of {profiles.PROFILES}, got {st.stage2_profile!r}")
-        if st.feedforward not in FEEDFORWARDS:
-            raise ValueError(f"feedforward must be one of {FEEDFORWARDS}, got {st.feedforward!r}")
-        if st.stage2_tracking not in TRACKINGS:
-            raise ValueError(f"stage2_tracking must be one of {TRACKINGS}, got {st.stage2_tracking!r}")
+        self.settings.validate(model)
         self.stage = Stage.IDLE
         self.outcome: Outcome | None = None
         self.goal: tuple[float, float] | None = None

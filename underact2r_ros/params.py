@@ -16,19 +16,20 @@ allowed range.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import yaml
 
-from .controller import ControllerSettings
-from .laws import LAWS
+from . import laws, profiles
+from .controller import FEEDFORWARDS, TRACKINGS, ControllerSettings
 from .model import ArmParams, ConfigError
 
 PLANT_NODE = "underact2r_plant"
 CONTROLLER_NODE = "underact2r_controller"
-_PAPER = ArmParams()
+STEP_MODES = ("realtime", "lockstep")
 
 
 @dataclass(frozen=True)
@@ -117,10 +118,11 @@ def _arm_specs(role: str) -> list[ParamSpec]:
         ParamSpec("inertia_source", "string", "constants",
                   f"{d} 'constants': use c1 c2 c3; 'physical': compute them from m1 m2 r1 r2 I1 I2 and l1",
                   choices=("constants", "physical"), read_only=True),
-        ParamSpec("c1", "double", _PAPER.c1, f"{d} c1 = m1 r1^2 + m2 l1^2 + I1, kg m^2", **pos, read_only=True),
-        ParamSpec("c2", "double", _PAPER.c2, f"{d} c2 = m2 r2^2 + I2, kg m^2; c1*c2 > c3^2 (M positive definite)"
+        # The paper's arm (Section 3): the one place these numbers are written.
+        ParamSpec("c1", "double", 0.725, f"{d} c1 = m1 r1^2 + m2 l1^2 + I1, kg m^2", **pos, read_only=True),
+        ParamSpec("c2", "double", 0.3179, f"{d} c2 = m2 r2^2 + I2, kg m^2; c1*c2 > c3^2 (M positive definite)"
                   + ("" if role == "true plant" else "; the method needs c2 > c3"), **pos, read_only=True),
-        ParamSpec("c3", "double", _PAPER.c3, f"{d} c3 = m2 l1 r2, kg m^2", **pos, read_only=True),
+        ParamSpec("c3", "double", 0.3147, f"{d} c3 = m2 l1 r2, kg m^2", **pos, read_only=True),
         ParamSpec("m1", "double", 0.0, f"{d} mass of link 1, kg (inertia_source physical)", **nonneg, read_only=True),
         ParamSpec("m2", "double", 0.0, f"{d} mass of link 2, kg (inertia_source physical)", **nonneg, read_only=True),
         ParamSpec("r1", "double", 0.0, f"{d} joint 1 to centre of mass of link 1, m", **nonneg, read_only=True),
@@ -129,12 +131,12 @@ def _arm_specs(role: str) -> list[ParamSpec]:
                   read_only=True),
         ParamSpec("I2", "double", 0.0, f"{d} inertia of link 2 about its centre of mass, kg m^2", **nonneg,
                   read_only=True),
-        ParamSpec("F1", "double", _PAPER.F1, f"{d} Coulomb/static friction of joint 1, N m", **nonneg, read_only=True),
-        ParamSpec("F2", "double", _PAPER.F2, f"{d} Coulomb/static friction of joint 2, N m", **pos, read_only=True),
-        ParamSpec("b1", "double", _PAPER.b1, f"{d} viscous friction of joint 1, N m s/rad", **nonneg, read_only=True),
-        ParamSpec("b2", "double", _PAPER.b2, f"{d} viscous friction of joint 2, N m s/rad", **nonneg, read_only=True),
-        ParamSpec("l1", "double", _PAPER.l1, f"{d} length of link 1, m", **pos, read_only=True),
-        ParamSpec("l2", "double", _PAPER.l2, f"{d} length of link 2 (to the end effector), m", **pos, read_only=True),
+        ParamSpec("F1", "double", 0.26, f"{d} Coulomb/static friction of joint 1, N m", **nonneg, read_only=True),
+        ParamSpec("F2", "double", 0.116, f"{d} Coulomb/static friction of joint 2, N m", **pos, read_only=True),
+        ParamSpec("b1", "double", 0.6236, f"{d} viscous friction of joint 1, N m s/rad", **nonneg, read_only=True),
+        ParamSpec("b2", "double", 0.1223, f"{d} viscous friction of joint 2, N m s/rad", **nonneg, read_only=True),
+        ParamSpec("l1", "double", 0.3, f"{d} length of link 1, m", **pos, read_only=True),
+        ParamSpec("l2", "double", 0.3, f"{d} length of link 2 (to the end effector), m", **pos, read_only=True),
     ]
 
 
@@ -155,7 +157,7 @@ PLANT_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("true plant") + [
               read_only=True),
     ParamSpec("step_mode", "string", "realtime",
               "'realtime': advance with the wall clock; 'lockstep': advance one publish period per command",
-              choices=("realtime", "lockstep"), read_only=True),
+              choices=STEP_MODES, read_only=True),
     ParamSpec("publish_clock", "bool", False, "publish /clock from simulation time", read_only=True),
     ParamSpec("effort_limit", "double", 10.0, "clamp on the applied joint-1 torque, N m", lo=0.0, lo_open=True),
     ParamSpec("command_timeout", "double", 0.1,
@@ -168,7 +170,7 @@ PLANT_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("true plant") + [
 CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model") + [
     _joint_names(),
     ParamSpec("law", "string", "paper", "Stage-1a law: 'paper' (as printed) or 'bhat_bernstein' (exact)",
-              choices=LAWS),
+              choices=laws.LAWS),
     ParamSpec("a", "double", 1.0 / 3.0, "Bhat-Bernstein exponent", lo=0.0, hi=1.0, lo_open=True, hi_open=True),
     ParamSpec("gain", "double", 1.0, "time-scale gain of the Stage-1a law (settling time / gain)",
               lo=0.0, hi=100.0, lo_open=True),
@@ -194,13 +196,13 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
               lo=0.0, hi=1.0, lo_open=True, hi_open=True),
     ParamSpec("stage2_profile", "string", "paper",
               "'paper' (constant acceleration) or 'time_optimal' (coupling at the bound throughout)",
-              choices=("paper", "time_optimal")),
+              choices=profiles.PROFILES),
     ParamSpec("feedforward", "string", "zoh",
               "'zoh' (torque sampled at the period start) or 'sampled_exact' (exact mean over the period)",
-              choices=("zoh", "sampled_exact")),
+              choices=FEEDFORWARDS),
     ParamSpec("stage2_tracking", "string", "open_loop",
               "'open_loop' (the paper) or 'feedback' (PID on the Stage-2 reference within the coupling bound)",
-              choices=("open_loop", "feedback")),
+              choices=TRACKINGS),
     ParamSpec("tracking_bandwidth", "double", 3.0, "Stage-2 feedback natural frequency, rad/s",
               lo=0.0, hi=100.0, lo_open=True),
     ParamSpec("tracking_reserve", "double", 0.0,
@@ -222,6 +224,26 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
 ])
 
 SPECS = {PLANT_NODE: PLANT_SPECS, CONTROLLER_NODE: CONTROLLER_SPECS}
+
+
+def _check_defaults_against_the_table() -> None:
+    """Every dataclass default that has a parameter must equal the table's: defaults cannot drift.
+
+    Runs at import, so a drift fails every test (and every tool) at once.
+    """
+    table = {**{s.name: s.default for s in PLANT_SPECS}, **{s.name: s.default for s in CONTROLLER_SPECS}}
+    plant = {s.name: s.default for s in PLANT_SPECS}
+    ctrl = {s.name: s.default for s in CONTROLLER_SPECS}
+    for cls, specs in ((ArmParams, table), (ControllerSettings, ctrl), (PlantConfig, plant),
+                       (ControllerConfig, ctrl)):
+        for f in dataclasses.fields(cls):
+            if f.name not in specs or f.default is dataclasses.MISSING:
+                continue
+            want = specs[f.name]
+            got = list(f.default) if isinstance(f.default, tuple) else f.default
+            if got != want:
+                raise AssertionError(f"default of {cls.__name__}.{f.name} is {f.default!r}, the parameter table "
+                                     f"says {want!r}: change the table (params.py) and the dataclass together")
 
 
 @dataclass(frozen=True)
@@ -260,6 +282,9 @@ class ControllerConfig:
     frame_id: str = "base_link"
 
 
+_check_defaults_against_the_table()
+
+
 def defaults(node: str) -> dict[str, Any]:
     """Default values of a node's parameters."""
     return {s.name: s.default for s in SPECS[node]}
@@ -290,6 +315,7 @@ def _arm(v: dict[str, Any]) -> ArmParams:
 def plant_config(values: dict[str, Any] | None = None) -> PlantConfig:
     """Validate the plant node's parameters (missing ones take their defaults)."""
     v = check_values(PLANT_NODE, values or {})
+    # The plant's one cross-field rule (the arm's own, c1 c2 > c3^2, is ArmParams').
     ratio = v["physics_rate"] / v["publish_rate"]
     if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
         raise ConfigError("publish_rate", f"physics_rate ({v['physics_rate']}) must be a whole multiple of "
@@ -313,17 +339,11 @@ def controller_config(values: dict[str, Any] | None = None) -> ControllerConfig:
     """Validate the controller node's parameters (missing ones take their defaults)."""
     v = check_values(CONTROLLER_NODE, values or {})
     arm = _arm(v)
-    why = arm.method_applies()
-    if why:
-        # The true arm may be any physical one; the controller's belief must be one the method fits.
-        raise ConfigError("c2", why)
-    if v["margin"] >= arm.F2:
-        raise ConfigError("margin", f"must be in [0, F2={arm.F2}) N m, got {v['margin']!r}")
-    if v["dq2_tolerance"] >= v["slip_velocity"]:
-        raise ConfigError("dq2_tolerance", f"must be below slip_velocity={v['slip_velocity']} rad/s, "
-                                           f"got {v['dq2_tolerance']!r}")
     names = {f.name for f in ControllerSettings.__dataclass_fields__.values()}
     settings = ControllerSettings(**{k: v[k] for k in names})
+    # The controller's cross-field rules (its belief must be an arm the method fits, margin < F2, ...)
+    # live with the settings, so the Python API and the params files run the same checks.
+    settings.validate(arm)
     return ControllerConfig(
         arm=arm,
         settings=settings,

@@ -39,7 +39,8 @@ EXIT_FAULT, EXIT_BAD_ARGUMENT, EXIT_REFUSED = 1, 2, 3
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="simulate", description=__doc__.split("\n\n")[0])
-    p.add_argument("--params-file", help="ROS 2 params YAML (default: built-in paper values)")
+    p.add_argument("--params-file", action="append", default=[], metavar="FILE",
+                   help="ROS 2 params YAML; repeat to stack files, later ones winning (default: built-in paper values)")
     p.add_argument("--start", nargs=2, type=float, metavar=("Q1", "Q2"),
                    help="start angles, rad (default: the plant's initial_positions)")
     g = p.add_mutually_exclusive_group()
