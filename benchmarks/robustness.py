@@ -16,6 +16,7 @@ from common import ARM, HERE, SEED, STRATEGIES, goal_set, percentile, pool_map, 
 
 from underact2r_ros.controller import TwoStageController
 from underact2r_ros.model import ConfigError
+from underact2r_ros.outcome import FaultKind
 from underact2r_ros.plant import StickSlipPlant
 from underact2r_ros.predict import rollout
 
@@ -42,17 +43,19 @@ def conditions() -> list[tuple[str, dict]]:
     return out
 
 
-def classify(reason: str) -> str:
-    r = reason
-    if "slipped" in r:
-        return "link 2 slipped in " + r.split(" in ")[1].split(":")[0]
-    for key, label in (("braking infeasible", "braking infeasible"), ("1a did not converge", "stage 1a timeout"),
-                       ("did not stop", "stage 1b timeout"), ("final joint error", "final error > tolerance"),
-                       ("effort_limit", "torque limit"), ("did not end", "move timeout"),
-                       ("recovery did not", "recovery timeout")):
-        if key in r:
-            return label
-    return r[:40]
+LABELS = {
+    FaultKind.BRAKING_INFEASIBLE: "braking infeasible", FaultKind.STAGE1A_TIMEOUT: "stage 1a timeout",
+    FaultKind.STAGE1B_TIMEOUT: "stage 1b timeout", FaultKind.FINAL_ERROR: "final error > tolerance",
+    FaultKind.EFFORT_LIMIT: "torque limit", FaultKind.MOVE_TIMEOUT: "move timeout",
+    FaultKind.RECOVERY_TIMEOUT: "recovery timeout",
+}
+
+
+def classify(o) -> str:
+    """A short label for a fault, from its kind (never from the reason's words)."""
+    if o.fault_kind is FaultKind.LINK2_SLIPPED:
+        return "link 2 slipped in " + o.stages[-1].name  # the stage it slipped in: the last one entered
+    return LABELS.get(o.fault_kind, o.fault_kind.value if o.fault_kind else o.reason[:40])
 
 
 def _run(args):
@@ -100,7 +103,7 @@ def _run(args):
     elif o.outcome == "success":
         why = "true final error > 1e-2"
     else:
-        why = classify(o.reason)
+        why = classify(o)
     return strat, cond, ok, ok and e <= 1e-3, o.maneuver_time, e, why
 
 

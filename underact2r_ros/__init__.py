@@ -6,19 +6,27 @@ numpy, scipy and yaml; the ROS shells live in ``*_node.py``, ``bringup.py``,
 """
 
 from .controller import ControllerSettings, Stage, TwoStageController
+from .goals import GoalRefused
+from .interfaces import Controller, Plant
 from .model import ArmParams, ConfigError, forward_kinematics, inverse_kinematics
-from .outcome import Outcome
+from .outcome import FaultKind, Outcome
 from .plant import StickSlipPlant
-from .predict import GoalRefused, predict, rollout
+from .predict import predict, rollout
+from .trajectory import Prediction, Trajectory
 
 __all__ = [
     "ArmParams",
     "ConfigError",
+    "Controller",
     "ControllerSettings",
+    "FaultKind",
     "GoalRefused",
     "Outcome",
+    "Plant",
+    "Prediction",
     "Stage",
     "StickSlipPlant",
+    "Trajectory",
     "TwoStageController",
     "forward_kinematics",
     "inverse_kinematics",

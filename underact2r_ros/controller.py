@@ -23,17 +23,9 @@ from dataclasses import dataclass
 from enum import Enum
 
 from . import laws, profiles
-from .model import (
-    ArmParams,
-    ConfigError,
-    centripetal,
-    forward_kinematics,
-    held_link2_coupling,
-    joint1_torque,
-    mass_matrix,
-    wrap_angle,
-)
-from .outcome import Outcome, StageSpan
+from .model import ArmParams, ConfigError, centripetal, forward_kinematics, held_link2_coupling, wrap_angle
+from .outcome import FaultKind, Outcome, Recorder
+from .strategies import FEEDFORWARDS, TRACKINGS, RecoveryPolicy, SlipMonitor, make_law, make_tracker
 
 
 class Stage(str, Enum):
@@ -50,8 +42,6 @@ class Stage(str, Enum):
 
 ACTIVE = (Stage.STAGE1A, Stage.STAGE1B, Stage.STAGE2, Stage.RECOVER, Stage.STOPPING)
 ENDED = (Stage.DONE, Stage.FAULT, Stage.CANCELLED)
-FEEDFORWARDS = ("zoh", "sampled_exact")
-TRACKINGS = ("open_loop", "feedback")
 
 
 @dataclass(frozen=True)
@@ -149,35 +139,43 @@ class ControllerSettings:
 class TwoStageController:
     """State machine of the Mahindrakar–Rao–Banavar method over a model of the arm.
 
+    It decides the stage; the strategies chosen from the settings (:mod:`underact2r_ros.strategies`:
+    Stage-1a law, Stage-2 tracker, slip monitor, recovery policy) give the torque, and a
+    :class:`~underact2r_ros.outcome.Recorder` keeps the Outcome.
+
     Args:
         model: the controller's belief of the arm (may differ from the plant).
-        settings: tuning; validated by :mod:`underact2r_ros.params`.
+        settings: tuning; checked by ``settings.validate(model)``.
     """
 
     def __init__(self, model: ArmParams, settings: ControllerSettings | None = None) -> None:
         self.model = model
-        self.settings = settings or ControllerSettings()
-        self.settings.validate(model)
+        self.settings = s = settings or ControllerSettings()
+        s.validate(model)
+        self._law = make_law(s.law, s.a, s.gain)
+        self._tracker = make_tracker(s)
+        self._slip = SlipMonitor(s.slip_tolerance, s.slip_velocity)
+        self._recovery = RecoveryPolicy(s.max_recoveries, s.recovery_factor, s.margin)
         self.stage = Stage.IDLE
-        self.outcome: Outcome | None = None
+        self.recorder: Recorder | None = None
         self.goal: tuple[float, float] | None = None
         self.ee_tolerance: float | None = None
         self.profile: profiles.Profile | None = None
-        self._t_stage = 0.0
-        self._t_start = 0.0
-        self._q2_hold = 0.0
-        self._q10 = 0.0
         self.belief = model                  # the model in use: F2 lowered after each slip
+        self._t_stage = 0.0
         self._t_last: float | None = None
         self._h = 0.0                        # last sample interval, s (the period ahead is taken alike)
-        self._integral = 0.0
-        self._just_slipped = False
         self._stop_reason = ""
+        self._just_slipped = False
 
     # ---------------------------------------------------------------- public
     @property
     def busy(self) -> bool:
         return self.stage in ACTIVE
+
+    @property
+    def outcome(self) -> Outcome | None:
+        return self.recorder.outcome if self.recorder is not None else None
 
     def start(self, goal: tuple[float, float], t: float, x, ee_tolerance: float | None = None) -> Outcome:
         """Begin a move from measured state x = [q1, q2, dq1, dq2] at time t (s) to goal (q1d, q2d) rad.
@@ -192,15 +190,9 @@ class TwoStageController:
         self.goal = (q1d, q2d)
         self.ee_tolerance = ee_tolerance
         self.profile = None
-        self._t_start = float(t)
         self.belief = self.model
-        self._integral = 0.0
-        self.outcome = Outcome(
-            law=self.settings.law,
-            start=(float(x[0]), float(x[1])),
-            goal=self.goal,
-            tolerances=self.settings.tolerances(),
-        )
+        self.recorder = Recorder(self.settings.law, (float(x[0]), float(x[1])), self.goal,
+                                 self.settings.tolerances())
         self._enter(Stage.STAGE1A, t)
         return self.outcome
 
@@ -211,10 +203,10 @@ class TwoStageController:
             self._stop_reason = reason
             self._enter(Stage.STOPPING, t)
 
-    def abort(self, t: float, reason: str) -> None:
+    def abort(self, t: float, reason: str, kind: FaultKind = FaultKind.ABORTED) -> None:
         """End the move now: zero torque from now on, outcome "fault" with the reason."""
         if self.busy:
-            self._fault(t, reason)
+            self._fault(t, kind, reason)
 
     def update(self, t: float, x) -> float:
         """Torque (N·m) to hold from t until the next sample, given x = [q1, q2, dq1, dq2]."""
@@ -225,7 +217,7 @@ class TwoStageController:
             self._h = t - self._t_last
         self._t_last = t
         if not all(math.isfinite(v) for v in (q1, q2, dq1, dq2)):
-            self._fault(t, "measured state is not finite")
+            self._fault(t, FaultKind.NOT_FINITE, "measured state is not finite")
             return 0.0
         self._just_slipped = False
         tau = self._stage_torque(t, q1, q2, dq1, dq2)
@@ -233,101 +225,67 @@ class TwoStageController:
             return 0.0
         lim = self.settings.effort_limit
         tau = max(-lim, min(lim, tau))
-        o = self.outcome
-        o.peak_torque = max(o.peak_torque, abs(tau))
-        if self.stage in (Stage.STAGE1B, Stage.STAGE2) and not self._just_slipped:
-            o.max_coupling_ratio = max(o.max_coupling_ratio, self._coupling_ratio(tau, q2, dq1))
+        # The coupling ratio counts while link 2 is meant to be held, not on the sample a slip was seen.
+        held = self.stage in (Stage.STAGE1B, Stage.STAGE2) and not self._just_slipped
+        self.recorder.torque(tau, self._coupling_ratio(tau, q2, dq1) if held else None)
         return tau
 
     # --------------------------------------------------------------- stages
     def _stage_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
         s, m = self.settings, self.belief
-        q1d, q2d = self.goal
         if self.stage is Stage.STAGE1A:
-            e = wrap_angle(q2 - q2d)
+            e = wrap_angle(q2 - self.goal[1])
             if abs(e) <= s.q2_tolerance and abs(dq2) <= s.dq2_tolerance:
                 self._enter(Stage.STAGE1B, t)
-                self._q2_hold = q2
+                self._slip.hold(q2)
             elif t - self._t_stage > s.stage1a_timeout:
-                self._fault(t, f"stage 1a did not converge within stage1a_timeout={s.stage1a_timeout} s")
-                return 0.0
+                return self._fault(t, FaultKind.STAGE1A_TIMEOUT,
+                                   f"stage 1a did not converge within stage1a_timeout={s.stage1a_timeout} s")
             else:
-                v2 = laws.finite_time_v2(s.law, e, dq2, s.a, s.gain)
-                return laws.pfl_torque(m, q2, dq1, dq2, v2)[0]
+                return laws.pfl_torque(m, q2, dq1, dq2, self._law(e, dq2))[0]
 
         if self.stage is Stage.RECOVER:
             return self._recover_torque(t, q1, q2, dq1, dq2)
         if self.stage is Stage.STOPPING:
             return self._stop_torque(t, q1, q2, dq1, dq2)
 
-        if self._slipped(q2, dq2):
+        if self._slip.slipped(q2, dq2):
             return self._on_slip(t, q1, q2, dq1, dq2)
 
         if self.stage is Stage.STAGE1B:
-            # Both links at rest: link 2 may still coast on what Stage 1a left it (<= dq2_tolerance).
-            # Link 1 must not creep against the coming move either: Stage 2's feed-forward assumes its
-            # Coulomb friction opposes the move, and a creep the other way would get 2 F1 too much
-            # torque for a moment, enough to drag link 2. Inside the dead band it stops on its own.
-            creeping_back = dq1 * self._stage2_distance(q1) < 0.0
-            if abs(dq1) <= s.rest_velocity and abs(dq2) <= s.rest_velocity and not creeping_back:
-                self._begin_stage2(t, q1, q2)
-            elif not laws.brake_feasible(m, self._q2_hold, dq1, s.margin):
-                cent = abs(centripetal(m, self._q2_hold)) * dq1 * dq1
-                self._fault(
-                    t,
-                    f"braking infeasible: centripetal push c3|sin q2d|dq1^2 = {cent:.4g} N·m "
-                    f">= F2 - c = {m.F2 - s.margin:.4g} N·m at dq1 = {dq1:.4g} rad/s",
-                )
-                return 0.0
-            elif t - self._t_stage > s.stage1b_timeout:
-                self._fault(t, f"link 1 did not stop within stage1b_timeout={s.stage1b_timeout} s")
-                return 0.0
-            else:
-                return laws.brake_torque(m, self._q2_hold, dq1, s.margin, s.deadband)
-
+            return self._stage1b_torque(t, q1, q2, dq1, dq2)
         if self.stage is Stage.STAGE2:
             return self._stage2_torque(t, q1, q2, dq1, dq2)
         return 0.0
 
+    def _stage1b_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
+        s, m, q2_hold = self.settings, self.belief, self._slip.q2_hold
+        # Both links at rest: link 2 may still coast on what Stage 1a left it (<= dq2_tolerance).
+        # Link 1 must not creep against the coming move either: Stage 2's feed-forward assumes its
+        # Coulomb friction opposes the move, and a creep the other way would get 2 F1 too much
+        # torque for a moment, enough to drag link 2. Inside the dead band it stops on its own.
+        creeping_back = dq1 * self._stage2_distance(q1) < 0.0
+        if abs(dq1) <= s.rest_velocity and abs(dq2) <= s.rest_velocity and not creeping_back:
+            self._begin_stage2(t, q1, q2)
+            return self._stage2_torque(t, q1, q2, dq1, dq2) if self.stage is Stage.STAGE2 else 0.0
+        if not laws.brake_feasible(m, q2_hold, dq1, s.margin):
+            cent = abs(centripetal(m, q2_hold)) * dq1 * dq1
+            return self._fault(t, FaultKind.BRAKING_INFEASIBLE,
+                               f"braking infeasible: centripetal push c3|sin q2d|dq1^2 = {cent:.4g} N·m "
+                               f">= F2 - c = {m.F2 - s.margin:.4g} N·m at dq1 = {dq1:.4g} rad/s")
+        if t - self._t_stage > s.stage1b_timeout:
+            return self._fault(t, FaultKind.STAGE1B_TIMEOUT,
+                               f"link 1 did not stop within stage1b_timeout={s.stage1b_timeout} s")
+        return laws.brake_torque(m, q2_hold, dq1, s.margin, s.deadband)
+
     def _stage2_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
-        s, m, prof = self.settings, self.belief, self.profile
+        s = self.settings
         tt = t - self._t_stage
-        h = self._h
         at_rest = abs(dq1) <= s.rest_velocity and abs(dq2) <= s.rest_velocity
-        feedback = s.stage2_tracking == "feedback"
-        if tt >= prof.T:
-            error = self._q10 + prof.s - q1
-            settled = not feedback or abs(error) <= s.settle_tolerance
-            if (at_rest and settled) or tt >= prof.T + s.settle_timeout:
-                self._finish(t, q1, q2)
-                return 0.0
-        exact = s.feedforward == "sampled_exact" and h > 0.0
-        if not feedback:
-            return prof.mean_torque(m, tt, tt + h) if exact else prof.torque(m, tt)
-        # Feedback, acceleration clamped to the coupling bound at the measured speed. While the profile
-        # runs: critically damped PD around the exact feed-forward. After it: PD to the goal plus an
-        # integral that grows only while link 1 is stuck or creeping, to beat the friction a model error leaves.
-        qr, wr, ar = prof.state(tt)
-        if exact and tt < prof.T:
-            ar = (prof.state(tt + h)[1] - wr) / h
-        e = self._q10 + qr - q1
-        wn = s.tracking_bandwidth
-        a_cmd = ar + wn * wn * e + 2.0 * wn * (wr - dq1)
-        if tt >= prof.T:
-            if at_rest and abs(e) <= s.settle_tolerance:
-                return 0.0
-            if e * self._integral < 0.0:
-                self._integral = 0.0
-            # Integrate while link 1 approaches slower than half the PD's own pace (stuck or creeping).
-            if dq1 * math.copysign(1.0, e) < 0.5 * wn * abs(e) and h > 0.0:
-                self._integral += e * h
-            a_cmd += wn ** 3 * self._integral
-        m12 = mass_matrix(m, self._q2_hold)[1]
-        cent = centripetal(m, self._q2_hold) * dq1 * dq1
-        lim = m.F2 - s.margin
-        a_cmd = max((-lim - cent) / m12, min((lim - cent) / m12, a_cmd))
-        sg = math.copysign(1.0, dq1) if dq1 != 0.0 else (math.copysign(1.0, a_cmd) if a_cmd != 0.0 else 0.0)
-        return joint1_torque(m, self._q2_hold, dq1, 0.0, a_cmd, 0.0, sg)
+        if self._tracker.done(tt, q1, at_rest):
+            self._finish(t, q1, q2)
+            return 0.0
+        return self._tracker.torque(self.belief, tt, self._h, q1, dq1, at_rest)
 
     def _recover_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
         """Bring link 1 to rest with the coupling at the lowered limit, then Stage 1 again."""
@@ -336,8 +294,8 @@ class TwoStageController:
             self._enter(Stage.STAGE1A, t)
             return self._stage_torque(t, q1, q2, dq1, dq2)
         if t - self._t_stage > s.stage1b_timeout:
-            self._fault(t, f"recovery did not bring the arm to rest within stage1b_timeout={s.stage1b_timeout} s")
-            return 0.0
+            return self._fault(t, FaultKind.RECOVERY_TIMEOUT, "recovery did not bring the arm to rest within "
+                                                              f"stage1b_timeout={s.stage1b_timeout} s")
         return laws.brake_torque(m, q2, dq1, s.margin, s.deadband)
 
     def _stop_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
@@ -345,12 +303,12 @@ class TwoStageController:
         friction, since the coupling stays below F2 - c), then CANCELLED once both links rest."""
         s, m = self.settings, self.belief
         if abs(dq1) <= s.rest_velocity and abs(dq2) <= s.rest_velocity:
-            self._end_cancelled(t, q1, q2)
+            self._enter(Stage.CANCELLED, t)
+            self.recorder.end(t, "cancelled", self._stop_reason, final_error=self._final_error(q1, q2))
             return 0.0
         if t - self._t_stage > s.stage1b_timeout:
-            self._fault(t, f"{self._stop_reason}: the arm did not come to rest within "
-                           f"stage1b_timeout={s.stage1b_timeout} s")
-            return 0.0
+            return self._fault(t, FaultKind.STOP_TIMEOUT, f"{self._stop_reason}: the arm did not come to rest "
+                                                          f"within stage1b_timeout={s.stage1b_timeout} s")
         return laws.brake_torque(m, q2, dq1, s.margin, s.deadband)
 
     def _stage2_distance(self, q1: float) -> float:
@@ -361,47 +319,34 @@ class TwoStageController:
     def _begin_stage2(self, t: float, q1: float, q2: float) -> None:
         s, m = self.settings, self.belief
         q2d = q2  # where link 2 actually came to rest
-        dist = self._stage2_distance(q1)
-        margin = s.margin
-        if s.stage2_tracking == "feedback" and s.tracking_reserve > 0.0:
-            margin = m.F2 - (1.0 - s.tracking_reserve) * (m.F2 - s.margin)
-        prof = profiles.plan_stage2(m, dist, q2d, margin, s.stage2_profile)
-        o = self.outcome
-        self._q10 = q1
-        o.q10 = q1
-        o.alpha = prof.state(1e-9 * prof.T)[2] if prof.T > 0.0 else 0.0
-        o.stage2_time = prof.T
-        o.stage2_case = prof.case or None
+        margin = self._tracker.planning_margin(m, s.margin)
+        prof = profiles.plan_stage2(m, self._stage2_distance(q1), q2d, margin, s.stage2_profile)
+        alpha = prof.state(1e-9 * prof.T)[2] if prof.T > 0.0 else 0.0
+        self.recorder.stage2(q1, alpha, prof.T, prof.case or None)
         self.profile = prof
-        self._integral = 0.0
-        if prof.T == 0.0 and s.stage2_tracking == "open_loop":
+        self._tracker.begin(prof, q1, self._slip.q2_hold)
+        if prof.T == 0.0 and not self._tracker.feedback:
             self._finish(t, q1, q2)
             return
         self._enter(Stage.STAGE2, t)
         peak = prof.peak_torque(m)
         if peak > s.effort_limit:
-            self._fault(t, f"stage 2 needs {peak:.4g} N·m, above effort_limit={s.effort_limit} N·m")
-
-    def _slipped(self, q2: float, dq2: float) -> bool:
-        s = self.settings
-        return abs(wrap_angle(q2 - self._q2_hold)) > s.slip_tolerance or abs(dq2) > s.slip_velocity
+            self._fault(t, FaultKind.EFFORT_LIMIT,
+                        f"stage 2 needs {peak:.4g} N·m, above effort_limit={s.effort_limit} N·m")
 
     def _on_slip(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
-        o = self.outcome
-        o.link2_slipped = True
         stage = self.stage.value
         self._just_slipped = True
-        # It let go under at most the coupling we asked of it, F2 - c: believe less than that.
-        lowered = (self.belief.F2 - self.settings.margin) * self.settings.recovery_factor
-        if o.recoveries < self.settings.max_recoveries and lowered > self.settings.margin:
-            o.recoveries += 1
+        lowered = self._recovery.lowered(self.belief, self.outcome.recoveries)
+        self.recorder.slip(recovered=lowered is not None)
+        if lowered is not None:
             # The elbow's static friction is weaker than believed: ask less of it from now on.
-            self.belief = self.belief.replace(F2=lowered)
+            self.belief = lowered
             self._enter(Stage.RECOVER, t)
             return self._recover_torque(t, q1, q2, dq1, dq2)
-        drift = wrap_angle(q2 - self._q2_hold)
-        self._fault(t, f"link 2 slipped in {stage}: drift {drift:.3g} rad, dq2 {dq2:.3g} rad/s")
-        return 0.0
+        drift = self._slip.drift(q2)
+        return self._fault(t, FaultKind.LINK2_SLIPPED,
+                           f"link 2 slipped in {stage}: drift {drift:.3g} rad, dq2 {dq2:.3g} rad/s")
 
     def _coupling_ratio(self, tau: float, q2: float, dq1: float) -> float:
         """|coupling torque| / F2 (of the model as configured) predicted for tau with link 2 still."""
@@ -409,20 +354,15 @@ class TwoStageController:
 
     # ------------------------------------------------------------ bookkeeping
     def _enter(self, stage: Stage, t: float) -> None:
-        o = self.outcome
-        if o.stages and o.stages[-1].t_end is None:
-            o.stages[-1].t_end = t
         self.stage = stage
         self._t_stage = t
-        if stage in ACTIVE:
-            o.stages.append(StageSpan(stage.value, t))
+        self.recorder.enter(stage.value, t, stage in ACTIVE)
 
-    def _fault(self, t: float, reason: str) -> None:
+    def _fault(self, t: float, kind: FaultKind, reason: str) -> float:
+        """FAULT with zero torque from now on; returns that torque, 0."""
         self._enter(Stage.FAULT, t)
-        o = self.outcome
-        o.outcome = "fault"
-        o.reason = reason
-        o.maneuver_time = t - self._t_start
+        self.recorder.end(t, "fault", reason, kind)
+        return 0.0
 
     def _final_error(self, q1: float, q2: float) -> tuple[float, float, float]:
         s, m = self.settings, self.model
@@ -433,29 +373,18 @@ class TwoStageController:
         x, y = forward_kinematics(m, q1, q2)
         return e1, e2, math.hypot(x - xd, y - yd)
 
-    def _end_cancelled(self, t: float, q1: float, q2: float) -> None:
-        self._enter(Stage.CANCELLED, t)
-        o = self.outcome
-        o.final_error = self._final_error(q1, q2)
-        o.outcome = "cancelled"
-        o.reason = self._stop_reason
-        o.maneuver_time = t - self._t_start
-
     def _finish(self, t: float, q1: float, q2: float) -> None:
         s = self.settings
-        o = self.outcome
-        o.final_error = self._final_error(q1, q2)
-        e1, e2, _ = o.final_error
+        err = self._final_error(q1, q2)
+        e1, e2, ee = err
         if max(abs(e1), abs(e2)) > s.final_tolerance:
-            self._fault(
-                t,
-                f"final joint error ({e1:.3g}, {e2:.3g}) rad exceeds final_tolerance={s.final_tolerance} rad",
-            )
-            return
-        if self.ee_tolerance is not None and o.final_error[2] > self.ee_tolerance:
-            self._fault(t, f"final end-effector error {o.final_error[2]:.3g} m exceeds {self.ee_tolerance} m")
-            return
-        self._enter(Stage.DONE, t)
-        o.outcome = "success"
-        o.reason = ""
-        o.maneuver_time = t - self._t_start
+            self._enter(Stage.FAULT, t)
+            self.recorder.end(t, "fault", f"final joint error ({e1:.3g}, {e2:.3g}) rad exceeds "
+                                          f"final_tolerance={s.final_tolerance} rad", FaultKind.FINAL_ERROR, err)
+        elif self.ee_tolerance is not None and ee > self.ee_tolerance:
+            self._enter(Stage.FAULT, t)
+            self.recorder.end(t, "fault", f"final end-effector error {ee:.3g} m exceeds {self.ee_tolerance} m",
+                              FaultKind.END_EFFECTOR_ERROR, err)
+        else:
+            self._enter(Stage.DONE, t)
+            self.recorder.end(t, "success", "", None, err)

@@ -23,25 +23,36 @@ def _spow(x: float, p: float) -> float:
     return math.copysign(abs(x) ** p, x) if x != 0.0 else 0.0
 
 
+def paper_v2(e: float, de: float, gain: float = 1.0) -> float:
+    """The law as printed: S = e + (3/5) sign(ė)|ė|^(5/3), v = −sign(ė)|ė|^(1/3) − sign(S)|S|^(1/3),
+    time-scaled by gain (see :func:`finite_time_v2`)."""
+    w = de / gain
+    s = e + 0.6 * _spow(w, 5.0 / 3.0)
+    v = -_spow(w, 1.0 / 3.0) - _spow(s, 1.0 / 3.0)
+    return gain * gain * v
+
+
+def bhat_bernstein_v2(e: float, de: float, a: float = 1.0 / 3.0, gain: float = 1.0) -> float:
+    """Bhat–Bernstein: φ = e + sign(ė)|ė|^(2−a)/(2−a), v = −sign(ė)|ė|^a − sign(φ)|φ|^(a/(2−a)),
+    time-scaled by gain (see :func:`finite_time_v2`)."""
+    w = de / gain
+    phi = e + _spow(w, 2.0 - a) / (2.0 - a)
+    v = -_spow(w, a) - _spow(phi, a / (2.0 - a))
+    return gain * gain * v
+
+
 def finite_time_v2(law: str, e: float, de: float, a: float = 1.0 / 3.0, gain: float = 1.0) -> float:
     """Commanded joint-2 acceleration v2 (rad/s²) on error e (rad) and its rate de (rad/s).
 
-    ``bhat_bernstein``: φ = e + sign(ė)|ė|^(2−a)/(2−a), v = −sign(ė)|ė|^a − sign(φ)|φ|^(a/(2−a)).
-    ``paper``: as printed, S = e + (3/5) sign(ė)|ė|^(5/3), v = −sign(ė)|ė|^(1/3) − sign(S)|S|^(1/3).
-
+    ``bhat_bernstein``: :func:`bhat_bernstein_v2`; ``paper``: :func:`paper_v2`.
     ``gain`` λ > 0 is a time scale: v_λ(e, ė) = λ² v(e, ė/λ), so every
     trajectory of the law runs λ times faster (settling time / λ).
     """
-    w = de / gain
     if law == "bhat_bernstein":
-        phi = e + _spow(w, 2.0 - a) / (2.0 - a)
-        v = -_spow(w, a) - _spow(phi, a / (2.0 - a))
-    elif law == "paper":
-        s = e + 0.6 * _spow(w, 5.0 / 3.0)
-        v = -_spow(w, 1.0 / 3.0) - _spow(s, 1.0 / 3.0)
-    else:
-        raise ValueError(f"law must be one of {LAWS}, got {law!r}")
-    return gain * gain * v
+        return bhat_bernstein_v2(e, de, a, gain)
+    if law == "paper":
+        return paper_v2(e, de, gain)
+    raise ValueError(f"law must be one of {LAWS}, got {law!r}")
 
 
 def pfl_torque(p: ArmParams, q2: float, dq1: float, dq2: float, v2: float) -> tuple[float, float]:

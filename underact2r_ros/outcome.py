@@ -8,7 +8,25 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from enum import Enum
 from typing import Any
+
+
+class FaultKind(str, Enum):
+    """Why a move faulted, for code that must not parse reason strings (the reason says it in words)."""
+
+    NOT_FINITE = "not_finite"                    # a measured state was NaN or infinite
+    STAGE1A_TIMEOUT = "stage1a_timeout"          # link 2 did not reach q2d in time
+    BRAKING_INFEASIBLE = "braking_infeasible"    # link 1 too fast to stop inside the friction cone
+    STAGE1B_TIMEOUT = "stage1b_timeout"          # link 1 did not stop in time
+    EFFORT_LIMIT = "effort_limit"                # Stage 2 would need more torque than allowed
+    LINK2_SLIPPED = "link2_slipped"              # and no recovery left
+    RECOVERY_TIMEOUT = "recovery_timeout"        # the recovery did not bring the arm to rest
+    STOP_TIMEOUT = "stop_timeout"                # a cancel's controlled stop did not
+    FINAL_ERROR = "final_error"                  # joint error above final_tolerance
+    END_EFFECTOR_ERROR = "end_effector_error"    # end-effector error above the request's tolerance
+    ABORTED = "aborted"                          # ended from outside: watchdog, state jump, two sources, ...
+    MOVE_TIMEOUT = "move_timeout"                # an offline rollout ran past its time budget
 
 
 @dataclass
@@ -52,6 +70,7 @@ class Outcome:
     recoveries: int = 0
     outcome: str = "running"
     reason: str = ""
+    fault_kind: FaultKind | None = None
     tolerances: dict[str, float] = field(default_factory=dict)
 
     @property
@@ -86,4 +105,58 @@ class Outcome:
             "plant_link2_slipped": self.plant_link2_slipped,
             "outcome": self.outcome,
             "reason": self.reason,
+            "fault_kind": self.fault_kind.value if self.fault_kind is not None else None,
         }
+
+
+class Recorder:
+    """The one writer of an :class:`Outcome`: it is told the stage events, the torques and the ends,
+    and keeps the record. Times in s, torques in N·m, angles in rad."""
+
+    def __init__(self, law: str, start: tuple[float, float], goal: tuple[float, float],
+                 tolerances: dict[str, float]) -> None:
+        self.outcome = Outcome(law=law, start=start, goal=goal, tolerances=tolerances)
+        self._t_start: float | None = None
+
+    def enter(self, stage: str, t: float, active: bool) -> None:
+        """A stage begins at t (the previous one ends there); only active stages get a span."""
+        o = self.outcome
+        if self._t_start is None:
+            self._t_start = t
+        if o.stages and o.stages[-1].t_end is None:
+            o.stages[-1].t_end = t
+        if active:
+            o.stages.append(StageSpan(stage, t))
+
+    def torque(self, tau: float, coupling_ratio: float | None = None) -> None:
+        """A commanded torque, and the coupling ratio it is predicted to put on a held link 2."""
+        o = self.outcome
+        o.peak_torque = max(o.peak_torque, abs(tau))
+        if coupling_ratio is not None:
+            o.max_coupling_ratio = max(o.max_coupling_ratio, coupling_ratio)
+
+    def stage2(self, q10: float, alpha: float, T: float, case: int | None) -> None:
+        o = self.outcome
+        o.q10, o.alpha, o.stage2_time, o.stage2_case = q10, alpha, T, case
+
+    def slip(self, recovered: bool) -> None:
+        o = self.outcome
+        o.link2_slipped = True
+        if recovered:
+            o.recoveries += 1
+
+    def end(self, t: float, outcome: str, reason: str = "", kind: FaultKind | None = None,
+            final_error: tuple[float, float, float] | None = None) -> None:
+        o = self.outcome
+        if final_error is not None:
+            o.final_error = final_error
+        o.outcome, o.reason, o.fault_kind = outcome, reason, kind
+        o.maneuver_time = t - self._t_start
+
+    def rate(self, hz: float) -> None:
+        """The control rate the move ran at (Hz)."""
+        self.outcome.control_rate_hz = hz
+
+    def plant_slip(self, slipped: bool | None) -> None:
+        """What a simulated plant knows of link 2's slips (None: no simulator)."""
+        self.outcome.plant_link2_slipped = slipped

@@ -10,48 +10,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
 from .controller import ControllerSettings, Stage, TwoStageController
-from .model import ArmParams, forward_kinematics, inverse_kinematics
-from .outcome import Outcome
+from .goals import GoalRefused, check_joint_goal, choose_joint_goal
+from .interfaces import Controller, Plant
+from .model import ArmParams
+from .outcome import FaultKind
 from .plant import StickSlipPlant
+from .trajectory import Prediction, Trajectory
 
 Observe = Callable[[float, tuple], tuple]
 Actuate = Callable[[float, float], float]
-
-
-@dataclass
-class Trajectory:
-    """A sampled run. t (N,) s; tau (N,) N·m held from t[k] to t[k+1];
-    x (N, 4) [q1, q2, dq1, dq2] rad, rad/s at t[k]; stage (N,) names after the update at t[k]."""
-
-    t: np.ndarray
-    tau: np.ndarray
-    x: np.ndarray
-    stage: list[str]
-
-    def thinned(self, max_rows: int) -> Trajectory:
-        """Every k-th row (k = ceil(N / max_rows)) and the last: at most max_rows + 1 rows."""
-        n = len(self.t)
-        if n <= max_rows:
-            return self
-        rows = list(range(0, n, math.ceil(n / max_rows)))
-        if rows[-1] != n - 1:
-            rows.append(n - 1)
-        return Trajectory(self.t[rows], self.tau[rows], self.x[rows], [self.stage[k] for k in rows])
-
-    def end_effector(self, arm: ArmParams) -> np.ndarray:
-        """(N, 2) end-effector positions, m."""
-        return np.array([forward_kinematics(arm, q1, q2) for q1, q2 in self.x[:, :2]])
-
-
-@dataclass
-class Prediction:
-    outcome: Outcome
-    trajectory: Trajectory
 
 
 def time_budget(settings: ControllerSettings) -> float:
@@ -60,8 +31,8 @@ def time_budget(settings: ControllerSettings) -> float:
 
 
 def rollout(
-    plant: StickSlipPlant,
-    controller: TwoStageController,
+    plant: Plant,
+    controller: Controller,
     goal: tuple[float, float],
     rate_hz: float,
     observe: Observe | None = None,
@@ -95,7 +66,9 @@ def rollout(
     x = plant.x
     controller.start(goal, t0, observe(t0, x) if observe else x)
     held = {Stage.STAGE1B.value, Stage.STAGE2.value}
-    true_slip = False
+    # A simulator that counts breakaways (the exact plant) tells the truth about link 2; others cannot.
+    counts = getattr(plant, "breakaways", None)
+    true_slip: bool | None = False if counts is not None else None
     k = 0
     while True:
         t = t0 + k * h
@@ -109,10 +82,10 @@ def rollout(
         if not controller.busy:
             break
         if t - t0 > t_max:
-            controller.abort(t, f"move did not end within {t_max:.1f} s")
+            controller.abort(t, f"move did not end within {t_max:.1f} s", FaultKind.MOVE_TIMEOUT)
             break
         applied = actuate(t, tau) if actuate else tau
-        breakaways = plant.breakaways[1]
+        breakaways = counts[1] if counts is not None else 0
         if delay == 0.0:
             plant.step(applied, h)
         else:
@@ -122,10 +95,11 @@ def rollout(
             if part > 0.0:
                 plant.step(sent[-lag - 2], part)
             plant.step(sent[-lag - 1], h - part)
-        true_slip = true_slip or (plant.breakaways[1] > breakaways and controller.stage.value in held)
+        if counts is not None:
+            true_slip = true_slip or (counts[1] > breakaways and controller.stage.value in held)
         k += 1
-    controller.outcome.control_rate_hz = rate_hz
-    controller.outcome.plant_link2_slipped = true_slip
+    controller.recorder.rate(rate_hz)
+    controller.recorder.plant_slip(true_slip)
     traj = Trajectory(np.array(ts), np.array(taus), np.array(xs).reshape(-1, 4), stages)
     return Prediction(controller.outcome, traj)
 
@@ -154,59 +128,6 @@ def predict(
     return rollout(plant, TwoStageController(model, settings), goal, rate_hz)
 
 
-class GoalRefused(ValueError):
-    """A goal that cannot or should not be attempted; the message says why."""
-
-
-def choose_joint_goal(
-    point: tuple[float, float],
-    start: tuple[float, float],
-    model: ArmParams,
-    settings: ControllerSettings,
-    rate_hz: float,
-    start_velocity: tuple[float, float] = (0.0, 0.0),
-) -> tuple[tuple[float, float], Prediction]:
-    """Pick the joint goal for an end-effector point (m).
-
-    Rule: predict every IK solution (elbow q2 >= 0 and q2 < 0); keep those
-    predicted to succeed; take the shortest predicted maneuver. Raises
-    GoalRefused with the reasons when the point is unreachable or no
-    solution is predicted to succeed.
-    """
-    try:
-        solutions = inverse_kinematics(model, float(point[0]), float(point[1]))
-    except ValueError as exc:
-        raise GoalRefused(str(exc)) from exc
-    best, reasons = None, []
-    for q in solutions:
-        pred = predict(start, q, model, settings, rate_hz, start_velocity=start_velocity)
-        if pred.outcome.succeeded:
-            if best is None or pred.outcome.maneuver_time < best[1].outcome.maneuver_time:
-                best = (q, pred)
-        else:
-            reasons.append(f"elbow q2={q[1]:.4f} rad: {pred.outcome.reason}")
-    if best is None:
-        raise GoalRefused("no joint solution is predicted to succeed: " + "; ".join(reasons))
-    return best
-
-
-def check_joint_goal(
-    goal: tuple[float, float],
-    start: tuple[float, float],
-    model: ArmParams,
-    settings: ControllerSettings,
-    rate_hz: float,
-    start_velocity: tuple[float, float] = (0.0, 0.0),
-) -> Prediction:
-    """Predict a joint goal (rad); raise GoalRefused if it is not finite or predicted to fail."""
-    if not all(math.isfinite(float(v)) for v in goal):
-        raise GoalRefused(f"goal ({goal[0]!r}, {goal[1]!r}) is not finite")
-    pred = predict(start, (float(goal[0]), float(goal[1])), model, settings, rate_hz, start_velocity=start_velocity)
-    if not pred.outcome.succeeded:
-        raise GoalRefused(f"predicted to fail: {pred.outcome.reason}")
-    return pred
-
-
 __all__ = [
     "GoalRefused",
     "Prediction",
@@ -216,4 +137,5 @@ __all__ = [
     "choose_joint_goal",
     "predict",
     "rollout",
+    "time_budget",
 ]

@@ -188,7 +188,7 @@ class MoveSupervisor:
                 if not self.ctrl.busy:
                     if n > 0 and t > t_first:
                         # The rate the move actually ran at, from the state stamps.
-                        self.ctrl.outcome.control_rate_hz = n / (t - t_first)
+                        self.ctrl.recorder.rate(n / (t - t_first))
                     self._ended(t)
             self._last_tau = tau
             return tau

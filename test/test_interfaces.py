@@ -1,0 +1,133 @@
+"""The controller in parts: protocols any plant or controller can meet, fault kinds, one Outcome writer."""
+
+import math
+import re
+from pathlib import Path
+
+import pytest
+
+from conftest import PAPER_GOAL, PAPER_START
+from underact2r_ros import Controller, FaultKind, Plant, Stage, StickSlipPlant, TwoStageController
+from underact2r_ros.controller import ControllerSettings
+from underact2r_ros.outcome import Recorder
+from underact2r_ros.predict import predict, rollout
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+class LinkOnePD:
+    """A baseline controller of our own: PD on link 1 alone, ignoring the elbow; it ends when link 1
+    sticks. It meets the protocol."""
+
+    settings = None
+
+    def __init__(self, kp: float = 4.0, kd: float = 3.0) -> None:
+        self.kp, self.kd = kp, kd
+        self.recorder = None
+        self.stage = Stage.IDLE
+
+    @property
+    def busy(self) -> bool:
+        return self.stage is Stage.STAGE2
+
+    @property
+    def outcome(self):
+        return self.recorder.outcome if self.recorder else None
+
+    def start(self, goal, t, x, ee_tolerance=None):
+        self.goal, self.t0 = goal, t
+        self.recorder = Recorder("pd", (x[0], x[1]), goal, {})
+        self.stage = Stage.STAGE2
+        self.recorder.enter("STAGE2", t, True)
+        return self.outcome
+
+    def update(self, t, x):
+        if not self.busy:
+            return 0.0
+        e = self.goal[0] - x[0]
+        if x[2] == 0.0 and t > self.t0 + 0.1:  # stuck: exactly still
+            self.stage = Stage.DONE
+            self.recorder.enter("DONE", t, False)
+            self.recorder.end(t, "success", final_error=(e, self.goal[1] - x[1], 0.0))
+            return 0.0
+        tau = self.kp * e - self.kd * x[2]
+        self.recorder.torque(tau)
+        return tau
+
+    def abort(self, t, reason, kind=FaultKind.ABORTED):
+        self.stage = Stage.FAULT
+        self.recorder.end(t, "fault", reason, kind)
+
+
+class FrictionlessPoint:
+    """A plant of our own (no stick-slip, no breakaway count): link 1 as a frictionless inertia."""
+
+    def __init__(self) -> None:
+        self.t, self._x = 0.0, [0.0, 0.5, 0.0, 0.0]
+
+    @property
+    def x(self):
+        return tuple(self._x)
+
+    def step(self, tau, dt):
+        self._x[0] += self._x[2] * dt + 0.5 * tau * dt * dt
+        self._x[2] += tau * dt
+        self.t += dt
+        return self.x
+
+
+def test_the_exact_plant_and_the_two_stage_controller_meet_the_protocols(paper_arm):
+    assert isinstance(StickSlipPlant(paper_arm), Plant)
+    assert isinstance(TwoStageController(paper_arm), Controller)
+    assert isinstance(LinkOnePD(), Controller) and isinstance(FrictionlessPoint(), Plant)
+
+
+def test_rollout_runs_a_baseline_controller_on_the_exact_plant_and_ours_on_another_plant(paper_arm):
+    pd = LinkOnePD()
+    pred = rollout(StickSlipPlant(paper_arm, (0.0, 0.8)), pd, (0.5, 0.8), 250.0, t_max=30.0)
+    assert pred.outcome.outcome == "success"
+    # A PD against Coulomb friction sticks inside its dead zone |e| <= F1 / kp, and not at the goal.
+    e = 0.5 - pred.trajectory.x[-1, 0]
+    assert 0.0 < abs(e) <= paper_arm.F1 / pd.kp
+    # It pays no attention to the elbow: its first 2 N m drag link 2 along. It detects nothing; the plant knows.
+    assert pred.outcome.plant_link2_slipped is True and not pred.outcome.link2_slipped
+    assert abs(pred.trajectory.x[-1, 1] - 0.8) > 1e-3
+    other = rollout(FrictionlessPoint(), TwoStageController(paper_arm), (0.2, 0.5), 250.0, t_max=5.0)
+    assert other.outcome.plant_link2_slipped is None  # no simulator truth to report
+
+
+@pytest.mark.parametrize("case, kind", [
+    (dict(start=(0.0, 0.8), goal=(1.5, 0.8), plant=dict(F2=0.08)), FaultKind.LINK2_SLIPPED),
+    (dict(start=(-1.3, -1.12), goal=(-1.12, 0.46)), FaultKind.BRAKING_INFEASIBLE),
+    (dict(start=(0.0, 0.8), goal=(1.5, 0.8), settings=dict(effort_limit=0.3)), FaultKind.EFFORT_LIMIT),
+    (dict(start=(0.0, 0.8), goal=(1.5, 0.8), plant=dict(F1=0.4)), FaultKind.FINAL_ERROR),
+    (dict(start=PAPER_START, goal=PAPER_GOAL, settings=dict(stage1a_timeout=1.0)), FaultKind.STAGE1A_TIMEOUT),
+])
+def test_every_fault_has_a_kind(paper_arm, case, kind):
+    s = ControllerSettings(**case.get("settings", {}))
+    plant = paper_arm.replace(**case["plant"]) if "plant" in case else None
+    o = predict(case["start"], case["goal"], paper_arm, s, rate_hz=250.0, plant_arm=plant).outcome
+    assert o.outcome == "fault" and o.fault_kind is kind, (o.fault_kind, o.reason)
+    assert o.to_dict()["fault_kind"] == kind.value
+
+
+def test_abort_and_non_finite_states_have_kinds(paper_arm):
+    c = TwoStageController(paper_arm)
+    c.start(PAPER_GOAL, 0.0, (*PAPER_START, 0.0, 0.0))
+    c.update(0.0, (math.nan, 0.0, 0.0, 0.0))
+    assert c.outcome.fault_kind is FaultKind.NOT_FINITE
+    c.start(PAPER_GOAL, 1.0, (*PAPER_START, 0.0, 0.0))
+    c.abort(1.5, "state watchdog")
+    assert c.outcome.fault_kind is FaultKind.ABORTED and c.outcome.maneuver_time == 0.5
+    ok = predict(PAPER_START, PAPER_GOAL, paper_arm, ControllerSettings(), rate_hz=250.0).outcome
+    assert ok.fault_kind is None
+
+
+def test_only_the_recorder_writes_an_outcome():
+    assigns = re.compile(r"\b(?:o|outcome|\.outcome)\.[a-z_0-9]+\s*(?:\+|-)?=(?!=)")
+    offenders = []
+    for f in (ROOT / "underact2r_ros").glob("*.py"):
+        if f.name == "outcome.py":
+            continue
+        offenders += [f"{f.name}:{k + 1}" for k, line in enumerate(f.read_text().splitlines()) if assigns.search(line)]
+    assert offenders == []
