@@ -21,7 +21,7 @@ import strategies
 from common import ARM, HERE, PAPER_GOAL, PAPER_START, machine_info
 
 from underact2r_ros.controller import ControllerSettings
-from underact2r_ros.plot import plot_trajectory
+from underact2r_ros.plot import animate_arm, plot_trajectory
 from underact2r_ros.predict import predict
 
 
@@ -31,9 +31,13 @@ def pictures() -> str:
         pred = predict(PAPER_START, PAPER_GOAL, ARM, ControllerSettings(law=law), rate_hz=1000.0, max_substep=5e-4)
         name = f"fig3_{law}.png"
         o = pred.outcome
+        s = ControllerSettings(law=law)
         plot_trajectory(pred.trajectory, str(HERE / name),
-                        f"{law} law, 1 kHz: case {o.stage2_case}, q10 = {o.q10:.3f} rad")
+                        f"{law} law, 1 kHz: case {o.stage2_case}, q10 = {o.q10:.3f} rad", ARM, PAPER_GOAL, s.margin)
         lines.append(f"![{law} law on the paper's scenario]({name})")
+    animate_arm(pred.trajectory, ARM, str(HERE / "arm_bhat_bernstein.gif"), PAPER_GOAL)
+    lines.append("![the arm moving (bhat_bernstein law); the elbow is green while stuck]"
+                 "(arm_bhat_bernstein.gif)")
     return "\n\n".join(lines)
 
 

@@ -5,6 +5,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 KEYS = {"law", "control_rate_hz", "start", "goal", "stages", "stage2_case", "q10", "alpha", "maneuver_time",
@@ -148,3 +149,28 @@ def test_plot_writes_a_png(tmp_path):
     r = run("--rate", "250", "--plot", str(png))
     assert r.returncode == 0, r.stderr
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_animate_writes_a_gif_of_the_move_and_the_open_loop_plot_has_its_marks(tmp_path):
+    pytest.importorskip("matplotlib")
+    from PIL import Image
+
+    gif, png = tmp_path / "arm.gif", tmp_path / "ol.png"
+    r = run("--rate", "250", "--animate", str(gif), "--law", "bhat_bernstein")
+    assert r.returncode == 0, r.stderr
+    im = Image.open(gif)
+    assert im.format == "GIF" and 20 <= im.n_frames <= 301
+    # The elbow marker is red (sliding) in Stage 1a and green (stuck) once link 2 is held.
+    colours = set()
+    for k in (1, im.n_frames - 1):
+        im.seek(k)
+        rgb = np.asarray(im.convert("RGB")).reshape(-1, 3)
+        colours.add("red" if ((rgb[:, 0] > 190) & (rgb[:, 1] < 70) & (rgb[:, 2] < 70)).sum() > 50 else "")
+        colours.add("green" if ((rgb[:, 1] > 140) & (rgb[:, 0] < 80) & (rgb[:, 2] < 80)).sum() > 50 else "")
+    assert {"red", "green"} <= colours
+    prof = tmp_path / "tau.csv"
+    prof.write_text("t,tau\n0.0,0.9\n0.5,-0.9\n1.2,0.3\n2.0,0.0\n3.0,0.0\n")
+    r = run("--torque-csv", str(prof), "--start", "0.0", "0.8", "--plot", str(png), "--csv", str(tmp_path / "o.csv"))
+    assert r.returncode == 0, r.stderr
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert len(list(csv.DictReader((tmp_path / "o.csv").open()))) == 5  # the CSV keeps the rows' own times

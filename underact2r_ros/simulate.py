@@ -54,6 +54,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH", help="write the outcome as JSON")
     p.add_argument("--csv", metavar="PATH", help="write the trajectory: t, tau, q1, q2, dq1, dq2, stage")
     p.add_argument("--plot", metavar="PATH", help="write a PNG like the paper's Fig. 3")
+    p.add_argument("--animate", metavar="PATH", help="write a GIF of the arm moving (the elbow: stuck or sliding)")
     p.add_argument("--torque-csv", metavar="PATH",
                    help="open loop: apply this file's (t, tau) rows, each held until the next row's t")
     return p
@@ -95,12 +96,28 @@ def run_open_loop(args, plant_cfg) -> int:
     lim = plant_cfg.effort_limit
     applied = np.clip(tau, -lim, lim)  # as the plant node would apply them
     clamped = int(np.count_nonzero(applied != tau))
+    # Pictures want the motion between the rows too: then each held row is stepped in pieces of at
+    # most 5 ms (the same constant torque, so the same physics) and every piece is kept for them.
+    dense = bool(args.plot or args.animate)
     xs = np.empty((len(t), 4))
+    ts_d, tau_d, xs_d = [], [], []
     for k in range(len(t)):
         xs[k] = plant.x
         if k + 1 < len(t):
-            plant.step(float(applied[k]), float(t[k + 1] - t[k]))
+            span = float(t[k + 1] - t[k])
+            n = max(1, math.ceil(span / 5e-3)) if dense else 1
+            for i in range(n):
+                if dense:
+                    ts_d.append(float(t[k]) + i * span / n)
+                    tau_d.append(float(applied[k]))
+                    xs_d.append(plant.x)
+                plant.step(float(applied[k]), span / n)
     traj = Trajectory(t, applied, xs, ["OPEN_LOOP"] * len(t))
+    if dense:
+        ts_d.append(float(t[-1]))
+        tau_d.append(float(applied[-1]))
+        xs_d.append(plant.x)
+        picture = Trajectory(np.array(ts_d), np.array(tau_d), np.array(xs_d), ["OPEN_LOOP"] * len(ts_d))
     st = plant.state
     ke = kinetic_energy(plant_cfg.arm, st.q[1], st.dq[0], st.dq[1])
     summary = {
@@ -122,13 +139,16 @@ def run_open_loop(args, plant_cfg) -> int:
     print(f"stick/slip transitions: joint 1 {plant.transitions[0]}, joint 2 {plant.transitions[1]}")
     print(f"energy: work in {st.work_in:.6f} J = kinetic {ke:.6f} J + dissipated {st.dissipated:.6f} J "
           f"(residual {st.work_in - ke - st.dissipated:.2e} J)")
-    _outputs(args, traj, summary, "open loop")
+    title = (f"open loop: {len(t)} torque rows, start ({start[0]:.3f}, {start[1]:.3f}) rad; "
+             f"stick/slip: joint 1 {plant.transitions[0]}, joint 2 {plant.transitions[1]}")
+    _outputs(args, traj, summary, title, plant_cfg.arm, events=list(plant.events),
+             picture=picture if dense else None)
     return 0
 
 
 def _check_outputs(args) -> None:
     """Before any simulating: every output's folder exists and is writable, and --plot has matplotlib."""
-    for flag in ("json", "csv", "plot"):
+    for flag in ("json", "csv", "plot", "animate"):
         path = getattr(args, flag)
         if path is None:
             continue
@@ -137,11 +157,13 @@ def _check_outputs(args) -> None:
             raise ConfigError("--" + flag, f"folder {folder!r} does not exist")
         if not os.access(folder, os.W_OK):
             raise ConfigError("--" + flag, f"folder {folder!r} is not writable")
-    if args.plot:
-        try:
-            import matplotlib  # noqa: F401
-        except ImportError:
-            raise ConfigError("--plot", "needs matplotlib: pip install 'underact2r_ros[plot]'") from None
+    for flag in ("plot", "animate"):
+        if getattr(args, flag):
+            try:
+                import matplotlib  # noqa: F401
+                import PIL  # noqa: F401  (matplotlib's own dependency; the GIF writer uses it)
+            except ImportError:
+                raise ConfigError("--" + flag, "needs matplotlib: pip install 'underact2r_ros[plot]'") from None
 
 
 def _check_memory(rate: float, seconds: float) -> None:
@@ -157,16 +179,26 @@ def _check_memory(rate: float, seconds: float) -> None:
                                     f"{avail / 2**30:.1f} GiB are available: lower --rate")
 
 
-def _outputs(args, traj: Trajectory, doc: dict, title: str) -> None:
+def _outputs(args, traj: Trajectory, doc: dict, title: str, arm, goal=None, margin=None, events=None,
+             picture: Trajectory | None = None) -> None:
+    """Write what was asked for; ``picture`` (default traj) is what the plot and the animation show."""
+    picture = traj if picture is None else picture
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
             json.dump(doc, f, indent=2)
     if args.csv:
         _write_csv(args.csv, traj)
     if args.plot:
-        from .plot import plot_trajectory
+        from . import plot
 
-        plot_trajectory(traj, args.plot, title)
+        if events is not None:
+            plot.plot_open_loop(picture, events, args.plot, title)
+        else:
+            plot.plot_trajectory(picture, args.plot, title, arm, goal, margin)
+    if args.animate:
+        from .plot import animate_arm
+
+        animate_arm(picture, arm, args.animate, goal)
 
 
 def summary_lines(o, settings) -> list[str]:
@@ -232,7 +264,10 @@ def main(argv: list[str] | None = None) -> int:
     pred = rollout(plant, TwoStageController(ctrl_cfg.arm, settings), goal, args.rate)
     o = pred.outcome
     print("\n".join(summary_lines(o, settings)))
-    _outputs(args, pred.trajectory, o.to_dict(), f"law {o.law}, {o.control_rate_hz:g} Hz")
+    title = (f"law {o.law}, {o.control_rate_hz:g} Hz: ({o.start[0]:.3f}, {o.start[1]:.3f}) -> "
+             f"({goal[0]:.3f}, {goal[1]:.3f}) rad, {o.outcome}"
+             + (f", stage-2 case {o.stage2_case}" if o.stage2_case else ""))
+    _outputs(args, pred.trajectory, o.to_dict(), title, ctrl_cfg.arm, goal, settings.margin)
     return 0 if o.succeeded else EXIT_FAULT
 
 
