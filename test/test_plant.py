@@ -147,3 +147,49 @@ def test_bad_inputs_are_refused():
     with pytest.raises(ValueError, match="initial state"):
         StickSlipPlant(ArmParams(), (float("inf"), 0.0))
     assert plant.x == (0.0, 0.0, 0.0, 0.0)
+
+
+def test_a_breakaway_shorter_than_a_substep_is_located(paper_arm):
+    """Link 1 at a steady 1 rad/s holds link 2 by its centripetal push alone, 0.1% inside F2. A detent
+    (a narrow extra 3e-4 N m on link 2 around q1 = 0.0105 rad, mid-substep, crossed in about 0.3 ms) takes the need
+    just past F2 inside one 1 ms substep, whose two ends both hold. The plant must find that breakaway."""
+    import math as m
+
+    p = paper_arm
+    q2 = m.asin(0.999 * p.F2 / p.c3)  # c3 sin q2 · (1 rad/s)^2 = 0.999 F2
+
+    class Detent(StickSlipPlant):
+        def _dynamics(self, x, tau, mode):
+            # The arm's equations with an external torque L(q1) on link 2 (written out here, not borrowed).
+            load = -3e-4 * m.exp(-(((x[0] - 0.0105) / 1.5e-4) ** 2))
+            q, dq1, dq2 = x[1], x[2], x[3]
+            m11, m12, m22 = p.c1 + p.c2 + 2 * p.c3 * m.cos(q), p.c2 + p.c3 * m.cos(q), p.c2
+            r1 = tau + p.c3 * m.sin(q) * (2 * dq1 * dq2 + dq2 * dq2)
+            r2 = -p.c3 * m.sin(q) * dq1 * dq1 + load
+            k1, k2 = mode
+            if k1 and k2:
+                g1, g2 = r1 - p.F1 * k1 - p.b1 * dq1, r2 - p.F2 * k2 - p.b2 * dq2
+                det = m11 * m22 - m12 * m12
+                return (m22 * g1 - m12 * g2) / det, (m11 * g2 - m12 * g1) / det, 0.0, 0.0
+            if k1:
+                a1 = (r1 - p.F1 * k1 - p.b1 * dq1) / m11
+                return a1, 0.0, 0.0, r2 - m12 * a1
+            if k2:
+                a2 = (r2 - p.F2 * k2 - p.b2 * dq2) / m22
+                return 0.0, a2, r1 - m12 * a2, 0.0
+            return 0.0, 0.0, r1, r2
+
+    def run(plant_cls):
+        plant = plant_cls(p, (0.0, q2), (1.0, 0.0), max_substep=1e-3)
+        tau = p.F1 + p.b1 * 1.0  # exactly what keeps link 1 at 1 rad/s
+        while plant.x[0] < 0.02:
+            plant.step(tau, 1e-3)
+        return [e for e in plant.events if e[1] == 1 and e[2] == "slip"]
+
+    assert run(StickSlipPlant) == []  # without the detent link 2 holds throughout
+    slips = run(Detent)
+    assert slips, "the short breakaway was missed"
+    # The need passes F2 where the detent's load exceeds the 0.1% margin: |q1 - 0.01| < w sqrt(ln(3e-4 / margin)).
+    margin = 0.001 * p.F2
+    half = 1.5e-4 * m.sqrt(m.log(3e-4 / margin))
+    assert abs(slips[0][0] - (0.0105 - half)) < 2e-6

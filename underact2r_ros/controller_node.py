@@ -36,7 +36,7 @@ SERVICE_QUEUE = 256
 
 class ControllerNode(SafeNode):
     stop_order = 0
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, params_files: tuple[str, ...] = (), **kwargs) -> None:
         super().__init__(CONTROLLER_NODE, **kwargs)
         self._values = rc.declare_specs(self, CONTROLLER_SPECS, also_known=[s.name for s in PLANT_SPECS])
         self.cfg = controller_config(self._values)
@@ -64,6 +64,9 @@ class ControllerNode(SafeNode):
         self.create_timer(1.0, self._count_sources)
         self._epoch: int | None = None
         self._shown: tuple | None = None
+        # Logged here, not by the process: every setup gets it (and rclpy's first log line, which scans
+        # every loaded module for its caller, happens now rather than while a goal is being answered).
+        self._log("info", self.startup_line(params_files))
 
     def startup_line(self, params_files) -> str:
         s = self.cfg.settings

@@ -110,11 +110,12 @@ class Harness:
         args = ["--ros-args", "--params-file", self.params_file] if self.params_file else None
         rclpy.init(args=args, context=self.context, domain_id=self.domain_id)
         ns = self.namespace or None
+        files = (self.params_file,) if self.params_file else ()
         try:
-            self.plant = PlantNode(context=self.context, namespace=ns,
+            self.plant = PlantNode(files, context=self.context, namespace=ns,
                                    parameter_overrides=_overrides(self.plant_overrides))
-            self.controller = ControllerNode(
-                context=self.context, namespace=ns, parameter_overrides=_overrides(self.controller_overrides))
+            self.controller = ControllerNode(files, context=self.context, namespace=ns,
+                                             parameter_overrides=_overrides(self.controller_overrides))
             self.client = Node("underact2r_harness", context=self.context, namespace=ns)
         except BaseException:
             rclpy.try_shutdown(context=self.context)

@@ -197,8 +197,11 @@ def mode_dynamics(p: ArmParams, x, tau: float, mode) -> tuple[float, float, floa
 _AT_REST = (0, 1, -1)
 
 
-def consistent_mode(p: ArmParams, x, tau: float) -> tuple[int, int]:
+def consistent_mode(p: ArmParams, x, tau: float, dynamics=None) -> tuple[int, int]:
     """The stick/slip mode the set-valued friction law picks at state x under τ.
+
+    ``dynamics(x, tau, mode) -> (a1, a2, need1, need2)`` defaults to :func:`mode_dynamics` of p
+    (a plant with extra loads passes its own, so that selection and integration agree).
 
     Joints with non-zero velocity slide in its direction; for each joint at exactly zero
     velocity try stuck, then sliding either way, and keep the first combination whose stuck
@@ -211,7 +214,7 @@ def consistent_mode(p: ArmParams, x, tau: float) -> tuple[int, int]:
     for k1 in opts[0]:
         for k2 in opts[1]:
             mode = (k1, k2)
-            a1, a2, f1, f2 = mode_dynamics(p, x, tau, mode)
+            a1, a2, f1, f2 = (dynamics or (lambda x_, t_, m_: mode_dynamics(p, x_, t_, m_)))(x, tau, mode)
             violation = 0.0
             for k, v, a, f, F in ((k1, x[2], a1, f1, p.F1), (k2, x[3], a2, f2, p.F2)):
                 if k == 0:

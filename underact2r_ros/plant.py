@@ -164,8 +164,9 @@ class StickSlipPlant:
         return holds, g
 
     def _select_mode(self, x, tau: float):
-        """The friction mode consistent with the set-valued law at state x (model.consistent_mode)."""
-        return consistent_mode(self.params, x, tau)
+        """The friction mode consistent with the set-valued law at state x (model.consistent_mode), under
+        this plant's own dynamics."""
+        return consistent_mode(self.params, x, tau, self._dynamics)
 
     def _set_mode(self, mode) -> None:
         for i in (0, 1):
@@ -175,6 +176,40 @@ class StickSlipPlant:
                     self.breakaways[i] += 1
                 self.events.append((self.t, i, "stick" if mode[i] == 0 else "slip"))
         self._mode = mode
+
+    def _stuck_margins(self, x, tau: float, mode) -> list[float]:
+        """F_i − |need_i| for each stuck joint (N·m): it stays stuck while this is >= 0."""
+        p = self.params
+        _, _, f1, f2 = self._dynamics(x, tau, mode)
+        return [F - abs(f) for k, f, F in ((mode[0], f1, p.F1), (mode[1], f2, p.F2)) if k == 0]
+
+    def _breakaway_inside(self, x0, x1, tau: float, mode, h: float):
+        """Look inside a substep whose ends both hold for a stuck joint's need that exceeds F_i in between.
+
+        Returns (s, x) at a point where the mode fails, or None. The need is smooth within a substep
+        (the torque is constant and the mode fixed), so a quadratic through its margin at the start,
+        middle and end finds a short excursion; only margins within 5% of F_i are looked at, since the
+        need moves far less than that in one substep at this arm's speeds.
+        """
+        g0, g1 = self._stuck_margins(x0, tau, mode), self._stuck_margins(x1, tau, mode)
+        p = self.params
+        near = min(p.F1, p.F2) * 0.05
+        if not g0 or min(min(g0), min(g1)) > near:
+            return None
+        xm = self._rk4(x0, tau, mode, 0.5 * h)
+        gm = self._stuck_margins(xm, tau, mode)
+        if min(gm) < 0.0:
+            return 0.5 * h, xm
+        for a, b, m in zip(g0, g1, gm, strict=True):
+            c = 2.0 * (a + b - 2.0 * m)
+            if c <= 0.0:
+                continue
+            u = -(b - a - c) / (2.0 * c)  # the quadratic a + (b − a − c) u + c u², u in (0, 1)
+            if 0.0 < u < 1.0 and a + (b - a - c) * u + c * u * u < 0.0:
+                xs = self._rk4(x0, tau, mode, u * h)
+                if not self._event_value(xs, tau, mode)[0]:
+                    return u * h, xs
+        return None
 
     # ------------------------------------------------------------ integration
     def _advance(self, tau: float, h: float) -> None:
@@ -189,12 +224,17 @@ class StickSlipPlant:
             x0 = self._x
             x1 = self._rk4(x0, tau, mode, remaining)
             holds, gb = self._event_value(x1, tau, mode)
+            b = remaining
             if holds:
-                self._x = x1
-                self.t += remaining
-                return
+                inside = self._breakaway_inside(x0, x1, tau, mode, remaining)
+                if inside is None:
+                    self._x = x1
+                    self.t += remaining
+                    return
+                b, x1 = inside
+                gb = self._event_value(x1, tau, mode)[1]
             # Bracket [a, b]: the mode holds at a, has failed by b. Illinois regula falsi.
-            a, b = 0.0, remaining
+            a = 0.0
             ga = max(self._event_value(x0, tau, mode)[1], 0.0)  # 0: starts on the boundary
             xb = x1
             side = 0

@@ -34,7 +34,7 @@ MAX_CATCH_UP = 10
 
 
 class PlantNode(SafeNode):
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, params_files: tuple[str, ...] = (), **kwargs) -> None:
         super().__init__(PLANT_NODE, **kwargs)
         self._values = rc.declare_specs(self, PLANT_SPECS, also_known=[s.name for s in CONTROLLER_SPECS])
         self.cfg = plant_config(self._values)
@@ -74,6 +74,9 @@ class PlantNode(SafeNode):
         self.create_timer(0.5, lambda: self._publish_status(force=True))
         self.create_timer(0.1, self._publish_markers)
         self._publish_state()
+        # Logged here, not by the process: every setup gets it (and rclpy's first log line, which scans
+        # every loaded module for its caller, happens now rather than in the middle of a move).
+        self.get_logger().info(self.startup_line(params_files))
 
     def startup_line(self, params_files) -> str:
         stamps = "simulation time, /clock published" if self.sim_stamps else "ROS clock (no /clock)"

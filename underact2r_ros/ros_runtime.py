@@ -82,9 +82,10 @@ def safe_stop(nodes: Sequence[Node]) -> None:
                 print(f"error: {n.get_name()} could not publish its safe state: {exc!r}", file=sys.stderr)
 
 
-def run_nodes(factories: Sequence[Callable[[], Node]], node_names: tuple[str, ...], what: str,
+def run_nodes(factories: Sequence[Callable[..., Node]], node_names: tuple[str, ...], what: str,
               args: list[str] | None = None) -> int:
-    """Check the arguments, init ROS, build the nodes, spin until a signal or an error, stop safely."""
+    """Check the arguments, init ROS, build the nodes (each called with params_files=...), spin until a
+    signal or an error, stop safely."""
     argv = list(sys.argv if args is None else args)
     try:
         ros_args, warnings = check_ros_args(argv[1:], node_names)
@@ -108,12 +109,10 @@ def run_nodes(factories: Sequence[Callable[[], Node]], node_names: tuple[str, ..
     code = 0
     try:
         try:
-            nodes = [f() for f in factories]
+            nodes = [f(params_files=ros_args.params_files) for f in factories]
         except ConfigError as exc:
             print(f"error: invalid parameter {exc}", file=sys.stderr)
             return 2
-        for n in nodes:
-            n.get_logger().info(n.startup_line(ros_args.params_files))
         executor = make_executor()
         for n in nodes:
             executor.add_node(n)
