@@ -193,3 +193,28 @@ def test_a_breakaway_shorter_than_a_substep_is_located(paper_arm):
     margin = 0.001 * p.F2
     half = 1.5e-4 * m.sqrt(m.log(3e-4 / margin))
     assert abs(slips[0][0] - (0.0105 - half)) < 2e-6
+
+
+def _square_wave(plant, amp, seconds=2.0):
+    xs = []
+    for k in range(int(seconds / 1e-3)):
+        plant.step(amp if (k // 300) % 2 == 0 else -amp, 1e-3)
+        xs.append(plant.x)
+    return np.array(xs)
+
+
+def test_error_control_refines_fast_motion_and_leaves_moderate_motion_alone(paper_arm):
+    inf = float("inf")
+    # Moderate (link speeds up to 2 rad/s): the estimate stays within tolerance, so every substep is the
+    # fixed 0.5 ms one and the result is the fixed-step result to the bit.
+    fixed = _square_wave(StickSlipPlant(paper_arm, (0.0, 0.6), pos_tol=inf, vel_tol=inf), 3.0)
+    assert np.array_equal(_square_wave(StickSlipPlant(paper_arm, (0.0, 0.6)), 3.0), fixed)
+    # Fast (16 and 35 rad/s): against a converged run (2 µs substeps), error control is many times
+    # closer than fixed 0.5 ms substeps.
+    ref = _square_wave(StickSlipPlant(paper_arm, (0.0, 0.6), max_substep=2e-6), 40.0, 1.0)
+    fixed = _square_wave(StickSlipPlant(paper_arm, (0.0, 0.6), pos_tol=inf, vel_tol=inf), 40.0, 1.0)
+    ctrl = _square_wave(StickSlipPlant(paper_arm, (0.0, 0.6)), 40.0, 1.0)
+    assert np.abs(ref[:, 2:]).max() > 15.0
+    err_fixed = np.abs(fixed[:, :2] - ref[:, :2]).max()
+    err_ctrl = np.abs(ctrl[:, :2] - ref[:, :2]).max()
+    assert err_ctrl < err_fixed / 5.0 and err_ctrl < 2e-10

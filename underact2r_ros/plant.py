@@ -52,6 +52,9 @@ class StickSlipPlant:
         max_substep: largest RK4 substep in s.
         event_tol: width in s to which stick/slip events are located.
         t0: initial time in s.
+        pos_tol, vel_tol: local error allowed per substep (rad, rad/s); a substep whose error estimate
+            exceeds them is cut into smaller pieces (error control: fast motion gets finer steps,
+            moderate motion keeps max_substep).
     """
 
     def __init__(
@@ -62,6 +65,8 @@ class StickSlipPlant:
         max_substep: float = 5e-4,
         event_tol: float = 1e-11,
         t0: float = 0.0,
+        pos_tol: float = 1e-12,
+        vel_tol: float = 1e-10,
     ) -> None:
         if not (max_substep > 0.0 and math.isfinite(max_substep)):
             raise ValueError(f"max_substep must be > 0 s, got {max_substep!r}")
@@ -70,6 +75,10 @@ class StickSlipPlant:
         self.params = params
         self.max_substep = float(max_substep)
         self.event_tol = float(event_tol)
+        self.pos_tol = float(pos_tol)
+        self.vel_tol = float(vel_tol)
+        self._fsal = None
+        self._margins_at = None  # (state list, stuck margins there, (tau, mode)): the last step's end
         self.reset(q, dq, t0)
 
     # ------------------------------------------------------------------ state
@@ -130,15 +139,20 @@ class StickSlipPlant:
         loss = p.F1 * abs(dq1) + p.b1 * dq1 * dq1 + p.F2 * abs(dq2) + p.b2 * dq2 * dq2
         return (dq1, dq2, a1, a2, tau * dq1, loss)
 
-    def _rk4(self, x, tau: float, mode, h: float):
+    def _rk4(self, x, tau: float, mode, h: float, stages: list | None = None):
+        """One RK4 step of h from x in one mode. With ``stages``, k4 is appended to it (for the error
+        estimate). k1 is reused when x is the end of the last accepted step (first same as last)."""
         d = self._deriv
-        k1 = d(x, tau, mode)
+        fsal = self._fsal
+        k1 = fsal[3] if fsal is not None and fsal[0] is x and fsal[1] == tau and fsal[2] == mode else d(x, tau, mode)
         x2 = [x[i] + 0.5 * h * k1[i] for i in range(6)]
         k2 = d(x2, tau, mode)
         x3 = [x[i] + 0.5 * h * k2[i] for i in range(6)]
         k3 = d(x3, tau, mode)
         x4 = [x[i] + h * k3[i] for i in range(6)]
         k4 = d(x4, tau, mode)
+        if stages is not None:
+            stages.append(k4)
         h6 = h / 6.0
         out = [x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(6)]
         # A stuck joint is exactly still, not merely still to round-off.
@@ -154,14 +168,21 @@ class StickSlipPlant:
         A stuck joint holds while its need |f_i| <= F_i (margin F_i - |f_i|);
         a sliding joint while its velocity keeps the sliding sign (margin k_i q̇_i > 0).
         """
+        holds, g, _ = self._event_margins(x, tau, mode)
+        return holds, g
+
+    def _event_margins(self, x, tau: float, mode) -> tuple[bool, float, list[float]]:
+        """_event_value's (holds, g), and the stuck joints' own margins F_i − |f_i| (N·m)."""
         p = self.params
         _, _, f1, f2 = self._dynamics(x, tau, mode)
-        holds, g = True, math.inf
+        holds, g, stuck = True, math.inf, []
         for k, v, f, F in ((mode[0], x[2], f1, p.F1), (mode[1], x[3], f2, p.F2)):
             gi = k * v if k else F - abs(f)
+            if not k:
+                stuck.append(gi)
             holds = holds and (gi > 0.0 if k else gi >= 0.0)
             g = min(g, gi)
-        return holds, g
+        return holds, g, stuck
 
     def _select_mode(self, x, tau: float):
         """The friction mode consistent with the set-valued law at state x (model.consistent_mode), under
@@ -177,24 +198,34 @@ class StickSlipPlant:
                 self.events.append((self.t, i, "stick" if mode[i] == 0 else "slip"))
         self._mode = mode
 
+    def _accuracy_split(self, x1, tau: float, mode, h: float, k4) -> int:
+        """Into how many equal pieces an event-free substep h must be cut to meet the error tolerance.
+
+        The estimate is the embedded third-order partner of RK4 that reuses its stages plus f at the
+        end point (weights 1/6, 1/3, 1/3, 0, 1/6): y4 − y3 = h/6 (k4 − f(y1)). It overstates RK4's own
+        error, is free (f(y1) is the next step's k1), and scales as h⁴, so n pieces cut it by n⁴.
+        """
+        k5 = self._deriv(x1, tau, mode)
+        self._fsal = (x1, tau, mode, k5)
+        ratio = max(abs(k4[i] - k5[i]) * h / 6.0 / (self.pos_tol if i < 2 else self.vel_tol) for i in range(4))
+        if ratio <= 1.0:
+            return 1
+        return min(1000, math.ceil(1.2 * ratio ** 0.25))
+
     def _stuck_margins(self, x, tau: float, mode) -> list[float]:
         """F_i − |need_i| for each stuck joint (N·m): it stays stuck while this is >= 0."""
-        p = self.params
-        _, _, f1, f2 = self._dynamics(x, tau, mode)
-        return [F - abs(f) for k, f, F in ((mode[0], f1, p.F1), (mode[1], f2, p.F2)) if k == 0]
+        return self._event_margins(x, tau, mode)[2]
 
-    def _breakaway_inside(self, x0, x1, tau: float, mode, h: float):
+    def _breakaway_inside(self, x0, g0, x1, g1, tau: float, mode, h: float):
         """Look inside a substep whose ends both hold for a stuck joint's need that exceeds F_i in between.
 
-        Returns (s, x) at a point where the mode fails, or None. The need is smooth within a substep
-        (the torque is constant and the mode fixed), so a quadratic through its margin at the start,
-        middle and end finds a short excursion; only margins within 5% of F_i are looked at, since the
-        need moves far less than that in one substep at this arm's speeds.
+        g0, g1: the stuck joints' margins at the two ends. Returns (s, x) at a point where the mode
+        fails, or None. The need is smooth within a substep (the torque is constant and the mode
+        fixed), so a quadratic through its margin at the start, middle and end finds a short
+        excursion; only margins within 5% of F_i are looked at, since the need moves far less than
+        that in one substep at this arm's speeds.
         """
-        g0, g1 = self._stuck_margins(x0, tau, mode), self._stuck_margins(x1, tau, mode)
-        p = self.params
-        near = min(p.F1, p.F2) * 0.05
-        if not g0 or min(min(g0), min(g1)) > near:
+        if not g0 or min(min(g0), min(g1)) > 0.05 * min(self.params.F1, self.params.F2):
             return None
         xm = self._rk4(x0, tau, mode, 0.5 * h)
         gm = self._stuck_margins(xm, tau, mode)
@@ -222,14 +253,27 @@ class StickSlipPlant:
                 raise RuntimeError("stick-slip events do not stop accumulating (Zeno behaviour)")
             mode = self._mode
             x0 = self._x
-            x1 = self._rk4(x0, tau, mode, remaining)
-            holds, gb = self._event_value(x1, tau, mode)
+            stages: list = []
+            x1 = self._rk4(x0, tau, mode, remaining, stages)
+            holds, gb, g1 = self._event_margins(x1, tau, mode)
             b = remaining
             if holds:
-                inside = self._breakaway_inside(x0, x1, tau, mode, remaining)
+                m0 = self._margins_at
+                g0 = m0[1] if m0 is not None and m0[0] is x0 and m0[2] == (tau, mode) else \
+                    self._stuck_margins(x0, tau, mode)
+                self._margins_at = (x1, g1, (tau, mode))
+                inside = self._breakaway_inside(x0, g0, x1, g1, tau, mode, remaining)
                 if inside is None:
-                    self._x = x1
-                    self.t += remaining
+                    pieces = self._accuracy_split(x1, tau, mode, remaining, stages[0])
+                    if pieces == 1:
+                        self._x = x1
+                        self.t += remaining
+                        return
+                    # Too coarse for the tolerance (fast motion): the same interval in smaller pieces,
+                    # each checked again (events included).
+                    self._fsal = None
+                    for _ in range(pieces):
+                        self._advance(tau, remaining / pieces)
                     return
                 b, x1 = inside
                 gb = self._event_value(x1, tau, mode)[1]
