@@ -129,12 +129,14 @@ def goal_set(n: int, strategies: dict[str, ControllerSettings], seed: int = SEED
     results = pool_map(_nominal, [(s, g, strategies) for s, g in cand], label="nominal goal screen")
     refused = {k: 0 for k in names}
     by_case: dict[int, list] = {1: [], 2: [], 3: [], 4: []}
+    accepted_by_all = 0
     for start, goal, res in results:
         ok = True
         for k in names:
             if res[k][0] != "success":
                 refused[k] += 1
                 ok = False
+        accepted_by_all += ok
         case = res[names[0]][1]
         if ok and case in by_case:
             by_case[case].append((start, goal))
@@ -152,7 +154,7 @@ def goal_set(n: int, strategies: dict[str, ControllerSettings], seed: int = SEED
                     order.append(buckets[b].pop(0))
         picked += order[:per]
     picked = picked[:n] if len(picked) >= n else picked
-    stats = {"candidates": len(cand), "refused": refused,
+    stats = {"candidates": len(cand), "refused": refused, "accepted_by_all": accepted_by_all,
              "cases": {c: sum(1 for p in picked if p in by_case[c]) for c in by_case},
              "buckets": {b: sum(1 for p in picked if elbow_bucket(p[1][1]) == b) for b in ("sin~0", "mid", "sin~±1")}}
     return picked, stats

@@ -107,6 +107,40 @@ def _run(args):
     return strat, cond, ok, ok and e <= 1e-3, o.maneuver_time, e, why
 
 
+# recommended.yaml was tuned on the SEED goal set; this one it has never seen.
+HELD_OUT_SEED = SEED + 1
+
+
+def _mismatch_10(valid) -> list:
+    return [c for cname, c in valid if cname.split(" ")[0] in ("F1", "F2", "b1", "b2", "c1", "c2", "c3")
+            and ("-10%" in cname or "+10%" in cname)]
+
+
+def _summary(agg, valid) -> list:
+    out = []
+    for s in COMPARED:
+        cs = _mismatch_10(valid)
+        tot = sum(agg[(s, c)]["n"] for c in cs)
+        out.append((s, f"{100 * sum(agg[(s, c)]['ok'] for c in cs) / tot:.1f}%",
+                    f"{100 * sum(agg[(s, c)]['ok3'] for c in cs) / tot:.1f}%", tot))
+    return out
+
+
+def _aggregate(results) -> dict:
+    agg: dict = {}
+    for strat, cond, ok, ok3, T, e, why in results:
+        a = agg.setdefault((strat, cond), {"ok": 0, "ok3": 0, "T": [], "e": [], "why": Counter(), "n": 0})
+        a["n"] += 1
+        a["ok"] += ok
+        a["ok3"] += ok3
+        if T is not None:
+            a["T"].append(T)
+        a["e"].append(e)
+        if why:
+            a["why"][why] += 1
+    return agg
+
+
 def run(quick: bool) -> tuple[str, dict]:
     n = 16 if quick else 200
     pairs, stats = goal_set(n, COMPARED)
@@ -123,18 +157,11 @@ def run(quick: bool) -> tuple[str, dict]:
                 continue
         valid.append((name, tuple(sorted(kind.items()))))
     items = [(s, c, k, st, g) for s in COMPARED for _, c in valid for k, (st, g) in enumerate(pairs)]
-    results = pool_map(_run, items, label="robustness")
-    agg: dict = {}
-    for strat, cond, ok, ok3, T, e, why in results:
-        a = agg.setdefault((strat, cond), {"ok": 0, "ok3": 0, "T": [], "e": [], "why": Counter(), "n": 0})
-        a["n"] += 1
-        a["ok"] += ok
-        a["ok3"] += ok3
-        if T is not None:
-            a["T"].append(T)
-        a["e"].append(e)
-        if why:
-            a["why"][why] += 1
+    agg = _aggregate(pool_map(_run, items, label="robustness"))
+    # The same ±10% conditions on a goal set (another seed) the tuning never saw.
+    held_pairs, held_stats = goal_set(n // 2, COMPARED, seed=HELD_OUT_SEED)
+    items = [(s, c, k, st, g) for s in COMPARED for c in _mismatch_10(valid) for k, (st, g) in enumerate(held_pairs)]
+    held = _aggregate(pool_map(_run, items, label="robustness, held-out goals"))
     rows = []
     heat = np.zeros((len(valid), len(COMPARED)))
     for i, (cname, c) in enumerate(valid):
@@ -154,15 +181,17 @@ def run(quick: bool) -> tuple[str, dict]:
                   "median error rad", "p95 error rad", "fault reasons (count)"], rows)
     if skipped:
         body += "\n\nNot run (the perturbed arm is invalid): " + "; ".join(f"{n}: {w}" for n, w in skipped)
-    # issue 5 §3 summary: ±10% single-parameter mismatch
-    summ = []
-    for s in COMPARED:
-        cs = [c for cname, c in valid if cname.split(" ")[0] in ("F1", "F2", "b1", "b2", "c1", "c2", "c3")
-              and ("-10%" in cname or "+10%" in cname)]
-        tot = sum(agg[(s, c)]["n"] for c in cs)
-        summ.append((s, f"{100 * sum(agg[(s, c)]['ok'] for c in cs) / tot:.1f}%",
-                     f"{100 * sum(agg[(s, c)]['ok3'] for c in cs) / tot:.1f}%", tot))
-    summary = table(["strategy", "success (≤1e-2 rad)", "success ≤1e-3 rad", "runs"], summ)
+    share = 100 * stats["accepted_by_all"] / stats["candidates"]
+    held_share = 100 * held_stats["accepted_by_all"] / held_stats["candidates"]
+    summary = (
+        f"Goal set: only start/goal pairs that every compared strategy accepts (its nominal prediction "
+        f"succeeds): {stats['accepted_by_all']} of {stats['candidates']} random candidates ({share:.0f}%), "
+        f"seed {SEED}, {len(pairs)} used. `config/recommended.yaml` was tuned on this set.\n\n"
+        + table(["strategy", "success (≤1e-2 rad)", "success ≤1e-3 rad", "runs"], _summary(agg, valid))
+        + f"\n\nHeld out: the same ±10% conditions on {len(held_pairs)} pairs of another seed "
+        f"({HELD_OUT_SEED}; accepted by every strategy: {held_stats['accepted_by_all']} of "
+        f"{held_stats['candidates']}, {held_share:.0f}%), never used for tuning:\n\n"
+        + table(["strategy", "success (≤1e-2 rad)", "success ≤1e-3 rad", "runs"], _summary(held, valid)))
     return head + "\n\n" + body, {"summary": summary, "heatmap": heat_path.name}
 
 
