@@ -174,3 +174,13 @@ def test_animate_writes_a_gif_of_the_move_and_the_open_loop_plot_has_its_marks(t
     assert r.returncode == 0, r.stderr
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert len(list(csv.DictReader((tmp_path / "o.csv").open()))) == 5  # the CSV keeps the rows' own times
+
+
+def test_readme_shows_what_simulate_prints():
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text(encoding="utf-8")
+    shown = re.search(r"`simulate` prints:\n\n```\n(.*?)```", readme, re.S).group(1)
+    r = run()
+    assert r.returncode == 0 and r.stdout == shown

@@ -89,9 +89,9 @@ def test_lockstep_stays_one_state_per_command_after_resets_cancels_and_kicks(cpu
         stale = int(h.plant_status()["stale_commands"])
     off = predict(PAPER_START, PAPER_GOAL, ArmParams(), ControllerSettings(), rate_hz=250.0, max_substep=5e-4)
     q_off = off.trajectory.x[-1]
-    assert abs(final[1] - q_off[0]) < 1e-9 and abs(final[2] - q_off[1]) < 1e-9
+    assert abs(final[1] - q_off[0]) < 1e-9 and abs(final[2] - q_off[1]) < 1e-9, (final, q_off)
     assert r.outcome["maneuver_time"] == pytest.approx(off.outcome.maneuver_time, abs=1e-9)
-    assert stale >= 1  # the re-sent states' extra answers were recognised and ignored
+    assert stale >= 1, stale  # the re-sent states' extra answers were recognised and ignored
 
 
 # ---------------------------------------------------------------- 3. zero torque on every way out
