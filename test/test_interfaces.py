@@ -102,13 +102,42 @@ def test_rollout_runs_a_baseline_controller_on_the_exact_plant_and_ours_on_anoth
     (dict(start=(0.0, 0.8), goal=(1.5, 0.8), settings=dict(effort_limit=0.3)), FaultKind.EFFORT_LIMIT),
     (dict(start=(0.0, 0.8), goal=(1.5, 0.8), plant=dict(F1=0.4)), FaultKind.FINAL_ERROR),
     (dict(start=PAPER_START, goal=PAPER_GOAL, settings=dict(stage1a_timeout=1.0)), FaultKind.STAGE1A_TIMEOUT),
+    (dict(start=PAPER_START, goal=PAPER_GOAL, settings=dict(stage1b_timeout=0.5)), FaultKind.STAGE1B_TIMEOUT),
 ])
-def test_every_fault_has_a_kind(paper_arm, case, kind):
+def test_every_fault_has_a_kind_a_reason_and_a_closed_record(paper_arm, case, kind):
     s = ControllerSettings(**case.get("settings", {}))
     plant = paper_arm.replace(**case["plant"]) if "plant" in case else None
-    o = predict(case["start"], case["goal"], paper_arm, s, rate_hz=250.0, plant_arm=plant).outcome
+    pred = predict(case["start"], case["goal"], paper_arm, s, rate_hz=250.0, plant_arm=plant)
+    o = pred.outcome
     assert o.outcome == "fault" and o.fault_kind is kind, (o.fault_kind, o.reason)
     assert o.to_dict()["fault_kind"] == kind.value
+    assert isinstance(o.reason, str) and len(o.reason) > 10
+    # Every stage span is closed, in order, and the move's time is theirs.
+    assert all(sp.t_end is not None and sp.t_end >= sp.t_start for sp in o.stages)
+    assert all(a.t_end == b.t_start for a, b in zip(o.stages[:-1], o.stages[1:], strict=True))
+    assert o.maneuver_time == pytest.approx(o.stages[-1].t_end - o.stages[0].t_start, abs=1e-12)
+    assert pred.trajectory.t[-1] == pytest.approx(o.stages[-1].t_end, abs=1e-12)
+    if kind is FaultKind.FINAL_ERROR:
+        q1, q2 = pred.trajectory.x[-1, :2]
+        assert o.final_error[:2] == pytest.approx((q1 - case["goal"][0], q2 - case["goal"][1]), abs=1e-12)
+        assert max(abs(e) for e in o.final_error[:2]) > s.final_tolerance
+
+
+def test_the_braking_infeasible_reason_gives_the_closed_form_numbers(paper_arm):
+    """The reason explains the fault in numbers: c3 |sin q2d| dq1^2 at the speed it faulted at, against F2 - c."""
+    import re as re_
+
+    from underact2r_ros.model import centripetal
+
+    s = ControllerSettings()
+    pred = predict((-1.3, -1.12), (-1.12, 0.46), paper_arm, s, rate_hz=250.0)
+    o = pred.outcome
+    nums = [float(v) for v in re_.findall(r"= (-?[0-9.]+(?:e-?[0-9]+)?)", o.reason)]
+    push, bound, dq1 = nums
+    q2_hold = pred.trajectory.x[-1, 1]
+    assert dq1 == pytest.approx(pred.trajectory.x[-1, 2], rel=1e-3)
+    assert push == pytest.approx(abs(centripetal(paper_arm, q2_hold)) * dq1 * dq1, rel=1e-3)
+    assert bound == pytest.approx(paper_arm.F2 - s.margin, rel=1e-3) and push >= bound
 
 
 def test_abort_and_non_finite_states_have_kinds(paper_arm):
