@@ -1,8 +1,9 @@
 """underact2r_ros: point-to-point control of a 2R arm whose elbow has no motor.
 
-The core (model, plant, laws, controller, predict, params) imports only
-numpy, scipy and yaml; the ROS shells live in ``*_node.py``, ``bringup.py``,
-``harness.py`` and ``ros_convert.py``.
+The core (model, plant, laws, profiles, strategies, controller, outcome,
+goals, predict, params, monitors, driver, supervisor, ...) imports only numpy,
+scipy and yaml; the ROS shells live in ``*_node.py``, ``bringup.py``,
+``harness.py``, ``ros_convert.py`` and ``ros_runtime.py``.
 """
 
 from .controller import ControllerSettings, Stage, TwoStageController
