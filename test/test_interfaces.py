@@ -160,3 +160,97 @@ def test_only_the_recorder_writes_an_outcome():
             continue
         offenders += [f"{f.name}:{k + 1}" for k, line in enumerate(f.read_text().splitlines()) if assigns.search(line)]
     assert offenders == []
+
+
+# ---------------------------------------------------------------- from the mutation run's survivors
+def _spow(x, p):
+    return math.copysign(abs(x) ** p, x) if x else 0.0
+
+
+@pytest.mark.parametrize("e, de", [(0.3, -0.2), (-1.1, 0.7), (0.05, 0.0), (0.0, -0.4)])
+@pytest.mark.parametrize("gain", [1.0, 2.5])
+def test_the_laws_are_the_printed_formulas_time_scaled_by_gain(e, de, gain):
+    from underact2r_ros import laws
+
+    # SPEC §3, written out here: the paper's S and v, and Bhat-Bernstein's phi and v (a = 1/3).
+    w = de / gain
+    S = e + 0.6 * _spow(w, 5 / 3)
+    paper = gain**2 * (-_spow(w, 1 / 3) - _spow(S, 1 / 3))
+    a = 1 / 3
+    phi = e + _spow(w, 2 - a) / (2 - a)
+    bb = gain**2 * (-_spow(w, a) - _spow(phi, a / (2 - a)))
+    assert laws.finite_time_v2("paper", e, de, gain=gain) == pytest.approx(paper, rel=1e-12, abs=1e-15)
+    assert laws.finite_time_v2("bhat_bernstein", e, de, a, gain) == pytest.approx(bb, rel=1e-12, abs=1e-15)
+
+
+def test_gain_runs_the_paper_law_that_many_times_faster():
+    from underact2r_ros import laws
+
+    def run(gain, t_end, h=1e-4):
+        e, de = 0.4, 0.0
+        for _ in range(round(t_end / h)):
+            v = laws.finite_time_v2("paper", e, de, gain=gain)
+            e, de = e + h * de + 0.5 * h * h * v, de + h * v
+        return e
+    assert run(2.0, 1.0) == pytest.approx(run(1.0, 2.0), abs=2e-4)
+
+
+def test_start_refuses_a_goal_that_is_not_finite_and_records_the_start(paper_arm):
+    c = TwoStageController(paper_arm)
+    for goal in ((math.nan, 0.5), (0.5, math.inf)):
+        with pytest.raises(ValueError, match="finite"):
+            c.start(goal, 0.0, (0.1, 0.2, 0.0, 0.0))
+    o = c.start((1.0, 0.5), 0.0, (0.1, 0.2, 0.0, 0.0))
+    assert o.start == (0.1, 0.2) and o.goal == (1.0, 0.5)
+
+
+@pytest.mark.parametrize("t0", [0.0, 1000.0])
+def test_stage_timeouts_count_from_the_stage_start_whatever_the_clock(paper_arm, t0):
+    c = TwoStageController(paper_arm, ControllerSettings(stage1a_timeout=1.0))
+    plant = StickSlipPlant(paper_arm, PAPER_START, t0=t0)
+    pred = rollout(plant, c, PAPER_GOAL, 250.0)
+    o = pred.outcome
+    assert o.fault_kind is FaultKind.STAGE1A_TIMEOUT
+    assert o.stages[0].t_start == t0 and 1.0 < o.maneuver_time <= 1.0 + 2 / 250.0
+
+
+def test_the_end_effector_tolerance_is_enforced_and_success_has_no_reason(paper_arm):
+    from underact2r_ros.model import forward_kinematics
+
+    goal = (1.0, 0.8)
+    c = TwoStageController(paper_arm, ControllerSettings(law="bhat_bernstein"))
+    plant = StickSlipPlant(paper_arm, (0.6, 0.8))
+    c.start(goal, 0.0, plant.x, ee_tolerance=1e-9)
+    t = 0.0
+    while c.busy:
+        plant.step(c.update(t, plant.x), 4e-3)
+        t += 4e-3
+    o = c.outcome
+    assert o.fault_kind is FaultKind.END_EFFECTOR_ERROR and "end-effector" in o.reason
+    reached = forward_kinematics(paper_arm, *plant.x[:2])
+    assert o.final_error[2] == pytest.approx(math.dist(reached, forward_kinematics(paper_arm, *goal)), abs=1e-12)
+    ok = predict((0.6, 0.8), goal, paper_arm, ControllerSettings(law="bhat_bernstein"), rate_hz=250.0).outcome
+    assert ok.outcome == "success" and ok.reason == "" and ok.fault_kind is None
+
+
+def test_the_recorded_alpha_is_the_papers_closed_form(paper_arm):
+    from underact2r_ros.model import centripetal, mass_matrix, wrap_angle
+
+    s = ControllerSettings()
+    o = predict(PAPER_START, PAPER_GOAL, paper_arm, s, rate_hz=1000.0).outcome
+    dist = wrap_angle(PAPER_GOAL[0] - o.q10)
+    q2 = PAPER_GOAL[1]
+    _, m12, _ = mass_matrix(paper_arm, q2)
+    alpha = math.copysign((paper_arm.F2 - s.margin) / (m12 + abs(dist * centripetal(paper_arm, q2))), dist)
+    assert o.alpha == pytest.approx(alpha, rel=1e-3)  # q2 rests within q2_tolerance of q2d
+    assert o.stage2_time == pytest.approx(2 * math.sqrt(dist / alpha), rel=1e-3)
+
+
+def test_a_cancel_records_where_the_arm_stopped(paper_arm):
+    c = TwoStageController(paper_arm)
+    c.start(PAPER_GOAL, 0.0, (*PAPER_START, 0.0, 0.0))
+    c.cancel(0.0)
+    c.update(0.004, (*PAPER_START, 0.0, 0.0))
+    o = c.outcome
+    assert o.outcome == "cancelled" and o.final_error[:2] == pytest.approx(
+        (PAPER_START[0] - PAPER_GOAL[0], PAPER_START[1] - PAPER_GOAL[1]), abs=1e-12)
