@@ -22,6 +22,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+REVIEW = "<!-- review: kept by mutation.py across runs -->"
+SURVIVORS = "## Survivors ("
 TARGETS = ["plant.py", "laws.py", "profiles.py", "controller.py"]
 TESTS = ["test/test_plant.py", "test/test_model.py", "test/test_controller.py", "test/test_strategies.py",
          "test/test_independent_checks.py", "test/test_interfaces.py"]
@@ -86,7 +88,13 @@ def main() -> int:
         diff = subprocess.run([mutmut, "show", n], cwd=work, capture_output=True, text=True).stdout
         body = "\n".join(x for x in diff.splitlines() if re.match(r"^[+-][^+-]", x))
         lines.append(f"- `{n}`\n\n  ```diff\n" + "\n".join("  " + x for x in body.splitlines()) + "\n  ```\n")
-    Path(args.out).write_text("\n".join(lines) + "\n", encoding="utf-8")
+    out = Path(args.out)
+    # A reader's review of the survivors (which are equivalent, which became tests) is kept across runs.
+    review = ""
+    if out.exists() and REVIEW in out.read_text(encoding="utf-8"):
+        review = out.read_text(encoding="utf-8").split(REVIEW, 1)[1]
+    lines.insert(len(lines) - len(survivors) - 1, REVIEW + review.split(SURVIVORS, 1)[0] if review else REVIEW + "\n")
+    out.write_text("\n".join(lines) + "\n", encoding="utf-8")
     print("\n".join(lines[:12]))
     print(f"written {args.out}; scratch copy in {work}")
     return 0
