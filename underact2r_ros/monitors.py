@@ -107,7 +107,8 @@ class EffortMonitor:
         if self._bad >= self.periods:
             return (f"applied torque differs from the commanded one: the arm reports {effort:.4g} N m, "
                     f"the nearest recent command is {nearest:.4g} N m (effort_tolerance={self.tolerance} N m), "
-                    f"{self._bad} states in a row; clamped by the drive, or another controller on the topic?")
+                    f"{self._bad} states in a row: clamped by the drive, zeroed by its command watchdog "
+                    f"(commands arriving late?), or another controller on the topic")
         return None
 
 
