@@ -225,14 +225,12 @@ class StickSlipPlant:
     def _breakaway_inside(self, x0, g0, x1, g1, tau: float, mode, h: float):
         """Look inside a substep whose ends both hold for a stuck joint's need that exceeds F_i in between.
 
-        g0, g1: the stuck joints' margins at the two ends. Returns (s, x) at a point where the mode
-        fails, or None. The need is smooth within a substep (the torque is constant and the mode
-        fixed), so a quadratic through its margin at the start, middle and end finds a short
-        excursion; only margins within 5% of F_i are looked at, since the need moves far less than
-        that in one substep at this arm's speeds.
+        g0, g1: the stuck joints' margins at the two ends (the caller asks only when one of g1 is
+        within 5% of F_i: the need moves far less than that in one substep at this arm's speeds).
+        Returns (s, x) at a point where the mode fails, or None. The need is smooth within a substep
+        (the torque is constant and the mode fixed), so a quadratic through its margin at the start,
+        middle and end finds a short excursion.
         """
-        if not g0 or min(min(g0), min(g1)) > self._near:
-            return None
         xm = self._rk4(x0, tau, mode, 0.5 * h)
         gm = self._stuck_margins(xm, tau, mode)
         if min(gm) < 0.0:
