@@ -25,6 +25,12 @@ underact2r_plant:
     command_timeout: 0.1           # s; 0 disables the watchdog
     max_substep: 0.0005            # s, RK4 substep
     frame_id: base_link
+    # simulated sensors (ideal here; config/real_arm.yaml has a real arm's)
+    encoder_counts: [0, 0]         # counts/rev per joint, 0 = ideal
+    position_noise: [0.0, 0.0]     # Gaussian sigma on positions, rad
+    velocity_source: exact         # exact, difference (of measured positions) or none (no velocity)
+    sample_jitter: 0.0             # s, uniform +- on each state's sample time
+    sensor_seed: 0
 
 underact2r_controller:
   ros__parameters:
@@ -70,3 +76,10 @@ underact2r_controller:
     jump_tolerance: 0.05           # rad: position change the velocities cannot explain
     expected_rate: 250.0           # Hz of incoming joint states (for the move rollout)
     frame_id: base_link
+    sampled_law: false             # true: the Stage-1a law designed for the sample period (no chatter)
+    # the sensors as the controller believes them: its thresholds widen to them
+    encoder_counts: [0, 0]
+    position_noise: [0.0, 0.0]
+    velocity_source: exact         # JointState velocity: exact, difference or none
+    estimator: auto                # none for ideal sensors, else model (Kalman filter around the stick-slip model)
+    estimator_accel_noise: 2.0     # rad/s^2, the model estimator's allowance for model error

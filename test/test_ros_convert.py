@@ -67,7 +67,8 @@ def test_markers_put_the_elbow_and_tip_where_kinematics_says():
     "kwargs,words",
     [
         ({"name": ["joint1"], "position": [0.0], "velocity": [0.0]}, "no joint 'joint2'"),
-        ({"name": ["joint1", "joint2"], "position": [0.0, 0.0], "velocity": []}, "velocity"),
+        ({"name": ["joint1", "joint2"], "position": [0.0, 0.0], "velocity": [0.0]}, "velocit"),
+        ({"name": ["joint1", "joint2"], "position": [0.0], "velocity": []}, "position"),
         ({"name": ["joint1", "joint2"], "position": [math.nan, 0.0], "velocity": [0.0, 0.0]}, "not finite"),
     ],
 )
@@ -78,6 +79,19 @@ def test_bad_joint_states_raise_with_the_reason(kwargs, words):
 
     with pytest.raises(ValueError, match=words):
         rc.state_from_joint_state(JointState(**kwargs), ("joint1", "joint2"))
+
+
+def test_joint_state_without_velocity_round_trips_as_nan():
+    """A drive that reports no velocity: an empty array out, NaN velocities in (the estimator's job)."""
+    from underact2r_ros import ros_convert as rc
+
+    msg = rc.joint_state(4_000_000, (0.25, -1.5, math.nan, math.nan), 0.3, ("joint1", "joint2"), "base_link")
+    assert list(msg.velocity) == [] and list(msg.position) == [0.25, -1.5]
+    t, x, effort = rc.state_from_joint_state(msg, ("joint1", "joint2"))
+    assert t == pytest.approx(0.004) and x[:2] == (0.25, -1.5) and effort == 0.3
+    assert math.isnan(x[2]) and math.isnan(x[3])
+    with_v = rc.joint_state(0, (0.25, -1.5, 0.1, 0.2), 0.0, ("joint1", "joint2"), "base_link")
+    assert rc.state_from_joint_state(with_v, ("joint1", "joint2"))[1] == (0.25, -1.5, 0.1, 0.2)
 
 
 def test_stamps():

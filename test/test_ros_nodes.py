@@ -335,3 +335,42 @@ def test_harness_honours_the_exported_domain_and_restores_the_environment(monkey
         assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
         os.environ["ROS_DOMAIN_ID"] = "3"  # whatever happens meanwhile, exit restores what was exported
     assert os.environ["ROS_DOMAIN_ID"] == str(domain) and "ROS_AUTOMATIC_DISCOVERY_RANGE" not in os.environ
+
+
+def test_real_arm_sensors_through_ros_match_the_offline_rollout():
+    """config/real_arm.yaml's sensors through ROS: the plant publishes 2^14-count positions and no velocity
+    (here 'none', the harder case), the controller estimates, and lockstep is the offline rollout
+    through the same sensor model, period for period."""
+    from underact2r_ros.controller import TwoStageController
+    from underact2r_ros.params import load_params_file
+    from underact2r_ros.plant import StickSlipPlant
+    from underact2r_ros.predict import rollout
+    from underact2r_ros.sensors import Sensor
+
+    files = [str(ROOT / "config" / f) for f in ("params.yaml", "recommended.yaml", "real_arm.yaml")]
+    plant_cfg, ctrl_cfg = load_params_file(files)
+    counts = list(plant_cfg.sensors.encoder_counts)
+    sensors = {"encoder_counts": counts, "velocity_source": "none"}
+    ctrl = {k: v for k, v in ctrl_cfg.settings.__dict__.items()
+            if k in ("law", "gain", "margin", "settle_timeout", "max_recoveries", "stage2_profile", "feedforward",
+                     "stage2_tracking", "tracking_reserve", "sampled_law", "estimator")}
+    with harness(plant={**sensors, "max_substep": 5e-4}, controller={**ctrl, **sensors}) as h:
+        r = h.move_to_joints(*PAPER_GOAL)
+        assert r.accepted, r.reason
+        o = r.outcome
+        assert o["outcome"] == "success", o["reason"]
+        assert not o["link2_slipped"]
+        t_end = o["stages"][-1]["t_end"]
+        wait_until(lambda: h.last_state()[0] > t_end + 0.2, 10, "states after DONE")
+        states = np.array(h.states)
+    res = 2 * math.pi / counts[0]
+    assert np.all(np.isnan(states[:, 3:5]))  # no velocity published
+    assert np.allclose(np.round(states[:, 1:3] / res) * res, states[:, 1:3], atol=1e-12, rtol=0)
+    # Offline: the same plant, sensors and controller, at the same rate (no noise: the readings are exact counts).
+    settings = ctrl_cfg.settings.__class__(**{**ctrl_cfg.settings.__dict__, "velocity_source": "none"})
+    plant = StickSlipPlant(plant_cfg.arm, PAPER_START, max_substep=5e-4)
+    off = rollout(plant, TwoStageController(ctrl_cfg.arm, settings), PAPER_GOAL, 250.0,
+                  sensor=Sensor(plant_cfg.sensors.__class__(tuple(counts), (0.0, 0.0), "none")))
+    assert off.outcome.outcome == "success" and off.outcome.plant_link2_slipped is False
+    assert abs(o["maneuver_time"] - off.outcome.maneuver_time) < 1e-9
+    assert abs(states[-1, 1] - np.round(plant.x[0] / res) * res) < 1e-9

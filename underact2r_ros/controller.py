@@ -23,8 +23,10 @@ from dataclasses import dataclass
 from enum import Enum
 
 from . import laws, profiles
+from .estimation import ESTIMATORS, Estimate, make_estimator
 from .model import ArmParams, ConfigError, centripetal, forward_kinematics, held_link2_coupling, wrap_angle
 from .outcome import FaultKind, Outcome, Recorder
+from .sensors import VELOCITY_SOURCES, SensorModel
 from .strategies import FEEDFORWARDS, TRACKINGS, RecoveryPolicy, SlipMonitor, make_law, make_tracker
 
 
@@ -39,6 +41,9 @@ class Stage(str, Enum):
     FAULT = "FAULT"
     CANCELLED = "CANCELLED"
 
+
+# Multiple of the velocity estimate's spread under which its sign is not trusted (Stage-2 feedback).
+VELOCITY_BAND = 1.0
 
 ACTIVE = (Stage.STAGE1A, Stage.STAGE1B, Stage.STAGE2, Stage.RECOVER, Stage.STOPPING)
 ENDED = (Stage.DONE, Stage.FAULT, Stage.CANCELLED)
@@ -72,6 +77,13 @@ class ControllerSettings:
     tracking_reserve: with feedback, the fraction of the coupling bound F2 − c that the Stage-2
         profile leaves unused, so that corrections have room (the clamp still allows all of it).
     settle_tolerance: with feedback, |q1 − q1d| (rad) at which link 1 may stop.
+    sampled_law: the Stage-1a law designed for the sample period (no chatter near the target and its
+        switching curve; :class:`~underact2r_ros.strategies.FiniteTimeLaw`), or (False) as printed.
+    encoder_counts, position_noise, velocity_source: the sensors as the controller believes them
+        (:class:`~underact2r_ros.sensors.SensorModel`); its thresholds are widened to them.
+    estimator: ``auto`` (none for ideal sensors, else model), ``none``, ``model`` or ``lsq``
+        (:mod:`underact2r_ros.estimation`).
+    estimator_accel_noise: the model's acceleration uncertainty the ``model`` estimator allows, rad/s².
     """
 
     law: str = "paper"
@@ -98,6 +110,29 @@ class ControllerSettings:
     tracking_bandwidth: float = 3.0
     settle_tolerance: float = 1e-4
     tracking_reserve: float = 0.0
+    sampled_law: bool = False
+    encoder_counts: tuple[int, int] = (0, 0)
+    position_noise: tuple[float, float] = (0.0, 0.0)
+    velocity_source: str = "exact"
+    estimator: str = "auto"
+    estimator_accel_noise: float = 2.0
+
+    def sensors(self) -> SensorModel:
+        """The sensors as the controller believes them."""
+        return SensorModel(tuple(self.encoder_counts), tuple(self.position_noise), self.velocity_source)
+
+    def in_sensor_terms(self) -> dict[str, float]:
+        """The position thresholds widened to what the sensors resolve (rad): a count and the noise's
+        spread. q2_tolerance: Stage-1a exit; slip_tolerance: a drift of link 2 that noise alone cannot
+        make (two counts and 6σ); settle_tolerance: how close link 1 can be known to settle. Ideal
+        sensors leave them as set."""
+        sm = self.sensors()
+        r1, r2 = sm.resolution(0), sm.resolution(1)
+        return {
+            "q2_tolerance": max(self.q2_tolerance, r2 + 2.0 * sm.position_noise[1]),
+            "slip_tolerance": max(self.slip_tolerance, 2.0 * r2 + 6.0 * sm.position_std(1)),
+            "settle_tolerance": max(self.settle_tolerance, r1 + 2.0 * sm.position_noise[0]),
+        }
 
     def validate(self, model: ArmParams) -> None:
         """The controller's cross-field rules, for this belief of the arm: raises ConfigError naming the field.
@@ -113,27 +148,40 @@ class ControllerSettings:
             raise ConfigError("dq2_tolerance", f"must be below slip_velocity={self.slip_velocity} rad/s, "
                                                f"got {self.dq2_tolerance!r}")
         for name, allowed in (("law", laws.LAWS), ("stage2_profile", profiles.PROFILES),
-                              ("feedforward", FEEDFORWARDS), ("stage2_tracking", TRACKINGS)):
+                              ("feedforward", FEEDFORWARDS), ("stage2_tracking", TRACKINGS),
+                              ("estimator", ESTIMATORS), ("velocity_source", VELOCITY_SOURCES)):
             if getattr(self, name) not in allowed:
                 raise ConfigError(name, f"must be one of {', '.join(map(repr, allowed))}, "
                                         f"got {getattr(self, name)!r}")
+        if self.estimator == "none" and self.velocity_source == "none":
+            raise ConfigError("estimator", "must not be 'none' when velocity_source is 'none' (nothing would "
+                                           "give the controller a velocity): use 'auto', 'model' or 'lsq'")
+        self.sensors()  # its own checks (counts >= 0, noise >= 0)
 
     def tolerances(self) -> dict[str, float]:
+        """The thresholds in force (position ones in the sensor's terms: :meth:`in_sensor_terms`)."""
+        tol = self.in_sensor_terms()
         return {
-            "q2_tolerance": self.q2_tolerance,
+            "q2_tolerance": tol["q2_tolerance"],
             "dq2_tolerance": self.dq2_tolerance,
             "rest_velocity": self.rest_velocity,
-            "slip_tolerance": self.slip_tolerance,
+            "slip_tolerance": tol["slip_tolerance"],
             "final_tolerance": self.final_tolerance,
             "margin": self.margin,
             "deadband": self.deadband,
-            "settle_tolerance": self.settle_tolerance,
+            "settle_tolerance": tol["settle_tolerance"],
         }
 
     def strategy(self) -> str:
         """One line naming every choice that changes the behaviour."""
-        return (f"law={self.law} stage2_profile={self.stage2_profile} feedforward={self.feedforward} "
+        text = (f"law={self.law} stage2_profile={self.stage2_profile} feedforward={self.feedforward} "
                 f"stage2_tracking={self.stage2_tracking} max_recoveries={self.max_recoveries}")
+        sm = self.sensors()
+        if self.sampled_law:
+            text += " sampled_law=true"
+        if not sm.ideal:
+            text += f" estimator={self.estimator} (sensors: {sm.describe()})"
+        return text
 
 
 class TwoStageController:
@@ -152,9 +200,15 @@ class TwoStageController:
         self.model = model
         self.settings = s = settings or ControllerSettings()
         s.validate(model)
-        self._law = make_law(s.law, s.a, s.gain)
-        self._tracker = make_tracker(s)
-        self._slip = SlipMonitor(s.slip_tolerance, s.slip_velocity)
+        self._law = make_law(s.law, s.a, s.gain, s.sampled_law)
+        self.sensors = sensors = s.sensors()
+        self._estimator = make_estimator(s.estimator, model, sensors, s.estimator_accel_noise)
+        self._est = Estimate((0.0, 0.0, 0.0, 0.0))
+        self._tau = 0.0
+        tol = s.in_sensor_terms()  # thresholds in the sensor's terms
+        self._q2_tolerance = tol["q2_tolerance"]
+        self._tracker = make_tracker(s, tol["settle_tolerance"])
+        self._slip = SlipMonitor(tol["slip_tolerance"], s.slip_velocity)
         self._recovery = RecoveryPolicy(s.max_recoveries, s.recovery_factor, s.margin)
         self.stage = Stage.IDLE
         self.recorder: Recorder | None = None
@@ -193,6 +247,9 @@ class TwoStageController:
         self.belief = self.model
         self.recorder = Recorder(self.settings.law, (float(x[0]), float(x[1])), self.goal,
                                  self.settings.tolerances())
+        self._law.reset()
+        self._tau = 0.0
+        self._est = self._estimator.start(t, x)
         self._enter(Stage.STAGE1A, t)
         return self.outcome
 
@@ -212,19 +269,25 @@ class TwoStageController:
         """Torque (N·m) to hold from t until the next sample, given x = [q1, q2, dq1, dq2]."""
         if not self.busy:
             return 0.0
-        q1, q2, dq1, dq2 = (float(v) for v in x)
+        y = tuple(float(v) for v in x)
         if self._t_last is not None and t > self._t_last:
             self._h = t - self._t_last
         self._t_last = t
-        if not all(math.isfinite(v) for v in (q1, q2, dq1, dq2)):
+        # Velocities may be absent (NaN) when an estimator, not the sensor, supplies them.
+        needed = y if self._estimator.name == "none" else y[:2]
+        if not all(math.isfinite(v) for v in needed):
             self._fault(t, FaultKind.NOT_FINITE, "measured state is not finite")
             return 0.0
+        self._est = est = self._estimator.update(t, y, self._tau)
+        q1, q2, dq1, dq2 = est.x
         self._just_slipped = False
         tau = self._stage_torque(t, q1, q2, dq1, dq2)
         if not self.busy:
+            self._tau = 0.0
             return 0.0
         lim = self.settings.effort_limit
         tau = max(-lim, min(lim, tau))
+        self._tau = tau
         # The coupling ratio counts while link 2 is meant to be held, not on the sample a slip was seen.
         held = self.stage in (Stage.STAGE1B, Stage.STAGE2) and not self._just_slipped
         self.recorder.torque(tau, self._coupling_ratio(tau, q2, dq1) if held else None)
@@ -235,21 +298,22 @@ class TwoStageController:
         s, m = self.settings, self.belief
         if self.stage is Stage.STAGE1A:
             e = wrap_angle(q2 - self.goal[1])
-            if abs(e) <= s.q2_tolerance and abs(dq2) <= s.dq2_tolerance:
+            if abs(e) <= self._q2_tolerance and self._still_enough(dq2):
                 self._enter(Stage.STAGE1B, t)
                 self._slip.hold(q2)
             elif t - self._t_stage > s.stage1a_timeout:
                 return self._fault(t, FaultKind.STAGE1A_TIMEOUT,
                                    f"stage 1a did not converge within stage1a_timeout={s.stage1a_timeout} s")
             else:
-                return laws.pfl_torque(m, q2, dq1, dq2, self._law(e, dq2))[0]
+                return laws.pfl_torque(m, q2, dq1, dq2, self._law(e, dq2, self._h))[0]
 
         if self.stage is Stage.RECOVER:
             return self._recover_torque(t, q1, q2, dq1, dq2)
         if self.stage is Stage.STOPPING:
             return self._stop_torque(t, q1, q2, dq1, dq2)
 
-        if self._slip.slipped(q2, dq2):
+        # A speed test only as sharp as the speed estimate: slip_velocity, or 4 spreads of the estimate.
+        if self._slip.slipped(q2, dq2 if abs(dq2) > 4.0 * self._velocity_std(1) else 0.0):
             return self._on_slip(t, q1, q2, dq1, dq2)
 
         if self.stage is Stage.STAGE1B:
@@ -264,8 +328,8 @@ class TwoStageController:
         # Link 1 must not creep against the coming move either: Stage 2's feed-forward assumes its
         # Coulomb friction opposes the move, and a creep the other way would get 2 F1 too much
         # torque for a moment, enough to drag link 2. Inside the dead band it stops on its own.
-        creeping_back = dq1 * self._stage2_distance(q1) < 0.0
-        if abs(dq1) <= s.rest_velocity and abs(dq2) <= s.rest_velocity and not creeping_back:
+        creeping_back = dq1 * self._stage2_distance(q1) < 0.0 and not self._est.stuck[0]
+        if self._at_rest(dq1, dq2) and not creeping_back:
             self._begin_stage2(t, q1, q2)
             return self._stage2_torque(t, q1, q2, dq1, dq2) if self.stage is Stage.STAGE2 else 0.0
         if not laws.brake_feasible(m, q2_hold, dq1, s.margin):
@@ -279,18 +343,17 @@ class TwoStageController:
         return laws.brake_torque(m, q2_hold, dq1, s.margin, s.deadband)
 
     def _stage2_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
-        s = self.settings
         tt = t - self._t_stage
-        at_rest = abs(dq1) <= s.rest_velocity and abs(dq2) <= s.rest_velocity
+        at_rest = self._at_rest(dq1, dq2)
         if self._tracker.done(tt, q1, at_rest):
             self._finish(t, q1, q2)
             return 0.0
-        return self._tracker.torque(self.belief, tt, self._h, q1, dq1, at_rest)
+        return self._tracker.torque(self.belief, tt, self._h, q1, dq1, at_rest, self._est.stuck[0])
 
     def _recover_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
         """Bring link 1 to rest with the coupling at the lowered limit, then Stage 1 again."""
         s, m = self.settings, self.belief
-        if abs(dq1) <= s.rest_velocity and abs(dq2) <= s.rest_velocity:
+        if self._at_rest(dq1, dq2):
             self._enter(Stage.STAGE1A, t)
             return self._stage_torque(t, q1, q2, dq1, dq2)
         if t - self._t_stage > s.stage1b_timeout:
@@ -302,7 +365,7 @@ class TwoStageController:
         """Cancel: the Stage-1b brake at the current q2 (link 2 sliding, if it is, stops on its own
         friction, since the coupling stays below F2 - c), then CANCELLED once both links rest."""
         s, m = self.settings, self.belief
-        if abs(dq1) <= s.rest_velocity and abs(dq2) <= s.rest_velocity:
+        if self._at_rest(dq1, dq2):
             self._enter(Stage.CANCELLED, t)
             self.recorder.end(t, "cancelled", self._stop_reason, final_error=self._final_error(q1, q2))
             return 0.0
@@ -310,6 +373,24 @@ class TwoStageController:
             return self._fault(t, FaultKind.STOP_TIMEOUT, f"{self._stop_reason}: the arm did not come to rest "
                                                           f"within stage1b_timeout={s.stage1b_timeout} s")
         return laws.brake_torque(m, q2, dq1, s.margin, s.deadband)
+
+    def _at_rest(self, dq1: float, dq2: float) -> bool:
+        """Both links at rest: known stuck (the estimator's evidence), or slower than rest_velocity."""
+        r, stuck = self.settings.rest_velocity, self._est.stuck
+        if self._estimator.name != "none":
+            # An estimated speed near zero says little (the estimate lags a creep); the stuck test says it.
+            return stuck[0] and stuck[1]
+        return (stuck[0] or abs(dq1) <= r) and (stuck[1] or abs(dq2) <= r)
+
+    def _velocity_std(self, i: int) -> float:
+        """Spread of joint i's velocity estimate (0 when the sensor's velocities are used as they come)."""
+        f = getattr(self._estimator, "velocity_std", None)
+        return f(i) if f is not None else 0.0
+
+    def _still_enough(self, dq2: float) -> bool:
+        """Stage-1a exit on link 2's speed: stuck (the estimator's confirmed evidence), or under
+        dq2_tolerance."""
+        return self._est.stuck[1] or abs(dq2) <= self.settings.dq2_tolerance
 
     def _stage2_distance(self, q1: float) -> float:
         """Signed Stage-2 distance from q1 to the goal, rad (the shortest way round with wrap_joint1)."""
@@ -325,6 +406,7 @@ class TwoStageController:
         self.recorder.stage2(q1, alpha, prof.T, prof.case or None)
         self.profile = prof
         self._tracker.begin(prof, q1, self._slip.q2_hold)
+        self._tracker.velocity_band = VELOCITY_BAND * self._velocity_std(0)
         if prof.T == 0.0 and not self._tracker.feedback:
             self._finish(t, q1, q2)
             return

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from .monitors import LockstepGate
 from .params import PlantConfig
 from .plant import StickSlipPlant
+from .sensors import Sensor
 
 
 @dataclass
@@ -39,6 +40,7 @@ class PlantDriver:
     def __init__(self, cfg: PlantConfig, stamp_offset_ns: int = 0) -> None:
         self.cfg = cfg
         self.plant = StickSlipPlant(cfg.arm, cfg.initial_positions, max_substep=cfg.max_substep)
+        self.sensor = Sensor(cfg.sensors, cfg.sensor_seed)
         self.counters = DriverCounters()
         self.gate = LockstepGate()
         self.stamp_offset_ns = int(stamp_offset_ns)
@@ -64,6 +66,10 @@ class PlantDriver:
     @property
     def lockstep(self) -> bool:
         return self.cfg.step_mode == "lockstep"
+
+    def measured(self) -> tuple[float, float, float, float]:
+        """The current state as the simulated sensors report it (NaN velocities for 'none')."""
+        return self.sensor.measure(self.plant.t, self.plant.x)
 
     def stamp_ns(self) -> int:
         """The stamp of the current state, ns."""
@@ -146,6 +152,7 @@ class PlantDriver:
         """Back to rest at q (default initial_positions), zero torque, simulation time kept."""
         q = tuple(q) if q is not None else self.cfg.initial_positions
         self.plant.reset(q, (0.0, 0.0), self.plant.t)
+        self.sensor.reset()
         self._tau = 0.0
         self.applied = 0.0
         # Until the next command: zero torque, without counting a watchdog trip.

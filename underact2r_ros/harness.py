@@ -18,6 +18,7 @@ offline ``simulate --json`` document.
 from __future__ import annotations
 
 import json
+import math
 import os
 import threading
 import time
@@ -167,7 +168,8 @@ class Harness:
     def _on_state(self, msg: JointState) -> None:
         if self.record:
             t = rc.from_stamp(msg.header.stamp)
-            row = (t, *msg.position[:2], *msg.velocity[:2], msg.effort[0] if msg.effort else 0.0)
+            v = msg.velocity[:2] if len(msg.velocity) >= 2 else (math.nan, math.nan)  # a sensor without velocity
+            row = (t, *msg.position[:2], *v, msg.effort[0] if msg.effort else 0.0)
             with self._lock:
                 self.states.append(row)
 

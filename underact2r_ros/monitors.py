@@ -28,6 +28,8 @@ def state_jump(t0: float, x0: Sequence[float], t1: float, x1: Sequence[float], t
     h = max(0.0, t1 - t0)
     for j in (0, 1):
         dq = x1[j] - x0[j]
+        if not (math.isfinite(x0[j + 2]) and math.isfinite(x1[j + 2])):
+            continue  # no velocity reported (JointState without it): nothing to check against
         explained = 0.5 * h * (x0[j + 2] + x1[j + 2])
         if abs(dq - explained) > tolerance:
             return (f"state jumped: q{j + 1} changed by {dq:.4g} rad in {h:.4g} s, "

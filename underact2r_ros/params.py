@@ -25,7 +25,9 @@ import yaml
 
 from . import laws, profiles
 from .controller import FEEDFORWARDS, TRACKINGS, ControllerSettings
+from .estimation import ESTIMATORS
 from .model import ArmParams, ConfigError
+from .sensors import VELOCITY_SOURCES, SensorModel
 
 PLANT_NODE = "underact2r_plant"
 CONTROLLER_NODE = "underact2r_controller"
@@ -41,7 +43,7 @@ class ParamSpec:
     """
 
     name: str
-    type: str
+    type: str  # double | int | bool | string | double_array | int_array | string_array
     default: Any
     description: str
     lo: float | None = None
@@ -82,7 +84,7 @@ class ParamSpec:
                 raise ConfigError(n, f"must be a string, got {value!r}")
             if self.choices and value not in self.choices:
                 raise ConfigError(n, f"must be {self.range_text()}, got {value!r}")
-        elif t in ("double_array", "string_array"):
+        elif t in ("double_array", "int_array", "string_array"):
             if not isinstance(value, (list, tuple)):
                 raise ConfigError(n, f"must be a list, got {value!r}")
             if self.length is not None and len(value) != self.length:
@@ -90,6 +92,10 @@ class ParamSpec:
             for v in value:
                 if t == "double_array" and (isinstance(v, bool) or not isinstance(v, float) or not math.isfinite(v)):
                     raise ConfigError(n, f"elements must be finite floats (write 1.0, not 1), got {v!r}")
+                if t == "int_array":
+                    if isinstance(v, bool) or not isinstance(v, int):
+                        raise ConfigError(n, f"elements must be integers, got {v!r}")
+                    self._check_number(v)
                 if t == "string_array" and (not isinstance(v, str) or not v):
                     raise ConfigError(n, f"elements must be non-empty strings, got {v!r}")
             if self.unique and len(set(value)) != len(value):
@@ -140,6 +146,21 @@ def _arm_specs(role: str) -> list[ParamSpec]:
     ]
 
 
+def _sensor_specs(role: str) -> list[ParamSpec]:
+    """The sensors (sensors.SensorModel): what the plant simulates, or what the controller believes."""
+    return [
+        ParamSpec("encoder_counts", "int_array", [0, 0],
+                  f"{role}: encoder counts per revolution [joint1, joint2]; 0 = ideal (no quantization)",
+                  lo=0, hi=2 ** 40, length=2, read_only=True),
+        ParamSpec("position_noise", "double_array", [0.0, 0.0],
+                  f"{role}: Gaussian noise sigma on the positions [joint1, joint2], rad", lo=0.0, hi=1.0,
+                  length=2, read_only=True),
+        ParamSpec("velocity_source", "string", "exact",
+                  f"{role}: 'exact', 'difference' (backward difference of measured positions) or 'none' "
+                  "(JointState without velocity)", choices=VELOCITY_SOURCES, read_only=True),
+    ]
+
+
 def _joint_names() -> ParamSpec:
     return ParamSpec("joint_names", "string_array", ["joint1", "joint2"],
                      "names of the active and the passive joint in JointState", length=2, read_only=True,
@@ -164,6 +185,12 @@ PLANT_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("true plant") + [
               "apply zero torque when no command arrived for this long, s (sim time); 0 disables", lo=0.0),
     ParamSpec("max_substep", "double", 5e-4, "largest RK4 substep of the plant, s", lo=1e-6, hi=0.01),
     ParamSpec("frame_id", "string", "base_link", "frame of the joint states and the end-effector point",
+              read_only=True),
+    *_sensor_specs("simulated sensors"),
+    ParamSpec("sample_jitter", "double", 0.0,
+              "each state is sampled up to +- this far from its nominal time (uniform), s; < half a publish "
+              "period", lo=0.0, read_only=True),
+    ParamSpec("sensor_seed", "int", 0, "seed of the simulated sensor noise and jitter", lo=0, hi=2 ** 31 - 1,
               read_only=True),
 ])
 
@@ -221,6 +248,16 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
     ParamSpec("expected_rate", "double", 250.0, "rate of incoming joint states, Hz, used by the move rollout",
               lo=1.0, hi=100000.0),
     ParamSpec("frame_id", "string", "base_link", "frame of goals and plans", read_only=True),
+    ParamSpec("sampled_law", "bool", False,
+              "Stage-1a law designed for the sample period (no chatter near the target); false = as printed"),
+    *_sensor_specs("the sensors as the controller believes them"),
+    ParamSpec("estimator", "string", "auto",
+              "state estimator: 'auto' (none for ideal sensors, else model), 'none', 'model' (Kalman filter "
+              "around the stick-slip model) or 'lsq' (windowed least squares)", choices=ESTIMATORS,
+              read_only=True),
+    ParamSpec("estimator_accel_noise", "double", 2.0,
+              "model estimator: acceleration uncertainty of the model, rad/s^2", lo=0.0, lo_open=True,
+              read_only=True),
 ])
 
 SPECS = {PLANT_NODE: PLANT_SPECS, CONTROLLER_NODE: CONTROLLER_SPECS}
@@ -261,6 +298,9 @@ class PlantConfig:
     command_timeout: float = 0.1
     max_substep: float = 5e-4
     frame_id: str = "base_link"
+    sensors: SensorModel = field(default_factory=SensorModel)
+    sample_jitter: float = 0.0
+    sensor_seed: int = 0
 
     @property
     def physics_per_publish(self) -> int:
@@ -332,7 +372,17 @@ def plant_config(values: dict[str, Any] | None = None) -> PlantConfig:
         command_timeout=v["command_timeout"],
         max_substep=v["max_substep"],
         frame_id=v["frame_id"],
+        sensors=_sensors(v, v["sample_jitter"], 1.0 / v["publish_rate"]),
+        sample_jitter=v["sample_jitter"],
+        sensor_seed=v["sensor_seed"],
     )
+
+
+def _sensors(v: dict[str, Any], jitter: float = 0.0, period: float | None = None) -> SensorModel:
+    if period is not None and jitter >= 0.5 * period:
+        raise ConfigError("sample_jitter", f"must be below half the publish period ({0.5 * period:g} s), "
+                                           f"got {jitter!r}")
+    return SensorModel(tuple(v["encoder_counts"]), tuple(v["position_noise"]), v["velocity_source"], jitter)
 
 
 def controller_config(values: dict[str, Any] | None = None) -> ControllerConfig:
@@ -340,7 +390,7 @@ def controller_config(values: dict[str, Any] | None = None) -> ControllerConfig:
     v = check_values(CONTROLLER_NODE, values or {})
     arm = _arm(v)
     names = {f.name for f in ControllerSettings.__dataclass_fields__.values()}
-    settings = ControllerSettings(**{k: v[k] for k in names})
+    settings = ControllerSettings(**{k: tuple(v[k]) if isinstance(v[k], list) else v[k] for k in names})
     # The controller's cross-field rules (its belief must be an arm the method fits, margin < F2, ...)
     # live with the settings, so the Python API and the params files run the same checks.
     settings.validate(arm)

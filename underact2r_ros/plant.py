@@ -110,6 +110,15 @@ class StickSlipPlant:
         self.events: deque[tuple[float, int, str]] = deque(maxlen=10000)
         self._mode = self._select_mode(self._x, 0.0)
 
+    def set_state(self, q: tuple[float, float], dq: tuple[float, float]) -> None:
+        """Move the arm to (q, dq) now, keeping time, counters and the held torque (an observer's
+        correction). A joint set exactly still sticks if its static friction holds it."""
+        x = self._x
+        x[0], x[1], x[2], x[3] = float(q[0]), float(q[1]), float(dq[0]), float(dq[1])
+        self._fsal = None
+        self._margins_at = None
+        self._mode = self._select_mode(x, self._tau)
+
     @property
     def state(self) -> PlantState:
         x = self._x

@@ -22,6 +22,7 @@ from visualization_msgs.msg import MarkerArray
 
 from . import ros_convert as rc
 from .driver import PlantDriver
+from .model import ConfigError
 from .params import CONTROLLER_SPECS, PLANT_NODE, PLANT_SPECS, plant_config
 from .ros_runtime import SafeNode, run_nodes
 from .urdf import arm_urdf
@@ -38,6 +39,9 @@ class PlantNode(SafeNode):
         super().__init__(PLANT_NODE, **kwargs)
         self._values = rc.declare_specs(self, PLANT_SPECS, also_known=[s.name for s in CONTROLLER_SPECS])
         self.cfg = plant_config(self._values)
+        if self.cfg.sample_jitter > 0.0:
+            raise ConfigError("sample_jitter", "is simulated offline only (simulate, predict, benchmarks); this "
+                                               "node's states carry the real timing jitter of its machine: set 0.0")
         lockstep = self.cfg.step_mode == "lockstep"
         # Simulation-time stamps need /clock to mean anything to RViz or rosbag; realtime states
         # are stamped on the ROS clock instead (its value at start + simulation time).
@@ -119,7 +123,7 @@ class PlantNode(SafeNode):
         d, cfg = self.driver, self.cfg
         x = d.plant.x
         ns = d.published()
-        self._js_pub.publish(rc.joint_state(ns, x, d.applied, cfg.joint_names, cfg.frame_id))
+        self._js_pub.publish(rc.joint_state(ns, d.measured(), d.applied, cfg.joint_names, cfg.frame_id))
         self._ee_pub.publish(rc.end_effector_point(ns, cfg.arm, x, cfg.frame_id))
         if self._clock_pub is not None:
             self._clock_pub.publish(Clock(clock=rc.stamp_from_ns(ns)))

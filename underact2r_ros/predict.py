@@ -19,6 +19,7 @@ from .interfaces import Controller, Plant
 from .model import ArmParams
 from .outcome import FaultKind
 from .plant import StickSlipPlant
+from .sensors import Sensor, SensorModel
 from .trajectory import Prediction, Trajectory
 
 Observe = Callable[[float, tuple], tuple]
@@ -40,6 +41,7 @@ def rollout(
     t_max: float | None = None,
     record: bool = True,
     delay: float = 0.0,
+    sensor: Sensor | None = None,
 ) -> Prediction:
     """Run controller against plant at rate_hz (zero-order hold) until the move ends.
 
@@ -47,7 +49,9 @@ def rollout(
     actuate(t, tau) -> tau' maps the command to the torque the plant receives;
     delay (s, >= 0): a command computed at t reaches the plant at t + delay
     (zero torque before the first one arrives). ``tau`` in the trajectory is
-    what the controller commanded.
+    what the controller commanded. sensor (:class:`~underact2r_ros.sensors.Sensor`) measures what
+    observe returns (encoder counts, noise, velocity source) at its jittered sample times; the
+    trajectory keeps the true states at those times.
     """
     if not (rate_hz > 0.0 and math.isfinite(rate_hz)):
         raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
@@ -63,17 +67,27 @@ def rollout(
     t0 = plant.t
     t_max = time_budget(controller.settings) if t_max is None else t_max
     ts, taus, xs, stages = [], [], [], []
+
+    def measure(t, x):
+        y = observe(t, x) if observe else x
+        return sensor.measure(t, y) if sensor is not None else y
+
+    if sensor is not None:
+        sensor.reset()
+        if sensor.model.sample_jitter >= 0.5 * h:
+            raise ValueError(f"sample_jitter must be below half the control period ({0.5 * h:g} s), "
+                             f"got {sensor.model.sample_jitter!r}")
     x = plant.x
-    controller.start(goal, t0, observe(t0, x) if observe else x)
+    controller.start(goal, t0, measure(t0, x))
     held = {Stage.STAGE1B.value, Stage.STAGE2.value}
     # A simulator that counts breakaways (the exact plant) tells the truth about link 2; others cannot.
     counts = getattr(plant, "breakaways", None)
     true_slip: bool | None = False if counts is not None else None
     k = 0
+    t = t0
     while True:
-        t = t0 + k * h
         x = plant.x
-        tau = controller.update(t, observe(t, x) if observe else x)
+        tau = controller.update(t, measure(t, x))
         if record:
             ts.append(t)
             taus.append(tau)
@@ -86,18 +100,25 @@ def rollout(
             break
         applied = actuate(t, tau) if actuate else tau
         breakaways = counts[1] if counts is not None else 0
+        if sensor is None or sensor.model.sample_jitter == 0.0:
+            t_next, dt = t0 + (k + 1) * h, h
+        else:
+            t_next = sensor.jittered(t0 + (k + 1) * h)
+            dt = t_next - t
         if delay == 0.0:
-            plant.step(applied, h)
+            plant.step(applied, dt)
         else:
             sent.append(applied)
             sent.pop(0)
-            # Over [t, t + h): the command of lag + 1 periods ago until t + part, then that of lag ago.
-            if part > 0.0:
-                plant.step(sent[-lag - 2], part)
-            plant.step(sent[-lag - 1], h - part)
+            # Over [t, t + dt): the command of lag + 1 periods ago until t + part, then that of lag ago.
+            p = min(part, 0.5 * dt)
+            if p > 0.0:
+                plant.step(sent[-lag - 2], p)
+            plant.step(sent[-lag - 1], dt - p)
         if counts is not None:
             true_slip = true_slip or (counts[1] > breakaways and controller.stage.value in held)
         k += 1
+        t = t_next
     controller.recorder.rate(rate_hz)
     controller.recorder.plant_slip(true_slip)
     traj = Trajectory(np.array(ts), np.array(taus), np.array(xs).reshape(-1, 4), stages)
@@ -113,8 +134,13 @@ def predict(
     plant_arm: ArmParams | None = None,
     start_velocity: tuple[float, float] = (0.0, 0.0),
     max_substep: float | None = None,
+    sensors: SensorModel | None = None,
+    seed: int = 0,
 ) -> Prediction:
     """Predicted outcome and trajectory of a move from start (rad) to goal (rad).
+
+    The measurements come through ``sensors`` (default: the ones the settings believe in,
+    ``settings.sensors()``; ideal by default), their noise drawn from ``seed``.
 
     The controller uses ``model``; the simulated plant uses ``plant_arm``
     (default: the same model, i.e. a prediction). max_substep (s) defaults to
@@ -125,7 +151,9 @@ def predict(
     if max_substep is None:
         max_substep = min(1.0 / rate_hz, 4e-3)
     plant = StickSlipPlant(plant_arm or model, start, start_velocity, max_substep=max_substep)
-    return rollout(plant, TwoStageController(model, settings), goal, rate_hz)
+    sensors = settings.sensors() if sensors is None else sensors
+    sensor = None if sensors.ideal else Sensor(sensors, seed)
+    return rollout(plant, TwoStageController(model, settings), goal, rate_hz, sensor=sensor)
 
 
 __all__ = [

@@ -62,13 +62,14 @@ def stamp_from_ns(ns: int) -> Time:
 
 # ---------------------------------------------------------------- states and commands
 def joint_state(ns: int, x: Sequence[float], tau: float, names: Sequence[str], frame_id: str) -> JointState:
-    """JointState for the arm stamped ns: positions not wrapped, effort = [applied τ, 0.0]."""
+    """JointState for the arm stamped ns: positions not wrapped, effort = [applied τ, 0.0]; no velocity
+    array (empty) when x's velocities are NaN (a sensor that reports none)."""
     msg = JointState()
     msg.header.stamp = stamp_from_ns(ns)
     msg.header.frame_id = frame_id
     msg.name = list(names)
     msg.position = [float(x[0]), float(x[1])]
-    msg.velocity = [float(x[2]), float(x[3])]
+    msg.velocity = [float(x[2]), float(x[3])] if math.isfinite(x[2]) and math.isfinite(x[3]) else []
     msg.effort = [float(tau), 0.0]
     return msg
 
@@ -81,8 +82,9 @@ def state_from_joint_state(msg: JointState, names: Sequence[str], epoch_sec: int
                            ) -> tuple[float, tuple[float, float, float, float], float | None]:
     """(t s since epoch_sec, [q1, q2, dq1, dq2], joint-1 effort or None) from a JointState, by joint name.
 
-    Raises MissingJoints when our joints are not in it, ValueError saying what else is wrong
-    (short arrays, not finite).
+    An empty velocity array (a drive that reports none) gives NaN velocities: the controller's
+    estimator supplies them. Raises MissingJoints when our joints are not in it, ValueError saying
+    what else is wrong (short arrays, not finite).
     """
     idx = []
     for n in names:
@@ -91,11 +93,12 @@ def state_from_joint_state(msg: JointState, names: Sequence[str], epoch_sec: int
         except ValueError:
             raise MissingJoints(f"joint state has no joint {n!r} (names: {list(msg.name)})") from None
     pos, vel = msg.position, msg.velocity
-    if max(idx) >= len(pos) or max(idx) >= len(vel):
-        raise ValueError(f"joint state needs position and velocity for {list(names)}: "
+    if max(idx) >= len(pos) or (len(vel) and max(idx) >= len(vel)):
+        raise ValueError(f"joint state needs positions (and velocities, or none) for {list(names)}: "
                          f"got {len(pos)} positions, {len(vel)} velocities for {len(msg.name)} names")
-    x = (pos[idx[0]], pos[idx[1]], vel[idx[0]], vel[idx[1]])
-    if not all(math.isfinite(v) for v in x):
+    v = (vel[idx[0]], vel[idx[1]]) if len(vel) else (math.nan, math.nan)
+    x = (pos[idx[0]], pos[idx[1]], v[0], v[1])
+    if not all(math.isfinite(u) for u in (x[:2] if not len(vel) else x)):
         raise ValueError(f"joint state is not finite: {x}")
     effort = float(msg.effort[idx[0]]) if idx[0] < len(msg.effort) else None
     return from_stamp(msg.header.stamp, epoch_sec), x, effort

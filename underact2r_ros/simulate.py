@@ -28,6 +28,7 @@ from .model import ConfigError, kinetic_energy
 from .params import load_params_file
 from .plant import StickSlipPlant
 from .predict import GoalRefused, Trajectory, check_joint_goal, choose_joint_goal, rollout, time_budget
+from .sensors import Sensor
 
 PAPER_GOAL = (math.pi, math.pi / 6)
 MAX_RATE_HZ = 100_000.0
@@ -261,7 +262,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"refused: {exc}{hint}", file=sys.stderr)
         return EXIT_REFUSED
     plant = StickSlipPlant(plant_cfg.arm, start, max_substep=plant_cfg.max_substep)
-    pred = rollout(plant, TwoStageController(ctrl_cfg.arm, settings), goal, args.rate)
+    # The plant section's sensors measure the arm (ideal by default; config/real_arm.yaml has encoders).
+    sensor = None if plant_cfg.sensors.ideal else Sensor(plant_cfg.sensors, plant_cfg.sensor_seed)
+    pred = rollout(plant, TwoStageController(ctrl_cfg.arm, settings), goal, args.rate, sensor=sensor)
     o = pred.outcome
     print("\n".join(summary_lines(o, settings)))
     title = (f"law {o.law}, {o.control_rate_hz:g} Hz: ({o.start[0]:.3f}, {o.start[1]:.3f}) -> "

@@ -74,6 +74,8 @@ def vet(job: VetJob) -> tuple[tuple[float, float], Prediction]:
     """Predict the goal against the controller's model: (joint goal, prediction with the trajectory
     thinned to PLAN_ROWS), or raise GoalRefused."""
     start, v = job.start[:2], job.start[2:]
+    if not all(math.isfinite(u) for u in v):  # a JointState without velocity: the vetted start is at rest
+        v = (0.0, 0.0)
     if job.kind == "joints":
         goal, pred = job.target, check_joint_goal(job.target, start, job.arm, job.settings, job.rate_hz, v)
     else:
@@ -286,7 +288,7 @@ class MoveSupervisor:
                                     f"state_timeout={self.cfg.state_timeout} s)")
             x = self._state[1]
             moved = max(abs(a - b) for a, b in zip(x[:2], job.start[:2], strict=True))
-            if moved > self.cfg.settings.slip_tolerance:
+            if moved > self.cfg.settings.in_sensor_terms()["slip_tolerance"]:
                 raise self._refused(f"the arm moved {moved:.3g} rad while the goal was vetted")
             goal, pred = result
             self._pending = (goal, job.ee_tolerance)
