@@ -1,6 +1,6 @@
 """Run every benchmark and write benchmarks/RESULTS.md (and the PNGs beside it).
 
-    python benchmarks/run.py            # full: about 15 minutes on 2 cores
+    python benchmarks/run.py            # full: about 25 minutes on 2 cores
     python benchmarks/run.py --quick    # short version: about 2 minutes, fewer goals and repeats
 
 Each section prints markdown tables; the full run also writes RESULTS.md. Needs the `bench` extra
@@ -16,6 +16,7 @@ import time
 import accuracy
 import peer_mujoco
 import robustness
+import sensing
 import speed
 import strategies
 from common import ARM, HERE, PAPER_GOAL, PAPER_START, machine_info
@@ -61,6 +62,8 @@ def main() -> int:
                "row); command delay shifts every torque in time; torque noise is added per control period.\n\n"
                "Success under ±10% mismatch of any single parameter (F1, F2, b1, b2, c1–c3):\n\n"
                + extra["summary"] + "\n\n" + f"![success-rate heat map]({extra['heatmap']})\n\n" + text)
+    print("[sensing]", file=sys.stderr, flush=True)
+    out.append("## 4b. Real sensors: encoder counts, noise, differenced or no velocity\n\n" + sensing.run(quick))
     print("[mujoco]", file=sys.stderr, flush=True)
     out.append("## 5. MuJoCo side by side\n\n" + peer_mujoco.run(quick))
     out.append("## 6. Pictures\n\n" + pictures())
