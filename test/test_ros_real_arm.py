@@ -159,6 +159,9 @@ class Probe:
         cli = self.node.create_client(GetPlan, "/move_to_joints")
         assert cli.wait_for_service(timeout_sec=20.0)
         wait_until(lambda: self.status.get("has_state") == "true", 20, "the controller's first joint state")
+        # Discovery matches each topic on its own; under load the probe's own joint-state subscription can
+        # lag the others by seconds, and the checks below read it.
+        wait_until(lambda: len(self.states) > 0, 20, "the probe's first joint state")
         req = GetPlan.Request()
         req.goal.pose.position.x, req.goal.pose.position.y = q1, q2
         fut = cli.call_async(req)
