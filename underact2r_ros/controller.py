@@ -201,7 +201,7 @@ class TwoStageController:
         self.settings = s = settings or ControllerSettings()
         s.validate(model)
         self._law = make_law(s.law, s.a, s.gain, s.sampled_law)
-        self.sensors = sensors = s.sensors()
+        sensors = s.sensors()
         self._estimator = make_estimator(s.estimator, model, sensors, s.estimator_accel_noise)
         self._est = Estimate((0.0, 0.0, 0.0, 0.0))
         self._tau = 0.0
@@ -247,7 +247,6 @@ class TwoStageController:
         self.belief = self.model
         self.recorder = Recorder(self.settings.law, (float(x[0]), float(x[1])), self.goal,
                                  self.settings.tolerances())
-        self._law.reset()
         self._tau = 0.0
         self._est = self._estimator.start(t, x)
         self._enter(Stage.STAGE1A, t)
@@ -313,7 +312,7 @@ class TwoStageController:
             return self._stop_torque(t, q1, q2, dq1, dq2)
 
         # A speed test only as sharp as the speed estimate: slip_velocity, or 4 spreads of the estimate.
-        if self._slip.slipped(q2, dq2 if abs(dq2) > 4.0 * self._velocity_std(1) else 0.0):
+        if self._slip.slipped(q2, dq2, 4.0 * self._estimator.velocity_std(1)):
             return self._on_slip(t, q1, q2, dq1, dq2)
 
         if self.stage is Stage.STAGE1B:
@@ -328,7 +327,7 @@ class TwoStageController:
         # Link 1 must not creep against the coming move either: Stage 2's feed-forward assumes its
         # Coulomb friction opposes the move, and a creep the other way would get 2 F1 too much
         # torque for a moment, enough to drag link 2. Inside the dead band it stops on its own.
-        creeping_back = dq1 * self._stage2_distance(q1) < 0.0 and not self._est.stuck[0]
+        creeping_back = dq1 * self._stage2_distance(q1) < 0.0
         if self._at_rest(dq1, dq2) and not creeping_back:
             self._begin_stage2(t, q1, q2)
             return self._stage2_torque(t, q1, q2, dq1, dq2) if self.stage is Stage.STAGE2 else 0.0
@@ -376,16 +375,11 @@ class TwoStageController:
 
     def _at_rest(self, dq1: float, dq2: float) -> bool:
         """Both links at rest: known stuck (the estimator's evidence), or slower than rest_velocity."""
-        r, stuck = self.settings.rest_velocity, self._est.stuck
         if self._estimator.name != "none":
             # An estimated speed near zero says little (the estimate lags a creep); the stuck test says it.
-            return stuck[0] and stuck[1]
-        return (stuck[0] or abs(dq1) <= r) and (stuck[1] or abs(dq2) <= r)
-
-    def _velocity_std(self, i: int) -> float:
-        """Spread of joint i's velocity estimate (0 when the sensor's velocities are used as they come)."""
-        f = getattr(self._estimator, "velocity_std", None)
-        return f(i) if f is not None else 0.0
+            return self._est.stuck[0] and self._est.stuck[1]
+        r = self.settings.rest_velocity
+        return abs(dq1) <= r and abs(dq2) <= r
 
     def _still_enough(self, dq2: float) -> bool:
         """Stage-1a exit on link 2's speed: stuck (the estimator's confirmed evidence), or under
@@ -406,7 +400,7 @@ class TwoStageController:
         self.recorder.stage2(q1, alpha, prof.T, prof.case or None)
         self.profile = prof
         self._tracker.begin(prof, q1, self._slip.q2_hold)
-        self._tracker.velocity_band = VELOCITY_BAND * self._velocity_std(0)
+        self._tracker.velocity_band = VELOCITY_BAND * self._estimator.velocity_std(0)
         if prof.T == 0.0 and not self._tracker.feedback:
             self._finish(t, q1, q2)
             return

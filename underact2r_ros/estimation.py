@@ -102,6 +102,10 @@ class PassThrough:
     def update(self, t: float, y, tau: float) -> Estimate:
         return Estimate((float(y[0]), float(y[1]), float(y[2]), float(y[3])))
 
+    def velocity_std(self, i: int = 1) -> float:
+        """0: the sensor's velocities are taken as they come."""
+        return 0.0
+
 
 class _StuckTest:
     """Per joint, while the model holds it stuck: do its readings agree?
@@ -168,19 +172,18 @@ class ModelObserver:
         model: the controller's belief of the arm.
         sensors: the sensor model (noise and counts set the filter's measurement noise).
         accel_std: acceleration uncertainty of the model, rad/s² (model error, unmodelled loads).
-        trust_velocity: fuse measured velocities too (only when the sensor's velocity is exact).
+
+    Measured velocities are not used: the estimator is for sensors whose velocity cannot be trusted.
 
     The gains are the steady-state ones for the sample interval seen (cached per 10 µs of interval).
     """
 
     name = "model"
 
-    def __init__(self, model: ArmParams, sensors: SensorModel, accel_std: float = 2.0,
-                 trust_velocity: bool = False) -> None:
+    def __init__(self, model: ArmParams, sensors: SensorModel, accel_std: float = 2.0) -> None:
         self.model = model
         self.sensors = sensors
         self.accel_std = accel_std
-        self.trust_velocity = trust_velocity and sensors.velocity_source == "exact"
         self._tests = [_StuckTest(sensors.position_std(i), sensors.resolution(i)) for i in (0, 1)]
         self._half = [0.5 * sensors.resolution(i) for i in (0, 1)]
         self._plant: StickSlipPlant | None = None
@@ -198,9 +201,8 @@ class ModelObserver:
         return self.gains[i][3]
 
     def start(self, t: float, y) -> Estimate:
-        """Begin at the measured positions, with the measured velocities if trusted, else at rest."""
-        dq = (float(y[2]), float(y[3])) if self.trust_velocity else (0.0, 0.0)
-        self._plant = StickSlipPlant(self.model, (float(y[0]), float(y[1])), dq, max_substep=self.h, t0=t)
+        """Begin at the measured positions, at rest."""
+        self._plant = StickSlipPlant(self.model, (float(y[0]), float(y[1])), (0.0, 0.0), max_substep=self.h, t0=t)
         self._t = t
         for i in (0, 1):
             self._tests[i].begin(float(y[i]))
@@ -249,8 +251,6 @@ class ModelObserver:
             x[i] += kq * e
             v0 = x[2 + i]
             x[2 + i] += kv * e
-            if self.trust_velocity:
-                x[2 + i] = float(y[2 + i])
             # A correction that reverses the velocity passes through rest, where static friction grabs:
             # 0 exactly lets the model decide whether the joint sticks.
             if x[2 + i] * v0 < 0.0:

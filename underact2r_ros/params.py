@@ -372,17 +372,16 @@ def plant_config(values: dict[str, Any] | None = None) -> PlantConfig:
         command_timeout=v["command_timeout"],
         max_substep=v["max_substep"],
         frame_id=v["frame_id"],
-        sensors=_sensors(v, v["sample_jitter"], 1.0 / v["publish_rate"]),
+        sensors=_sensors(v, 1.0 / v["publish_rate"]),
         sample_jitter=v["sample_jitter"],
         sensor_seed=v["sensor_seed"],
     )
 
 
-def _sensors(v: dict[str, Any], jitter: float = 0.0, period: float | None = None) -> SensorModel:
-    if period is not None and jitter >= 0.5 * period:
-        raise ConfigError("sample_jitter", f"must be below half the publish period ({0.5 * period:g} s), "
-                                           f"got {jitter!r}")
-    return SensorModel(tuple(v["encoder_counts"]), tuple(v["position_noise"]), v["velocity_source"], jitter)
+def _sensors(v: dict[str, Any], period: float) -> SensorModel:
+    sm = SensorModel(tuple(v["encoder_counts"]), tuple(v["position_noise"]), v["velocity_source"], v["sample_jitter"])
+    sm.check_period(period, "publish period")
+    return sm
 
 
 def controller_config(values: dict[str, Any] | None = None) -> ControllerConfig:

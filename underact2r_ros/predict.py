@@ -74,9 +74,7 @@ def rollout(
 
     if sensor is not None:
         sensor.reset()
-        if sensor.model.sample_jitter >= 0.5 * h:
-            raise ValueError(f"sample_jitter must be below half the control period ({0.5 * h:g} s), "
-                             f"got {sensor.model.sample_jitter!r}")
+        sensor.model.check_period(h, "control period")
     x = plant.x
     controller.start(goal, t0, measure(t0, x))
     held = {Stage.STAGE1B.value, Stage.STAGE2.value}

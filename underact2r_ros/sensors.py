@@ -30,7 +30,7 @@ class SensorModel:
     velocity_source: ``exact`` (the true velocity), ``difference`` (backward difference of the measured
         positions over the actual sample interval, as drives compute it) or ``none`` (no velocity).
     sample_jitter: each sample is taken up to ± this far from its nominal time, uniform, s
-        (it must stay below half a sample period; :meth:`Sensor.sample_times` checks).
+        (it must stay below half a sample period; :meth:`SensorModel.check_period` checks).
     """
 
     encoder_counts: tuple[int, int] = (0, 0)
@@ -50,6 +50,12 @@ class SensorModel:
                                                  f"got {self.velocity_source!r}")
         if not (math.isfinite(self.sample_jitter) and self.sample_jitter >= 0.0):
             raise ConfigError("sample_jitter", f"must be >= 0 s, got {self.sample_jitter!r}")
+
+    def check_period(self, period: float, what: str = "sample period") -> None:
+        """Raise ConfigError unless the jitter stays below half of ``period`` (s): samples keep their order."""
+        j = self.sample_jitter
+        if j >= 0.5 * period:
+            raise ConfigError("sample_jitter", f"must be below half the {what} ({0.5 * period:g} s), got {j!r}")
 
     @property
     def ideal(self) -> bool:
@@ -105,9 +111,8 @@ class Sensor:
 
     def sample_times(self, t0: float, h: float, n: int) -> np.ndarray:
         """Times of samples k = 0..n-1 nominally at t0 + k h, each moved by the jitter (the first is not)."""
+        self.model.check_period(h)
         j = self.model.sample_jitter
-        if j >= 0.5 * h:
-            raise ConfigError("sample_jitter", f"must be below half the sample period ({0.5 * h:g} s), got {j!r}")
         t = t0 + h * np.arange(n, dtype=float)
         if j > 0.0 and n > 1:
             t[1:] += self.rng.uniform(-j, j, n - 1)

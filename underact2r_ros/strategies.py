@@ -14,16 +14,13 @@ Angles in rad, velocities in rad/s, torques in N·m, times in s.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 from . import laws, profiles
 from .model import ArmParams, centripetal, joint1_torque, mass_matrix, wrap_angle
 
+
 # ---------------------------------------------------------------- Stage-1a laws
-Law = Callable[[float, float], float]  # (e rad, ė rad/s) -> v2 rad/s²
-
-
 class FiniteTimeLaw:
     """The Stage-1a law named ``name`` ("paper" or "bhat_bernstein") with exponent a and time-scale gain λ,
     as printed or (``sampled``) designed for the sample period.
@@ -35,7 +32,7 @@ class FiniteTimeLaw:
     period (chatter; with encoder noise, noise amplified without bound). ``sampled`` replaces each power
     by its chord below the size at which one period would overshoot by half: the law is unchanged
     outside, and inside it contracts by at least half per period instead of chattering.
-    Call (e rad, ė rad/s, h s) -> v2 rad/s²; ``reset()`` before each move (it keeps no state).
+    Call (e rad, ė rad/s, h s) -> v2 rad/s² (it keeps no state).
     """
 
     def __init__(self, name: str, a: float, gain: float, sampled: bool = False) -> None:
@@ -46,14 +43,9 @@ class FiniteTimeLaw:
         self.p = 1.0 / 3.0 if name == "paper" else a / (2.0 - a)
         self.k = 0.6 if name == "paper" else 1.0 / (2.0 - a)
 
-    def reset(self) -> None:
-        pass
-
     def __call__(self, e: float, de: float, h: float = 0.0) -> float:
         if not (self.sampled and h > 0.0):
-            if self.name == "paper":
-                return laws.paper_v2(e, de, self.gain)
-            return laws.bhat_bernstein_v2(e, de, self.a, self.gain)
+            return laws.finite_time_v2(self.name, e, de, self.a, self.gain)
         lam, a, p = self.gain, self.a, self.p
         w = de / lam
         phi = e + self.k * _chord(w, 2.0 - a, 0.0)
@@ -196,13 +188,12 @@ class FeedbackTracker(OpenLoopTracker):
         splits the difference: friction alone then decelerates link 1."""
         k = m12 / m11  # coupling per N·m of net torque on link 1 (link 2 held)
         visc = m.b1 * dq1
-        nominal = m11 * a_cmd + visc
-        # coupling(u ∓ F1) = k (u − visc ∓ F1) + cent must lie in [−lim, lim] for both signs
+        # With u = τ − b1 q̇1 the net torque, coupling = k (u ∓ F1) + cent must lie in [−lim, lim] for both signs
         lo_a, hi_a = (-lim - cent) / k, (lim - cent) / k
         lo, hi = (min(lo_a, hi_a) + m.F1, max(lo_a, hi_a) - m.F1)
         if lo > hi:
             return visc + 0.5 * (lo_a + hi_a)
-        return visc + max(lo, min(hi, nominal - visc))
+        return visc + max(lo, min(hi, m11 * a_cmd))
 
 
 def make_tracker(settings, settle_tolerance: float | None = None) -> OpenLoopTracker:
@@ -232,8 +223,9 @@ class SlipMonitor:
     def drift(self, q2: float) -> float:
         return wrap_angle(q2 - self.q2_hold)
 
-    def slipped(self, q2: float, dq2: float) -> bool:
-        return abs(self.drift(q2)) > self.slip_tolerance or abs(dq2) > self.slip_velocity
+    def slipped(self, q2: float, dq2: float, speed_floor: float = 0.0) -> bool:
+        """speed_floor (rad/s): the speed test is no sharper than the speed measurement (its spread)."""
+        return abs(self.drift(q2)) > self.slip_tolerance or abs(dq2) > max(self.slip_velocity, speed_floor)
 
 
 @dataclass(frozen=True)
