@@ -48,6 +48,7 @@ setup(
             "plant_sim = underact2r_ros.plant_node:main",
             "controller = underact2r_ros.controller_node:main",
             "bringup = underact2r_ros.bringup:main",
+            "identify = underact2r_ros.identify:main",
         ],
     },
 )

@@ -26,6 +26,8 @@ import yaml
 from . import laws, profiles
 from .controller import FEEDFORWARDS, TRACKINGS, ControllerSettings
 from .estimation import ESTIMATORS
+from .excitation import ExcitationSettings
+from .identification import FitSettings
 from .model import ArmParams, ConfigError
 from .sensors import VELOCITY_SOURCES, SensorModel
 
@@ -258,6 +260,20 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
     ParamSpec("estimator_accel_noise", "double", 2.0,
               "model estimator: acceleration uncertainty of the model, rad/s^2", lo=0.0, lo_open=True,
               read_only=True),
+    # Identification (~/identify and the identify command): the excitation and the fit.
+    ParamSpec("identify_duration", "double", 50.0, "length of the identification excitation, s", lo=1.0,
+              hi=3600.0),
+    ParamSpec("identify_segments", "int", 8, "segments of the excitation (each starts at rest)", lo=1, hi=1000),
+    ParamSpec("identify_dwell", "double", 1.5, "zero-torque rest at the start of each segment, s; shorter than "
+              "a segment", lo=0.0, hi=60.0),
+    ParamSpec("identify_speed_limit", "double", 4.0,
+              "largest joint speed of the excitation, rad/s (beyond it: zero torque and FAULT)", lo=0.05, hi=100.0),
+    ParamSpec("identify_seed", "int", 0, "seed of the excitation's multisine phases", lo=0, hi=2 ** 31 - 1),
+    ParamSpec("identify_cutoff", "double", 5.0, "low-pass corner of the fit's zero-phase filter, Hz; under 0.8 "
+              "x Nyquist of the state rate", lo=0.0, hi=10000.0, lo_open=True),
+    ParamSpec("identify_adopt", "bool", False, "after ~/identify, control with the identified arm"),
+    ParamSpec("identify_output", "string", "", "after ~/identify, write the identified controller section "
+              "to this YAML file ('' = do not write)"),
 ])
 
 SPECS = {PLANT_NODE: PLANT_SPECS, CONTROLLER_NODE: CONTROLLER_SPECS}
@@ -271,8 +287,9 @@ def _check_defaults_against_the_table() -> None:
     table = {**{s.name: s.default for s in PLANT_SPECS}, **{s.name: s.default for s in CONTROLLER_SPECS}}
     plant = {s.name: s.default for s in PLANT_SPECS}
     ctrl = {s.name: s.default for s in CONTROLLER_SPECS}
+    ident = {f: ctrl[p] for f, p in IDENTIFY_FIELDS.items()}
     for cls, specs in ((ArmParams, table), (ControllerSettings, ctrl), (PlantConfig, plant),
-                       (ControllerConfig, ctrl)):
+                       (ControllerConfig, ctrl), (ExcitationSettings, ident), (FitSettings, ident)):
         for f in dataclasses.fields(cls):
             if f.name not in specs or f.default is dataclasses.MISSING:
                 continue
@@ -320,6 +337,15 @@ class ControllerConfig:
     jump_tolerance: float = 0.05
     expected_rate: float = 250.0
     frame_id: str = "base_link"
+    excitation: ExcitationSettings = field(default_factory=ExcitationSettings)
+    fit: FitSettings = field(default_factory=FitSettings)
+    identify_adopt: bool = False
+    identify_output: str = ""
+
+
+# ControllerConfig.excitation / .fit fields and the parameters they come from.
+IDENTIFY_FIELDS = {"duration": "identify_duration", "segments": "identify_segments", "dwell": "identify_dwell",
+                   "speed_limit": "identify_speed_limit", "seed": "identify_seed", "cutoff": "identify_cutoff"}
 
 
 _check_defaults_against_the_table()
@@ -393,6 +419,17 @@ def controller_config(values: dict[str, Any] | None = None) -> ControllerConfig:
     # The controller's cross-field rules (its belief must be an arm the method fits, margin < F2, ...)
     # live with the settings, so the Python API and the params files run the same checks.
     settings.validate(arm)
+    try:
+        excitation = ExcitationSettings(duration=v["identify_duration"], segments=v["identify_segments"],
+                                        dwell=v["identify_dwell"], speed_limit=v["identify_speed_limit"],
+                                        effort_limit=v["effort_limit"], seed=v["identify_seed"])
+    except ConfigError as exc:
+        name = IDENTIFY_FIELDS.get(exc.field, exc.field)
+        raise ConfigError(name, str(exc).split(": ", 1)[1]) from None
+    nyquist = 0.5 * v["expected_rate"]
+    if v["identify_cutoff"] >= 0.8 * nyquist:
+        raise ConfigError("identify_cutoff", f"must be below 0.8 x Nyquist of expected_rate ({0.8 * nyquist:g} Hz), "
+                                             f"got {v['identify_cutoff']!r}")
     return ControllerConfig(
         arm=arm,
         settings=settings,
@@ -403,6 +440,10 @@ def controller_config(values: dict[str, Any] | None = None) -> ControllerConfig:
         jump_tolerance=v["jump_tolerance"],
         expected_rate=v["expected_rate"],
         frame_id=v["frame_id"],
+        excitation=excitation,
+        fit=FitSettings(cutoff=v["identify_cutoff"]),
+        identify_adopt=v["identify_adopt"],
+        identify_output=v["identify_output"],
     )
 
 

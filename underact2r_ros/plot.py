@@ -181,3 +181,31 @@ def animate_arm(traj: Trajectory, arm: ArmParams, path: str, goal: Sequence[floa
     anim.save(path, writer=PillowWriter(fps=fps))
     plt.close(fig)
     return len(frames)
+
+
+def plot_validation(validations: Sequence[tuple[str, object]], path: str, title: str) -> None:
+    """Measured joint angles of a held-out excitation against each model's open-loop prediction.
+    validations: (label, :class:`~underact2r_ros.identification.Validation`) pairs on the same recording."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    first = validations[0][1]
+    t = first.t - first.t[0]
+    for i, name in enumerate(("q1", "q2")):
+        ax = axes[i]
+        ax.plot(t, first.measured[:, i], color="black", lw=1.2, label="measured")
+        for label, v in validations:
+            ax.plot(t, v.predicted[:, i], lw=1.0, ls="--", label=label)
+        ax.set_ylabel(f"{name} (rad)")
+        ax.grid(alpha=0.3)
+    for label, v in validations:
+        axes[2].plot(t, np.abs(v.predicted - v.measured).max(axis=1), lw=1.0, label=label)
+    axes[2].set_ylabel("max |error| (rad)")
+    axes[2].set_yscale("log")
+    axes[2].set_xlabel("t (s)")
+    axes[2].grid(alpha=0.3)
+    axes[0].legend(loc="upper left", fontsize=8)
+    axes[2].legend(loc="upper left", fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
