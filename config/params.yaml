@@ -83,3 +83,12 @@ underact2r_controller:
     velocity_source: exact         # JointState velocity: exact, difference or none
     estimator: auto                # none for ideal sensors, else model (Kalman filter around the stick-slip model)
     estimator_accel_noise: 2.0     # rad/s^2, the model estimator's allowance for model error
+    # Identification (~/identify, and the identify command): the excitation on joint 1, then the fit.
+    identify_duration: 50.0        # s
+    identify_segments: 8           # each starts with a dwell at rest, so both joints stick and break away
+    identify_dwell: 1.5            # s
+    identify_speed_limit: 4.0      # rad/s, either joint; beyond it zero torque and FAULT
+    identify_seed: 0               # multisine phases
+    identify_cutoff: 5.0           # Hz, zero-phase low-pass of the fit
+    identify_adopt: false          # control with the identified arm after ~/identify
+    identify_output: ""            # write the identified controller section to this file ("" = no)
