@@ -89,6 +89,6 @@ underact2r_controller:
     identify_dwell: 1.5            # s
     identify_speed_limit: 4.0      # rad/s, either joint; beyond it zero torque and FAULT
     identify_seed: 0               # multisine phases
-    identify_cutoff: 5.0           # Hz, zero-phase low-pass of the fit
+    identify_cutoff: 6.0           # Hz, zero-phase low-pass of the fit
     identify_adopt: false          # control with the identified arm after ~/identify
     identify_output: ""            # write the identified controller section to this file ("" = no)

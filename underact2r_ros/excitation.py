@@ -71,7 +71,7 @@ class Reference:
 
     Segment k (of ``segments``, each duration / segments long) rests for ``dwell``, then moves:
     a multisine of harmonics 1..5-7 of the moving window (0.2-1.5 Hz for the defaults: well under the
-    fit's 5 Hz filter), Schroeder phases, under a sin² window; a sweep (one slow period: link 1
+    fit's 6 Hz filter), Schroeder phases, under a sin² window; a sweep (one slow period: link 1
     reverses under a steady acceleration, which drives link 2 round its circle); or a spin (up one way,
     hold, a hard stop that throws link 2 on). Each is scaled to peak speed_margin · speed_limit · LEVELS[k].
     """
@@ -87,7 +87,10 @@ class Reference:
             harm = np.unique(np.round(np.geomspace(1.0, 5.0 + k % 3, 6)))
             n = len(harm)
             phase = -np.pi * np.arange(n) * (np.arange(n) + 1) / n + rng.uniform(0.0, 0.5)
-            self.sines.append((2.0 * np.pi * harm / self.moving, phase, float(rng.choice([-1.0, 1.0]))))
+            sign = float(rng.choice([-1.0, 1.0]))
+            if self.kinds[k] == "spin":  # alternate, so that link 2 is thrown round both ways
+                sign = 1.0 if self.kinds[:k].count("spin") % 2 == 0 else -1.0
+            self.sines.append((2.0 * np.pi * harm / self.moving, phase, sign))
         grid = np.linspace(0.0, self.moving, 4001)
         self.peak = [max(max(abs(self._raw(k, u)) for u in grid), 1e-9) for k in range(s.segments)]
 
@@ -95,7 +98,8 @@ class Reference:
         w, phase, sign = self.sines[k]
         x = u / self.moving
         if self.kinds[k] == "spin":
-            return sign * (min(1.0, x / 0.4) if x < 0.85 else max(0.0, (1.0 - x) / 0.15) ** 2)
+            return sign * (math.sin(0.5 * math.pi * x / 0.4) ** 2 if x < 0.4 else 1.0 if x < 0.7
+                           else 0.5 * (1.0 + math.cos(math.pi * (x - 0.7) / 0.3)))
         if self.kinds[k] == "sweep":
             return sign * math.sin(2.0 * math.pi * x)
         return math.sin(math.pi * x) ** 2 * float(np.sum(np.sin(w * u + phase)))
@@ -122,6 +126,8 @@ class Reference:
 
 # Peak joint speed (of speed_limit) the governor aims a segment at.
 GOVERN = 0.7
+# Peak joint speed of a spin, of its reference's peak, before one has been run.
+SPIN_RATIO = 1.2
 # A joint above SOFT x speed_limit ends the segment's motion (zero torque until the next one).
 SOFT = 0.8
 
@@ -167,16 +173,20 @@ class Excitation:
         return v1, v2
 
     def _next_segment(self, k: int) -> None:
-        """The governor: the peak joint speed per unit of reference amplitude, per kind of segment (the
-        worst of any kind, doubled, for a kind not run yet), sets segment k's gain so that its peak
-        lands near GOVERN x speed_limit."""
+        """The governor: the peak joint speed per unit of reference amplitude, per kind of segment,
+        sets segment k's gain so that its peak lands near GOVERN x speed_limit. A kind not run yet
+        takes a guess (the worst ratio of any kind; a spin's own), which the in-segment coast guards."""
         ref, s = self.reference, self.settings
         done = ref.kinds[self._segment]
         level = self.gain * LEVELS[self._segment % len(LEVELS)]
         if level > 0.0:
             self._ratio[done] = max(self._ratio.get(done, 0.0), self._peak / level)
         kind = ref.kinds[k]
-        ratio = self._ratio.get(kind, 2.0 * max(self._ratio.values(), default=0.0))
+        # A spin's stop leaves link 2 with about link 1's speed: that is its first guess.
+        guess = max(self._ratio.values(), default=0.0)
+        if kind == "spin":
+            guess = SPIN_RATIO * s.speed_margin * s.speed_limit
+        ratio = self._ratio.get(kind, guess)
         want = GOVERN * s.speed_limit / (ratio * LEVELS[k % len(LEVELS)]) if ratio > 0.0 else 1.0
         self.gain = min(1.0, want)
         self._segment, self._peak = k, 0.0

@@ -100,7 +100,7 @@ class FitSettings:
     guard: samples within this long (s) of a stop or reversal of a joint leave that joint's rows;
     slide_speed: |q̇| (rad/s, filtered) above which a joint counts as sliding."""
 
-    cutoff: float = 5.0
+    cutoff: float = 6.0
     order: int = 4
     guard: float = 0.15
     slide_speed: float = 0.05
@@ -177,14 +177,20 @@ def regressors(rec: Recording, fs: FitSettings = FitSettings()):
     for i in (0, 1):
         slow = np.abs(dq[:, i]) <= fs.slide_speed
         slide.append(~_dilate(slow, g) & ~edge)
-    q2 = qf[:, 1]
+    A1, A2 = rows(qf[:, 1], dq, ddq)
+    return A1[slide[0]], tf[slide[0]], A2[slide[1]], (t, qf, dq, ddq, slide, h)
+
+
+def rows(q2: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The regressor rows of both joints at states (q2 (N,), dq (N, 2), ddq (N, 2)) of sliding joints:
+    A1 θ = τ and A2 θ = 0, both (N, 7), columns in NAMES order."""
     c, s = np.cos(q2), np.sin(q2)
     d1, d2 = dq[:, 0], dq[:, 1]
     a1, a2 = ddq[:, 0], ddq[:, 1]
-    z = np.zeros(len(t))
+    z = np.zeros(len(q2))
     A1 = np.column_stack([a1, a1 + a2, (2 * a1 + a2) * c - (2 * d1 * d2 + d2 * d2) * s, np.sign(d1), z, d1, z])
     A2 = np.column_stack([z, a1 + a2, a1 * c + d1 * d1 * s, z, np.sign(d2), z, d2])
-    return A1[slide[0]], tf[slide[0]], A2[slide[1]], (t, qf, dq, ddq, slide, h)
+    return A1, A2
 
 
 def _coverage(q2: np.ndarray, mask: np.ndarray, bins: int = 12) -> float:

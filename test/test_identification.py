@@ -1,0 +1,198 @@
+"""Identification: the regressor is the model's own dynamics, the excitation does what the fit needs
+within its limits, and a known arm is found within the stated tolerances from simulated encoders."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from underact2r_ros.excitation import Excitation, ExcitationSettings, experiment, held_out
+from underact2r_ros.identification import (
+    NAMES,
+    FitSettings,
+    Recording,
+    controller_yaml,
+    fit,
+    regressors,
+    rows,
+    validate,
+)
+from underact2r_ros.identify import main as identify_main
+from underact2r_ros.model import ArmParams, ConfigError, mode_dynamics
+from underact2r_ros.params import controller_config, read_sections
+from underact2r_ros.plant import StickSlipPlant
+from underact2r_ros.sensors import Sensor, SensorModel
+
+ENCODERS = SensorModel(encoder_counts=(2 ** 14, 2 ** 14), velocity_source="difference")
+# The issue's accuracy: 2% on the inertias and viscous terms, 3% on the Coulomb levels.
+TOLERANCE = {"c1": 0.02, "c2": 0.02, "c3": 0.02, "F1": 0.03, "F2": 0.03, "b1": 0.02, "b2": 0.02}
+# A belief 25% off in friction: the excitation's tracking law uses it, the fit must not care.
+BELIEF = ArmParams().replace(F1=0.26 * 1.25, b1=0.6236 * 0.75)
+
+
+def _theta(arm: ArmParams) -> np.ndarray:
+    return np.array([getattr(arm, n) for n in NAMES])
+
+
+def _random_arm(rng: np.random.Generator) -> ArmParams:
+    """Each parameter drawn within ±30% of the paper's; redrawn until the inertia matrix is positive
+    definite (any physical arm, whether or not the two-stage method applies to it)."""
+    while True:
+        try:
+            return ArmParams(*(_theta(ArmParams()) * rng.uniform(0.7, 1.3, 7)))
+        except ConfigError:
+            continue
+
+
+def _run(truth: ArmParams, sensors: SensorModel | None, settings: ExcitationSettings | None = None,
+         seed=1) -> Recording:
+    plant = StickSlipPlant(truth, (0.3, 0.5))
+    sensor = Sensor(sensors, seed) if sensors else None
+    return experiment(plant, Excitation(settings or ExcitationSettings(), BELIEF), 250.0, sensor)
+
+
+@pytest.fixture(scope="module")
+def paper_run() -> Recording:
+    return _run(ArmParams(), ENCODERS)
+
+
+def test_the_regressor_rows_are_the_model_dynamics():
+    # At random states with both joints sliding, the exact accelerations of the model satisfy
+    # A1 θ = τ and A2 θ = 0 to round-off, for any physical arm.
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        arm = _random_arm(rng)
+        x = (0.0, rng.uniform(-math.pi, math.pi), rng.uniform(-3, 3), rng.uniform(-3, 3))
+        tau = rng.uniform(-5, 5)
+        a1, a2, _, _ = mode_dynamics(arm, x, tau, (int(np.sign(x[2])), int(np.sign(x[3]))))
+        A1, A2 = rows(np.array([x[1]]), np.array([x[2:]]), np.array([[a1, a2]]))
+        assert A1[0] @ _theta(arm) == pytest.approx(tau, abs=1e-12)
+        assert A2[0] @ _theta(arm) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_the_excitation_slides_both_joints_both_ways_sticks_and_keeps_its_limits(paper_run):
+    s = ExcitationSettings()
+    v = paper_run.x[:, 2:]
+    assert not paper_run.fault
+    for i in (0, 1):
+        assert np.mean(v[:, i] > 0) > 0.1 and np.mean(v[:, i] < 0) > 0.1, f"joint {i + 1} slides both ways"
+        assert np.mean(v[:, i] == 0.0) > 0.1, f"joint {i + 1} sticks (exactly still in the plant)"
+    assert np.max(np.abs(v)) < s.speed_limit
+    assert np.max(np.abs(paper_run.tau)) <= s.effort_limit
+    # Zero torque in every dwell: each segment starts from rest.
+    length = s.duration / s.segments
+    in_dwell = ((paper_run.t - paper_run.t[0]) % length) < s.dwell
+    assert np.all(paper_run.tau[in_dwell] == 0.0)
+    # Link 2 sweeps most of its circle while it slides (30° bins).
+    assert fit(paper_run, ArmParams()).q2_coverage >= 0.75
+    assert np.ptp(paper_run.x[:, 1]) > math.pi
+
+
+def test_only_sliding_samples_away_from_stops_enter_a_joints_rows(paper_run):
+    _, _, _, (t, _, _, _, slide, h) = regressors(paper_run)
+    v = paper_run.x[: len(t), 2:]
+    g = math.ceil(FitSettings().guard / h)
+    for i in (0, 1):
+        stopped = np.flatnonzero(v[:, i] == 0.0)
+        used = np.flatnonzero(slide[i])
+        assert len(used) > 1000
+        # Every used sample is more than the guard away from every sample where the joint was still.
+        gap = np.min(np.abs(used[:, None] - stopped[None, :]), axis=1)
+        assert np.all(gap > g)
+
+
+@pytest.mark.parametrize("sensors", [ENCODERS, None], ids=["2^14 counts, difference", "ideal"])
+@pytest.mark.parametrize("seed", [11, 12])
+def test_a_random_arm_is_identified_within_the_tolerances(sensors, seed):
+    truth = _random_arm(np.random.default_rng(seed))
+    rec = _run(truth, sensors, seed=seed)
+    ident = fit(rec, BELIEF)
+    for n in NAMES:
+        got, want = getattr(ident.arm, n), getattr(truth, n)
+        assert abs(got - want) <= TOLERANCE[n] * want, f"{n}: {got:.5g} vs {want:.5g}\n{ident.table(truth)}"
+    assert ident.condition < 100.0
+    assert np.all(ident.std_error > 0.0)
+
+
+def test_bounds_keep_a_frictionless_joint_physical():
+    truth = ArmParams(F1=0.0, b2=0.0)
+    ident = fit(_run(truth, ENCODERS), BELIEF)
+    assert ident.arm.F1 >= 0.0 and ident.arm.b2 >= 0.0
+    assert ident.arm.F1 < 0.01 and ident.arm.b2 < 0.005
+
+
+def test_validation_is_exact_for_the_true_arm_and_worse_for_a_wrong_one():
+    truth = ArmParams()
+    rec = _run(truth, None, held_out(ExcitationSettings()))
+    rec = Recording(rec.t, rec.tau, rec.x[:, :2])
+    assert max(validate(truth, rec).max_error) < 1e-9  # the same deterministic plant
+    assert max(validate(BELIEF, rec).max_error) > 1e-2
+
+
+def test_the_speed_limit_stops_the_excitation_with_zero_torque():
+    ex = Excitation(ExcitationSettings(speed_limit=1.0), ArmParams())
+    ex.start(0.0)
+    assert ex.update(2.0, (0.0, 0.0, 0.5, 0.2)) != 0.0
+    assert ex.update(2.004, (0.0, 0.0, 0.5, 1.2)) == 0.0
+    assert "speed_limit" in ex.fault
+    assert ex.update(2.008, (0.0, 0.0, 0.1, 0.1)) == 0.0
+
+
+def test_bad_excitation_settings_name_the_field():
+    with pytest.raises(ConfigError, match="dwell"):
+        ExcitationSettings(duration=10.0, segments=10, dwell=1.0)
+    with pytest.raises(ConfigError, match="speed_limit"):
+        ExcitationSettings(speed_limit=-1.0)
+    with pytest.raises(ConfigError, match="identify_dwell"):
+        controller_config({"identify_dwell": 7.0})
+
+
+def test_csv_round_trip_and_bad_files(tmp_path, paper_run):
+    p = tmp_path / "rec.csv"
+    paper_run.write_csv(str(p))
+    back = Recording.read_csv(str(p))
+    assert np.array_equal(back.t, paper_run.t) and np.array_equal(back.q, paper_run.q)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,tau,q1\n0,0,0\n")
+    with pytest.raises(ConfigError, match="q2"):
+        Recording.read_csv(str(bad))
+    bad.write_text("t,tau,q1,q2\n" + "".join(f"{k * 0.004},0,0,x\n" for k in range(60)))
+    with pytest.raises(ConfigError, match="line 2"):
+        Recording.read_csv(str(bad))
+    with pytest.raises(ConfigError, match="increasing"):
+        Recording(np.zeros(60), np.zeros(60), np.zeros((60, 2)))
+
+
+def test_a_still_arm_cannot_be_identified():
+    t = np.arange(1000) * 0.004
+    with pytest.raises(ConfigError, match="joint 1 slides"):
+        fit(Recording(t, np.zeros(1000), np.zeros((1000, 2))))
+
+
+def test_the_written_section_loads_as_the_identified_arm(tmp_path, paper_run):
+    ident = fit(paper_run, BELIEF)
+    p = tmp_path / "identified.yaml"
+    p.write_text(controller_yaml(ident, "a test"))
+    cfg = controller_config(read_sections(str(p))["underact2r_controller"])
+    assert _theta(cfg.arm).tolist() == pytest.approx(ident.theta.tolist(), rel=1e-15)
+
+
+def test_identify_command_offline_and_from_csv(tmp_path, capsys):
+    out, rec = tmp_path / "id.yaml", tmp_path / "rec.csv"
+    params = tmp_path / "p.yaml"
+    params.write_text("underact2r_plant:\n  ros__parameters:\n    c1: 0.8\n    F2: 0.1\n"
+                      "    encoder_counts: [16384, 16384]\n    velocity_source: difference\n")
+    assert identify_main(["--params-file", str(params), "--out", str(out), "--record-csv", str(rec)]) == 0
+    text = capsys.readouterr().out
+    assert "identified: joint error" in text and "belief before: joint error" in text
+    arm = controller_config(read_sections(str(out))["underact2r_controller"]).arm
+    assert arm.c1 == pytest.approx(0.8, rel=0.02) and arm.F2 == pytest.approx(0.1, rel=0.03)
+    # The recording fits the same from the CSV (the CSV keeps every digit).
+    out2 = tmp_path / "id2.yaml"
+    assert identify_main(["--csv", str(rec), "--out", str(out2)]) == 0
+    assert read_sections(str(out2)) == read_sections(str(out))
+    assert identify_main(["--validate-csv", str(rec)]) == 2
+    assert "--validate-csv" in capsys.readouterr().err
+    assert identify_main(["--csv", str(tmp_path / "missing.csv")]) == 2
