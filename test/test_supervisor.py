@@ -284,3 +284,100 @@ def test_two_publishers_in_the_graph_fault_a_move_and_block_goals_until_one_is_l
         sup.begin("joints", *PAPER_GOAL)
     sup.publishers(1, "/joint_states")
     assert sup.begin("joints", *PAPER_GOAL).kind == "joints"
+
+
+# ---------------------------------------------------------------- identification (~/identify)
+def _excite(sup, clock, plant, h=1.0 / 250.0, until=None, steps=None):
+    """Feed plant states at 1/h while the supervisor excites (or for steps states); returns the torques."""
+    taus = []
+    t = plant.t
+    while (until is None or until(sup)) and (steps is None or len(taus) < steps):
+        tau = sup.on_state(t, plant.x)
+        taus.append(tau)
+        plant.step(tau, h)
+        t += h
+        clock.now = t
+    return taus
+
+
+def test_identify_excites_fits_adopts_and_writes_the_arm(tmp_path):
+    from underact2r_ros.identification import NAMES
+    from underact2r_ros.plant import StickSlipPlant
+    from underact2r_ros.supervisor import identify_fit
+
+    truth = ArmParams(c1=0.8, F1=0.3, b2=0.1)
+    out = tmp_path / "identified.yaml"
+    sup, clock, logs = supervisor(identify_adopt=True, identify_output=str(out), identify_duration=25.0,
+                                  identify_segments=4)
+    plant = StickSlipPlant(truth, PAPER_START)
+    sup.on_state(0.0, plant.x)
+    ok, msg = sup.begin_identify()
+    assert ok and sup.phase is Phase.IDENTIFYING and "25 s" in msg
+    assert sup.begin_identify()[0] is False  # one at a time
+    with pytest.raises(GoalRefused, match="busy"):
+        sup.begin("joints", *PAPER_GOAL)
+    taus = _excite(sup, clock, plant, until=lambda s: s.phase is Phase.IDENTIFYING)
+    assert max(abs(v) for v in taus) > 0.5 and sup.phase is Phase.FITTING
+    assert sup.on_state(plant.t, plant.x) == 0.0  # fitting: no torque
+    job = sup.take_fit_job()
+    assert job is not None and sup.take_fit_job() is None
+    sup.complete_identify(job, identify_fit(job))
+    assert sup.phase is Phase.DONE and "adopted" in sup.end_reason
+    for n in NAMES:  # a shorter excitation than the default, so a looser check than the benchmark's
+        assert getattr(sup.cfg.arm, n) == pytest.approx(getattr(truth, n), rel=0.05), n
+    assert "c1" in out.read_text()
+    assert '"adopted": true' in sup.status()[2]["identified_json"]
+    # A later reconfiguration keeps the adopted arm.
+    sup.reconfigure(controller_config({"margin": 0.02}))
+    assert sup.cfg.arm == sup.adopted and sup.cfg.settings.margin == 0.02
+
+
+def test_identify_cancel_watchdog_and_jump_end_the_excitation_with_zero_torque():
+    from underact2r_ros.plant import StickSlipPlant
+
+    sup, clock, logs = supervisor()
+    plant = StickSlipPlant(ArmParams(), PAPER_START)
+    sup.on_state(0.0, plant.x)
+    assert sup.begin_identify()[0]
+    _excite(sup, clock, plant, steps=700)  # into the first segment's motion
+    assert sup.status()[1].startswith("IDENTIFYING segment 1 of 8")
+    ok, msg = sup.cancel()
+    assert ok and sup.phase is Phase.CANCELLED and "zero torque" in msg
+    assert sup.on_state(plant.t + 0.004, plant.x) == 0.0 and sup.take_fit_job() is None
+    # The watchdog: states stop.
+    assert sup.begin_identify()[0]
+    _excite(sup, clock, plant, steps=700)
+    clock.now += 1.0
+    assert "no joint state" in sup.check_watchdog() and sup.phase is Phase.FAULT
+    # A jump in the states.
+    sup.on_state(plant.t, plant.x)
+    assert sup.begin_identify()[0]
+    _excite(sup, clock, plant, steps=700)
+    q1, q2, v1, v2 = plant.x
+    assert sup.on_state(plant.t + 0.004, (q1 + 0.5, q2, v1, v2)) == 0.0
+    assert sup.phase is Phase.FAULT and "state jumped: q1" in sup.end_reason
+
+
+def test_identify_needs_a_fresh_state_and_a_failed_fit_is_a_fault():
+    sup, clock, logs = supervisor()
+    assert sup.begin_identify() == (False, "no joint state received yet")
+    sup.on_state(0.0, REST)
+    clock.now = 5.0
+    ok, msg = sup.begin_identify()
+    assert not ok and "old" in msg
+    clock.now = 0.0
+    assert sup.begin_identify()[0]
+    h = 1.0 / 250.0
+    t = 0.0
+    while sup.phase is Phase.IDENTIFYING:  # an arm that never moves (held): the fit must fail
+        t += h
+        clock.now = t
+        sup.on_state(t, REST)
+    job = sup.take_fit_job()
+    from underact2r_ros.supervisor import identify_fit
+    try:
+        result = identify_fit(job)
+    except ConfigError as exc:
+        result = exc
+    sup.complete_identify(job, result)
+    assert sup.phase is Phase.FAULT and "slides" in sup.end_reason

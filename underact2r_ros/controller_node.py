@@ -2,7 +2,8 @@
 
 Subscribes joint_states; publishes one effort_controller/commands per state
 (zero when idle); services move_to_point, move_to_joints (nav_msgs/GetPlan),
-~/cancel (std_srvs/Trigger); publishes ~/status and /diagnostics. Names are
+~/cancel and ~/identify (std_srvs/Trigger; identify excites the arm, fits its parameters and
+reports in ~/status); publishes ~/status and /diagnostics. Names are
 relative: ``-r __ns:=/arm1`` moves them all.
 
 A goal is vetted (rolled out against the model) in a worker process while the
@@ -27,7 +28,7 @@ from . import ros_convert as rc
 from .params import CONTROLLER_NODE, CONTROLLER_SPECS, PLANT_SPECS, controller_config
 from .predict import GoalRefused
 from .ros_runtime import SafeNode, run_nodes
-from .supervisor import MoveSupervisor, Phase, vet
+from .supervisor import BUSY, MoveSupervisor, identify_fit, vet
 from .vet_worker import VetWorker
 
 # Every caller gets an answer: requests queue this deep (rmw's default is 10).
@@ -59,6 +60,7 @@ class ControllerNode(SafeNode):
         self.create_service(GetPlan, "move_to_joints", self._on_move_to_joints, qos_profile=services,
                             callback_group=calls)
         self.create_service(Trigger, "~/cancel", self._on_cancel, qos_profile=services, callback_group=calls)
+        self.create_service(Trigger, "~/identify", self._on_identify, qos_profile=services, callback_group=calls)
         self.create_timer(0.1, self._publish_status)
         self.create_timer(0.05, self._watchdog)
         self.create_timer(1.0, self._count_sources)
@@ -111,7 +113,20 @@ class ControllerNode(SafeNode):
             self.sup.fault(f"internal error: {exc!r}")
             tau = 0.0
         self._cmd_pub.publish(rc.effort_command(tau, rc.stamp_ns(msg.header.stamp)))
+        job = self.sup.take_fit_job()
+        if job is not None:
+            self._fit(job)
         self._publish_status(on_change=True)
+
+    def _fit(self, job) -> None:
+        """The identification fit, in the worker process (off the loop); its result goes to the supervisor."""
+        def finished(result) -> None:
+            self.sup.complete_identify(job, result)
+
+        try:
+            self._worker.submit(identify_fit, job, finished)
+        except Exception as exc:  # shut down (exiting) or cannot start
+            self.sup.complete_identify(job, RuntimeError(f"fit unavailable: {exc!r}"))
 
     def _watchdog(self) -> None:
         if self.sup.check_watchdog() is not None and not self._stopped:
@@ -174,6 +189,11 @@ class ControllerNode(SafeNode):
         self._publish_status()
         return response
 
+    def _on_identify(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        response.success, response.message = self.sup.begin_identify()
+        self._publish_status()
+        return response
+
     def _publish_status(self, on_change: bool = False) -> None:
         """~/status and /diagnostics: 10 Hz, and at once when the phase or stage changes."""
         shown = (self.sup.phase, self.sup.stage, self.sup.move_id, self.sup.refusals)
@@ -195,8 +215,8 @@ class ControllerNode(SafeNode):
 
     # ------------------------------------------------------------ parameters
     def _on_set(self, params):
-        if self.sup.phase in (Phase.VETTING, Phase.ACCEPTED, Phase.RUNNING):
-            return rc.set_result(False, "cannot change parameters during a move; cancel it first")
+        if self.sup.phase in BUSY:
+            return rc.set_result(False, "cannot change parameters during a move or an identification; cancel it first")
         return rc.check_update(self._values, params, controller_config)
 
     def _after_set(self, params) -> None:

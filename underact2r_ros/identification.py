@@ -142,7 +142,9 @@ def _uniform(rec: Recording) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]
     h = float(np.median(np.diff(rec.t)))
     n = int(math.floor((rec.t[-1] - rec.t[0]) / h)) + 1
     tg = rec.t[0] + h * np.arange(n)
-    q = np.column_stack([np.interp(tg, rec.t, rec.q[:, i]) for i in (0, 1)])
+    # Unwrapped first: a reading that wraps at ±π (a single-turn encoder) is continuous at 250 Hz.
+    qu = np.unwrap(rec.q, axis=0)
+    q = np.column_stack([np.interp(tg, rec.t, qu[:, i]) for i in (0, 1)])
     idx = np.clip(np.searchsorted(rec.t, tg + 1e-6 * h, side="right") - 1, 0, len(rec.t) - 1)
     return h, tg, q, rec.tau[idx]
 

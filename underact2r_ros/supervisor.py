@@ -12,6 +12,7 @@ goal) is a pure function, :func:`vet`, that the node runs off the control loop
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import threading
@@ -21,6 +22,8 @@ from dataclasses import dataclass
 from enum import Enum
 
 from .controller import ENDED, ControllerSettings, Stage, TwoStageController
+from .excitation import Excitation
+from .identification import NAMES, FitSettings, Identified, Recording, controller_yaml, fit
 from .model import ArmParams
 from .monitors import EffortMonitor, SourceMonitor, state_jump
 from .params import ControllerConfig
@@ -45,9 +48,11 @@ class Phase(str, Enum):
     FAULT = "FAULT"
     CANCELLED = "CANCELLED"
     DROPPED = "DROPPED"
+    IDENTIFYING = "IDENTIFYING"  # ~/identify: the excitation is running on the arm
+    FITTING = "FITTING"          # ~/identify: the excitation is over (zero torque), the fit is running
 
 
-BUSY = (Phase.VETTING, Phase.ACCEPTED, Phase.RUNNING)
+BUSY = (Phase.VETTING, Phase.ACCEPTED, Phase.RUNNING, Phase.IDENTIFYING, Phase.FITTING)
 _END = {Stage.DONE: Phase.DONE, Stage.FAULT: Phase.FAULT, Stage.CANCELLED: Phase.CANCELLED}
 
 
@@ -84,6 +89,20 @@ def vet(job: VetJob) -> tuple[tuple[float, float], Prediction]:
         if err > job.ee_tolerance:
             raise GoalRefused(f"predicted end-effector error {err:.3g} m exceeds tolerance {job.ee_tolerance:.3g} m")
     return goal, Prediction(pred.outcome, pred.trajectory.thinned(PLAN_ROWS))
+
+
+@dataclass(frozen=True)
+class FitJob:
+    """The fit of a finished ~/identify excitation (picklable, to run in the worker process)."""
+
+    ticket: int
+    recording: Recording
+    prior: ArmParams
+    settings: FitSettings
+
+
+def identify_fit(job: FitJob) -> Identified:
+    return fit(job.recording, job.prior, job.settings)
 
 
 @dataclass
@@ -128,6 +147,12 @@ class MoveSupervisor:
         self.end_reason = ""
         self.accepted: Accepted | None = None
         self.bad_states = 0
+        self._excitation: Excitation | None = None
+        self._samples: list[tuple[float, float, float, float]] = []  # (t, tau, q1, q2) of the excitation
+        self._fit_job: FitJob | None = None
+        self.identified: Identified | None = None
+        self.adopted: ArmParams | None = None
+        self.identify_note = ""
         self._stream_sources = ""  # from the states themselves (numbering, stamps)
         self._graph_sources = ""   # from the graph (publisher count)
         self._apply_config(cfg)
@@ -138,6 +163,8 @@ class MoveSupervisor:
         return self._graph_sources or self._stream_sources
 
     def _apply_config(self, cfg: ControllerConfig) -> None:
+        if self.adopted is not None:  # an identified arm, adopted: it stays until the node restarts
+            cfg = dataclasses.replace(cfg, arm=self.adopted)
         self.cfg = cfg
         self.ctrl = TwoStageController(cfg.arm, cfg.settings)
         self._sources = SourceMonitor()
@@ -166,6 +193,9 @@ class MoveSupervisor:
             if self._stream_sources and not self.ctrl.busy and self._sources.clean:
                 # While idle a second source only blocks new goals; it clears once the stream is clean.
                 self._stream_sources = ""
+            if self.phase is Phase.IDENTIFYING:
+                self._last_tau = self._excite(prev, t, x, effort)
+                return self._last_tau
             if self.phase is Phase.ACCEPTED:
                 self._start_pending(t, x)
             if self.phase is Phase.RUNNING:
@@ -194,6 +224,108 @@ class MoveSupervisor:
                     self._ended(t)
             self._last_tau = tau
             return tau
+
+    def _excite(self, prev, t: float, x, effort: float | None) -> float:
+        """One state of a ~/identify excitation (the lock held): the same checks as a move, the torque."""
+        jump = state_jump(*prev, t, x, self.cfg.jump_tolerance) if prev is not None else None
+        why = self.sources_reason or jump or self._effort.update(effort)
+        if why:
+            self._identify_end(Phase.FAULT, why)
+            return 0.0
+        ex = self._excitation
+        tau = ex.update(t, x)
+        self._effort.commanded(tau)
+        self._samples.append((t, tau, x[0], x[1]))
+        if ex.fault:
+            self._identify_end(Phase.FAULT, ex.fault)
+        elif ex.done:
+            a = self._samples
+            try:
+                rec = Recording([r[0] for r in a], [r[1] for r in a], [(r[2], r[3]) for r in a])
+            except ValueError as exc:  # e.g. repeated stamps: nothing to fit
+                self._identify_end(Phase.FAULT, f"recording unusable: {exc}")
+                return 0.0
+            self._ticket += 1
+            self._fit_job = FitJob(self._ticket, rec, self.cfg.arm, self.cfg.fit)
+            self.phase = Phase.FITTING
+            self._log("info", f"identification: excitation done ({len(a)} states over {a[-1][0] - a[0][0]:.1f} s), "
+                              f"fitting")
+        return tau
+
+    def _identify_end(self, phase: Phase, reason: str) -> None:
+        self.phase = phase
+        self.end_reason = reason
+        self._excitation = None
+        self._samples = []
+        self._fit_job = None
+        self._log("error" if phase is Phase.FAULT else "info",
+                  f"identification {phase.value.lower()}: {reason}" + ("; zero torque" if phase is Phase.FAULT else ""))
+
+    def begin_identify(self) -> tuple[bool, str]:
+        """~/identify: start the excitation at the next state. (success, message)."""
+        with self._lock:
+            if self._state is None:
+                return False, "no joint state received yet"
+            if self.phase in BUSY:
+                return False, f"busy: {self.phase.value.lower()}"
+            age = self._clock() - self._rx_time
+            if self.cfg.state_timeout > 0.0 and age > self.cfg.state_timeout:
+                return False, f"last joint state is {age:.3f} s old (state_timeout={self.cfg.state_timeout} s)"
+            if self.sources_reason:
+                return False, self.sources_reason
+            self._excitation = Excitation(self.cfg.excitation, self.cfg.arm)
+            self._excitation.start(self._state[0])
+            self._samples = []
+            self._effort.reset()
+            self._effort.commanded(self._last_tau)
+            self.phase = Phase.IDENTIFYING
+            self.end_reason = ""
+            self.identify_note = ""
+            e = self.cfg.excitation
+            msg = (f"identification started: {e.duration:g} s excitation on joint 1 ({e.segments} segments, speed "
+                   f"limit {e.speed_limit:g} rad/s), then the fit; watch ~/status")
+            self._log("info", msg)
+            return True, msg
+
+    def take_fit_job(self) -> FitJob | None:
+        """The fit to run off the loop, once, when an excitation has just ended."""
+        with self._lock:
+            job, self._fit_job = self._fit_job, None
+            return job
+
+    def complete_identify(self, job: FitJob, result: Identified | Exception) -> None:
+        """The fit's result: report it, adopt it (identify_adopt), write it (identify_output)."""
+        with self._lock:
+            if self.phase is not Phase.FITTING or job.ticket != self._ticket:
+                return  # cancelled meanwhile
+            if isinstance(result, Exception):
+                self._identify_end(Phase.FAULT, f"fit failed: {result}")
+                return
+            self.identified = result
+            notes = []
+            if self.cfg.identify_output:
+                try:
+                    with open(self.cfg.identify_output, "w", encoding="utf-8") as f:
+                        f.write(controller_yaml(result, "identified by the controller node's ~/identify"))
+                    notes.append(f"written to {self.cfg.identify_output}")
+                except OSError as exc:
+                    notes.append(f"not written to {self.cfg.identify_output}: {exc.strerror}")
+            if self.cfg.identify_adopt:
+                try:
+                    self.cfg.settings.validate(result.arm)
+                except ValueError as exc:
+                    notes.append(f"not adopted: {exc}")
+                else:
+                    self.adopted = result.arm
+                    self._apply_config(self.cfg)
+                    notes.append("adopted")
+            self.identify_note = "; ".join(notes)
+            text = ", ".join(f"{n} {v:.4g}" for n, v in zip(NAMES, result.theta, strict=True))
+            self.phase = Phase.DONE
+            self.end_reason = f"identified {text}" + (f" ({self.identify_note})" if notes else "")
+            self._excitation = None
+            self._samples = []
+            self._log("info", self.end_reason)
 
     def _start_pending(self, t: float, x) -> None:
         goal, ee_tol = self._pending
@@ -319,6 +451,9 @@ class MoveSupervisor:
                 self._pending = None
                 self._drop("cancelled before it started", level="info", phase=Phase.CANCELLED)
                 return True, "goal cancelled before it started"
+            if self.phase in (Phase.IDENTIFYING, Phase.FITTING):
+                self._identify_end(Phase.CANCELLED, "identification cancelled on request")
+                return True, "identification cancelled: zero torque, the arm coasts to rest"
             if not self.ctrl.busy:
                 return False, "no move in progress"
             if self.ctrl.stage is Stage.STOPPING:
@@ -350,6 +485,8 @@ class MoveSupervisor:
             elif self.phase is Phase.ACCEPTED:
                 self._pending = None
                 self._drop(reason)
+            elif self.phase is Phase.IDENTIFYING:
+                self._identify_end(Phase.FAULT, reason)
             return reason
 
     def publishers(self, count: int, topic: str) -> None:
@@ -365,6 +502,8 @@ class MoveSupervisor:
             if self.ctrl.busy:
                 self.ctrl.abort(self._state[0], reason)
                 self._ended(self._state[0])
+            elif self.phase is Phase.IDENTIFYING:
+                self._identify_end(Phase.FAULT, reason)
 
     def fault(self, reason: str) -> None:
         """End any move now with zero torque and the given reason."""
@@ -372,6 +511,8 @@ class MoveSupervisor:
             if self.phase is Phase.ACCEPTED:
                 self._pending = None
                 self._drop(reason)
+            elif self.phase in (Phase.IDENTIFYING, Phase.FITTING):
+                self._identify_end(Phase.FAULT, reason)
             elif self.ctrl.busy:
                 t = self._state[0] if self._state else 0.0
                 self.ctrl.abort(t, reason)
@@ -422,8 +563,23 @@ class MoveSupervisor:
             values["end_reason"] = self.end_reason
             if self.sources_reason:
                 values["sources"] = self.sources_reason
+            if ph is Phase.IDENTIFYING and self._excitation is not None and self._state is not None:
+                ex = self._excitation
+                u = self._state[0] - ex.t0
+                values["identify_elapsed"] = repr(u)
+                values["identify_duration"] = repr(ex.settings.duration)
+                values["identify_segment"] = f"{ex.reference.segment(u) + 1} of {ex.settings.segments}"
+            if self.identified is not None:
+                r = self.identified
+                values["identified_json"] = json.dumps({
+                    "value": dict(zip(NAMES, map(float, r.theta), strict=True)),
+                    "std_error": dict(zip(NAMES, map(float, r.std_error), strict=True)),
+                    "residual_rms": list(r.residual_rms), "condition": r.condition, "rows": list(r.rows),
+                    "adopted": self.adopted == r.arm, "note": self.identify_note})
             level = 2 if ph in (Phase.FAULT, Phase.DROPPED) or self.sources_reason else 0
             msg = ph.value if ph not in (Phase.RUNNING,) else f"{ph.value} {st.value}"
+            if "identify_segment" in values:
+                msg += " segment " + values["identify_segment"]
             if ph in (Phase.FAULT, Phase.DROPPED, Phase.CANCELLED) and self.end_reason:
                 msg += ": " + self.end_reason
             elif self.sources_reason:
