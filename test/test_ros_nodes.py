@@ -378,3 +378,50 @@ def test_real_arm_sensors_through_ros_match_the_offline_rollout():
     assert abs(o["maneuver_time"] - off.outcome.maneuver_time) <= 0.02
     assert abs(states[-1, 1] - np.round(plant.x[0] / res) * res) <= res + 1e-9
     assert abs(states[-1, 2] - np.round(plant.x[1] / res) * res) <= res + 1e-9
+
+
+def test_identify_through_ros_finds_the_arm_adopts_it_and_then_moves(tmp_path):
+    import json
+
+    from underact2r_ros.params import controller_config, read_sections
+
+    truth = {"c1": 0.8, "F1": 0.3, "b2": 0.1}
+    out = tmp_path / "identified.yaml"
+    # A shorter excitation than the default (CI time), so a looser check than the benchmark's 2%/3%.
+    ctrl = {"identify_duration": 25.0, "identify_segments": 4, "identify_adopt": True,
+            "identify_output": str(out), "law": "bhat_bernstein"}
+    with harness(plant=truth, controller=ctrl) as h:
+        resp, st = h.identify()
+        assert resp.success and "identification started" in resp.message
+        assert st["phase"] == "DONE", st.get("_message")
+        got = json.loads(st["identified_json"])
+        assert got["adopted"] is True
+        for name, v in {**{"c2": 0.3179, "c3": 0.3147, "F2": 0.116, "b1": 0.6236}, **truth}.items():
+            assert got["value"][name] == pytest.approx(v, rel=0.05), name
+        arm = controller_config(read_sections(str(out))["underact2r_controller"]).arm
+        assert arm.c1 == pytest.approx(got["value"]["c1"], rel=1e-12)
+        # The excitation stayed within its limits, and the arm was left at rest at zero torque.
+        wait_until(lambda: h.last_state()[3:6] == (0.0, 0.0, 0.0), 20, "rest at zero torque")
+        assert max(abs(r[3]) for r in h.states) < 4.0 and max(abs(r[4]) for r in h.states) < 4.0
+        # The adopted model drives the arm it was identified on.
+        r = h.move_to_joints(*PAPER_GOAL)
+        assert r.accepted, r.reason
+        assert r.outcome["outcome"] == "success", r.outcome["reason"]
+        assert not r.outcome["link2_slipped"] and not r.outcome["plant_link2_slipped"]
+
+
+def test_identify_cancel_leaves_zero_torque():
+    with harness(controller={"identify_duration": 25.0, "identify_segments": 4}) as h:
+        resp, _ = h.identify(wait=False)
+        assert resp.success
+        wait_until(lambda: h.status().get("phase") == "IDENTIFYING" and abs(h.last_state()[3]) > 0.2, 30,
+                   "link 1 moving under the excitation")
+        c = h.cancel()
+        assert c.success and "identification cancelled" in c.message
+        wait_until(lambda: h.status().get("phase") == "CANCELLED", 5, "CANCELLED on status")
+        st = h.status()
+        wait_until(lambda: h.last_state()[3:6] == (0.0, 0.0, 0.0), 20, "rest at zero torque")
+        n = len(h.states)
+        wait_until(lambda: len(h.states) > n + 50, 5, "more states")
+        assert all(row[5] == 0.0 for row in h.states[n:])
+        assert "identified_json" not in st

@@ -130,13 +130,14 @@ class Harness:
         self._cli_joints = c.create_client(GetPlan, n("move_to_joints"))
         self._cli_cancel = c.create_client(Trigger, n("underact2r_controller/cancel"))
         self._cli_reset = c.create_client(Trigger, n("underact2r_plant/reset"))
+        self._cli_identify = c.create_client(Trigger, n("underact2r_controller/identify"))
         self.executor = make_executor(self.context)
         for n in (self.plant, self.controller, self.client):
             self.executor.add_node(n)
         self._thread = threading.Thread(target=self.executor.spin, daemon=True)
         self._thread.start()
         try:
-            for cli in (self._cli_point, self._cli_joints, self._cli_cancel, self._cli_reset):
+            for cli in (self._cli_point, self._cli_joints, self._cli_cancel, self._cli_reset, self._cli_identify):
                 if not cli.wait_for_service(timeout_sec=10.0):
                     raise TimeoutError(f"service {cli.srv_name} did not appear")
             self.wait_for(lambda: self._status.get("has_state") == "true", 10.0, "the first joint state")
@@ -258,6 +259,15 @@ class Harness:
 
     def cancel(self) -> Trigger.Response:
         return self._call(self._cli_cancel, Trigger.Request())
+
+    def identify(self, timeout: float = 300.0, wait: bool = True) -> tuple[Trigger.Response, dict[str, str]]:
+        """Call ~/identify; with wait, return once it has ended (DONE, FAULT or CANCELLED) with the status."""
+        resp = self._call(self._cli_identify, Trigger.Request())
+        if resp.success and wait:
+            self.wait_for(lambda: self._status.get("phase") == "IDENTIFYING", 10.0, "the excitation to start")
+            self.wait_for(lambda: self._status.get("phase") in ("DONE", "FAULT", "CANCELLED"), timeout,
+                          "the identification to end")
+        return resp, self.status()
 
     def reset(self, timeout: float = 10.0) -> Trigger.Response:
         """Reset the plant; returns once a joint state showing the reset (at rest at the initial
