@@ -14,6 +14,7 @@ import sys
 import time
 
 import accuracy
+import identification
 import peer_mujoco
 import robustness
 import sensing
@@ -64,6 +65,8 @@ def main() -> int:
                + extra["summary"] + "\n\n" + f"![success-rate heat map]({extra['heatmap']})\n\n" + text)
     print("[sensing]", file=sys.stderr, flush=True)
     out.append("## 4b. Real sensors: encoder counts, noise, differenced or no velocity\n\n" + sensing.run(quick))
+    print("[identification]", file=sys.stderr, flush=True)
+    out.append("## 4c. Identify the arm: excitation, fit, and what it buys\n\n" + identification.run(quick))
     print("[mujoco]", file=sys.stderr, flush=True)
     out.append("## 5. MuJoCo side by side\n\n" + peer_mujoco.run(quick))
     out.append("## 6. Pictures\n\n" + pictures())

@@ -19,6 +19,7 @@ STOPPING (brake link 1 inside the friction cone until both links rest) → CANCE
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
 
@@ -213,6 +214,10 @@ class TwoStageController:
         self.stage = Stage.IDLE
         self.recorder: Recorder | None = None
         self.goal: tuple[float, float] | None = None
+        self.waypoints: tuple[float, ...] = ()
+        self.leg = 0                         # index of the leg under way (0 .. len(waypoints))
+        self._place_all = False              # the last leg is Stage 1 only too
+        self.leg_gains: tuple[float, ...] = (1.0,)
         self.ee_tolerance: float | None = None
         self.profile: profiles.Profile | None = None
         self.belief = model                  # the model in use: F2 lowered after each slip
@@ -231,17 +236,36 @@ class TwoStageController:
     def outcome(self) -> Outcome | None:
         return self.recorder.outcome if self.recorder is not None else None
 
-    def start(self, goal: tuple[float, float], t: float, x, ee_tolerance: float | None = None) -> Outcome:
+    def start(self, goal: tuple[float, float], t: float, x, ee_tolerance: float | None = None,
+              waypoints: Sequence[float] = (), place_only: bool = False,
+              leg_gains: Sequence[float] = ()) -> Outcome:
         """Begin a move from measured state x = [q1, q2, dq1, dq2] at time t (s) to goal (q1d, q2d) rad.
 
         ee_tolerance (m), when given, is also required of the final end-effector error for success.
+        waypoints: elbow angles q2 (rad) to place link 2 at first, one leg each: Stage 1a to the
+        waypoint, Stage 1b brakes link 1 wherever it is, then the next leg; the last leg is the
+        two-stage move to the goal (see planner.py). place_only: the last leg too ends after Stage 1b,
+        link 1 wherever it stopped (the goal's q1 is then ignored; the planner predicts legs so).
+        leg_gains: per leg, a factor on the Stage-1a law's gain (default 1 for every leg): a quicker
+        Stage 1a builds up less link-1 speed against link 2's friction near the fold.
         """
         q1d, q2d = float(goal[0]), float(goal[1])
         if not (math.isfinite(q1d) and math.isfinite(q2d)):
             raise ValueError(f"goal must be finite, got {goal!r}")
+        wps = tuple(float(w) for w in waypoints)
+        if not all(math.isfinite(w) for w in wps):
+            raise ValueError(f"waypoints must be finite, got {waypoints!r}")
         if self.busy:
             raise RuntimeError(f"controller is busy in {self.stage.value}")
         self.goal = (q1d, q2d)
+        gains = tuple(float(g) for g in leg_gains) or (1.0,) * (len(wps) + 1)
+        if len(gains) != len(wps) + 1 or not all(math.isfinite(g) and g > 0.0 for g in gains):
+            raise ValueError(f"leg_gains must be {len(wps) + 1} factors > 0, got {leg_gains!r}")
+        self.waypoints = wps
+        self.leg_gains = gains
+        self.leg = 0
+        self._place_all = bool(place_only)
+        self._set_law()
         self.ee_tolerance = ee_tolerance
         self.profile = None
         self.belief = self.model
@@ -250,7 +274,26 @@ class TwoStageController:
         self._tau = 0.0
         self._est = self._estimator.start(t, x)
         self._enter(Stage.STAGE1A, t)
+        self.recorder.leg(0, t, self._leg_q2)
         return self.outcome
+
+    def _set_law(self) -> None:
+        s = self.settings
+        self._law = make_law(s.law, s.a, s.gain * self.leg_gains[self.leg], s.sampled_law)
+
+    @property
+    def legs(self) -> int:
+        """Legs of the move under way: the waypoints and the goal."""
+        return len(self.waypoints) + 1
+
+    @property
+    def _place_only(self) -> bool:
+        return self.leg < len(self.waypoints) or self._place_all
+
+    @property
+    def _leg_q2(self) -> float:
+        """The elbow angle the current leg places link 2 at (rad)."""
+        return self.waypoints[self.leg] if self.leg < len(self.waypoints) else self.goal[1]
 
     def cancel(self, t: float, reason: str = "cancelled on request") -> None:
         """Controlled stop: brake link 1 inside the friction cone until both links rest, then
@@ -296,7 +339,7 @@ class TwoStageController:
     def _stage_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
         s, m = self.settings, self.belief
         if self.stage is Stage.STAGE1A:
-            e = wrap_angle(q2 - self.goal[1])
+            e = wrap_angle(q2 - self._leg_q2)
             if abs(e) <= self._q2_tolerance and self._still_enough(dq2):
                 self._enter(Stage.STAGE1B, t)
                 self._slip.hold(q2)
@@ -329,6 +372,17 @@ class TwoStageController:
         # torque for a moment, enough to drag link 2. Inside the dead band it stops on its own.
         creeping_back = dq1 * self._stage2_distance(q1) < 0.0
         if self._at_rest(dq1, dq2) and not creeping_back:
+            if self._place_only and self.leg == len(self.waypoints):  # place_only: done where link 1 stopped
+                self.goal = (q1, self.goal[1])
+                self._finish(t, q1, q2)
+                return 0.0
+            if self._place_only:
+                # A waypoint leg ends at rest wherever link 1 stopped: the next leg's Stage 1a begins.
+                self.leg += 1
+                self._set_law()
+                self._enter(Stage.STAGE1A, t)
+                self.recorder.leg(self.leg, t, self._leg_q2)
+                return self._stage_torque(t, q1, q2, dq1, dq2)
             self._begin_stage2(t, q1, q2)
             return self._stage2_torque(t, q1, q2, dq1, dq2) if self.stage is Stage.STAGE2 else 0.0
         if not laws.brake_feasible(m, q2_hold, dq1, s.margin):
@@ -387,7 +441,10 @@ class TwoStageController:
         return self._est.stuck[1] or abs(dq2) <= self.settings.dq2_tolerance
 
     def _stage2_distance(self, q1: float) -> float:
-        """Signed Stage-2 distance from q1 to the goal, rad (the shortest way round with wrap_joint1)."""
+        """Signed Stage-2 distance from q1 to the goal, rad (the shortest way round with wrap_joint1);
+        0 in a leg that has no Stage 2."""
+        if self._place_only:
+            return 0.0
         d = self.goal[0] - q1
         return wrap_angle(d) if self.settings.wrap_joint1 else d
 

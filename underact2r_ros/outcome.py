@@ -39,6 +39,17 @@ class StageSpan:
 
 
 @dataclass
+class LegSpan:
+    """One leg of a planned move: its index, the elbow angle it places link 2 at (rad), its times (s).
+    Every leg but the last is Stage 1 only (1a, 1b); the last also runs Stage 2 to the goal."""
+
+    index: int
+    q2d: float
+    t_start: float
+    t_end: float | None = None
+
+
+@dataclass
 class Outcome:
     """What a move did. Angles in rad, times in s, torques in N·m.
 
@@ -72,6 +83,7 @@ class Outcome:
     reason: str = ""
     fault_kind: FaultKind | None = None
     tolerances: dict[str, float] = field(default_factory=dict)
+    legs: list[LegSpan] = field(default_factory=list)
 
     @property
     def succeeded(self) -> bool:
@@ -106,6 +118,9 @@ class Outcome:
             "outcome": self.outcome,
             "reason": self.reason,
             "fault_kind": self.fault_kind.value if self.fault_kind is not None else None,
+            "legs": [{"index": g.index, "q2d": g.q2d, "t_start": g.t_start, "t_end": g.t_end,
+                      "stages": [s.name for s in self.stages if s.t_start >= g.t_start
+                                 and (g.t_end is None or s.t_start < g.t_end)]} for g in self.legs],
         }
 
 
@@ -127,6 +142,13 @@ class Recorder:
             o.stages[-1].t_end = t
         if active:
             o.stages.append(StageSpan(stage, t))
+
+    def leg(self, index: int, t: float, q2d: float) -> None:
+        """Leg index begins at t (the previous one ends there), placing link 2 at q2d."""
+        legs = self.outcome.legs
+        if legs and legs[-1].t_end is None:
+            legs[-1].t_end = t
+        legs.append(LegSpan(index, q2d, t))
 
     def torque(self, tau: float, coupling_ratio: float | None = None) -> None:
         """A commanded torque, and the coupling ratio it is predicted to put on a held link 2."""
@@ -152,6 +174,8 @@ class Recorder:
             o.final_error = final_error
         o.outcome, o.reason, o.fault_kind = outcome, reason, kind
         o.maneuver_time = t - self._t_start
+        if o.legs and o.legs[-1].t_end is None:
+            o.legs[-1].t_end = t
 
     def rate(self, hz: float) -> None:
         """The control rate the move ran at (Hz)."""

@@ -260,6 +260,11 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
     ParamSpec("estimator_accel_noise", "double", 2.0,
               "model estimator: acceleration uncertainty of the model, rad/s^2", lo=0.0, lo_open=True,
               read_only=True),
+    ParamSpec("plan_max_legs", "int", 24,
+              "most legs of a planned move (planner.py): waypoints for the elbow, then the two-stage move; "
+              "1 = the single maneuver only (the paper's method)", lo=1, hi=64),
+    ParamSpec("plan_budget", "double", 2.0, "wall time a goal's planning may take, s (in the vetting worker)",
+              lo=0.0, hi=600.0),
     # Identification (~/identify and the identify command): the excitation and the fit.
     ParamSpec("identify_duration", "double", 50.0, "length of the identification excitation, s", lo=1.0,
               hi=3600.0),
@@ -337,6 +342,8 @@ class ControllerConfig:
     jump_tolerance: float = 0.05
     expected_rate: float = 250.0
     frame_id: str = "base_link"
+    plan_max_legs: int = 24
+    plan_budget: float = 2.0
     excitation: ExcitationSettings = field(default_factory=ExcitationSettings)
     fit: FitSettings = field(default_factory=FitSettings)
     identify_adopt: bool = False
@@ -440,6 +447,8 @@ def controller_config(values: dict[str, Any] | None = None) -> ControllerConfig:
         jump_tolerance=v["jump_tolerance"],
         expected_rate=v["expected_rate"],
         frame_id=v["frame_id"],
+        plan_max_legs=v["plan_max_legs"],
+        plan_budget=v["plan_budget"],
         excitation=excitation,
         fit=FitSettings(cutoff=v["identify_cutoff"]),
         identify_adopt=v["identify_adopt"],

@@ -9,7 +9,7 @@ robustness studies.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -42,6 +42,9 @@ def rollout(
     record: bool = True,
     delay: float = 0.0,
     sensor: Sensor | None = None,
+    waypoints: Sequence[float] = (),
+    place_only: bool = False,
+    leg_gains: Sequence[float] = (),
 ) -> Prediction:
     """Run controller against plant at rate_hz (zero-order hold) until the move ends.
 
@@ -51,7 +54,8 @@ def rollout(
     (zero torque before the first one arrives). ``tau`` in the trajectory is
     what the controller commanded. sensor (:class:`~underact2r_ros.sensors.Sensor`) measures what
     observe returns (encoder counts, noise, velocity source) at its jittered sample times; the
-    trajectory keeps the true states at those times.
+    trajectory keeps the true states at those times. waypoints: elbow angles of a planned move's
+    first legs, place_only, leg_gains: see TwoStageController.start (a planned move, planner.py).
     """
     if not (rate_hz > 0.0 and math.isfinite(rate_hz)):
         raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
@@ -76,7 +80,10 @@ def rollout(
         sensor.reset()
         sensor.model.check_period(h, "control period")
     x = plant.x
-    controller.start(goal, t0, measure(t0, x))
+    if waypoints or place_only or leg_gains:
+        controller.start(goal, t0, measure(t0, x), waypoints=waypoints, place_only=place_only, leg_gains=leg_gains)
+    else:
+        controller.start(goal, t0, measure(t0, x))
     held = {Stage.STAGE1B.value, Stage.STAGE2.value}
     # A simulator that counts breakaways (the exact plant) tells the truth about link 2; others cannot.
     counts = getattr(plant, "breakaways", None)
@@ -134,6 +141,10 @@ def predict(
     max_substep: float | None = None,
     sensors: SensorModel | None = None,
     seed: int = 0,
+    waypoints: Sequence[float] = (),
+    place_only: bool = False,
+    leg_gains: Sequence[float] = (),
+    t0: float = 0.0,
 ) -> Prediction:
     """Predicted outcome and trajectory of a move from start (rad) to goal (rad).
 
@@ -148,10 +159,11 @@ def predict(
     """
     if max_substep is None:
         max_substep = min(1.0 / rate_hz, 4e-3)
-    plant = StickSlipPlant(plant_arm or model, start, start_velocity, max_substep=max_substep)
+    plant = StickSlipPlant(plant_arm or model, start, start_velocity, max_substep=max_substep, t0=t0)
     sensors = settings.sensors() if sensors is None else sensors
     sensor = None if sensors.ideal else Sensor(sensors, seed)
-    return rollout(plant, TwoStageController(model, settings), goal, rate_hz, sensor=sensor)
+    return rollout(plant, TwoStageController(model, settings), goal, rate_hz, sensor=sensor, waypoints=waypoints,
+                   place_only=place_only, leg_gains=leg_gains)
 
 
 __all__ = [

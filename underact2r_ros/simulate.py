@@ -8,7 +8,8 @@ The plant uses the ``underact2r_plant`` section of the params file (the true
 arm), the controller the ``underact2r_controller`` section (its belief).
 
 Exit codes: 0 success, 1 the move faulted, 2 a bad argument or parameter file,
-3 the goal was refused (predicted to fail against the controller's model; ``--force`` runs it anyway).
+3 the goal was refused (predicted to fail against the controller's model, even as a multi-leg plan;
+``--force`` runs a --goal anyway, as the single maneuver).
 """
 
 from __future__ import annotations
@@ -26,8 +27,9 @@ import numpy as np
 from .controller import TwoStageController
 from .model import ConfigError, kinetic_energy
 from .params import load_params_file
+from .planner import plan_joint_goal, plan_point_goal
 from .plant import StickSlipPlant
-from .predict import GoalRefused, Trajectory, check_joint_goal, choose_joint_goal, rollout, time_budget
+from .predict import GoalRefused, Trajectory, rollout, time_budget
 from .sensors import Sensor
 
 PAPER_GOAL = (math.pi, math.pi / 6)
@@ -50,6 +52,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--law", choices=("paper", "bhat_bernstein"), help="Stage-1a law (overrides the params file)")
     p.add_argument("--rate", type=float, default=1000.0,
                    help=f"control rate, Hz (default 1000; at most {MAX_RATE_HZ:g})")
+    p.add_argument("--no-plan", action="store_true",
+                   help="the single two-stage maneuver only (no multi-leg plan; the paper's method)")
     p.add_argument("--force", action="store_true",
                    help="run a --goal even when it is predicted to fail (it is vetted like --goal-point otherwise)")
     p.add_argument("--json", metavar="PATH", help="write the outcome as JSON")
@@ -208,7 +212,11 @@ def summary_lines(o, settings) -> list[str]:
         f"law {o.law}, control {o.control_rate_hz:g} Hz; start ({o.start[0]:.4f}, {o.start[1]:.4f}) rad "
         f"-> goal ({o.goal[0]:.4f}, {o.goal[1]:.4f}) rad",
     ]
+    legs = {g.t_start: g for g in o.legs} if len(o.legs) > 1 else {}
     for s in o.stages:
+        if s.t_start in legs:
+            g = legs[s.t_start]
+            lines.append(f" leg {g.index + 1} of {len(o.legs)}: link 2 to {g.q2d:.4f} rad")
         end = f"{s.t_end:8.3f}" if s.t_end is not None else "     ..."
         lines.append(f"  {s.name:<8} {s.t_start:8.3f} -> {end} s")
     if o.stage2_case is not None:
@@ -250,21 +258,31 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_ARGUMENT
+    legs = 1 if args.no_plan else ctrl_cfg.plan_max_legs
+    waypoints, gains = (), ()
     try:
         if args.goal_point:
-            goal, _ = choose_joint_goal(tuple(args.goal_point), start, ctrl_cfg.arm, settings, args.rate)
+            plan = plan_point_goal(tuple(args.goal_point), start, ctrl_cfg.arm, settings, args.rate,
+                                   max_legs=legs, budget=ctrl_cfg.plan_budget)
+            goal, waypoints, gains = plan.goal, plan.waypoints, plan.gains
         else:
             goal = tuple(args.goal) if args.goal else PAPER_GOAL
             if not args.force:
-                check_joint_goal(goal, start, ctrl_cfg.arm, settings, args.rate)
+                plan = plan_joint_goal(goal, start, ctrl_cfg.arm, settings, args.rate, max_legs=legs,
+                                       budget=ctrl_cfg.plan_budget)
+                waypoints, gains = plan.waypoints, plan.gains
     except GoalRefused as exc:
         hint = "" if args.goal_point else " (--force runs it anyway)"
         print(f"refused: {exc}{hint}", file=sys.stderr)
         return EXIT_REFUSED
+    if waypoints:
+        print(f"planned: {len(waypoints) + 1} legs, elbow waypoints "
+              + ", ".join(f"{w:.4f}" for w in waypoints) + f" rad (planned in {plan.planning_time:.2f} s)")
     plant = StickSlipPlant(plant_cfg.arm, start, max_substep=plant_cfg.max_substep)
     # The plant section's sensors measure the arm (ideal by default; config/real_arm.yaml has encoders).
     sensor = None if plant_cfg.sensors.ideal else Sensor(plant_cfg.sensors, plant_cfg.sensor_seed)
-    pred = rollout(plant, TwoStageController(ctrl_cfg.arm, settings), goal, args.rate, sensor=sensor)
+    pred = rollout(plant, TwoStageController(ctrl_cfg.arm, settings), goal, args.rate, sensor=sensor,
+                   waypoints=waypoints, leg_gains=gains)
     o = pred.outcome
     print("\n".join(summary_lines(o, settings)))
     title = (f"law {o.law}, {o.control_rate_hz:g} Hz: ({o.start[0]:.3f}, {o.start[1]:.3f}) -> "

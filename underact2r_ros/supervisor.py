@@ -27,7 +27,8 @@ from .identification import NAMES, FitSettings, Identified, Recording, controlle
 from .model import ArmParams
 from .monitors import EffortMonitor, SourceMonitor, state_jump
 from .params import ControllerConfig
-from .predict import GoalRefused, Prediction, check_joint_goal, choose_joint_goal
+from .planner import Plan, plan_joint_goal, plan_point_goal
+from .predict import GoalRefused, Prediction
 
 # Vetting returns the predicted trajectory thinned to this many rows: the plan's poses, not every
 # period (a 1 kHz rollout is ~20,000 rows, and unpickling them would cost the loop's process time).
@@ -73,22 +74,28 @@ class VetJob:
     arm: ArmParams
     settings: ControllerSettings
     rate_hz: float
+    max_legs: int = 1
+    budget: float = 2.0
 
 
-def vet(job: VetJob) -> tuple[tuple[float, float], Prediction]:
-    """Predict the goal against the controller's model: (joint goal, prediction with the trajectory
-    thinned to PLAN_ROWS), or raise GoalRefused."""
+def vet(job: VetJob) -> Plan:
+    """Plan the goal against the controller's model (planner.py: the single maneuver when it is
+    predicted to succeed, else legs): the plan, its prediction's trajectory thinned to PLAN_ROWS; or
+    raise GoalRefused."""
     start, v = job.start[:2], job.start[2:]
     if not all(math.isfinite(u) for u in v):  # a JointState without velocity: the vetted start is at rest
         v = (0.0, 0.0)
+    args = (start, job.arm, job.settings, job.rate_hz, v, job.max_legs, job.budget)
     if job.kind == "joints":
-        goal, pred = job.target, check_joint_goal(job.target, start, job.arm, job.settings, job.rate_hz, v)
+        plan = plan_joint_goal(job.target, *args)
     else:
-        goal, pred = choose_joint_goal(job.target, start, job.arm, job.settings, job.rate_hz, v)
-        err = pred.outcome.final_error[2]
+        plan = plan_point_goal(job.target, *args)
+        err = plan.prediction.outcome.final_error[2]
         if err > job.ee_tolerance:
             raise GoalRefused(f"predicted end-effector error {err:.3g} m exceeds tolerance {job.ee_tolerance:.3g} m")
-    return goal, Prediction(pred.outcome, pred.trajectory.thinned(PLAN_ROWS))
+    pred = plan.prediction
+    plan.prediction = Prediction(pred.outcome, pred.trajectory.thinned(PLAN_ROWS))
+    return plan
 
 
 @dataclass(frozen=True)
@@ -113,6 +120,8 @@ class Accepted:
     prediction: Prediction
     t_request: float
     move_id: int
+    waypoints: tuple[float, ...] = ()
+    gains: tuple[float, ...] = ()
 
 
 Log = Callable[[str, str], None]  # (level "info" | "warning" | "error", text)
@@ -328,9 +337,9 @@ class MoveSupervisor:
             self._log("info", self.end_reason)
 
     def _start_pending(self, t: float, x) -> None:
-        goal, ee_tol = self._pending
+        goal, ee_tol, waypoints, gains = self._pending
         self._pending = None
-        self.ctrl.start(goal, t, x, ee_tolerance=ee_tol)
+        self.ctrl.start(goal, t, x, ee_tolerance=ee_tol, waypoints=waypoints, leg_gains=gains)
         self._effort.reset()
         self._effort.commanded(self._last_tau)
         self._move_samples = (t, 0)
@@ -393,13 +402,13 @@ class MoveSupervisor:
             t, x = self._state
             self._ticket += 1
             job = VetJob(self._ticket, kind, target, ee_tol, x, t, self.cfg.arm, self.cfg.settings,
-                         self.cfg.expected_rate)
+                         self.cfg.expected_rate, self.cfg.plan_max_legs, self.cfg.plan_budget)
             self._vetting = job
             self._cancel_vetting = False
             self.phase = Phase.VETTING
             return job
 
-    def complete(self, job: VetJob, result: tuple[tuple[float, float], Prediction] | GoalRefused) -> Accepted:
+    def complete(self, job: VetJob, result: Plan | GoalRefused) -> Accepted:
         """Take vetting's result for job: the accepted goal, or GoalRefused with the reason.
 
         Refuses also when, meanwhile, the goal was cancelled, the joint states stopped or the
@@ -422,16 +431,17 @@ class MoveSupervisor:
             moved = max(abs(a - b) for a, b in zip(x[:2], job.start[:2], strict=True))
             if moved > self.cfg.settings.in_sensor_terms()["slip_tolerance"]:
                 raise self._refused(f"the arm moved {moved:.3g} rad while the goal was vetted")
-            goal, pred = result
-            self._pending = (goal, job.ee_tolerance)
+            goal, pred = result.goal, result.prediction
+            self._pending = (goal, job.ee_tolerance, result.waypoints, result.gains)
             self.phase = Phase.ACCEPTED
             self.move_id += 1
             self.last_refusal = ""
             self.end_reason = ""
-            self.accepted = Accepted(goal, pred, job.t_request, self.move_id)
+            self.accepted = Accepted(goal, pred, job.t_request, self.move_id, result.waypoints, result.gains)
             o = pred.outcome
+            legs = f", {result.legs} legs (planned in {result.planning_time:.2f} s)" if result.legs > 1 else ""
             self._log("info", f"move {self.move_id} accepted: goal ({goal[0]:.4f}, {goal[1]:.4f}) rad, "
-                              f"predicted {o.maneuver_time:.2f} s, stage-2 case {o.stage2_case}")
+                              f"predicted {o.maneuver_time:.2f} s, stage-2 case {o.stage2_case}{legs}")
             return self.accepted
 
     def _refused(self, reason: str) -> GoalRefused:
@@ -552,6 +562,9 @@ class MoveSupervisor:
                     values["elapsed"] = repr((self._t_end if self._t_end is not None else t) - o.stages[0].t_start)
             if self.accepted is not None:
                 values["predicted_time"] = repr(self.accepted.prediction.outcome.maneuver_time)
+                values["legs"] = str(len(self.accepted.waypoints) + 1)
+            if self.ctrl.busy:
+                values["leg"] = f"{self.ctrl.leg + 1} of {self.ctrl.legs}"
             if o is not None:
                 values["recoveries"] = str(o.recoveries)
                 if st in ENDED:
@@ -578,6 +591,8 @@ class MoveSupervisor:
                     "adopted": self.adopted == r.arm, "note": self.identify_note})
             level = 2 if ph in (Phase.FAULT, Phase.DROPPED) or self.sources_reason else 0
             msg = ph.value if ph not in (Phase.RUNNING,) else f"{ph.value} {st.value}"
+            if ph is Phase.RUNNING and self.ctrl.legs > 1:
+                msg += " leg " + values["leg"]
             if "identify_segment" in values:
                 msg += " segment " + values["identify_segment"]
             if ph in (Phase.FAULT, Phase.DROPPED, Phase.CANCELLED) and self.end_reason:
