@@ -117,7 +117,18 @@ def _nominal(args):
     return start, goal, res
 
 
+_GOAL_SETS: dict = {}
+
+
 def goal_set(n: int, strategies: dict[str, ControllerSettings], seed: int = SEED) -> tuple[list, dict]:
+    """goal set, computed once per process for the same arguments (the screen costs minutes)."""
+    key = (n, seed, tuple(strategies.items()))
+    if key not in _GOAL_SETS:
+        _GOAL_SETS[key] = _goal_set(n, strategies, seed)
+    return _GOAL_SETS[key]
+
+
+def _goal_set(n: int, strategies: dict[str, ControllerSettings], seed: int = SEED) -> tuple[list, dict]:
     """n seeded start/goal pairs that every named strategy accepts (its nominal prediction succeeds),
     balanced over the four Stage-2 cases (of the first strategy) and the elbow's sin q2d.
 

@@ -116,8 +116,7 @@ def run(quick: bool) -> str:
     idents = pool_map(_identify_condition, [(c, t) for c, t in conds], label="identify conditions")
     items = []
     for (cname, truth), (_, arm, _err) in zip(conds, idents, strict=True):
-        for label, model in (("believed (nominal)", ARM), ("identified", arm)):
-            items += [((cname, label), truth, model, k, s, g) for k, (s, g) in enumerate(pairs)]
+        items += [((cname, "identified"), truth, arm, k, s, g) for k, (s, g) in enumerate(pairs)]
     moves = pool_map(_move, items, label="end to end")
     agg: dict = {}
     for key, _, ok, why in moves:
@@ -127,30 +126,25 @@ def run(quick: bool) -> str:
         if why:
             a["why"][why] = a["why"].get(why, 0) + 1
     e2e = []
-    tot = {"believed (nominal)": [0, 0], "identified": [0, 0]}
+    tot = [0, 0]
     for (cname, truth), (_, _arm, err) in zip(conds, idents, strict=True):
         applies = truth.method_applies() == ""
-        cells = []
-        for label in ("believed (nominal)", "identified"):
-            a = agg[(cname, label)]
-            cells.append(f"{100 * a['ok'] / a['n']:.1f}%")
-            if applies:
-                tot[label][0] += a["ok"]
-                tot[label][1] += a["n"]
+        a = agg[(cname, "identified")]
+        cells = [f"{100 * a['ok'] / a['n']:.1f}%"]
+        if applies:
+            tot[0] += a["ok"]
+            tot[1] += a["n"]
         worst = max(err, key=lambda n: abs(err[n]))
         faults = sorted(agg[(cname, "identified")]["why"].items(), key=lambda i: -i[1])[:2]
         why = ", ".join(f"{w} ({m})" for w, m in faults)
         e2e.append((cname, "yes" if applies else "no (c2 <= c3)", *cells, f"{worst} {100 * err[worst]:+.2f}%",
                     why or "–"))
     text += [f"\nEnd to end: section 4's goal set ({len(pairs)} pairs), recommended strategy, {RATE:g} Hz, the plant "
-             "one parameter 25% off; the controller's model before (nominal) and after identifying the arm with "
-             "2^14-count encoders:\n",
-             table(["true arm", "method applies", "success, nominal model", "success, identified model",
-                    "largest identification error", "faults with the identified model"], e2e),
-             "\nOver the conditions where the method applies: nominal model "
-             f"{100 * tot['believed (nominal)'][0] / tot['believed (nominal)'][1]:.1f}%, identified model "
-             f"{100 * tot['identified'][0] / tot['identified'][1]:.1f}% "
-             f"({tot['identified'][1]} moves)."]
+             "one parameter 25% off, the controller's model identified with 2^14-count encoders (the same conditions "
+             "with the nominal model are section 4's ±25% rows, recommended strategy):\n",
+             table(["true arm", "method applies", "success, identified model", "largest identification error",
+                    "faults with the identified model"], e2e),
+             f"\nOver the conditions where the method applies: {100 * tot[0] / tot[1]:.1f}% ({tot[1]} moves)."]
     return "\n".join(text)
 
 

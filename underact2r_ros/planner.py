@@ -131,8 +131,14 @@ def plan_joint_goal(
     paths.sort(key=lambda p: abs(base + p[1]) >= math.pi)
     found: list[tuple[float, tuple[float, ...], tuple[float, ...]]] = []
     for name, delta in paths:
-        if found and len(found[0][1]) <= 1:
-            break  # the first path needed at most two legs: the other will not be quicker
+        cap = max_legs
+        if found:
+            if len(found[0][1]) <= 1:
+                break  # the first path needed at most two legs: the other will not be quicker
+            cap = len(found[0][1])  # the other path only if it needs fewer legs
+        if abs(delta) / MAX_LEG > cap:
+            notes.append(f"{name}: needs more than {cap} legs")
+            continue
         n = max(1, math.ceil(abs(delta) / MAX_LEG - 1e-9))
         points = [q2s + delta * k / n for k in range(n + 1)]  # p0 = q2s .. pn = the goal's q2, unwrapped
         gains = [1.0] * n  # per leg, the factor on the Stage-1a gain
@@ -151,6 +157,7 @@ def plan_joint_goal(
             if legs and len(legs) == len(points) - 1 and legs[-1].outcome.succeeded:
                 found.append((sum(p.outcome.maneuver_time for p in legs), tuple(points[1:-1]), tuple(gains)))
                 notes.append(f"{name}: {len(legs)} legs")
+                why = ""
                 break
             if spent() or not legs or legs[-1].outcome.succeeded:
                 why = f"planning budget {budget:g} s spent"
@@ -159,13 +166,13 @@ def plan_joint_goal(
             why = f"{len(points) - 1} legs, leg {k + 1}: {o.reason}"
             if o.fault_kind not in SPLITTABLE:
                 break
-            if len(points) - 1 < max_legs:
+            if len(points) - 1 < cap:
                 points.insert(k + 1, 0.5 * (points[k] + points[k + 1]))
                 gains.insert(k + 1, gains[k])
             elif gains[k] < MAX_GAIN:
                 gains[k] *= 2.0  # no legs left: a quicker Stage 1a, less time for link 1 to gather speed
             else:
-                why += f" (max_legs={max_legs}, gain x{MAX_GAIN:g})"
+                why += f" ({cap} legs, gain x{MAX_GAIN:g})"
                 break
             del legs[k:]
         if why:

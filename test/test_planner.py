@@ -1,0 +1,131 @@
+"""Multi-leg plans against the plant: every leg feasible (it ends with the arm exactly at rest, link 2 at its
+waypoint), link 2 never dragged while it is held, and the single maneuver kept when it works."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from conftest import PAPER_GOAL, PAPER_START
+from underact2r_ros.controller import ControllerSettings, TwoStageController
+from underact2r_ros.goals import GoalRefused
+from underact2r_ros.model import ArmParams, wrap_angle
+from underact2r_ros.params import load_params_file
+from underact2r_ros.planner import plan_joint_goal, plan_point_goal
+from underact2r_ros.plant import StickSlipPlant
+from underact2r_ros.predict import predict, rollout
+
+RECOMMENDED = load_params_file("config/recommended.yaml")[1].settings
+ARM = ArmParams()
+RATE = 250.0
+# Pairs the single maneuver refuses (braking infeasible), from the benchmark's seeded random pairs.
+TWO_LEGS = ((-1.8346, 0.1436), (-0.5571, -0.8975))
+FOUR_LEGS = ((-0.5168, 0.0743), (-0.3366, -1.4536))
+BUDGET = 60.0  # generous: under load a wall-time budget must not decide what a test sees
+
+
+def _plan(pair, settings=RECOMMENDED, **kw):
+    start, goal = pair
+    return plan_joint_goal(goal, start, ARM, settings, RATE, budget=BUDGET, **kw)
+
+
+@pytest.mark.parametrize("pair", [TWO_LEGS, FOUR_LEGS], ids=["two legs", "four legs"])
+def test_a_refused_goal_is_reached_by_legs_each_feasible_link_2_never_dragged(pair):
+    start, goal = pair
+    assert not predict(start, goal, ARM, RECOMMENDED, RATE).outcome.succeeded  # the single maneuver fails
+    plan = _plan(pair)
+    assert plan.legs > 1
+    plant = StickSlipPlant(ARM, start, max_substep=min(1.0 / RATE, 4e-3))
+    pred = rollout(plant, TwoStageController(ARM, RECOMMENDED), goal, RATE, waypoints=plan.waypoints,
+                   leg_gains=plan.gains)
+    o = pred.outcome
+    assert o.succeeded, o.reason
+    assert not o.link2_slipped and o.plant_link2_slipped is False  # the plant's own breakaway count
+    assert o.max_coupling_ratio < 1.0
+    assert max(abs(o.final_error[0]), abs(o.final_error[1])) <= 1e-3
+    assert len(o.legs) == plan.legs
+    traj = pred.trajectory
+    for leg, q2d in zip(o.legs[:-1], plan.waypoints, strict=True):
+        names = [s.name for s in o.stages if leg.t_start <= s.t_start < leg.t_end]
+        assert names == ["STAGE1A", "STAGE1B"]
+        k = int(round((leg.t_end - traj.t[0]) * RATE))
+        x = traj.x[k]
+        assert x[2] == 0.0 and x[3] == 0.0  # the plant holds both joints: the leg ended at rest
+        assert abs(wrap_angle(x[1] - q2d)) <= 2.0 * RECOMMENDED.q2_tolerance
+    assert [s.name for s in o.stages if s.t_start >= o.legs[-1].t_start][-1] == "STAGE2"
+    # The plan's prediction is this very run (the planner's final check is one rollout of all the legs).
+    assert plan.prediction.outcome.maneuver_time == pytest.approx(o.maneuver_time, abs=1e-9)
+
+
+def test_the_single_maneuver_is_kept_when_it_succeeds():
+    plan = plan_joint_goal(PAPER_GOAL, PAPER_START, ARM, RECOMMENDED, RATE, budget=BUDGET)
+    direct = predict(PAPER_START, PAPER_GOAL, ARM, RECOMMENDED, RATE)
+    assert plan.legs == 1 and plan.rollouts == 1
+    assert plan.prediction.outcome.maneuver_time == direct.outcome.maneuver_time
+
+
+def test_one_leg_allowed_refuses_with_the_single_maneuvers_reason():
+    with pytest.raises(GoalRefused, match="braking infeasible"):
+        _plan(TWO_LEGS, max_legs=1)
+
+
+def test_a_plan_tolerates_ten_percent_mismatch():
+    plan = _plan(FOUR_LEGS)
+    start, goal = FOUR_LEGS
+    for name, f in (("F2", 0.9), ("b1", 1.1), ("c2", 1.1)):
+        plant = StickSlipPlant(ARM.replace(**{name: getattr(ARM, name) * f}), start)
+        o = rollout(plant, TwoStageController(ARM, RECOMMENDED), goal, RATE, waypoints=plan.waypoints,
+                    leg_gains=plan.gains).outcome
+        e = max(abs(wrap_angle(plant.x[0] - goal[0])), abs(wrap_angle(plant.x[1] - goal[1])))
+        assert o.succeeded and e <= 1e-2 and not o.link2_slipped, (name, o.reason)
+
+
+def test_point_goals_plan_over_both_elbows_and_unreachable_points_are_refused():
+    from underact2r_ros.model import forward_kinematics
+
+    start, goal = TWO_LEGS
+    point = forward_kinematics(ARM, *goal)
+    plan = plan_point_goal(point, start, ARM, RECOMMENDED, RATE, budget=BUDGET)
+    assert plan.prediction.outcome.succeeded
+    assert plan.prediction.outcome.final_error[2] < 1e-3
+    with pytest.raises(GoalRefused, match="unreachable|out of reach|reach"):
+        plan_point_goal((5.0, 0.0), start, ARM, RECOMMENDED, RATE)
+
+
+def test_bad_waypoints_and_gains_are_refused_by_the_controller():
+    c = TwoStageController(ARM, ControllerSettings())
+    with pytest.raises(ValueError, match="waypoints"):
+        c.start(PAPER_GOAL, 0.0, (*PAPER_START, 0.0, 0.0), waypoints=(math.nan,))
+    with pytest.raises(ValueError, match="leg_gains"):
+        c.start(PAPER_GOAL, 0.0, (*PAPER_START, 0.0, 0.0), waypoints=(0.5,), leg_gains=(1.0,))
+
+
+def test_the_supervisor_runs_a_plan_and_shows_the_leg():
+    from underact2r_ros.params import controller_config
+    from underact2r_ros.supervisor import MoveSupervisor, Phase, vet
+
+    cfg = controller_config({**{k: getattr(RECOMMENDED, k) for k in ("law", "gain", "margin", "settle_timeout",
+                                                                      "max_recoveries", "stage2_profile",
+                                                                      "feedforward", "stage2_tracking",
+                                                                      "tracking_reserve")},
+                             "plan_budget": BUDGET})
+    now = [0.0]
+    sup = MoveSupervisor(cfg, clock=lambda: now[0])
+    start, goal = TWO_LEGS
+    plant = StickSlipPlant(ARM, start)
+    sup.on_state(0.0, plant.x)
+    job = sup.begin("joints", *goal)
+    acc = sup.complete(job, vet(job))
+    assert len(acc.waypoints) == 1
+    h, seen = 1.0 / RATE, set()
+    t = h
+    tau = sup.on_state(t, plant.x)  # the next state starts the move
+    while sup.phase is Phase.RUNNING:
+        seen.add(sup.status()[2].get("leg"))
+        plant.step(tau, h)
+        t += h
+        now[0] = t
+        tau = sup.on_state(t, plant.x)
+    assert sup.phase is Phase.DONE, sup.end_reason
+    assert {"1 of 2", "2 of 2"} <= seen
