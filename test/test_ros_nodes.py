@@ -425,3 +425,34 @@ def test_identify_cancel_leaves_zero_torque():
         wait_until(lambda: len(h.states) > n + 50, 5, "more states")
         assert all(row[5] == 0.0 for row in h.states[n:])
         assert "identified_json" not in st
+
+
+def test_a_multi_leg_plan_through_ros():
+    from underact2r_ros.ros_convert import from_stamp
+
+    start, goal = (-1.8346, 0.1436), (-0.5571, -0.8975)  # the single maneuver: braking infeasible
+    recommended = {"law": "bhat_bernstein", "gain": 2.0, "margin": 0.02, "settle_timeout": 5.0,
+                   "max_recoveries": 2, "stage2_profile": "time_optimal", "feedforward": "sampled_exact",
+                   "stage2_tracking": "feedback", "tracking_reserve": 0.3, "plan_budget": 60.0}
+    with harness(plant={"initial_positions": list(start)}, controller=recommended) as h:
+        r = h.move_to_joints(*goal, wait=False)
+        assert r.accepted, r.reason
+        seen = set()
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            st = h.status()
+            if st.get("leg"):
+                seen.add(st["leg"])
+            if st.get("stage") in ("DONE", "FAULT", "CANCELLED") and "outcome_json" in st:
+                break
+            time.sleep(0.01)
+        import json
+
+        o = json.loads(h.status()["outcome_json"])
+        assert o["outcome"] == "success", o["reason"]
+        assert len(o["legs"]) == 2 and o["legs"][0]["stages"] == ["STAGE1A", "STAGE1B"]
+        assert {"1 of 2", "2 of 2"} <= seen
+        assert not o["link2_slipped"]
+        # The plan returned is the whole path, both legs: its poses span the predicted move.
+        span = from_stamp(r.plan.poses[-1].header.stamp) - from_stamp(r.plan.poses[0].header.stamp)
+        assert span == pytest.approx(o["maneuver_time"], abs=0.05)
