@@ -30,11 +30,12 @@ setup(
     python_requires=">=3.10",
     install_requires=["numpy", "scipy", "pyyaml"],
     extras_require={
-        "test": ["pytest"],
+        "test": ["pytest", "dask[distributed]"],
         "plot": ["matplotlib"],
         "ros": ROS_WHEELS,
         "bench": ["matplotlib", "mujoco"],
         "dev": ["pytest", "ruff", "matplotlib"],
+        "study": ["dask[distributed]"],
     },
     zip_safe=True,
     maintainer="underact2r_ros maintainers",
@@ -49,6 +50,7 @@ setup(
             "controller = underact2r_ros.controller_node:main",
             "bringup = underact2r_ros.bringup:main",
             "identify = underact2r_ros.identify:main",
+            "underact2r_study = underact2r_ros.study_cli:main",
         ],
     },
 )

@@ -1,0 +1,201 @@
+"""Studies: identities, determinism, the database, resume after kill -9, and the same rows on a LocalCluster
+and on a separately started scheduler and workers (real processes, loopback only)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from underact2r_ros import study_db
+from underact2r_ros.model import ConfigError
+from underact2r_ros.study import execute, load_study
+from underact2r_ros.study_cli import main as study_main
+
+ROOT = Path(__file__).resolve().parent.parent
+
+STUDY = f"""
+study:
+  name: tiny
+  rate: 250.0
+  strategies:
+    recommended: {{params: [{ROOT / "config" / "recommended.yaml"}]}}
+    open loop: {{params: [{ROOT / "config" / "recommended.yaml"}], overlay: {{stage2_tracking: open_loop}}}}
+  conditions:
+    nominal: {{}}
+    b1 +10%: {{param: {{b1: 1.1}}}}
+    torque noise: {{torque_noise: 0.01}}
+  goals:
+    list:
+      - [0.6283, 0.7854, 3.1416, 0.5236]
+      - [0.0, 0.5, 1.0, 0.9]
+      - [1.0, -0.4, 0.2, -0.8]
+      - [-1.0, 0.3, 0.5, 0.6]
+"""
+
+
+@pytest.fixture()
+def study_file(tmp_path):
+    p = tmp_path / "tiny.yaml"
+    p.write_text(STUDY)
+    return p
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The study's rows computed in this process, one run after another: what any execution must give."""
+    p = tmp_path_factory.mktemp("ref") / "tiny.yaml"
+    p.write_text(STUDY)
+    rows = [execute(r) for r in load_study(str(p)).runs]
+    return {r["run_id"]: {k: v for k, v in r.items() if k not in study_db.NONDETERMINISTIC} for r in rows}
+
+
+def _db_rows(path) -> dict:
+    conn = study_db.connect(str(path))
+    rows = study_db.rows(conn, deterministic=True)
+    conn.close()
+    return {r["run_id"]: r for r in rows}
+
+
+def _env():
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["DASK_DISTRIBUTED__WORKER__DAEMON"] = "False"
+    return env
+
+
+def test_identities_are_deterministic_and_change_with_any_input(study_file, tmp_path):
+    a = load_study(str(study_file)).runs
+    b = load_study(str(study_file)).runs
+    assert [r.run_id for r in a] == [r.run_id for r in b]
+    assert len({r.run_id for r in a}) == len(a) == 2 * 3 * 4
+    other = tmp_path / "other.yaml"
+    other.write_text(STUDY.replace("b1: 1.1", "b1: 1.1000001"))
+    changed = {r.run_id for r in load_study(str(other)).runs} - {r.run_id for r in a}
+    assert len(changed) == 2 * 4  # only the runs of the changed condition
+    assert a[0].seed == int(a[0].run_id[:16], 16)
+    r1, r2 = execute(a[5]), execute(a[5])
+    assert {k: v for k, v in r1.items() if k != "wall_time"} == {k: v for k, v in r2.items() if k != "wall_time"}
+
+
+@pytest.mark.parametrize("text, field", [
+    ("study: {strategies: {a: {}}, conditions: {n: {}}, goals: {random: {count: 0, seed: 1}}}", "count"),
+    ("study: {strategies: {a: {}}, conditions: {n: {param: {F9: 1.0}}}, goals: {random: {count: 1, seed: 1}}}",
+     "conditions.n.param"),
+    ("study: {strategies: {a: {overlay: {gain: -1.0}}}, conditions: {n: {}}, goals: {random: {count: 1, seed: 1}}}",
+     "gain"),
+    ("study: {strategies: {a: {}}, conditions: {n: {delay: 5.0}}, goals: {random: {count: 1, seed: 1}}}",
+     "conditions.n.delay"),
+    ("study: {strategies: {a: {}}, conditions: {n: {}}, goals: {list: [[1.0, 2.0]]}}", "goals.list[0]"),
+    ("study: {strategies: {a: {}}, conditions: {n: {}}, goals: {random: {count: 1, seed: 1}}, rate: 0.0}", "rate"),
+    ("study: {stratgies: {}}", "unknown keys"),
+])
+def test_bad_study_files_name_the_field(tmp_path, text, field):
+    p = tmp_path / "bad.yaml"
+    p.write_text(text)
+    with pytest.raises(ConfigError, match=field.replace("[", r"\[")):
+        load_study(str(p))
+    assert study_main(["run", str(p), "--db", str(tmp_path / "x.sqlite")]) == 2
+
+
+def test_a_run_is_written_once(tmp_path, study_file):
+    conn = study_db.connect(str(tmp_path / "r.sqlite"))
+    row = execute(load_study(str(study_file)).runs[0])
+    assert study_db.write(conn, row) is True
+    assert study_db.write(conn, {**row, "wall_time": 99.0}) is False
+    assert conn.execute("SELECT COUNT(*), MAX(wall_time) FROM runs").fetchone() == (1, row["wall_time"])
+
+
+def test_local_cluster_then_resume_after_kill_9_gives_the_uninterrupted_rows(tmp_path, study_file, reference):
+    db = tmp_path / "results.sqlite"
+    cmd = [sys.executable, "-m", "underact2r_ros.study_cli", "run", str(study_file), "--db", str(db),
+           "--workers", "2", "--quiet"]
+    proc = subprocess.Popen(cmd, env=_env(), start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    n = 0
+    while time.monotonic() < deadline and proc.poll() is None:
+        if db.exists():
+            try:
+                n = sqlite3.connect(str(db), timeout=5).execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+            except sqlite3.OperationalError:
+                n = 0
+            if n >= 6:
+                break
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+    os.killpg(proc.pid, signal.SIGKILL)  # the client and the cluster it started: nothing gets to clean up
+    proc.wait()
+    partial = _db_rows(db)
+    assert 6 <= len(partial) < len(reference)
+    assert all(partial[k] == reference[k] for k in partial)  # what was written is whole and right
+    # The same command runs only the missing runs.
+    out = subprocess.run(cmd[:-1], env=_env(), capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert f"{len(partial)} already in" in out.stderr
+    final = _db_rows(db)
+    assert final == reference  # same run ids, same results, none lost, none twice
+    # And the report is rendered from the database alone.
+    assert study_main(["report", "--db", str(db), "--out", str(tmp_path / "rep")]) == 0
+    text = (tmp_path / "rep" / "report.md").read_text()
+    for word in ("b1 +10%", "torque noise", "open loop", "recommended"):
+        assert word in text
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_separately_started_scheduler_and_workers_give_the_same_rows_even_losing_a_worker(tmp_path, study_file,
+                                                                                            reference):
+    bindir = Path(sys.executable).parent
+    dask = str(bindir / "dask") if (bindir / "dask").exists() else None
+    if dask is None:
+        pytest.skip("the dask command line is not installed")
+    port = _free_port()
+    addr = f"tcp://127.0.0.1:{port}"
+    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                              env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)]
+    try:
+        for _ in range(2):
+            procs.append(subprocess.Popen([dask, "worker", addr, "--nthreads", "1", "--nworkers", "1",
+                                           "--host", "127.0.0.1", "--no-dashboard", "--no-nanny"],
+                                          env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                          start_new_session=True))
+        from distributed import Client
+
+        with Client(addr, timeout=60) as c:
+            c.wait_for_workers(2, timeout=60)
+        db = tmp_path / "remote.sqlite"
+        cmd = [sys.executable, "-m", "underact2r_ros.study_cli", "run", str(study_file), "--db", str(db),
+               "--scheduler", addr, "--quiet"]
+        run = subprocess.Popen(cmd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and run.poll() is None:
+            if db.exists():
+                try:
+                    if sqlite3.connect(str(db), timeout=5).execute("SELECT COUNT(*) FROM runs").fetchone()[0] >= 4:
+                        break
+                except sqlite3.OperationalError:
+                    pass
+            time.sleep(0.05)
+        os.killpg(procs[1].pid, signal.SIGKILL)  # a worker dies mid-study: its run goes to the other one
+        assert run.wait(timeout=300) == 0, run.stderr.read().decode()[-2000:]
+        assert _db_rows(db) == reference
+    finally:
+        for p in procs:
+            try:
+                os.killpg(p.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            p.wait()
