@@ -69,8 +69,11 @@ class Progress:
               f"ETA {eta}   ", end="", file=sys.stderr, flush=True)
 
 
-def run_study(path: str, db: str, scheduler: str | None = None, workers: int = 1, quiet: bool = False) -> int:
-    """The ``run`` command as a function: returns the exit code."""
+def run_study(path: str, db: str, scheduler: str | None = None, workers: int = 1, quiet: bool = False,
+              stats: dict | None = None) -> int:
+    """The ``run`` command as a function: returns the exit code. stats (if given) gets ``runs`` (run now),
+    ``cluster_s`` (time to a ready cluster) and ``runs_s`` (from then until the last run was written)."""
+    t_begin = time.monotonic()
     try:
         study = load_study(path)
         if workers < 1:
@@ -99,6 +102,7 @@ def run_study(path: str, db: str, scheduler: str | None = None, workers: int = 1
                                    dashboard_address=None)
             client = Client(cluster)
         n_workers = max(1, len(client.scheduler_info().get("workers", {})) or workers)
+        t_ready = time.monotonic()
         window = max(8, 4 * n_workers)  # runs in flight: enough to keep every worker busy, few to lose
         pending = iter(todo)
         progress = Progress(total, total - len(todo), quiet)
@@ -126,6 +130,12 @@ def run_study(path: str, db: str, scheduler: str | None = None, workers: int = 1
         progress.tick(force=True)
         if not quiet:
             print(file=sys.stderr)
+        t_end = time.monotonic()
+        print(f"ran {progress.done - progress.start_done} runs in {t_end - t_ready:.1f} s on {n_workers} workers "
+              f"(cluster ready after {t_ready - t_begin:.1f} s)", file=sys.stderr)
+        if stats is not None:
+            stats.update(runs=progress.done - progress.start_done, cluster_s=t_ready - t_begin,
+                         runs_s=t_end - t_ready, workers=n_workers)
     except KeyboardInterrupt:
         print("\ninterrupted: the finished runs are in the database; run the same command to resume",
               file=sys.stderr)
