@@ -4,6 +4,7 @@ import csv
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -118,13 +119,27 @@ def test_a_rate_whose_trajectory_would_not_fit_in_memory_is_refused():
 def test_a_goal_predicted_to_fail_is_refused_with_its_own_code_and_force_runs_it():
     # Stage 1a leaves link 1 too fast to brake at this elbow angle: predicted to fail against the model.
     args = ["--rate", "250", "--start", "-1.3", "-1.12", "--goal", "-1.12", "0.46"]
-    r = run(*args)
+    r = run(*args, "--no-plan")
     assert r.returncode == 3 and r.stderr.startswith("refused: predicted to fail: braking infeasible"), r.stderr
     assert "--force" in r.stderr and "outcome" not in r.stdout
     r = run(*args, "--force")
     assert r.returncode == 1 and "outcome: fault" in r.stdout
     r = run("--goal-point", "5.0", "0.0")
     assert r.returncode == 3 and "unreachable" in r.stderr
+
+
+def test_a_refused_single_maneuver_is_planned_in_legs(tmp_path):
+    # The recommended strategy's single maneuver brakes infeasibly here; planned, two legs reach it. A large
+    # planning budget: under load the default 2 s of wall time must not decide what the test sees.
+    p = tmp_path / "budget.yaml"
+    p.write_text("underact2r_controller:\n  ros__parameters:\n    plan_budget: 60.0\n")
+    recommended = str(Path(__file__).resolve().parent.parent / "config" / "recommended.yaml")
+    args = ["--rate", "250", "--params-file", recommended, "--params-file", str(p),
+            "--start", "-1.8346", "0.1436", "--goal", "-0.5571", "-0.8975"]
+    assert run(*args, "--no-plan").returncode == 3
+    r = run(*args)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("planned: 2 legs") and "leg 2 of 2" in r.stdout and "outcome: success" in r.stdout
 
 
 def test_bad_params_file_names_the_field(tmp_path):

@@ -114,7 +114,7 @@ def test_move_to_point_refuses_a_predicted_error_above_the_tolerance(paper_arm):
     with pytest.raises(GoalRefused, match="exceeds tolerance"):
         vet(job)
     loose = VetJob(1, "point", point, 0.01, (0.4, 0.7, 0.0, 0.0), 0.0, paper_arm, ControllerSettings(), 250.0)
-    assert vet(loose)[1].outcome.final_error[2] <= 0.01
+    assert vet(loose).prediction.outcome.final_error[2] <= 0.01
 
 
 @pytest.mark.parametrize("timeout", [0.1, 0.0105, 0.05])
