@@ -21,6 +21,7 @@ from underact2r_ros.controller import ControllerSettings  # noqa: E402
 from underact2r_ros.model import ArmParams  # noqa: E402
 from underact2r_ros.params import load_params_file  # noqa: E402
 from underact2r_ros.predict import predict  # noqa: E402
+from underact2r_ros.study import random_pair  # noqa: E402,F401  (the one definition of a random pair)
 
 HERE = Path(__file__).resolve().parent
 SEED = 20061
@@ -95,17 +96,6 @@ def pool_map(fn: Callable, items: list, processes: int | None = None, label: str
 def elbow_bucket(q2d: float) -> str:
     s = abs(math.sin(q2d))
     return "sin~0" if s < 0.25 else ("sin~±1" if s > 0.9 else "mid")
-
-
-def random_pair(rng: np.random.Generator) -> tuple[tuple[float, float], tuple[float, float]]:
-    """A start and goal at rest; the elbow kept 0.6 rad away from the fold q2 = ±π (m12 ≈ 0 there)."""
-    def q2():
-        while True:
-            q = rng.uniform(-math.pi, math.pi)
-            if math.pi - abs(q) > 0.6:
-                return q
-
-    return (rng.uniform(-math.pi, math.pi), q2()), (rng.uniform(-math.pi, math.pi), q2())
 
 
 def _nominal(args):

@@ -199,3 +199,9 @@ def test_a_separately_started_scheduler_and_workers_give_the_same_rows_even_losi
             except ProcessLookupError:
                 pass
             p.wait()
+
+
+def test_the_shipped_example_study_loads():
+    study = load_study(str(ROOT / "benchmarks" / "study.study.yaml"))
+    assert len(study.runs) == 4 * 30 and {r.condition for r in study.runs} == {"nominal", "F2 -10%", "b1 +10%",
+                                                                              "torque noise"}
