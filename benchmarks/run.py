@@ -1,6 +1,6 @@
 """Run every benchmark and write benchmarks/RESULTS.md (and the PNGs beside it).
 
-    python benchmarks/run.py            # full: about 25 minutes on 2 cores
+    python benchmarks/run.py            # full: about an hour on 2 cores
     python benchmarks/run.py --quick    # short version: about 2 minutes, fewer goals and repeats
 
 Each section prints markdown tables; the full run also writes RESULTS.md. Needs the `bench` extra
@@ -16,10 +16,12 @@ import time
 import accuracy
 import identification
 import peer_mujoco
+import planner
 import robustness
 import sensing
 import speed
 import strategies
+import study_bench
 from common import ARM, HERE, PAPER_GOAL, PAPER_START, machine_info
 
 from underact2r_ros.controller import ControllerSettings
@@ -67,6 +69,10 @@ def main() -> int:
     out.append("## 4b. Real sensors: encoder counts, noise, differenced or no velocity\n\n" + sensing.run(quick))
     print("[identification]", file=sys.stderr, flush=True)
     out.append("## 4c. Identify the arm: excitation, fit, and what it buys\n\n" + identification.run(quick))
+    print("[planner]", file=sys.stderr, flush=True)
+    out.append("## 4d. Reaching every goal: multi-leg plans\n\n" + planner.run(quick))
+    print("[study tool]", file=sys.stderr, flush=True)
+    out.append("## 4e. The study tool: Dask, SQLite, resume\n\n" + study_bench.run(quick))
     print("[mujoco]", file=sys.stderr, flush=True)
     out.append("## 5. MuJoCo side by side\n\n" + peer_mujoco.run(quick))
     out.append("## 6. Pictures\n\n" + pictures())

@@ -9,13 +9,17 @@ goal. Stage 1 does not depend on q1 (the arm is horizontal: q1 is cyclic), so on
 matters. Two paths are tried: the short way round and the long way (which avoids the fold q2 = ±π, where
 m12 = c2 + c3 cos q2 is smallest).
 
-Search, per path: predict the plan (one rollout of all its legs against the controller's model); if a
-leg fails for a reason shorter legs cure (braking infeasible, a Stage-1a or Stage-1b timeout, link 2
-slipping), halve that leg and predict again. The first plan that succeeds is also tried with its
-waypoints evenly spaced; the quicker is kept, and of the paths the quicker again. The direct maneuver is
-always predicted first and kept when it succeeds, so a plan never slows a goal the direct maneuver
-handles. Refused (GoalRefused, with each path's last reason) when no plan is found within max_legs legs
-or the planning budget.
+Search, per path: legs are predicted one at a time against the controller's model, each from the rest state
+the previous one ends in (Stage 1 does not depend on q1, so a leg is a few seconds of rollout). A leg that
+fails for a reason shorter legs cure (braking infeasible, a Stage-1a or Stage-1b timeout, link 2 slipping) is
+halved and the search goes on from that leg; with max_legs legs, a failing leg gets its Stage-1a gain doubled
+(up to MAX_GAIN times) instead. With the exact (Bhat-Bernstein) law a search leg is stopped at SEARCH_SLACK
+times its known settling time plus 1 s: past that its torque is saturating. The path that stays off the fold
+is searched first; the other only if the first needed more than two legs, and only with fewer legs. The plan
+found is then predicted as one move with the settings' own limits; that prediction is the plan. The direct
+maneuver is always predicted first and kept when it succeeds, so a plan never slows a goal the direct
+maneuver handles. Refused (GoalRefused, with each path's last reason) when no plan is found within max_legs
+legs and the planning budget.
 
 Angles in rad, times in s.
 """
