@@ -44,6 +44,9 @@ SPLITTABLE = (FaultKind.BRAKING_INFEASIBLE, FaultKind.STAGE1A_TIMEOUT, FaultKind
 # then is better split, and a search rollout that runs to a long timeout costs the budget. A plan that
 # succeeds under it succeeds identically under the settings' own limit (the limit only ends a move).
 SEARCH_STAGE1A_TIMEOUT = 10.0
+# Legs are searched with the friction margin c raised by this fraction of F2 (at most to F2 / 2): each leg then
+# ends with link 1 slow enough to brake with F2 that much lower than believed, slack for model error.
+SEARCH_EXTRA_MARGIN = 0.2
 # With the exact (Bhat-Bernstein) law, a search leg is stopped at this multiple of its settling time
 # (plus 1 s): on the model the law settles on time unless the torque saturates.
 SEARCH_SLACK = 1.5
@@ -98,7 +101,10 @@ def plan_joint_goal(
     which no new leg is tried. The returned prediction is one rollout of the whole plan.
     """
     t0 = time.perf_counter()
-    search = replace(settings, stage1a_timeout=min(settings.stage1a_timeout, SEARCH_STAGE1A_TIMEOUT))
+    # Legs are searched with a wider friction margin than they run with: a leg found so has slack for model error.
+    margin = min(settings.margin + SEARCH_EXTRA_MARGIN * model.F2, 0.5 * model.F2)
+    search = replace(settings, stage1a_timeout=min(settings.stage1a_timeout, SEARCH_STAGE1A_TIMEOUT),
+                     margin=max(settings.margin, margin))
     goal = (float(goal[0]), float(goal[1]))
     if not all(math.isfinite(v) for v in goal):
         raise GoalRefused(f"goal ({goal[0]!r}, {goal[1]!r}) is not finite")
