@@ -45,14 +45,21 @@ def _count(db: str) -> int:
 def run(quick: bool = False) -> str:
     tmp = tempfile.mkdtemp(prefix="study_bench_")
     runs = load_study(str(STUDY)).runs
-    t0 = time.perf_counter()
-    for r in runs:
-        execute(r)
-    direct = time.perf_counter() - t0
-    stats = {}
-    for w in (1, 2):
-        stats[w] = {}
-        assert run_study(str(STUDY), f"{tmp}/w{w}.sqlite", workers=w, quiet=True, stats=stats[w]) == 0
+    # Direct calls and 1 worker, twice each, interleaved (this machine's speed drifts by more than 5%).
+    direct, one = [], []
+    for rep in range(2):
+        t0 = time.perf_counter()
+        for r in runs:
+            execute(r)
+        direct.append(time.perf_counter() - t0)
+        st: dict = {}
+        assert run_study(str(STUDY), f"{tmp}/w1_{rep}.sqlite", workers=1, quiet=True, stats=st) == 0
+        one.append(st)
+    stats = {1: min(one, key=lambda s: s["runs_s"]), 2: {}}
+    assert run_study(str(STUDY), f"{tmp}/w2.sqlite", workers=2, quiet=True, stats=stats[2]) == 0
+    conn = sqlite3.connect(f"{tmp}/w1_{one.index(stats[1])}.sqlite")
+    inside = conn.execute("SELECT SUM(wall_time) FROM runs").fetchone()[0]
+    conn.close()
     local = _rows(f"{tmp}/w2.sqlite")
     # A separately started scheduler and two workers, loopback only.
     with socket.socket() as s:
@@ -91,7 +98,10 @@ def run(quick: bool = False) -> str:
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     resumed = _rows(db)
     speed = stats[1]["runs_s"] / stats[2]["runs_s"]
-    overhead = stats[1]["runs_s"] / direct - 1.0
+    best_direct = min(direct)
+    overhead = stats[1]["runs_s"] / best_direct - 1.0
+    between = (stats[1]["runs_s"] - inside) / len(runs)
+    one_text = " / ".join(f"{o['runs_s']:.1f}" for o in one)
     rows = [
         ("2 workers against 1", f"{speed:.2f}× ({stats[1]['runs_s']:.1f} s → {stats[2]['runs_s']:.1f} s; clusters "
                                 f"ready after {stats[1]['cluster_s']:.1f} / {stats[2]['cluster_s']:.1f} s)", "≥ 1.8×"),
@@ -102,8 +112,11 @@ def run(quick: bool = False) -> str:
          f"{'equal' if resumed == local else 'DIFFERENT'} ({at_kill} rows at the kill, {len(resumed)} after; same "
          f"run ids and results)", "equals an uninterrupted run"),
         ("overhead per run against calling the runs directly",
-         f"{100 * overhead:+.1f}% ({direct:.1f} s directly, {stats[1]['runs_s']:.1f} s on 1 worker, "
-         f"{len(runs)} runs)", "≤ 5%"),
+         f"{100 * overhead:+.1f}% (directly {' / '.join(f'{d:.1f}' for d in direct)} s, on 1 worker "
+         f"{one_text} s; best of each)", "≤ 5%"),
+        ("of which the tool itself (scheduling, transfer, SQLite) per run",
+         f"{1000 * between:.1f} ms, {100 * between * len(runs) / inside:.1f}% of a run "
+         f"(the rest: the same runs executing in a worker process)", ""),
     ]
     return (f"`benchmarks/{STUDY.name}`, {len(runs)} runs, this machine ({os.cpu_count()} cores).\n\n"
             + table(["measure", "result", "target"], rows))
