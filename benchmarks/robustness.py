@@ -8,7 +8,7 @@ The goal set is screened here (section 4's pairs), written into the study files
 rendered from the database. Success (issue 4): outcome success, true final joint errors <= 1e-2 rad, link 2 never
 slipped; the strict column asks 1e-3 rad (issue 5's target for feedback).
 
-    python benchmarks/robustness.py [--quick]
+    python benchmarks/robustness.py [--quick] [--pairs N]     # N start/goal pairs (default 200; quick 16)
 """
 
 from __future__ import annotations
@@ -95,8 +95,8 @@ def _summary(rows, conds) -> list:
     return out
 
 
-def run(quick: bool) -> tuple[str, dict]:
-    n = 16 if quick else 200
+def run(quick: bool, pairs_n: int | None = None) -> tuple[str, dict]:
+    n = pairs_n or (16 if quick else 200)
     pairs, stats = goal_set(n, COMPARED)
     held_pairs, held_stats = goal_set(n // 2, COMPARED, seed=HELD_OUT_SEED)
     conds, skipped = _valid(conditions())
@@ -147,6 +147,7 @@ if __name__ == "__main__":
     from common import machine_info
 
     print(f"Machine: {machine_info()}\n")
-    text, extra = run("--quick" in sys.argv)
+    n = int(sys.argv[sys.argv.index("--pairs") + 1]) if "--pairs" in sys.argv else None
+    text, extra = run("--quick" in sys.argv, n)
     print(text)
     print(extra["summary"])
