@@ -196,7 +196,13 @@ def summarise(rows: list[dict], order: tuple[list[str], list[str]] = ([], [])) -
         if r["error_q1"] is not None:
             a["e"].append(max(r["error_q1"], r["error_q2"]))
         if not r["success"]:
-            a["why"][r["fault_kind"] or ("slipped" if r["link2_slipped"] else "final error > tolerance")] += 1
+            if r["fault_kind"]:
+                why = r["fault_kind"]
+            elif r["link2_slipped"]:
+                why = f"slipped, recovered ({r['recoveries']}x)" if r["outcome"] == "success" else "slipped"
+            else:
+                why = "true final error > tolerance"
+            a["why"][why] += 1
     return conds, strats, cells
 
 
