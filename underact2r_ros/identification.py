@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import yaml
@@ -118,7 +118,6 @@ class Identified:
     residual_rms: tuple[float, float]
     condition: float
     q2_coverage: float
-    notes: list[str] = field(default_factory=list)
 
     def table(self, truth: ArmParams | None = None) -> str:
         lines = ["param        value      std err" + ("      truth   error" if truth else "")]
@@ -133,7 +132,6 @@ class Identified:
                      f"{self.residual_rms[0]:.3g} N m, joint 2 {self.residual_rms[1]:.3g} N m")
         lines.append(f"condition number (column-scaled regressor) {self.condition:.3g}; q2 circle covered "
                      f"while link 2 slides {100.0 * self.q2_coverage:.0f}%")
-        lines.extend(self.notes)
         return "\n".join(lines)
 
 
@@ -205,7 +203,6 @@ def _coverage(q2: np.ndarray, mask: np.ndarray, bins: int = 12) -> float:
 def fit(rec: Recording, prior: ArmParams | None = None, fs: FitSettings = FitSettings()) -> Identified:
     """Identify θ from a recording. prior: its link lengths are kept (kinematics are not identified)."""
     A1, y1, A2, (t, qf, dq, ddq, slide, h) = regressors(rec, fs)
-    notes = []
     n1, n2 = len(y1), len(A2)
     if n1 < 20:
         raise ConfigError("recording", f"joint 1 slides in only {n1} usable samples; the excitation must move it")
@@ -242,7 +239,7 @@ def fit(rec: Recording, prior: ArmParams | None = None, fs: FitSettings = FitSet
         arm = base.replace(**{n: float(v) for n, v in zip(NAMES, theta, strict=True)})
     except ConfigError as e:
         raise ConfigError("fit", f"the identified parameters are not a physical arm: {e}") from None
-    return Identified(arm, theta, se, (n1, n2), (s1, s2), cond, _coverage(qf[:, 1], slide[1]), notes)
+    return Identified(arm, theta, se, (n1, n2), (s1, s2), cond, _coverage(qf[:, 1], slide[1]))
 
 
 @dataclass
