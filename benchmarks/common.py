@@ -7,7 +7,7 @@ import os
 import platform
 import sys
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
@@ -22,6 +22,7 @@ from underact2r_ros.model import ArmParams  # noqa: E402
 from underact2r_ros.params import load_params_file  # noqa: E402
 from underact2r_ros.predict import predict  # noqa: E402
 from underact2r_ros.study import random_pair  # noqa: E402,F401  (the one definition of a random pair)
+from underact2r_ros.study_cli import percentile, table  # noqa: E402,F401  (the one table format)
 
 HERE = Path(__file__).resolve().parent
 SEED = 20061
@@ -53,26 +54,6 @@ def machine_info() -> str:
     return (f"{platform.system()} {platform.release()}, {cpu}, {os.cpu_count()} cores; "
             f"Python {platform.python_version()}, numpy {numpy.__version__}, scipy {scipy.__version__}; "
             f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
-
-
-def table(headers: Sequence[str], rows: Iterable[Sequence]) -> str:
-    """A markdown table; floats in compact scientific or fixed form."""
-    def fmt(v):
-        if isinstance(v, float):
-            if v != v:
-                return "–"
-            if v == 0.0:
-                return "0"
-            return f"{v:.3g}" if 1e-3 <= abs(v) < 1e5 else f"{v:.2e}"
-        return str(v)
-
-    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
-    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in rows]
-    return "\n".join(lines)
-
-
-def percentile(xs: Sequence[float], q: float) -> float:
-    return float(np.percentile(np.asarray(xs, dtype=float), q)) if len(xs) else float("nan")
 
 
 def pool_map(fn: Callable, items: list, processes: int | None = None, label: str = "") -> list:

@@ -201,7 +201,9 @@ class TwoStageController:
         self.model = model
         self.settings = s = settings or ControllerSettings()
         s.validate(model)
-        self._law = make_law(s.law, s.a, s.gain, s.sampled_law)
+        self.leg = 0                         # index of the leg under way (0 .. len(waypoints))
+        self.leg_gains: tuple[float, ...] = (1.0,)
+        self._set_law()
         sensors = s.sensors()
         self._estimator = make_estimator(s.estimator, model, sensors, s.estimator_accel_noise)
         self._est = Estimate((0.0, 0.0, 0.0, 0.0))
@@ -215,9 +217,7 @@ class TwoStageController:
         self.recorder: Recorder | None = None
         self.goal: tuple[float, float] | None = None
         self.waypoints: tuple[float, ...] = ()
-        self.leg = 0                         # index of the leg under way (0 .. len(waypoints))
         self._place_all = False              # the last leg is Stage 1 only too
-        self.leg_gains: tuple[float, ...] = (1.0,)
         self.ee_tolerance: float | None = None
         self.profile: profiles.Profile | None = None
         self.belief = model                  # the model in use: F2 lowered after each slip

@@ -16,7 +16,6 @@ Exit codes: 0 identified, 1 the excitation faulted or the fit failed, 2 a bad ar
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
 import numpy as np
@@ -27,6 +26,7 @@ from .model import ConfigError
 from .params import load_params_file
 from .plant import StickSlipPlant
 from .sensors import Sensor
+from .simulate import MAX_RATE_HZ, check_outputs
 
 EXIT_FAILED, EXIT_BAD_ARGUMENT = 1, 2
 
@@ -45,23 +45,12 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _check_outputs(args) -> None:
-    for flag in ("out", "record_csv", "plot"):
-        path = getattr(args, flag)
-        if path is None:
-            continue
-        folder = os.path.dirname(os.path.abspath(path))
-        if not os.path.isdir(folder) or not os.access(folder, os.W_OK):
-            raise ConfigError("--" + flag.replace("_", "-"), f"folder {folder!r} does not exist or is not writable")
-    if args.plot:
-        try:
-            import matplotlib  # noqa: F401
-        except ImportError:
-            raise ConfigError("--plot", "needs matplotlib: pip install 'underact2r_ros[plot]'") from None
+def _check_arguments(args) -> None:
+    check_outputs(args, ("out", "record_csv", "plot"), ("plot",))
     if args.validate_csv and not args.csv:
         raise ConfigError("--validate-csv", "goes with --csv")
-    if args.rate is not None and not (np.isfinite(args.rate) and 0.0 < args.rate <= 100_000.0):
-        raise ConfigError("--rate", f"must be in (0, 100000] Hz, got {args.rate!r}")
+    if args.rate is not None and not (np.isfinite(args.rate) and 0.0 < args.rate <= MAX_RATE_HZ):
+        raise ConfigError("--rate", f"must be in (0, {MAX_RATE_HZ:g}] Hz, got {args.rate!r}")
 
 
 def _read(path: str, flag: str) -> Recording:
@@ -86,7 +75,7 @@ def motion_lines(rec: Recording) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        _check_outputs(args)
+        _check_arguments(args)
         plant_cfg, ctrl_cfg = load_params_file(args.params_file)
         truth = None
         if args.csv:

@@ -151,18 +151,20 @@ def run_open_loop(args, plant_cfg) -> int:
     return 0
 
 
-def _check_outputs(args) -> None:
-    """Before any simulating: every output's folder exists and is writable, and --plot has matplotlib."""
-    for flag in ("json", "csv", "plot", "animate"):
+def check_outputs(args, flags=("json", "csv", "plot", "animate"), pictures=("plot", "animate")) -> None:
+    """Before any simulating: every output's folder exists and is writable, and the picture flags have
+    matplotlib. flags, pictures: argparse attribute names (``record_csv`` is ``--record-csv``)."""
+    for flag in flags:
         path = getattr(args, flag)
         if path is None:
             continue
+        name = "--" + flag.replace("_", "-")
         folder = os.path.dirname(os.path.abspath(path))
         if not os.path.isdir(folder):
-            raise ConfigError("--" + flag, f"folder {folder!r} does not exist")
+            raise ConfigError(name, f"folder {folder!r} does not exist")
         if not os.access(folder, os.W_OK):
-            raise ConfigError("--" + flag, f"folder {folder!r} is not writable")
-    for flag in ("plot", "animate"):
+            raise ConfigError(name, f"folder {folder!r} is not writable")
+    for flag in pictures:
         if getattr(args, flag):
             try:
                 import matplotlib  # noqa: F401
@@ -248,7 +250,7 @@ def main(argv: list[str] | None = None) -> int:
             v = getattr(args, flag)
             if v is not None and not all(math.isfinite(x) for x in v):
                 raise ConfigError("--" + flag.replace("_", "-"), f"must be finite, got {v!r}")
-        _check_outputs(args)
+        check_outputs(args)
         plant_cfg, ctrl_cfg = load_params_file(args.params_file)
         if args.torque_csv:
             return run_open_loop(args, plant_cfg)

@@ -22,6 +22,7 @@ import sys
 import time
 from collections import Counter, defaultdict
 
+import numpy as np
 import yaml
 
 from . import study_db
@@ -156,25 +157,25 @@ def _pct(x: float) -> str:
     return f"{100.0 * x:.1f}%"
 
 
-def _percentile(xs: list[float], q: float) -> float:
-    if not xs:
-        return math.nan
-    ys = sorted(xs)
-    k = (len(ys) - 1) * q / 100.0
-    lo, hi = math.floor(k), math.ceil(k)
-    return ys[lo] + (ys[hi] - ys[lo]) * (k - lo)
+def percentile(xs, q: float) -> float:
+    """The q-th percentile (linear), NaN for no values."""
+    return float(np.percentile(np.asarray(xs, dtype=float), q)) if len(xs) else float("nan")
 
 
-def _table(headers: list[str], rows: list[list]) -> str:
+def table(headers, rows) -> str:
+    """A markdown table; floats in compact scientific or fixed form (every table of the benchmarks too)."""
     def fmt(v):
         if isinstance(v, float):
-            return "–" if math.isnan(v) else (f"{v:.3g}" if abs(v) < 1e-2 or abs(v) >= 1e4 else f"{v:.3f}".rstrip("0")
-                                               .rstrip("."))
+            if v != v:
+                return "–"
+            if v == 0.0:
+                return "0"
+            return f"{v:.3g}" if 1e-3 <= abs(v) < 1e5 else f"{v:.2e}"
         return str(v)
 
-    out = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
-    out += ["| " + " | ".join(fmt(v) for v in r) + " |" for r in rows]
-    return "\n".join(out)
+    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in rows]
+    return "\n".join(lines)
 
 
 def summarise(rows: list[dict], order: tuple[list[str], list[str]] = ([], [])) -> tuple[list[str], list[str], dict]:
@@ -220,11 +221,11 @@ def render(rows: list[dict], title: str = "", order: tuple[list[str], list[str]]
                 continue
             why = ", ".join(f"{w} ({m})" for w, m in a["why"].most_common(3)) or "–"
             body.append([c, s, a["n"], _pct(a["ok"] / a["n"]), _pct(a["ok3"] / a["n"]),
-                         _percentile(a["T"], 50), _percentile(a["T"], 95), _percentile(a["e"], 50),
-                         _percentile(a["e"], 95), why])
+                         percentile(a["T"], 50), percentile(a["T"], 95), percentile(a["e"], 50),
+                         percentile(a["e"], 95), why])
     parts = [f"## {title}\n" if title else "",
-             _table(["strategy", "runs", "success"], total), "",
-             _table(["condition", "strategy", "runs", "success", "success (strict)", "median move s", "p95 move s",
+             table(["strategy", "runs", "success"], total), "",
+             table(["condition", "strategy", "runs", "success", "success (strict)", "median move s", "p95 move s",
                      "median error rad", "p95 error rad", "fault kinds (count)"], body)]
     return "\n".join(parts)
 
