@@ -104,8 +104,10 @@ def unit_settling_time(a: float = 1.0 / 3.0) -> float:
     """Settling time (s) of ë = v(e, ė) under the Bhat–Bernstein law, gain 1, from e = 1, ė = 0.
 
     The curve φ = 0 is invariant (on it φ̇ = ė − sign(ė)|ė| = 0) and on it
-    ë = −sign(ė)|ė|^a, which stops in |ė|^(1−a)/(1−a). So integrate (scipy,
-    tight tolerances) only until the trajectory meets φ = 0, then add that.
+    ë = −sign(ė)|ė|^a, which stops in |ė|^(1−a)/(1−a). So integrate (scipy)
+    only until the trajectory meets φ = 0, then add that. The law is not Lipschitz at φ = 0, so a
+    tighter rtol than 1e-11 can crawl there without end on some machines (seen: rtol 1e-12 ran for
+    minutes); 1e-9, 1e-10 and 1e-11 agree to 1e-10 s for a in (0.2, 1/3, 0.5, 0.8).
     """
     from scipy.integrate import solve_ivp
 
@@ -117,7 +119,7 @@ def unit_settling_time(a: float = 1.0 / 3.0) -> float:
 
     on_curve.terminal = True
     on_curve.direction = -1.0
-    sol = solve_ivp(rhs, (0.0, 100.0), [1.0, 0.0], method="DOP853", rtol=1e-12, atol=1e-14, events=on_curve)
+    sol = solve_ivp(rhs, (0.0, 100.0), [1.0, 0.0], method="DOP853", rtol=1e-11, atol=1e-13, events=on_curve)
     if not sol.t_events[0].size:  # pragma: no cover - the law always reaches the curve
         raise RuntimeError("Bhat-Bernstein law did not reach its sliding curve")
     w = abs(sol.y_events[0][0][1])
