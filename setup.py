@@ -45,12 +45,12 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "simulate = underact2r_ros.simulate:main",
-            "plant_sim = underact2r_ros.plant_node:main",
-            "controller = underact2r_ros.controller_node:main",
-            "bringup = underact2r_ros.bringup:main",
-            "identify = underact2r_ros.identify:main",
-            "underact2r_study = underact2r_ros.study_cli:main",
+            "simulate = underact2r_ros.cli.simulate:main",
+            "plant_sim = underact2r_ros.ros.plant_node:main",
+            "controller = underact2r_ros.ros.controller_node:main",
+            "bringup = underact2r_ros.ros.bringup:main",
+            "identify = underact2r_ros.cli.identify:main",
+            "underact2r_study = underact2r_ros.study.cli:main",
         ],
     },
 )

@@ -17,12 +17,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from underact2r_ros.controller import ControllerSettings  # noqa: E402
-from underact2r_ros.model import ArmParams  # noqa: E402
-from underact2r_ros.params import load_params_file  # noqa: E402
-from underact2r_ros.predict import predict  # noqa: E402
-from underact2r_ros.study import random_pair  # noqa: E402,F401  (the one definition of a random pair)
-from underact2r_ros.study_cli import percentile, table  # noqa: E402,F401  (the one table format)
+from underact2r_ros.config.table import load_params_file  # noqa: E402
+from underact2r_ros.control.controller import ControllerSettings  # noqa: E402
+from underact2r_ros.core.model import ArmParams  # noqa: E402
+from underact2r_ros.planning.rollout import predict  # noqa: E402
+from underact2r_ros.study.cli import percentile, table  # noqa: E402,F401  (the one table format)
+from underact2r_ros.study.spec import random_pair  # noqa: E402,F401  (the one definition of a random pair)
 
 HERE = Path(__file__).resolve().parent
 SEED = 20061

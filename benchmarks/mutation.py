@@ -24,7 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 REVIEW = "<!-- review: kept by mutation.py across runs -->"
 SURVIVORS = "## Survivors ("
-TARGETS = ["plant.py", "laws.py", "profiles.py", "controller.py"]
+TARGETS = ["core/plant.py", "control/laws.py", "control/profiles.py", "control/controller.py"]
 TESTS = ["test/test_plant.py", "test/test_model.py", "test/test_controller.py", "test/test_strategies.py",
          "test/test_independent_checks.py", "test/test_interfaces.py"]
 

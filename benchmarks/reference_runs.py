@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
             f.write("\n".join(lines) + "\n")
     if a.check:
         want = open(a.check).read().split("\n")[: len(lines)]
-        bad = [f"  was {w}\n  now {g}" for w, g in zip(want, lines) if w != g]
+        bad = [f"  was {w}\n  now {g}" for w, g in zip(want, lines, strict=False) if w != g]
         print(f"{len(lines) - len(bad)} of {len(lines)} reference runs identical")
         if bad:
             print("\n".join(bad))

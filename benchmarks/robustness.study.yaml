@@ -1,4 +1,4 @@
-# Written by benchmarks/robustness.py (the goals: its screened goal set). Run with
+# Written by benchmarks/bench_robustness.py (the goals: its screened goal set). Run with
 #   underact2r_study run robustness.study.yaml --db robustness.sqlite
 study:
   name: robustness

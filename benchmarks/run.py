@@ -13,20 +13,20 @@ import math
 import sys
 import time
 
-import accuracy
-import identification
-import peer_mujoco
-import planner
-import robustness
-import sensing
-import speed
-import strategies
-import study_bench
+import bench_accuracy as accuracy
+import bench_identification as identification
+import bench_peer_mujoco as peer_mujoco
+import bench_planner as planner
+import bench_robustness as robustness
+import bench_sensing as sensing
+import bench_speed as speed
+import bench_strategies as strategies
+import bench_study as study_bench
 from common import ARM, HERE, PAPER_GOAL, PAPER_START, machine_info
 
-from underact2r_ros.controller import ControllerSettings
-from underact2r_ros.plot import animate_arm, plot_trajectory
-from underact2r_ros.predict import predict
+from underact2r_ros.cli.plot import animate_arm, plot_trajectory
+from underact2r_ros.control.controller import ControllerSettings
+from underact2r_ros.planning.rollout import predict
 
 
 def pictures() -> str:

@@ -1,4 +1,4 @@
-# The study the study-tool benchmark (benchmarks/study_bench.py) runs; an example of a study file.
+# The study the study-tool benchmark (benchmarks/bench_study.py) runs; an example of a study file.
 study:
   name: study_bench
   rate: 250.0

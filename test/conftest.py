@@ -10,8 +10,8 @@ import pytest
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(10 + os.getpid() % 90))
 
-from underact2r_ros.controller import ControllerSettings
-from underact2r_ros.model import ArmParams
+from underact2r_ros.control.controller import ControllerSettings
+from underact2r_ros.core.model import ArmParams
 
 PAPER_START = (math.pi / 5, math.pi / 4)
 PAPER_GOAL = (math.pi, math.pi / 6)
@@ -52,7 +52,7 @@ def cpu_hog():
 
 def harness(**kw):
     """A launch-free Harness (imported late: only ROS tests use it)."""
-    from underact2r_ros.harness import Harness
+    from underact2r_ros.ros.harness import Harness
 
     return Harness(**kw)
 

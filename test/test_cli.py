@@ -15,7 +15,7 @@ KEYS = {"law", "control_rate_hz", "start", "goal", "stages", "stage2_case", "q10
 
 
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "underact2r_ros.simulate", *args],
+    return subprocess.run([sys.executable, "-m", "underact2r_ros.cli.simulate", *args],
                           capture_output=True, text=True, timeout=120)
 
 
@@ -105,8 +105,8 @@ def test_bad_outputs_and_rates_are_refused_before_simulating(args, words):
 def test_a_rate_whose_trajectory_would_not_fit_in_memory_is_refused():
     import os
 
-    from underact2r_ros.model import ConfigError
-    from underact2r_ros.simulate import BYTES_PER_ROW, _check_memory
+    from underact2r_ros.cli.simulate import BYTES_PER_ROW, _check_memory
+    from underact2r_ros.core.model import ConfigError
 
     avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     rate = avail / (BYTES_PER_ROW * 162.0)  # over the default 162 s time budget: all of the free memory

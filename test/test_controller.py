@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from conftest import PAPER_GOAL, PAPER_START
-from underact2r_ros import laws, profiles
-from underact2r_ros.controller import ControllerSettings, Stage, TwoStageController
-from underact2r_ros.model import ArmParams, coupling_torque, mass_matrix, wrap_angle
-from underact2r_ros.plant import StickSlipPlant
-from underact2r_ros.predict import predict, rollout
+from underact2r_ros.control import laws, profiles
+from underact2r_ros.control.controller import ControllerSettings, Stage, TwoStageController
+from underact2r_ros.core.model import ArmParams, coupling_torque, mass_matrix, wrap_angle
+from underact2r_ros.core.plant import StickSlipPlant
+from underact2r_ros.planning.rollout import predict, rollout
 
 
 def stage_rows(pred, *names):
@@ -288,7 +288,7 @@ def test_model_mismatch_in_c1_changes_final_error_but_link2_held():
 
 def test_rollout_delay_shifts_the_torque_in_time(paper_arm):
     # Open loop with a delay of 2.5 periods equals the undelayed plant fed the shifted torque.
-    from underact2r_ros.plant import StickSlipPlant
+    from underact2r_ros.core.plant import StickSlipPlant
 
     h = 1e-3
     ctrl = TwoStageController(paper_arm, ControllerSettings())

@@ -8,8 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from underact2r_ros.excitation import Excitation, ExcitationSettings, experiment, held_out
-from underact2r_ros.identification import (
+from underact2r_ros.cli.identify import main as identify_main
+from underact2r_ros.config.table import controller_config, read_sections
+from underact2r_ros.core.model import ArmParams, ConfigError, mode_dynamics
+from underact2r_ros.core.plant import StickSlipPlant
+from underact2r_ros.core.sensors import Sensor, SensorModel
+from underact2r_ros.identification.excitation import Excitation, ExcitationSettings, experiment, held_out
+from underact2r_ros.identification.fit import (
     NAMES,
     FitSettings,
     Recording,
@@ -19,11 +24,6 @@ from underact2r_ros.identification import (
     rows,
     validate,
 )
-from underact2r_ros.identify import main as identify_main
-from underact2r_ros.model import ArmParams, ConfigError, mode_dynamics
-from underact2r_ros.params import controller_config, read_sections
-from underact2r_ros.plant import StickSlipPlant
-from underact2r_ros.sensors import Sensor, SensorModel
 
 ENCODERS = SensorModel(encoder_counts=(2 ** 14, 2 ** 14), velocity_source="difference")
 # The accuracy: 2% on the inertias and viscous terms, 3% on the Coulomb levels.

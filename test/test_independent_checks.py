@@ -8,13 +8,13 @@ import pytest
 from scipy.optimize import brentq
 
 from conftest import PAPER_GOAL, PAPER_START
-from underact2r_ros.controller import ControllerSettings
-from underact2r_ros.driver import PlantDriver
-from underact2r_ros.model import ArmParams, centripetal, forward_kinematics, inverse_kinematics, mass_matrix
-from underact2r_ros.params import plant_config
-from underact2r_ros.plant import StickSlipPlant
-from underact2r_ros.predict import GoalRefused, choose_joint_goal, predict
-from underact2r_ros.supervisor import VetJob, vet
+from underact2r_ros.config.table import plant_config
+from underact2r_ros.control.controller import ControllerSettings
+from underact2r_ros.core.model import ArmParams, centripetal, forward_kinematics, inverse_kinematics, mass_matrix
+from underact2r_ros.core.plant import StickSlipPlant
+from underact2r_ros.node_logic.driver import PlantDriver
+from underact2r_ros.node_logic.supervisor import VetJob, vet
+from underact2r_ros.planning.rollout import GoalRefused, choose_joint_goal, predict
 
 
 def test_link2_breakaway_under_constant_torque_at_the_closed_form_time(paper_arm):

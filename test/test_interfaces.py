@@ -8,9 +8,9 @@ import pytest
 
 from conftest import PAPER_GOAL, PAPER_START
 from underact2r_ros import Controller, FaultKind, Plant, Stage, StickSlipPlant, TwoStageController
-from underact2r_ros.controller import ControllerSettings
-from underact2r_ros.outcome import Recorder
-from underact2r_ros.predict import predict, rollout
+from underact2r_ros.control.controller import ControllerSettings
+from underact2r_ros.core.outcome import Recorder
+from underact2r_ros.planning.rollout import predict, rollout
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -127,7 +127,7 @@ def test_the_braking_infeasible_reason_gives_the_closed_form_numbers(paper_arm):
     """The reason explains the fault in numbers: c3 |sin q2d| dq1^2 at the speed it faulted at, against F2 - c."""
     import re as re_
 
-    from underact2r_ros.model import centripetal
+    from underact2r_ros.core.model import centripetal
 
     s = ControllerSettings()
     pred = predict((-1.3, -1.12), (-1.12, 0.46), paper_arm, s, rate_hz=250.0)
@@ -170,7 +170,7 @@ def _spow(x, p):
 @pytest.mark.parametrize("e, de", [(0.3, -0.2), (-1.1, 0.7), (0.05, 0.0), (0.0, -0.4)])
 @pytest.mark.parametrize("gain", [1.0, 2.5])
 def test_the_laws_are_the_printed_formulas_time_scaled_by_gain(e, de, gain):
-    from underact2r_ros import laws
+    from underact2r_ros.control import laws
 
     # SPEC §3, written out here: the paper's S and v, and Bhat-Bernstein's phi and v (a = 1/3).
     w = de / gain
@@ -184,7 +184,7 @@ def test_the_laws_are_the_printed_formulas_time_scaled_by_gain(e, de, gain):
 
 
 def test_gain_runs_the_paper_law_that_many_times_faster():
-    from underact2r_ros import laws
+    from underact2r_ros.control import laws
 
     def run(gain, t_end, h=1e-4):
         e, de = 0.4, 0.0
@@ -215,7 +215,7 @@ def test_stage_timeouts_count_from_the_stage_start_whatever_the_clock(paper_arm,
 
 
 def test_the_end_effector_tolerance_is_enforced_and_success_has_no_reason(paper_arm):
-    from underact2r_ros.model import forward_kinematics
+    from underact2r_ros.core.model import forward_kinematics
 
     goal = (1.0, 0.8)
     c = TwoStageController(paper_arm, ControllerSettings(law="bhat_bernstein"))
@@ -234,7 +234,7 @@ def test_the_end_effector_tolerance_is_enforced_and_success_has_no_reason(paper_
 
 
 def test_the_recorded_alpha_is_the_papers_closed_form(paper_arm):
-    from underact2r_ros.model import centripetal, mass_matrix, wrap_angle
+    from underact2r_ros.core.model import centripetal, mass_matrix, wrap_angle
 
     s = ControllerSettings()
     o = predict(PAPER_START, PAPER_GOAL, paper_arm, s, rate_hz=1000.0).outcome

@@ -2,7 +2,7 @@ import math
 
 import pytest
 
-from underact2r_ros.model import (
+from underact2r_ros.core.model import (
     ArmParams,
     ConfigError,
     bias,
@@ -32,8 +32,8 @@ def test_validation_names_field_and_range(field, value, words):
 
 
 def test_any_physical_arm_is_a_plant_but_the_method_needs_c2_above_c3():
-    from underact2r_ros.controller import TwoStageController
-    from underact2r_ros.plant import StickSlipPlant
+    from underact2r_ros.control.controller import TwoStageController
+    from underact2r_ros.core.plant import StickSlipPlant
 
     weak = ArmParams(c2=0.3, c3=0.35)  # c1 c2 = 0.2175 > c3^2 = 0.1225: a physical arm
     for q2 in [k * 0.1 for k in range(63)]:
@@ -113,7 +113,7 @@ def test_wrap_angle_range():
 def test_mode_dynamics_against_an_independent_solve(paper_arm):
     import numpy as np
 
-    from underact2r_ros.model import mode_dynamics
+    from underact2r_ros.core.model import mode_dynamics
 
     p = paper_arm
     x, tau = (0.3, 1.1, 0.7, -0.4), 0.9
@@ -133,7 +133,7 @@ def test_mode_dynamics_against_an_independent_solve(paper_arm):
 
 
 def test_joint1_torque_inverts_the_dynamics(paper_arm):
-    from underact2r_ros.model import joint1_torque, mode_dynamics
+    from underact2r_ros.core.model import joint1_torque, mode_dynamics
 
     x = (0.0, -0.8, -0.5, 0.3)
     a1, a2, _, _ = mode_dynamics(paper_arm, x, 0.37, (-1, 1))
@@ -142,7 +142,7 @@ def test_joint1_torque_inverts_the_dynamics(paper_arm):
 
 
 def test_held_link2_coupling_and_the_consistent_mode(paper_arm):
-    from underact2r_ros.model import consistent_mode, coupling_torque, held_link2_coupling
+    from underact2r_ros.core.model import consistent_mode, coupling_torque, held_link2_coupling
 
     p = paper_arm
     m11 = mass_matrix(p, 0.9)[0]

@@ -2,8 +2,8 @@ from pathlib import Path
 
 import pytest
 
-from underact2r_ros import params
-from underact2r_ros.model import ArmParams, ConfigError
+from underact2r_ros.config import table as params
+from underact2r_ros.core.model import ArmParams, ConfigError
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -84,7 +84,7 @@ def test_defaults_round_trip_through_yaml(tmp_path):
 def test_recommended_stacks_on_params_and_holds_only_its_changes():
     import dataclasses
 
-    from underact2r_ros.params import read_sections
+    from underact2r_ros.config.table import read_sections
 
     root = Path(__file__).resolve().parent.parent / "config"
     load_params_file = params.load_params_file

@@ -8,13 +8,13 @@ import math
 import pytest
 
 from conftest import PAPER_GOAL, PAPER_START
-from underact2r_ros.controller import ControllerSettings, TwoStageController
-from underact2r_ros.goals import GoalRefused
-from underact2r_ros.model import ArmParams, wrap_angle
-from underact2r_ros.params import load_params_file
-from underact2r_ros.planner import plan_joint_goal, plan_point_goal
-from underact2r_ros.plant import StickSlipPlant
-from underact2r_ros.predict import predict, rollout
+from underact2r_ros.config.table import load_params_file
+from underact2r_ros.control.controller import ControllerSettings, TwoStageController
+from underact2r_ros.core.model import ArmParams, wrap_angle
+from underact2r_ros.core.plant import StickSlipPlant
+from underact2r_ros.planning.goals import GoalRefused
+from underact2r_ros.planning.planner import plan_joint_goal, plan_point_goal
+from underact2r_ros.planning.rollout import predict, rollout
 
 RECOMMENDED = load_params_file("config/recommended.yaml")[1].settings
 ARM = ArmParams()
@@ -82,7 +82,7 @@ def test_a_plan_tolerates_ten_percent_mismatch():
 
 
 def test_point_goals_plan_over_both_elbows_and_unreachable_points_are_refused():
-    from underact2r_ros.model import forward_kinematics
+    from underact2r_ros.core.model import forward_kinematics
 
     start, goal = TWO_LEGS
     point = forward_kinematics(ARM, *goal)
@@ -102,8 +102,8 @@ def test_bad_waypoints_and_gains_are_refused_by_the_controller():
 
 
 def test_the_supervisor_runs_a_plan_and_shows_the_leg():
-    from underact2r_ros.params import controller_config
-    from underact2r_ros.supervisor import MoveSupervisor, Phase, vet
+    from underact2r_ros.config.table import controller_config
+    from underact2r_ros.node_logic.supervisor import MoveSupervisor, Phase, vet
 
     cfg = controller_config({**{k: getattr(RECOMMENDED, k) for k in ("law", "gain", "margin", "settle_timeout",
                                                                       "max_recoveries", "stage2_profile",

@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from underact2r_ros.model import ArmParams, kinetic_energy, mass_matrix
-from underact2r_ros.plant import StickSlipPlant, simulate_torques
+from underact2r_ros.core.model import ArmParams, kinetic_energy, mass_matrix
+from underact2r_ros.core.plant import StickSlipPlant, simulate_torques
 
 DATA = Path(__file__).parent / "data"
 

@@ -47,8 +47,8 @@ def test_readme_ros_commands_build_run_and_reach_the_goal(tmp_path):
     from rclpy.context import Context
     from rclpy.node import Node
 
-    from underact2r_ros import ros_convert as rc
-    from underact2r_ros.ros_runtime import make_executor
+    from underact2r_ros.ros import convert as rc
+    from underact2r_ros.ros.runtime import make_executor
 
     ws = tmp_path / "ws"
     src = ws / "src" / "underact2r_ros"

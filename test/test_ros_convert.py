@@ -11,7 +11,7 @@ pytestmark = requires_ros
 
 
 def test_joint_state_round_trip():
-    from underact2r_ros import ros_convert as rc
+    from underact2r_ros.ros import convert as rc
 
     ns = 1_797_000_012_345_678_901  # a ROS-clock stamp, 2026
     msg = rc.joint_state(ns, (1.0, -7.5, 0.25, -0.125), 0.4, ("joint1", "joint2"), "base_link")
@@ -27,7 +27,7 @@ def test_joint_state_round_trip():
 def test_joint_state_by_name_in_any_order():
     from sensor_msgs.msg import JointState
 
-    from underact2r_ros import ros_convert as rc
+    from underact2r_ros.ros import convert as rc
 
     msg = JointState(name=["elbow", "other", "shoulder"], position=[2.0, 9.0, 1.0], velocity=[0.2, 9.0, 0.1])
     _, x, effort = rc.state_from_joint_state(msg, ("shoulder", "elbow"))
@@ -37,8 +37,8 @@ def test_joint_state_by_name_in_any_order():
 def test_commands_carry_the_stamp_they_answer():
     from std_msgs.msg import Float64MultiArray
 
-    from underact2r_ros import ros_convert as rc
-    from underact2r_ros.monitors import LockstepGate
+    from underact2r_ros.control.monitors import LockstepGate
+    from underact2r_ros.ros import convert as rc
 
     ns = 1_797_000_012_345_678_901
     cmd = rc.effort_command(0.5, ns)
@@ -50,8 +50,8 @@ def test_commands_carry_the_stamp_they_answer():
 def test_markers_put_the_elbow_and_tip_where_kinematics_says():
     from visualization_msgs.msg import Marker
 
-    from underact2r_ros import ros_convert as rc
-    from underact2r_ros.model import ArmParams, forward_kinematics
+    from underact2r_ros.core.model import ArmParams, forward_kinematics
+    from underact2r_ros.ros import convert as rc
 
     arm = ArmParams()
     m = rc.arm_markers(0, arm, (0.3, 1.1, 0.0, 0.0), True, "base_link").markers
@@ -75,7 +75,7 @@ def test_markers_put_the_elbow_and_tip_where_kinematics_says():
 def test_bad_joint_states_raise_with_the_reason(kwargs, words):
     from sensor_msgs.msg import JointState
 
-    from underact2r_ros import ros_convert as rc
+    from underact2r_ros.ros import convert as rc
 
     with pytest.raises(ValueError, match=words):
         rc.state_from_joint_state(JointState(**kwargs), ("joint1", "joint2"))
@@ -83,7 +83,7 @@ def test_bad_joint_states_raise_with_the_reason(kwargs, words):
 
 def test_joint_state_without_velocity_round_trips_as_nan():
     """A drive that reports no velocity: an empty array out, NaN velocities in (the estimator's job)."""
-    from underact2r_ros import ros_convert as rc
+    from underact2r_ros.ros import convert as rc
 
     msg = rc.joint_state(4_000_000, (0.25, -1.5, math.nan, math.nan), 0.3, ("joint1", "joint2"), "base_link")
     assert list(msg.velocity) == [] and list(msg.position) == [0.25, -1.5]
@@ -95,7 +95,7 @@ def test_joint_state_without_velocity_round_trips_as_nan():
 
 
 def test_stamps():
-    from underact2r_ros import ros_convert as rc
+    from underact2r_ros.ros import convert as rc
 
     for t in (0.0, 0.004, 1.999999999, 12345.5):
         assert rc.from_stamp(rc.to_stamp(t)) == pytest.approx(t, abs=1e-9)
@@ -103,9 +103,9 @@ def test_stamps():
 
 
 def test_plan_path_is_stamped_at_predicted_times():
-    from underact2r_ros import ros_convert as rc
-    from underact2r_ros.model import ArmParams, forward_kinematics
-    from underact2r_ros.predict import Trajectory
+    from underact2r_ros.core.model import ArmParams, forward_kinematics
+    from underact2r_ros.planning.rollout import Trajectory
+    from underact2r_ros.ros import convert as rc
 
     n = 2500
     t = np.arange(n) * 0.004
@@ -121,8 +121,8 @@ def test_plan_path_is_stamped_at_predicted_times():
 
 
 def test_descriptors_carry_range_and_read_only():
-    from underact2r_ros import ros_convert as rc
-    from underact2r_ros.params import CONTROLLER_SPECS, PLANT_SPECS
+    from underact2r_ros.config.table import CONTROLLER_SPECS, PLANT_SPECS
+    from underact2r_ros.ros import convert as rc
 
     specs = {s.name: s for s in CONTROLLER_SPECS}
     d = rc.descriptor(specs["a"])
@@ -135,7 +135,7 @@ def test_descriptors_carry_range_and_read_only():
 def test_effort_command_and_diagnostic():
     from diagnostic_msgs.msg import DiagnosticStatus
 
-    from underact2r_ros import ros_convert as rc
+    from underact2r_ros.ros import convert as rc
 
     assert list(rc.effort_command(0.25).data) == [0.25]
     d = rc.diagnostic("n", 2, "FAULT: x", {"stage": "FAULT"})

@@ -19,9 +19,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_paper_scenario_through_ros_matches_offline_run():
-    from underact2r_ros.controller import ControllerSettings
-    from underact2r_ros.model import ArmParams
-    from underact2r_ros.predict import predict
+    from underact2r_ros.control.controller import ControllerSettings
+    from underact2r_ros.core.model import ArmParams
+    from underact2r_ros.planning.rollout import predict
 
     with harness() as h:
         r = h.move_to_joints(*PAPER_GOAL)
@@ -42,7 +42,7 @@ def test_paper_scenario_through_ros_matches_offline_run():
     assert final[3] == 0.0 and final[4] == 0.0  # at rest, both joints stuck
     assert o["final_error"]["q1"] == pytest.approx(off.outcome.final_error[0], abs=1e-9)
     # The plan is the predicted end-effector path, stamped over the maneuver.
-    from underact2r_ros.ros_convert import from_stamp
+    from underact2r_ros.ros.convert import from_stamp
 
     span = from_stamp(r.plan.poses[-1].header.stamp) - from_stamp(r.plan.poses[0].header.stamp)
     assert span == pytest.approx(off.outcome.maneuver_time, abs=0.01)
@@ -50,7 +50,7 @@ def test_paper_scenario_through_ros_matches_offline_run():
 
 
 def test_move_to_point_and_refusals():
-    from underact2r_ros.model import ArmParams, forward_kinematics
+    from underact2r_ros.core.model import ArmParams, forward_kinematics
 
     arm = ArmParams()
     target = forward_kinematics(arm, 1.2, 0.9)
@@ -84,8 +84,8 @@ def test_goal_before_any_joint_state_is_refused():
     from rclpy.context import Context
     from rclpy.node import Node
 
-    from underact2r_ros.controller_node import ControllerNode
-    from underact2r_ros.ros_runtime import make_executor
+    from underact2r_ros.ros.controller_node import ControllerNode
+    from underact2r_ros.ros.runtime import make_executor
 
     ctx = Context()
     rclpy.init(context=ctx, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
@@ -201,9 +201,9 @@ def test_invalid_parameters_are_rejected_at_startup():
     from rclpy.context import Context
     from rclpy.parameter import Parameter
 
-    from underact2r_ros.controller_node import ControllerNode
-    from underact2r_ros.model import ConfigError
-    from underact2r_ros.plant_node import PlantNode
+    from underact2r_ros.core.model import ConfigError
+    from underact2r_ros.ros.controller_node import ControllerNode
+    from underact2r_ros.ros.plant_node import PlantNode
 
     ctx = Context()
     rclpy.init(context=ctx, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
@@ -261,7 +261,7 @@ def test_realtime_smoke_move_at_250_hz():
 def test_bad_params_file_stops_bringup_with_one_line(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("underact2r_controller:\n  ros__parameters:\n    deadband: -0.5\n")
-    r = subprocess.run([sys.executable, "-m", "underact2r_ros.bringup", "--ros-args", "--params-file", str(bad)],
+    r = subprocess.run([sys.executable, "-m", "underact2r_ros.ros.bringup", "--ros-args", "--params-file", str(bad)],
                        capture_output=True, text=True, timeout=60, env=dict(os.environ))
     assert r.returncode == 2
     assert "deadband" in r.stderr and len(r.stderr.strip().splitlines()) == 1
@@ -274,10 +274,10 @@ def test_plant_sim_script_runs_with_the_shipped_params_file():
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
-    from underact2r_ros.ros_runtime import make_executor
+    from underact2r_ros.ros.runtime import make_executor
 
     exe = Path(sys.executable).with_name("plant_sim")
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "underact2r_ros.plant_node"]
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "underact2r_ros.ros.plant_node"]
     proc = subprocess.Popen(cmd + ["--ros-args", "--params-file", str(ROOT / "config" / "params.yaml")],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ))
     ctx = Context()
@@ -310,8 +310,8 @@ def test_clock_and_end_effector_topics():
     from geometry_msgs.msg import PointStamped
     from rosgraph_msgs.msg import Clock
 
-    from underact2r_ros.model import ArmParams, forward_kinematics
-    from underact2r_ros.ros_convert import from_stamp
+    from underact2r_ros.core.model import ArmParams, forward_kinematics
+    from underact2r_ros.ros.convert import from_stamp
 
     clocks, points = [], []
     with harness(plant={"publish_clock": True}) as h:
@@ -341,11 +341,11 @@ def test_real_arm_sensors_through_ros_match_the_offline_rollout():
     """config/real_arm.yaml's sensors through ROS: the plant publishes 2^14-count positions and no velocity
     (here 'none', the harder case), the controller estimates, and lockstep agrees with the offline rollout
     through the same sensor model."""
-    from underact2r_ros.controller import TwoStageController
-    from underact2r_ros.params import load_params_file
-    from underact2r_ros.plant import StickSlipPlant
-    from underact2r_ros.predict import rollout
-    from underact2r_ros.sensors import Sensor
+    from underact2r_ros.config.table import load_params_file
+    from underact2r_ros.control.controller import TwoStageController
+    from underact2r_ros.core.plant import StickSlipPlant
+    from underact2r_ros.core.sensors import Sensor
+    from underact2r_ros.planning.rollout import rollout
 
     files = [str(ROOT / "config" / f) for f in ("params.yaml", "recommended.yaml", "real_arm.yaml")]
     plant_cfg, ctrl_cfg = load_params_file(files)
@@ -383,7 +383,7 @@ def test_real_arm_sensors_through_ros_match_the_offline_rollout():
 def test_identify_through_ros_finds_the_arm_adopts_it_and_then_moves(tmp_path):
     import json
 
-    from underact2r_ros.params import controller_config, read_sections
+    from underact2r_ros.config.table import controller_config, read_sections
 
     truth = {"c1": 0.8, "F1": 0.3, "b2": 0.1}
     out = tmp_path / "identified.yaml"
@@ -428,7 +428,7 @@ def test_identify_cancel_leaves_zero_torque():
 
 
 def test_a_multi_leg_plan_through_ros():
-    from underact2r_ros.ros_convert import from_stamp
+    from underact2r_ros.ros.convert import from_stamp
 
     start, goal = (-1.8346, 0.1436), (-0.5571, -0.8975)  # the single maneuver: braking infeasible
     recommended = {"law": "bhat_bernstein", "gain": 2.0, "margin": 0.02, "settle_timeout": 5.0,

@@ -85,9 +85,9 @@ def test_goal_on_a_dead_plant_is_refused():
 
 # ---------------------------------------------------------------- 2. lockstep one to one
 def test_lockstep_stays_one_state_per_command_after_resets_cancels_and_kicks(cpu_hog):
-    from underact2r_ros.controller import ControllerSettings
-    from underact2r_ros.model import ArmParams
-    from underact2r_ros.predict import predict
+    from underact2r_ros.control.controller import ControllerSettings
+    from underact2r_ros.core.model import ArmParams
+    from underact2r_ros.planning.rollout import predict
 
     with harness() as h:
         for _ in range(5):
@@ -133,14 +133,14 @@ class Probe:
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray
 
-        from underact2r_ros.ros_runtime import make_executor
+        from underact2r_ros.ros.runtime import make_executor
 
         self.ctx = Context()
         rclpy.init(context=self.ctx, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
         self.node = Node("probe", context=self.ctx)
         from diagnostic_msgs.msg import DiagnosticStatus
 
-        from underact2r_ros import ros_convert as rc
+        from underact2r_ros.ros import convert as rc
 
         self.cmds, self.states, self.status = [], [], {}
         self.node.create_subscription(Float64MultiArray, "/effort_controller/commands",
@@ -305,7 +305,7 @@ def test_fifty_concurrent_calls_get_fifty_answers(cpu_hog):
 
 # ---------------------------------------------------------------- 7. what a real setup does wrong
 def test_a_second_plant_on_the_topic_faults_the_move_quickly():
-    from underact2r_ros.plant_node import PlantNode
+    from underact2r_ros.ros.plant_node import PlantNode
 
     with harness(step_mode="realtime", controller={"law": "bhat_bernstein"}) as h:
         assert h.move_to_joints(*PAPER_GOAL, wait=False).accepted
@@ -344,7 +344,7 @@ def test_goals_in_another_frame_and_absurd_goals_are_refused():
         assert not r.accepted and "out of range" in r.reason
         r = h.move_to_point(1e300, 1.0)
         assert not r.accepted and "out of range" in r.reason
-        from underact2r_ros.model import ArmParams, forward_kinematics
+        from underact2r_ros.core.model import ArmParams, forward_kinematics
 
         target = forward_kinematics(ArmParams(), PAPER_START[0], 0.6)
         r = h.move_to_point(*target, frame_id="", wait=False)  # empty frame: the configured one
@@ -358,7 +358,7 @@ def test_two_arms_in_their_namespaces_each_reach_their_own_goal():
     from nav_msgs.srv import GetPlan
     from sensor_msgs.msg import JointState
 
-    from underact2r_ros import ros_convert as rc
+    from underact2r_ros.ros import convert as rc
 
     goals = {"/arm1": (PAPER_START[0] + 0.4, PAPER_START[1]), "/arm2": (PAPER_START[0] - 0.3, PAPER_START[1])}
     arm2 = _node_process("bringup", "--ros-args", "-r", "__ns:=/arm2", "-p", "law:=bhat_bernstein",

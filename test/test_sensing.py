@@ -10,14 +10,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from underact2r_ros.controller import ControllerSettings, TwoStageController
-from underact2r_ros.estimation import CUSUM_H, CUSUM_K, ModelObserver, WindowedLsq, kalman_gains
-from underact2r_ros.model import ArmParams, ConfigError
-from underact2r_ros.params import controller_config, load_params_file, plant_config
-from underact2r_ros.plant import StickSlipPlant
-from underact2r_ros.predict import predict, rollout
-from underact2r_ros.sensors import Sensor, SensorModel
-from underact2r_ros.strategies import FiniteTimeLaw
+from underact2r_ros.config.table import controller_config, load_params_file, plant_config
+from underact2r_ros.control.controller import ControllerSettings, TwoStageController
+from underact2r_ros.control.estimation import CUSUM_H, CUSUM_K, ModelObserver, WindowedLsq, kalman_gains
+from underact2r_ros.control.strategies import FiniteTimeLaw
+from underact2r_ros.core.model import ArmParams, ConfigError
+from underact2r_ros.core.plant import StickSlipPlant
+from underact2r_ros.core.sensors import Sensor, SensorModel
+from underact2r_ros.planning.rollout import predict, rollout
 
 ROOT = Path(__file__).resolve().parent.parent
 ARM = ArmParams()

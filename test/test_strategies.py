@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from conftest import PAPER_GOAL, PAPER_START
-from underact2r_ros import laws, profiles
-from underact2r_ros.controller import ControllerSettings
-from underact2r_ros.model import coupling_torque, mass_matrix
-from underact2r_ros.predict import predict
+from underact2r_ros.control import laws, profiles
+from underact2r_ros.control.controller import ControllerSettings
+from underact2r_ros.core.model import coupling_torque, mass_matrix
+from underact2r_ros.planning.rollout import predict
 
 CASES = [(2.7, 0.52, 1), (-2.7, 0.52, 2), (2.7, -0.52, 3), (-2.7, -0.52, 4), (1.3, 0.0, 1), (0.4, 1.5, 1),
          (-3.0, -1.5, 4)]
@@ -184,7 +184,7 @@ def test_paper_defaults_are_unchanged(paper_arm):
 
 
 def test_settings_are_validated(paper_arm):
-    from underact2r_ros.controller import TwoStageController
+    from underact2r_ros.control.controller import TwoStageController
 
     for field, value in [("stage2_profile", "fast"), ("feedforward", "foh"), ("stage2_tracking", "mpc"), ("law", "x")]:
         with pytest.raises(ValueError, match=field):
@@ -192,9 +192,9 @@ def test_settings_are_validated(paper_arm):
 
 
 def test_recovery_lowers_the_belief_and_the_next_move_starts_from_the_model(paper_arm):
-    from underact2r_ros.controller import TwoStageController
-    from underact2r_ros.plant import StickSlipPlant
-    from underact2r_ros.predict import rollout
+    from underact2r_ros.control.controller import TwoStageController
+    from underact2r_ros.core.plant import StickSlipPlant
+    from underact2r_ros.planning.rollout import rollout
 
     ctrl = TwoStageController(paper_arm, ControllerSettings(law="bhat_bernstein", max_recoveries=2))
     plant = StickSlipPlant(paper_arm.replace(F2=0.75 * paper_arm.F2), (0.0, 0.8))

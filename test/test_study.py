@@ -14,10 +14,10 @@ from pathlib import Path
 
 import pytest
 
-from underact2r_ros import study_db
-from underact2r_ros.model import ConfigError
-from underact2r_ros.study import execute, load_study
-from underact2r_ros.study_cli import main as study_main
+from underact2r_ros.core.model import ConfigError
+from underact2r_ros.study import db as study_db
+from underact2r_ros.study.cli import main as study_main
+from underact2r_ros.study.spec import execute, load_study
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -115,7 +115,7 @@ def test_a_run_is_written_once(tmp_path, study_file):
 
 def test_local_cluster_then_resume_after_kill_9_gives_the_uninterrupted_rows(tmp_path, study_file, reference):
     db = tmp_path / "results.sqlite"
-    cmd = [sys.executable, "-m", "underact2r_ros.study_cli", "run", str(study_file), "--db", str(db),
+    cmd = [sys.executable, "-m", "underact2r_ros.study.cli", "run", str(study_file), "--db", str(db),
            "--workers", "2", "--quiet"]
     proc = subprocess.Popen(cmd, env=_env(), start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE)
@@ -177,7 +177,7 @@ def test_a_separately_started_scheduler_and_workers_give_the_same_rows_even_losi
         with Client(addr, timeout=60) as c:
             c.wait_for_workers(2, timeout=60)
         db = tmp_path / "remote.sqlite"
-        cmd = [sys.executable, "-m", "underact2r_ros.study_cli", "run", str(study_file), "--db", str(db),
+        cmd = [sys.executable, "-m", "underact2r_ros.study.cli", "run", str(study_file), "--db", str(db),
                "--scheduler", addr, "--quiet"]
         run = subprocess.Popen(cmd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         deadline = time.monotonic() + 120

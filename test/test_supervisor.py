@@ -6,14 +6,14 @@ import xml.etree.ElementTree as ET
 import pytest
 
 from conftest import PAPER_GOAL, PAPER_START
-from underact2r_ros.controller import Stage
-from underact2r_ros.driver import PlantDriver
-from underact2r_ros.model import ArmParams, ConfigError
-from underact2r_ros.monitors import EffortMonitor, LockstepGate, SourceMonitor, state_jump
-from underact2r_ros.params import check_ros_args, controller_config, parse_ros_args, plant_config
-from underact2r_ros.predict import GoalRefused, predict
-from underact2r_ros.supervisor import MoveSupervisor, Phase, vet
-from underact2r_ros.urdf import arm_urdf
+from underact2r_ros.config.table import check_ros_args, controller_config, parse_ros_args, plant_config
+from underact2r_ros.control.controller import Stage
+from underact2r_ros.control.monitors import EffortMonitor, LockstepGate, SourceMonitor, state_jump
+from underact2r_ros.core.model import ArmParams, ConfigError
+from underact2r_ros.node_logic.driver import PlantDriver
+from underact2r_ros.node_logic.supervisor import MoveSupervisor, Phase, vet
+from underact2r_ros.planning.rollout import GoalRefused, predict
+from underact2r_ros.ros.urdf import arm_urdf
 
 REST = (*PAPER_START, 0.0, 0.0)
 
@@ -40,7 +40,7 @@ def accept(sup, goal=PAPER_GOAL):
 
 # ---------------------------------------------------------------- lifecycle
 def test_goal_lifecycle_vetting_accepted_running_done_against_the_plant():
-    from underact2r_ros.plant import StickSlipPlant
+    from underact2r_ros.core.plant import StickSlipPlant
 
     sup, clock, logs = supervisor(law="bhat_bernstein")
     plant = StickSlipPlant(ArmParams(), PAPER_START, max_substep=1e-3)
@@ -301,9 +301,9 @@ def _excite(sup, clock, plant, h=1.0 / 250.0, until=None, steps=None):
 
 
 def test_identify_excites_fits_adopts_and_writes_the_arm(tmp_path):
-    from underact2r_ros.identification import NAMES
-    from underact2r_ros.plant import StickSlipPlant
-    from underact2r_ros.supervisor import identify_fit
+    from underact2r_ros.core.plant import StickSlipPlant
+    from underact2r_ros.identification.fit import NAMES
+    from underact2r_ros.node_logic.supervisor import identify_fit
 
     truth = ArmParams(c1=0.8, F1=0.3, b2=0.1)
     out = tmp_path / "identified.yaml"
@@ -333,7 +333,7 @@ def test_identify_excites_fits_adopts_and_writes_the_arm(tmp_path):
 
 
 def test_identify_cancel_watchdog_and_jump_end_the_excitation_with_zero_torque():
-    from underact2r_ros.plant import StickSlipPlant
+    from underact2r_ros.core.plant import StickSlipPlant
 
     sup, clock, logs = supervisor()
     plant = StickSlipPlant(ArmParams(), PAPER_START)
@@ -374,7 +374,7 @@ def test_identify_needs_a_fresh_state_and_a_failed_fit_is_a_fault():
         clock.now = t
         sup.on_state(t, REST)
     job = sup.take_fit_job()
-    from underact2r_ros.supervisor import identify_fit
+    from underact2r_ros.node_logic.supervisor import identify_fit
     try:
         result = identify_fit(job)
     except ConfigError as exc:

@@ -1,19 +1,18 @@
 """underact2r_ros: point-to-point control of a 2R arm whose elbow has no motor.
 
-The core (model, plant, laws, profiles, strategies, controller, outcome,
-goals, predict, params, monitors, driver, supervisor, ...) imports only numpy,
-scipy and yaml; the ROS shells live in ``*_node.py``, ``bringup.py``,
-``harness.py``, ``ros_convert.py`` and ``ros_runtime.py``.
+Subpackages by layer, each importing only those below it: ``core`` (model, plant, sensors,
+outcome), ``control``, ``identification`` and ``planning``, ``config``, then ``node_logic``, ``cli``
+and ``study``; only ``ros`` imports rclpy and the messages.
 """
 
-from .controller import ControllerSettings, Stage, TwoStageController
-from .goals import GoalRefused
-from .interfaces import Controller, Plant
-from .model import ArmParams, ConfigError, forward_kinematics, inverse_kinematics
-from .outcome import FaultKind, Outcome
-from .plant import StickSlipPlant
-from .predict import predict, rollout
-from .trajectory import Prediction, Trajectory
+from underact2r_ros.control.controller import ControllerSettings, Stage, TwoStageController
+from underact2r_ros.core.interfaces import Controller, Plant
+from underact2r_ros.core.model import ArmParams, ConfigError, forward_kinematics, inverse_kinematics
+from underact2r_ros.core.outcome import FaultKind, Outcome
+from underact2r_ros.core.plant import StickSlipPlant
+from underact2r_ros.core.trajectory import Prediction, Trajectory
+from underact2r_ros.planning.goals import GoalRefused
+from underact2r_ros.planning.rollout import predict, rollout
 
 __all__ = [
     "ArmParams",

@@ -1,0 +1,1 @@
+"""Command-line tools: simulate, identify, plots."""

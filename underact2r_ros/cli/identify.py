@@ -1,0 +1,133 @@
+"""identify: find the arm's seven parameters (c1, c2, c3, F1, F2, b1, b2), offline, and write them as the
+controller section of a params file.
+
+    identify --out identified.yaml                     # excite the simulated plant (plant section), fit
+    identify --params-file config/real_arm.yaml --out identified.yaml --plot validation.png
+    identify --csv recorded.csv --validate-csv held_out.csv --out identified.yaml   # a recorded arm
+
+Offline, the true arm and its sensors are the ``underact2r_plant`` section; the excitation's settings
+(identify_*) and the starting belief are the ``underact2r_controller`` section. A second, shorter
+excitation with other phases is held out for validation: both models (the belief before and the
+identified one) predict it open loop, and the errors are printed (and plotted with --plot).
+
+Exit codes: 0 identified, 1 the excitation faulted or the fit failed, 2 a bad argument or file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from underact2r_ros.cli.simulate import MAX_RATE_HZ, check_outputs
+from underact2r_ros.config.table import load_params_file
+from underact2r_ros.core.model import ConfigError
+from underact2r_ros.core.plant import StickSlipPlant
+from underact2r_ros.core.sensors import Sensor
+from underact2r_ros.identification.excitation import Excitation, experiment, held_out
+from underact2r_ros.identification.fit import NAMES, Recording, controller_yaml, fit, validate
+
+EXIT_FAILED, EXIT_BAD_ARGUMENT = 1, 2
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="identify", description=__doc__.split("\n\n")[0])
+    p.add_argument("--params-file", action="append", default=[], metavar="FILE",
+                   help="ROS 2 params YAML; repeat to stack files, later ones winning")
+    p.add_argument("--csv", metavar="PATH", help="fit this recording (columns t, tau, q1, q2: s, N m, rad) "
+                                                 "instead of exciting the simulated plant")
+    p.add_argument("--validate-csv", metavar="PATH", help="with --csv: a held-out recording (starting at rest)")
+    p.add_argument("--rate", type=float, help="offline excitation rate, Hz (default: expected_rate)")
+    p.add_argument("--out", metavar="PATH", help="write the identified controller section here (else stdout)")
+    p.add_argument("--record-csv", metavar="PATH", help="offline: write the excitation's recording (t, tau, q1, q2)")
+    p.add_argument("--plot", metavar="PATH", help="write a PNG of the validation")
+    return p
+
+
+def _check_arguments(args) -> None:
+    check_outputs(args, ("out", "record_csv", "plot"), ("plot",))
+    if args.validate_csv and not args.csv:
+        raise ConfigError("--validate-csv", "goes with --csv")
+    if args.rate is not None and not (np.isfinite(args.rate) and 0.0 < args.rate <= MAX_RATE_HZ):
+        raise ConfigError("--rate", f"must be in (0, {MAX_RATE_HZ:g}] Hz, got {args.rate!r}")
+
+
+def _read(path: str, flag: str) -> Recording:
+    try:
+        return Recording.read_csv(path)
+    except OSError as exc:
+        raise ConfigError(flag, f"cannot read {path!r}: {exc.strerror}") from exc
+
+
+def motion_lines(rec: Recording) -> list[str]:
+    """What the excitation did: duration, peak speeds and torque, and how much each joint slid each way."""
+    lines = [f"excitation: {rec.t[-1] - rec.t[0]:.1f} s, {len(rec.t)} samples, peak |tau| "
+             f"{np.max(np.abs(rec.tau)):.3g} N m" + (f"; FAULT: {rec.fault}" if rec.fault else "")]
+    if rec.x is not None:
+        v = rec.x[:, 2:]
+        parts = [f"joint {i + 1}: peak {np.max(np.abs(v[:, i])):.2f} rad/s, sliding + {100 * np.mean(v[:, i] > 0):.0f}%"
+                 f" - {100 * np.mean(v[:, i] < 0):.0f}%, stuck {100 * np.mean(v[:, i] == 0):.0f}%" for i in (0, 1)]
+        lines.append("; ".join(parts) + f"; q2 spans {np.ptp(rec.x[:, 1]):.1f} rad")
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        _check_arguments(args)
+        plant_cfg, ctrl_cfg = load_params_file(args.params_file)
+        truth = None
+        if args.csv:
+            rec = _read(args.csv, "--csv")
+            held = _read(args.validate_csv, "--validate-csv") if args.validate_csv else None
+        else:
+            rate = args.rate or ctrl_cfg.expected_rate
+            if ctrl_cfg.fit.cutoff >= 0.4 * rate:
+                raise ConfigError("identify_cutoff", f"must be below 0.8 x Nyquist of --rate {rate:g} Hz")
+            truth = plant_cfg.arm
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_ARGUMENT
+    belief = ctrl_cfg.arm
+    if truth is not None:
+        runs = []
+        for k, settings in enumerate((ctrl_cfg.excitation, held_out(ctrl_cfg.excitation))):
+            plant = StickSlipPlant(truth, plant_cfg.initial_positions, max_substep=plant_cfg.max_substep)
+            sensor = None if plant_cfg.sensors.ideal else Sensor(plant_cfg.sensors, plant_cfg.sensor_seed + k)
+            runs.append(experiment(plant, Excitation(settings, belief), rate, sensor))
+        rec, held = runs
+        if args.record_csv:
+            rec.write_csv(args.record_csv)
+    print("\n".join(motion_lines(rec)))
+    if rec.fault:
+        print(f"failed: the excitation stopped: {rec.fault}", file=sys.stderr)
+        return EXIT_FAILED
+    try:
+        ident = fit(rec, belief, ctrl_cfg.fit)
+    except ConfigError as exc:
+        print(f"failed: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    print(ident.table(truth))
+    if held is not None:
+        checks = [("belief before", validate(belief, held)), ("identified", validate(ident.arm, held))]
+        print("validation on a held-out excitation (open loop from rest):")
+        for label, v in checks:
+            print("  " + v.line(label))
+        if args.plot:
+            from underact2r_ros.cli.plot import plot_validation
+
+            plot_validation(checks, args.plot, "held-out excitation: measured and predicted")
+    source = args.csv or "the simulated plant (" + ", ".join(f"{n} {getattr(truth, n):g}" for n in NAMES) + ")"
+    text = controller_yaml(ident, f"identified by underact2r_ros identify from {source}")
+    if args.out:
+        with open(args.out, "w", encoding="utf-8") as f:
+            f.write(text)
+        print(f"wrote {args.out}")
+    else:
+        print(text, end="")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

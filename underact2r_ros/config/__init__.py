@@ -1,0 +1,1 @@
+"""Configuration: the one parameter table, node configurations, parameter files."""

@@ -1,0 +1,604 @@
+"""Parameters: one definition, one validation, for the YAML file, the nodes and the CLI.
+
+The file is a ROS 2 params file::
+
+    underact2r_plant:
+      ros__parameters: {...}
+    underact2r_controller:
+      ros__parameters: {...}
+
+Every parameter is a :class:`ParamSpec` (name, type, default, range,
+description, read_only). The nodes declare ROS parameters from the same specs,
+so the YAML, the descriptors and the checks cannot drift apart. Validation
+raises :class:`~underact2r_ros.core.model.ConfigError` naming the parameter and the
+allowed range.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import yaml
+
+from underact2r_ros.control import laws, profiles
+from underact2r_ros.control.controller import FEEDFORWARDS, TRACKINGS, ControllerSettings
+from underact2r_ros.control.estimation import ESTIMATORS
+from underact2r_ros.core.model import ArmParams, ConfigError
+from underact2r_ros.core.sensors import VELOCITY_SOURCES, SensorModel
+from underact2r_ros.identification.excitation import ExcitationSettings
+from underact2r_ros.identification.fit import FitSettings
+
+PLANT_NODE = "underact2r_plant"
+CONTROLLER_NODE = "underact2r_controller"
+STEP_MODES = ("realtime", "lockstep")
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter. type is double | int | bool | string | double_array | string_array.
+
+    lo/hi bound numbers (inclusive unless lo_open/hi_open); choices bound strings;
+    length fixes an array's length.
+    """
+
+    name: str
+    type: str  # double | int | bool | string | double_array | int_array | string_array
+    default: Any
+    description: str
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+    choices: tuple[str, ...] = ()
+    length: int | None = None
+    read_only: bool = False
+    unique: bool = False
+
+    def range_text(self) -> str:
+        if self.choices:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.lo is None and self.hi is None:
+            return ""
+        lo = "-inf" if self.lo is None else repr(self.lo)
+        hi = "inf" if self.hi is None else repr(self.hi)
+        return f"{'(' if self.lo_open else '['}{lo}, {hi}{')' if self.hi_open else ']'}"
+
+    def check(self, value: Any) -> Any:
+        """Return the value if it has the right type and range; else raise ConfigError."""
+        n, t = self.name, self.type
+        if t == "double":
+            if isinstance(value, bool) or not isinstance(value, float):
+                hint = f" (write {value}.0)" if isinstance(value, int) and not isinstance(value, bool) else ""
+                raise ConfigError(n, f"must be a float{hint}, got {value!r}")
+            self._check_number(value)
+        elif t == "int":
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ConfigError(n, f"must be an integer, got {value!r}")
+            self._check_number(value)
+        elif t == "bool":
+            if not isinstance(value, bool):
+                raise ConfigError(n, f"must be true or false, got {value!r}")
+        elif t == "string":
+            if not isinstance(value, str):
+                raise ConfigError(n, f"must be a string, got {value!r}")
+            if self.choices and value not in self.choices:
+                raise ConfigError(n, f"must be {self.range_text()}, got {value!r}")
+        elif t in ("double_array", "int_array", "string_array"):
+            if not isinstance(value, (list, tuple)):
+                raise ConfigError(n, f"must be a list, got {value!r}")
+            if self.length is not None and len(value) != self.length:
+                raise ConfigError(n, f"must have exactly {self.length} elements, got {len(value)}")
+            for v in value:
+                if t == "double_array" and (isinstance(v, bool) or not isinstance(v, float) or not math.isfinite(v)):
+                    raise ConfigError(n, f"elements must be finite floats (write 1.0, not 1), got {v!r}")
+                if t == "int_array":
+                    if isinstance(v, bool) or not isinstance(v, int):
+                        raise ConfigError(n, f"elements must be integers, got {v!r}")
+                    self._check_number(v)
+                if t == "string_array" and (not isinstance(v, str) or not v):
+                    raise ConfigError(n, f"elements must be non-empty strings, got {v!r}")
+            if self.unique and len(set(value)) != len(value):
+                raise ConfigError(n, f"elements must be unique, got {list(value)!r}")
+            value = list(value)
+        else:  # pragma: no cover - a bug in the tables below
+            raise AssertionError(t)
+        return value
+
+    def _check_number(self, v: float) -> None:
+        if not math.isfinite(v):
+            raise ConfigError(self.name, f"must be finite, got {v!r}")
+        bad = (
+            (self.lo is not None and (v < self.lo or (self.lo_open and v == self.lo)))
+            or (self.hi is not None and (v > self.hi or (self.hi_open and v == self.hi)))
+        )
+        if bad:
+            raise ConfigError(self.name, f"must be in {self.range_text()}, got {v!r}")
+
+
+def _arm_specs(role: str) -> list[ParamSpec]:
+    d = f"({role})"
+    pos = dict(lo=0.0, lo_open=True)
+    nonneg = dict(lo=0.0)
+    return [
+        ParamSpec("inertia_source", "string", "constants",
+                  f"{d} 'constants': use c1 c2 c3; 'physical': compute them from m1 m2 r1 r2 I1 I2 and l1",
+                  choices=("constants", "physical"), read_only=True),
+        # The paper's arm (Section 3): the one place these numbers are written.
+        ParamSpec("c1", "double", 0.725, f"{d} c1 = m1 r1^2 + m2 l1^2 + I1, kg m^2", **pos, read_only=True),
+        ParamSpec("c2", "double", 0.3179, f"{d} c2 = m2 r2^2 + I2, kg m^2; c1*c2 > c3^2 (M positive definite)"
+                  + ("" if role == "true plant" else "; the method needs c2 > c3"), **pos, read_only=True),
+        ParamSpec("c3", "double", 0.3147, f"{d} c3 = m2 l1 r2, kg m^2", **pos, read_only=True),
+        ParamSpec("m1", "double", 0.0, f"{d} mass of link 1, kg (inertia_source physical)", **nonneg, read_only=True),
+        ParamSpec("m2", "double", 0.0, f"{d} mass of link 2, kg (inertia_source physical)", **nonneg, read_only=True),
+        ParamSpec("r1", "double", 0.0, f"{d} joint 1 to centre of mass of link 1, m", **nonneg, read_only=True),
+        ParamSpec("r2", "double", 0.0, f"{d} joint 2 to centre of mass of link 2, m", **nonneg, read_only=True),
+        ParamSpec("I1", "double", 0.0, f"{d} inertia of link 1 about its centre of mass, kg m^2", **nonneg,
+                  read_only=True),
+        ParamSpec("I2", "double", 0.0, f"{d} inertia of link 2 about its centre of mass, kg m^2", **nonneg,
+                  read_only=True),
+        ParamSpec("F1", "double", 0.26, f"{d} Coulomb/static friction of joint 1, N m", **nonneg, read_only=True),
+        ParamSpec("F2", "double", 0.116, f"{d} Coulomb/static friction of joint 2, N m", **pos, read_only=True),
+        ParamSpec("b1", "double", 0.6236, f"{d} viscous friction of joint 1, N m s/rad", **nonneg, read_only=True),
+        ParamSpec("b2", "double", 0.1223, f"{d} viscous friction of joint 2, N m s/rad", **nonneg, read_only=True),
+        ParamSpec("l1", "double", 0.3, f"{d} length of link 1, m", **pos, read_only=True),
+        ParamSpec("l2", "double", 0.3, f"{d} length of link 2 (to the end effector), m", **pos, read_only=True),
+    ]
+
+
+def _sensor_specs(role: str) -> list[ParamSpec]:
+    """The sensors (sensors.SensorModel): what the plant simulates, or what the controller believes."""
+    return [
+        ParamSpec("encoder_counts", "int_array", [0, 0],
+                  f"{role}: encoder counts per revolution [joint1, joint2]; 0 = ideal (no quantization)",
+                  lo=0, hi=2 ** 40, length=2, read_only=True),
+        ParamSpec("position_noise", "double_array", [0.0, 0.0],
+                  f"{role}: Gaussian noise sigma on the positions [joint1, joint2], rad", lo=0.0, hi=1.0,
+                  length=2, read_only=True),
+        ParamSpec("velocity_source", "string", "exact",
+                  f"{role}: 'exact', 'difference' (backward difference of measured positions) or 'none' "
+                  "(JointState without velocity)", choices=VELOCITY_SOURCES, read_only=True),
+    ]
+
+
+def _joint_names() -> ParamSpec:
+    return ParamSpec("joint_names", "string_array", ["joint1", "joint2"],
+                     "names of the active and the passive joint in JointState", length=2, read_only=True,
+                     unique=True)
+
+
+PLANT_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("true plant") + [
+    _joint_names(),
+    ParamSpec("initial_positions", "double_array", [math.pi / 5, math.pi / 4],
+              "start and reset angles [q1, q2], rad", length=2),
+    ParamSpec("physics_rate", "double", 1000.0, "physics (zero-order-hold) rate, Hz", lo=1.0, hi=100000.0,
+              read_only=True),
+    ParamSpec("publish_rate", "double", 250.0,
+              "joint-state publish rate, Hz; physics_rate must be a whole multiple of it", lo=1.0, hi=100000.0,
+              read_only=True),
+    ParamSpec("step_mode", "string", "realtime",
+              "'realtime': advance with the wall clock; 'lockstep': advance one publish period per command",
+              choices=STEP_MODES, read_only=True),
+    ParamSpec("publish_clock", "bool", False, "publish /clock from simulation time", read_only=True),
+    ParamSpec("effort_limit", "double", 10.0, "clamp on the applied joint-1 torque, N m", lo=0.0, lo_open=True),
+    ParamSpec("command_timeout", "double", 0.1,
+              "apply zero torque when no command arrived for this long, s (sim time); 0 disables", lo=0.0),
+    ParamSpec("max_substep", "double", 5e-4, "largest RK4 substep of the plant, s", lo=1e-6, hi=0.01),
+    ParamSpec("frame_id", "string", "base_link", "frame of the joint states and the end-effector point",
+              read_only=True),
+    *_sensor_specs("simulated sensors"),
+    ParamSpec("sample_jitter", "double", 0.0,
+              "each state is sampled up to +- this far from its nominal time (uniform), s; < half a publish "
+              "period", lo=0.0, read_only=True),
+    ParamSpec("sensor_seed", "int", 0, "seed of the simulated sensor noise and jitter", lo=0, hi=2 ** 31 - 1,
+              read_only=True),
+])
+
+CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model") + [
+    _joint_names(),
+    ParamSpec("law", "string", "paper", "Stage-1a law: 'paper' (as printed) or 'bhat_bernstein' (exact)",
+              choices=laws.LAWS),
+    ParamSpec("a", "double", 1.0 / 3.0, "Bhat-Bernstein exponent", lo=0.0, hi=1.0, lo_open=True, hi_open=True),
+    ParamSpec("gain", "double", 1.0, "time-scale gain of the Stage-1a law (settling time / gain)",
+              lo=0.0, hi=100.0, lo_open=True),
+    ParamSpec("margin", "double", 0.01, "c: friction margin kept below F2 in Stages 1b and 2, N m; < F2", lo=0.0),
+    ParamSpec("deadband", "double", 0.01, "epsilon: Stage-1b dead band on |dq1|, rad/s", lo=0.0),
+    ParamSpec("effort_limit", "double", 10.0, "largest |torque| commanded, N m", lo=0.0, lo_open=True),
+    ParamSpec("q2_tolerance", "double", 1e-4, "Stage-1a exit: |q2 - q2d|, rad", lo=0.0, lo_open=True),
+    ParamSpec("dq2_tolerance", "double", 1e-3, "Stage-1a exit: |dq2|, rad/s", lo=0.0, lo_open=True),
+    ParamSpec("rest_velocity", "double", 1e-4, "|dq1| below which link 1 is at rest, rad/s", lo=0.0),
+    ParamSpec("slip_tolerance", "double", 1e-3, "drift of link 2 in Stages 1b/2 that counts as a slip, rad",
+              lo=0.0, lo_open=True),
+    ParamSpec("slip_velocity", "double", 0.02, "|dq2| in Stages 1b/2 that counts as a slip, rad/s",
+              lo=0.0, lo_open=True),
+    ParamSpec("final_tolerance", "double", 1e-2, "largest final joint error for success, rad", lo=0.0, lo_open=True),
+    ParamSpec("goal_tolerance", "double", 0.01,
+              "default end-effector tolerance of /move_to_point when the request gives 0, m", lo=0.0, lo_open=True),
+    ParamSpec("stage1a_timeout", "double", 30.0, "Stage-1a time limit, s", lo=0.0, lo_open=True),
+    ParamSpec("stage1b_timeout", "double", 10.0, "Stage-1b time limit, s", lo=0.0, lo_open=True),
+    ParamSpec("settle_timeout", "double", 2.0, "wait for rest after the Stage-2 profile ends, s", lo=0.0),
+    ParamSpec("wrap_joint1", "bool", True, "move link 1 the shortest way round (Stage-2 distance wrapped)"),
+    ParamSpec("max_recoveries", "int", 0, "slips after which Stage 1 is re-entered before FAULT", lo=0, hi=100),
+    ParamSpec("recovery_factor", "double", 0.8, "after a slip the controller believes F2 = factor * (F2 - margin)",
+              lo=0.0, hi=1.0, lo_open=True, hi_open=True),
+    ParamSpec("stage2_profile", "string", "paper",
+              "'paper' (constant acceleration) or 'time_optimal' (coupling at the bound throughout)",
+              choices=profiles.PROFILES),
+    ParamSpec("feedforward", "string", "zoh",
+              "'zoh' (torque sampled at the period start) or 'sampled_exact' (exact mean over the period)",
+              choices=FEEDFORWARDS),
+    ParamSpec("stage2_tracking", "string", "open_loop",
+              "'open_loop' (the paper) or 'feedback' (PID on the Stage-2 reference within the coupling bound)",
+              choices=TRACKINGS),
+    ParamSpec("tracking_bandwidth", "double", 3.0, "Stage-2 feedback natural frequency, rad/s",
+              lo=0.0, hi=100.0, lo_open=True),
+    ParamSpec("tracking_reserve", "double", 0.0,
+              "with feedback, fraction of the coupling bound the Stage-2 profile leaves for corrections",
+              lo=0.0, hi=0.9),
+    ParamSpec("settle_tolerance", "double", 1e-4, "with feedback, |q1 - q1d| at which link 1 may stop, rad",
+              lo=0.0, lo_open=True),
+    ParamSpec("state_timeout", "double", 0.5, "FAULT with zero torque when no joint state arrives for this long, s; "
+              "0 disables", lo=0.0),
+    ParamSpec("effort_tolerance", "double", 0.01,
+              "FAULT when the joint-1 effort the arm reports stays this far from every recent command, N m; "
+              "0 disables (for drives that report no or a measured effort)", lo=0.0),
+    ParamSpec("jump_tolerance", "double", 0.05,
+              "FAULT when a joint moves this much more than its reported velocity explains between states, rad",
+              lo=0.0, lo_open=True),
+    ParamSpec("expected_rate", "double", 250.0, "rate of incoming joint states, Hz, used by the move rollout",
+              lo=1.0, hi=100000.0),
+    ParamSpec("frame_id", "string", "base_link", "frame of goals and plans", read_only=True),
+    ParamSpec("sampled_law", "bool", False,
+              "Stage-1a law designed for the sample period (no chatter near the target); false = as printed"),
+    *_sensor_specs("the sensors as the controller believes them"),
+    ParamSpec("estimator", "string", "auto",
+              "state estimator: 'auto' (none for ideal sensors, else model), 'none', 'model' (Kalman filter "
+              "around the stick-slip model) or 'lsq' (windowed least squares)", choices=ESTIMATORS,
+              read_only=True),
+    ParamSpec("estimator_accel_noise", "double", 2.0,
+              "model estimator: acceleration uncertainty of the model, rad/s^2", lo=0.0, lo_open=True,
+              read_only=True),
+    ParamSpec("plan_max_legs", "int", 24,
+              "most legs of a planned move (planner.py): waypoints for the elbow, then the two-stage move; "
+              "1 = the single maneuver only (the paper's method)", lo=1, hi=64),
+    ParamSpec("plan_budget", "double", 2.0, "wall time a goal's planning may take, s (in the vetting worker)",
+              lo=0.0, hi=600.0),
+    # Identification (~/identify and the identify command): the excitation and the fit.
+    ParamSpec("identify_duration", "double", 50.0, "length of the identification excitation, s", lo=1.0,
+              hi=3600.0),
+    ParamSpec("identify_segments", "int", 8, "segments of the excitation (each starts at rest)", lo=1, hi=1000),
+    ParamSpec("identify_dwell", "double", 1.5, "zero-torque rest at the start of each segment, s; shorter than "
+              "a segment", lo=0.0, hi=60.0),
+    ParamSpec("identify_speed_limit", "double", 4.0,
+              "largest joint speed of the excitation, rad/s (beyond it: zero torque and FAULT)", lo=0.05, hi=100.0),
+    ParamSpec("identify_seed", "int", 0, "seed of the excitation's multisine phases", lo=0, hi=2 ** 31 - 1),
+    ParamSpec("identify_cutoff", "double", 6.0, "low-pass corner of the fit's zero-phase filter, Hz; under 0.8 "
+              "x Nyquist of the state rate", lo=0.0, hi=10000.0, lo_open=True),
+    ParamSpec("identify_adopt", "bool", False, "after ~/identify, control with the identified arm"),
+    ParamSpec("identify_output", "string", "", "after ~/identify, write the identified controller section "
+              "to this YAML file ('' = do not write)"),
+])
+
+SPECS = {PLANT_NODE: PLANT_SPECS, CONTROLLER_NODE: CONTROLLER_SPECS}
+
+
+def _check_defaults_against_the_table() -> None:
+    """Every dataclass default that has a parameter must equal the table's: defaults cannot drift.
+
+    Runs at import, so a drift fails every test (and every tool) at once.
+    """
+    table = {**{s.name: s.default for s in PLANT_SPECS}, **{s.name: s.default for s in CONTROLLER_SPECS}}
+    plant = {s.name: s.default for s in PLANT_SPECS}
+    ctrl = {s.name: s.default for s in CONTROLLER_SPECS}
+    ident = {f: ctrl[p] for f, p in IDENTIFY_FIELDS.items()}
+    for cls, specs in ((ArmParams, table), (ControllerSettings, ctrl), (PlantConfig, plant),
+                       (ControllerConfig, ctrl), (ExcitationSettings, ident), (FitSettings, ident)):
+        for f in dataclasses.fields(cls):
+            if f.name not in specs or f.default is dataclasses.MISSING:
+                continue
+            want = specs[f.name]
+            got = list(f.default) if isinstance(f.default, tuple) else f.default
+            if got != want:
+                raise AssertionError(f"default of {cls.__name__}.{f.name} is {f.default!r}, the parameter table "
+                                     f"says {want!r}: change the table (params.py) and the dataclass together")
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Validated settings of the simulated plant (rates in Hz, times in s, torque in N·m)."""
+
+    arm: ArmParams = field(default_factory=ArmParams)
+    joint_names: tuple[str, str] = ("joint1", "joint2")
+    initial_positions: tuple[float, float] = (math.pi / 5, math.pi / 4)
+    physics_rate: float = 1000.0
+    publish_rate: float = 250.0
+    step_mode: str = "realtime"
+    publish_clock: bool = False
+    effort_limit: float = 10.0
+    command_timeout: float = 0.1
+    max_substep: float = 5e-4
+    frame_id: str = "base_link"
+    sensors: SensorModel = field(default_factory=SensorModel)
+    sample_jitter: float = 0.0
+    sensor_seed: int = 0
+
+    @property
+    def physics_per_publish(self) -> int:
+        return round(self.physics_rate / self.publish_rate)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Validated settings of the controller node: its model of the arm and its tuning."""
+
+    arm: ArmParams = field(default_factory=ArmParams)
+    settings: ControllerSettings = field(default_factory=ControllerSettings)
+    joint_names: tuple[str, str] = ("joint1", "joint2")
+    goal_tolerance: float = 0.01
+    state_timeout: float = 0.5
+    effort_tolerance: float = 0.01
+    jump_tolerance: float = 0.05
+    expected_rate: float = 250.0
+    frame_id: str = "base_link"
+    plan_max_legs: int = 24
+    plan_budget: float = 2.0
+    excitation: ExcitationSettings = field(default_factory=ExcitationSettings)
+    fit: FitSettings = field(default_factory=FitSettings)
+    identify_adopt: bool = False
+    identify_output: str = ""
+
+
+# ControllerConfig.excitation / .fit fields and the parameters they come from.
+IDENTIFY_FIELDS = {"duration": "identify_duration", "segments": "identify_segments", "dwell": "identify_dwell",
+                   "speed_limit": "identify_speed_limit", "seed": "identify_seed", "cutoff": "identify_cutoff"}
+
+
+_check_defaults_against_the_table()
+
+
+def defaults(node: str) -> dict[str, Any]:
+    """Default values of a node's parameters."""
+    return {s.name: s.default for s in SPECS[node]}
+
+
+def check_values(node: str, values: dict[str, Any]) -> dict[str, Any]:
+    """Defaults overlaid with values, each checked for type and range. Unknown names are an error."""
+    specs = {s.name: s for s in SPECS[node]}
+    out = defaults(node)
+    for k, v in values.items():
+        if k not in specs:
+            raise ConfigError(k, f"is not a parameter of {node} (known: {', '.join(sorted(specs))})")
+        out[k] = specs[k].check(v)
+    return out
+
+
+def _arm(v: dict[str, Any]) -> ArmParams:
+    friction = {k: v[k] for k in ("F1", "F2", "b1", "b2")}
+    if v["inertia_source"] == "physical":
+        for k in ("m2", "r2"):
+            if v[k] <= 0.0:
+                raise ConfigError(k, f"must be > 0 when inertia_source is 'physical', got {v[k]!r}")
+        return ArmParams.from_physical(v["m1"], v["m2"], v["l1"], v["r1"], v["r2"], v["I1"], v["I2"], v["l2"],
+                                       **friction)
+    return ArmParams(c1=v["c1"], c2=v["c2"], c3=v["c3"], l1=v["l1"], l2=v["l2"], **friction)
+
+
+def plant_config(values: dict[str, Any] | None = None) -> PlantConfig:
+    """Validate the plant node's parameters (missing ones take their defaults)."""
+    v = check_values(PLANT_NODE, values or {})
+    # The plant's one cross-field rule (the arm's own, c1 c2 > c3^2, is ArmParams').
+    ratio = v["physics_rate"] / v["publish_rate"]
+    if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+        raise ConfigError("publish_rate", f"physics_rate ({v['physics_rate']}) must be a whole multiple of "
+                                          f"publish_rate ({v['publish_rate']})")
+    return PlantConfig(
+        arm=_arm(v),
+        joint_names=tuple(v["joint_names"]),
+        initial_positions=tuple(v["initial_positions"]),
+        physics_rate=v["physics_rate"],
+        publish_rate=v["publish_rate"],
+        step_mode=v["step_mode"],
+        publish_clock=v["publish_clock"],
+        effort_limit=v["effort_limit"],
+        command_timeout=v["command_timeout"],
+        max_substep=v["max_substep"],
+        frame_id=v["frame_id"],
+        sensors=_sensors(v, 1.0 / v["publish_rate"]),
+        sample_jitter=v["sample_jitter"],
+        sensor_seed=v["sensor_seed"],
+    )
+
+
+def _sensors(v: dict[str, Any], period: float) -> SensorModel:
+    sm = SensorModel(tuple(v["encoder_counts"]), tuple(v["position_noise"]), v["velocity_source"], v["sample_jitter"])
+    sm.check_period(period, "publish period")
+    return sm
+
+
+def controller_config(values: dict[str, Any] | None = None) -> ControllerConfig:
+    """Validate the controller node's parameters (missing ones take their defaults)."""
+    v = check_values(CONTROLLER_NODE, values or {})
+    arm = _arm(v)
+    names = {f.name for f in ControllerSettings.__dataclass_fields__.values()}
+    settings = ControllerSettings(**{k: tuple(v[k]) if isinstance(v[k], list) else v[k] for k in names})
+    # The controller's cross-field rules (its belief must be an arm the method fits, margin < F2, ...)
+    # live with the settings, so the Python API and the params files run the same checks.
+    settings.validate(arm)
+    try:
+        excitation = ExcitationSettings(duration=v["identify_duration"], segments=v["identify_segments"],
+                                        dwell=v["identify_dwell"], speed_limit=v["identify_speed_limit"],
+                                        effort_limit=v["effort_limit"], seed=v["identify_seed"])
+    except ConfigError as exc:
+        name = IDENTIFY_FIELDS.get(exc.field, exc.field)
+        raise ConfigError(name, str(exc).split(": ", 1)[1]) from None
+    nyquist = 0.5 * v["expected_rate"]
+    if v["identify_cutoff"] >= 0.8 * nyquist:
+        raise ConfigError("identify_cutoff", f"must be below 0.8 x Nyquist of expected_rate ({0.8 * nyquist:g} Hz), "
+                                             f"got {v['identify_cutoff']!r}")
+    return ControllerConfig(
+        arm=arm,
+        settings=settings,
+        joint_names=tuple(v["joint_names"]),
+        goal_tolerance=v["goal_tolerance"],
+        state_timeout=v["state_timeout"],
+        effort_tolerance=v["effort_tolerance"],
+        jump_tolerance=v["jump_tolerance"],
+        expected_rate=v["expected_rate"],
+        frame_id=v["frame_id"],
+        plan_max_legs=v["plan_max_legs"],
+        plan_budget=v["plan_budget"],
+        excitation=excitation,
+        fit=FitSettings(cutoff=v["identify_cutoff"]),
+        identify_adopt=v["identify_adopt"],
+        identify_output=v["identify_output"],
+    )
+
+
+def _node_of(key: str) -> str:
+    """The node a params-file section is for: its last name ('/arm1/underact2r_plant' → 'underact2r_plant');
+    '**' for wildcards ('/**', '/arm1/**')."""
+    return str(key).strip("/").split("/")[-1]
+
+
+def read_sections(path: str) -> dict[str, dict[str, Any]]:
+    """The ros__parameters of each of our nodes in a ROS 2 params file.
+
+    Keys may be the node name with any namespace ('underact2r_plant', '/arm1/underact2r_plant')
+    or a wildcard ('/**', '/arm1/**'), which applies to both nodes (node-specific keys win;
+    a wildcard key neither node knows is an error). Raises ConfigError naming the problem.
+    """
+    try:
+        with open(path, encoding="utf-8") as f:
+            doc = yaml.safe_load(f)
+    except OSError as exc:
+        raise ConfigError("params_file", f"cannot read {path!r}: {exc.strerror}") from exc
+    except yaml.YAMLError as exc:
+        raise ConfigError("params_file", f"{path!r} is not valid YAML: {' '.join(str(exc).split())}") from exc
+    if doc is None:
+        doc = {}
+    if not isinstance(doc, dict):
+        raise ConfigError("params_file", f"{path!r} must map node names to ros__parameters")
+    out: dict[str, dict[str, Any]] = {PLANT_NODE: {}, CONTROLLER_NODE: {}}
+    order = sorted(doc, key=lambda k: 0 if _node_of(k) == "**" else 1)
+    for key in order:
+        name = _node_of(key)
+        if name not in ("**", PLANT_NODE, CONTROLLER_NODE):
+            raise ConfigError(str(key), f"unknown section in {path!r}; expected {PLANT_NODE}, {CONTROLLER_NODE} "
+                                        f"or /** (optionally under a namespace)")
+        body = doc[key]
+        if not isinstance(body, dict) or not isinstance(body.get("ros__parameters"), dict):
+            raise ConfigError(f"{key}.ros__parameters", "missing or not a mapping")
+        vals = dict(body["ros__parameters"])
+        if name == "**":
+            known = {s.name for node in SPECS for s in SPECS[node]}
+            for k in vals:
+                if k not in known:
+                    raise ConfigError(str(k), f"in section {key!r} of {path!r} is not a parameter of "
+                                              f"{PLANT_NODE} or {CONTROLLER_NODE} (known: {', '.join(sorted(known))})")
+            for node in SPECS:
+                node_known = {s.name for s in SPECS[node]}
+                out[node].update({k: v for k, v in vals.items() if k in node_known})
+        else:
+            out[name].update(vals)
+    return out
+
+
+def read_stack(paths: list[str]) -> dict[str, dict[str, Any]]:
+    """Several params files, later ones overriding earlier ones key by key (as ROS stacks
+    repeated --params-file)."""
+    out: dict[str, dict[str, Any]] = {PLANT_NODE: {}, CONTROLLER_NODE: {}}
+    for p in paths:
+        for node, vals in read_sections(p).items():
+            out[node].update(vals)
+    return out
+
+
+def load_params_file(path: str | list[str] | None) -> tuple[PlantConfig, ControllerConfig]:
+    """Read and validate both sections of one params file or a stack of them (None → built-in defaults)."""
+    paths = [path] if isinstance(path, str) else list(path or [])
+    sections = read_stack(paths)
+    return plant_config(sections[PLANT_NODE]), controller_config(sections[CONTROLLER_NODE])
+
+
+@dataclass(frozen=True)
+class RosArgs:
+    """What a node's command line asks for: --help, params files and -p overrides (name -> text)."""
+
+    help: bool
+    params_files: tuple[str, ...]
+    overrides: tuple[tuple[str, str], ...]
+
+
+# ROS arguments that take a value, besides the ones read here.
+_ROS_VALUE_FLAGS = ("-r", "--remap", "-e", "--enclave", "--log-level", "--log-config-file")
+
+
+def parse_ros_args(argv: list[str]) -> RosArgs:
+    """Read the arguments a node gets (``--ros-args ... [--]`` sections and plain ones).
+
+    Raises ConfigError for a flag missing its value or a malformed -p.
+    """
+    help_ = False
+    files: list[str] = []
+    overrides: list[tuple[str, str]] = []
+    ros = False
+    it = iter(argv)
+    for a in it:
+        if a == "--ros-args":
+            ros = True
+        elif a == "--" and ros:
+            ros = False
+        elif not ros:
+            help_ = help_ or a in ("-h", "--help")
+        elif a == "--params-file":
+            f = next(it, None)
+            if f is None:
+                raise ConfigError("--params-file", "needs a file path")
+            files.append(f)
+        elif a in ("-p", "--param"):
+            kv = next(it, None)
+            if kv is None or ":=" not in kv:
+                raise ConfigError(a, f"needs name:=value, got {kv!r}")
+            name, value = kv.split(":=", 1)
+            overrides.append((name, value))
+        elif a in _ROS_VALUE_FLAGS:
+            next(it, None)
+    return RosArgs(help_, tuple(files), tuple(overrides))
+
+
+def check_ros_args(argv: list[str], nodes: tuple[str, ...]) -> tuple[RosArgs, list[str]]:
+    """Validate a node process's arguments before ROS starts: every params file (stacked, both
+    sections, unknown keys and sections are errors) and every -p name (it must belong to one of
+    ``nodes``). Returns the parsed arguments and warnings. Raises ConfigError naming the problem.
+    """
+    args = parse_ros_args(argv)
+    warnings = []
+    sections = read_stack(list(args.params_files))
+    for f in args.params_files:
+        if not any(read_sections(f).values()):
+            warnings.append(f"params file {f!r} sets no parameter of {' or '.join(nodes)}: running on defaults")
+    for name, _ in args.overrides:
+        # "-p node:name:=value" is for that node only (rcl's syntax); "-p name:=value" for every node.
+        target, _, pname = name.rpartition(":")
+        targets = [n for n in nodes if not target or _node_of(target) == n]
+        if target and not targets:
+            continue  # another node's parameter
+        known = {s.name for n in targets for s in SPECS[n]}
+        if pname not in known and pname not in ROS_OWN_PARAMS:
+            raise ConfigError(pname, f"(-p) is not a parameter of {' or '.join(targets)} "
+                                     f"(known: {', '.join(sorted(known))})")
+    plant_config(sections[PLANT_NODE])
+    controller_config(sections[CONTROLLER_NODE])
+    return args, warnings
+
+
+# Parameters every rclpy node may be given, that are not ours to check.
+ROS_OWN_PARAMS = frozenset({"use_sim_time", "start_type_description_service"})
+
+
+def dump_defaults() -> str:
+    """A params file holding every default, floats written with a decimal point."""
+    doc = {node: {"ros__parameters": defaults(node)} for node in (PLANT_NODE, CONTROLLER_NODE)}
+    return yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)

@@ -1,0 +1,1 @@
+"""Control: laws, profiles, strategies, the two-stage controller, estimators, monitors."""

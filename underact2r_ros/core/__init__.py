@@ -1,0 +1,1 @@
+"""The core: the model (the one source of the equations), the exact plant, sensors, outcomes."""

@@ -1,0 +1,378 @@
+"""Exact stick–slip plant of the 2R arm (switch model, SPEC §2).
+
+Friction is set-valued: a joint at exactly zero velocity is *stuck* while the
+friction it needs is within its static level F_i, and then its velocity stays
+exactly 0 and its angle exactly constant. Each integration step keeps one
+friction *mode* (stuck, or sliding in a fixed direction, per joint); every
+change of mode is an event that is located (to ``event_tol`` s) and the step is
+split there, so Runge–Kutta stages never average through a reversal.
+
+The torque on joint 1 is held constant over each call to :meth:`StickSlipPlant.step`
+(zero-order hold). Inside the period the plant takes RK4 substeps of at most
+``max_substep`` s.
+
+Units: rad, rad/s, N·m, s, J. State order ``[q1, q2, dq1, dq2]``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from underact2r_ros.core.model import ArmParams, consistent_mode, mode_dynamics
+
+
+@dataclass(frozen=True)
+class PlantState:
+    """Snapshot of the plant.
+
+    t (s); q = (q1, q2) rad, not wrapped; dq = (dq1, dq2) rad/s;
+    stuck = (joint1, joint2) true while that joint is held by static friction;
+    work_in: ∫ τ q̇1 dt (J); dissipated: friction losses ∫ Σ f_i q̇_i dt (J).
+    """
+
+    t: float
+    q: tuple[float, float]
+    dq: tuple[float, float]
+    stuck: tuple[bool, bool]
+    work_in: float
+    dissipated: float
+
+
+class StickSlipPlant:
+    """Switch-model simulator of the arm with Coulomb + viscous friction on both joints.
+
+    Args:
+        params: the arm (true plant values).
+        q: initial angles (q1, q2) in rad.
+        dq: initial velocities (dq1, dq2) in rad/s.
+        max_substep: largest RK4 substep in s.
+        event_tol: width in s to which stick/slip events are located.
+        t0: initial time in s.
+        pos_tol, vel_tol: local error allowed per substep (rad, rad/s); a substep whose error estimate
+            exceeds them is cut into smaller pieces (error control: fast motion gets finer steps,
+            moderate motion keeps max_substep).
+        fast_speed: joint speed (rad/s) above which substeps are error-controlled. Below it the fixed
+            0.5 ms substep is within ~2e-11 rad of a converged run (measured up to 6 rad/s) and the
+            check's extra evaluation is not spent, so moderate moves cost what they did.
+    """
+
+    def __init__(
+        self,
+        params: ArmParams,
+        q: tuple[float, float] = (0.0, 0.0),
+        dq: tuple[float, float] = (0.0, 0.0),
+        max_substep: float = 5e-4,
+        event_tol: float = 1e-11,
+        t0: float = 0.0,
+        pos_tol: float = 1e-12,
+        vel_tol: float = 1e-10,
+        fast_speed: float = 3.0,
+    ) -> None:
+        if not (max_substep > 0.0 and math.isfinite(max_substep)):
+            raise ValueError(f"max_substep must be > 0 s, got {max_substep!r}")
+        if not (event_tol > 0.0):
+            raise ValueError(f"event_tol must be > 0 s, got {event_tol!r}")
+        self.params = params
+        self.max_substep = float(max_substep)
+        self.event_tol = float(event_tol)
+        self.pos_tol = float(pos_tol)
+        self.vel_tol = float(vel_tol)
+        self.fast_speed = float(fast_speed)
+        self._near = 0.05 * min(params.F1, params.F2)
+        self._fsal = None
+        self._margins_at = None  # (state list, stuck margins there, (tau, mode)): the last step's end
+        self.reset(q, dq, t0)
+
+    # ------------------------------------------------------------------ state
+    def reset(
+        self,
+        q: tuple[float, float],
+        dq: tuple[float, float] = (0.0, 0.0),
+        t0: float = 0.0,
+    ) -> None:
+        """Put the arm at (q, dq) at time t0 and clear energy and event counters."""
+        vals = (float(q[0]), float(q[1]), float(dq[0]), float(dq[1]))
+        if not all(math.isfinite(v) for v in vals):
+            raise ValueError(f"initial state must be finite, got q={q!r}, dq={dq!r}")
+        self.t = float(t0)
+        self._x = [vals[0], vals[1], vals[2], vals[3], 0.0, 0.0]
+        self._tau = 0.0
+        self.event_count = 0
+        # transitions[i]: stick<->slip changes of joint i since reset
+        self.transitions = [0, 0]
+        # breakaways[i]: stuck -> sliding changes of joint i since reset
+        self.breakaways = [0, 0]
+        # (t, joint index 0/1, "stick" | "slip"), the most recent ones
+        self.events: deque[tuple[float, int, str]] = deque(maxlen=10000)
+        self._mode = self._select_mode(self._x, 0.0)
+
+    def set_state(self, q: tuple[float, float], dq: tuple[float, float]) -> None:
+        """Move the arm to (q, dq) now, keeping time, counters and the held torque (an observer's
+        correction). A joint set exactly still sticks if its static friction holds it."""
+        x = self._x
+        x[0], x[1], x[2], x[3] = float(q[0]), float(q[1]), float(dq[0]), float(dq[1])
+        self._fsal = None
+        self._margins_at = None
+        self._mode = self._select_mode(x, self._tau)
+
+    @property
+    def state(self) -> PlantState:
+        x = self._x
+        return PlantState(
+            t=self.t,
+            q=(x[0], x[1]),
+            dq=(x[2], x[3]),
+            stuck=(self._mode[0] == 0, self._mode[1] == 0),
+            work_in=x[4],
+            dissipated=x[5],
+        )
+
+    @property
+    def x(self) -> tuple[float, float, float, float]:
+        """Current state (q1, q2, dq1, dq2) in rad, rad/s."""
+        x = self._x
+        return (x[0], x[1], x[2], x[3])
+
+    @property
+    def stuck(self) -> tuple[bool, bool]:
+        return (self._mode[0] == 0, self._mode[1] == 0)
+
+    # -------------------------------------------------------------- dynamics
+    def _dynamics(self, x, tau: float, mode):
+        """Accelerations (a1, a2) and static-friction needs (f1, f2) in one mode (see model.mode_dynamics)."""
+        return mode_dynamics(self.params, x, tau, mode)
+
+    def _deriv(self, x, tau: float, mode):
+        a1, a2, _, _ = self._dynamics(x, tau, mode)
+        p = self.params
+        dq1 = x[2] if mode[0] else 0.0
+        dq2 = x[3] if mode[1] else 0.0
+        loss = p.F1 * abs(dq1) + p.b1 * dq1 * dq1 + p.F2 * abs(dq2) + p.b2 * dq2 * dq2
+        return (dq1, dq2, a1, a2, tau * dq1, loss)
+
+    def _rk4(self, x, tau: float, mode, h: float, stages: list | None = None):
+        """One RK4 step of h from x in one mode. With ``stages``, k4 is appended to it (for the error
+        estimate). k1 is reused when x is the end of the last accepted step (first same as last)."""
+        d = self._deriv
+        fsal = self._fsal
+        k1 = fsal[3] if fsal is not None and fsal[0] is x and fsal[1] == tau and fsal[2] == mode else d(x, tau, mode)
+        x2 = [x[i] + 0.5 * h * k1[i] for i in range(6)]
+        k2 = d(x2, tau, mode)
+        x3 = [x[i] + 0.5 * h * k2[i] for i in range(6)]
+        k3 = d(x3, tau, mode)
+        x4 = [x[i] + h * k3[i] for i in range(6)]
+        k4 = d(x4, tau, mode)
+        if stages is not None:
+            stages.append(k4)
+        h6 = h / 6.0
+        out = [x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(6)]
+        # A stuck joint is exactly still, not merely still to round-off.
+        if mode[0] == 0:
+            out[0], out[2] = x[0], 0.0
+        if mode[1] == 0:
+            out[1], out[3] = x[1], 0.0
+        return out
+
+    def _event_value(self, x, tau: float, mode) -> tuple[bool, float]:
+        """(holds, g): whether the mode is still valid at x, and a continuous margin g.
+
+        A stuck joint holds while its need |f_i| <= F_i (margin F_i - |f_i|);
+        a sliding joint while its velocity keeps the sliding sign (margin k_i q̇_i > 0).
+        """
+        holds, g, _ = self._event_margins(x, tau, mode)
+        return holds, g
+
+    def _event_margins(self, x, tau: float, mode) -> tuple[bool, float, list[float]]:
+        """_event_value's (holds, g), and the stuck joints' own margins F_i − |f_i| (N·m)."""
+        p = self.params
+        _, _, f1, f2 = self._dynamics(x, tau, mode)
+        holds, g, stuck = True, math.inf, []
+        for k, v, f, F in ((mode[0], x[2], f1, p.F1), (mode[1], x[3], f2, p.F2)):
+            gi = k * v if k else F - abs(f)
+            if not k:
+                stuck.append(gi)
+            holds = holds and (gi > 0.0 if k else gi >= 0.0)
+            g = min(g, gi)
+        return holds, g, stuck
+
+    def _select_mode(self, x, tau: float):
+        """The friction mode consistent with the set-valued law at state x (model.consistent_mode), under
+        this plant's own dynamics."""
+        return consistent_mode(self.params, x, tau, self._dynamics)
+
+    def _set_mode(self, mode) -> None:
+        for i in (0, 1):
+            if (self._mode[i] == 0) != (mode[i] == 0):
+                self.transitions[i] += 1
+                if mode[i] != 0:
+                    self.breakaways[i] += 1
+                self.events.append((self.t, i, "stick" if mode[i] == 0 else "slip"))
+        self._mode = mode
+
+    def _accuracy_split(self, x1, tau: float, mode, h: float, k4) -> int:
+        """Into how many equal pieces an event-free substep h must be cut to meet the error tolerance.
+
+        The estimate is the embedded third-order partner of RK4 that reuses its stages plus f at the
+        end point (weights 1/6, 1/3, 1/3, 0, 1/6): y4 − y3 = h/6 (k4 − f(y1)). It overstates RK4's own
+        error, is free (f(y1) is the next step's k1), and scales as h⁴, so n pieces cut it by n⁴.
+        """
+        k5 = self._deriv(x1, tau, mode)
+        self._fsal = (x1, tau, mode, k5)
+        ratio = max(abs(k4[i] - k5[i]) * h / 6.0 / (self.pos_tol if i < 2 else self.vel_tol) for i in range(4))
+        if ratio <= 1.0:
+            return 1
+        return min(1000, math.ceil(1.2 * ratio ** 0.25))
+
+    def _stuck_margins(self, x, tau: float, mode) -> list[float]:
+        """F_i − |need_i| for each stuck joint (N·m): it stays stuck while this is >= 0."""
+        return self._event_margins(x, tau, mode)[2]
+
+    def _breakaway_inside(self, x0, g0, x1, g1, tau: float, mode, h: float):
+        """Look inside a substep whose ends both hold for a stuck joint's need that exceeds F_i in between.
+
+        g0, g1: the stuck joints' margins at the two ends (the caller asks only when one of g1 is
+        within 5% of F_i: the need moves far less than that in one substep at this arm's speeds).
+        Returns (s, x) at a point where the mode fails, or None. The need is smooth within a substep
+        (the torque is constant and the mode fixed), so a quadratic through its margin at the start,
+        middle and end finds a short excursion.
+        """
+        xm = self._rk4(x0, tau, mode, 0.5 * h)
+        gm = self._stuck_margins(xm, tau, mode)
+        if min(gm) < 0.0:
+            return 0.5 * h, xm
+        for a, b, m in zip(g0, g1, gm, strict=True):
+            c = 2.0 * (a + b - 2.0 * m)
+            if c <= 0.0:
+                continue
+            u = -(b - a - c) / (2.0 * c)  # the quadratic a + (b − a − c) u + c u², u in (0, 1)
+            if 0.0 < u < 1.0 and a + (b - a - c) * u + c * u * u < 0.0:
+                xs = self._rk4(x0, tau, mode, u * h)
+                if not self._event_value(xs, tau, mode)[0]:
+                    return u * h, xs
+        return None
+
+    # ------------------------------------------------------------ integration
+    def _advance(self, tau: float, h: float) -> None:
+        """Integrate h seconds at torque tau, splitting at every mode change."""
+        remaining = h
+        guard = 0
+        while remaining > 0.0:
+            guard += 1
+            if guard > 100000:
+                raise RuntimeError("stick-slip events do not stop accumulating (Zeno behaviour)")
+            mode = self._mode
+            x0 = self._x
+            stages: list = []
+            x1 = self._rk4(x0, tau, mode, remaining, stages)
+            holds, gb, g1 = self._event_margins(x1, tau, mode)
+            b = remaining
+            if holds:
+                inside = None
+                if g1 and min(g1) <= self._near:
+                    # The start's margins only matter when the end is near the limit too: at the start the
+                    # mode was just chosen (or held through the last substep), so it holds there.
+                    m0 = self._margins_at
+                    g0 = m0[1] if m0 is not None and m0[0] is x0 and m0[2] == (tau, mode) else \
+                        self._stuck_margins(x0, tau, mode)
+                    inside = self._breakaway_inside(x0, g0, x1, g1, tau, mode, remaining)
+                self._margins_at = (x1, g1, (tau, mode))
+                fast = max(abs(x1[2]), abs(x1[3])) > self.fast_speed
+                if inside is None:
+                    pieces = self._accuracy_split(x1, tau, mode, remaining, stages[0]) if fast else 1
+                    if pieces == 1:
+                        self._x = x1
+                        self.t += remaining
+                        return
+                    # Too coarse for the tolerance (fast motion): the same interval in smaller pieces,
+                    # each checked again (events included).
+                    self._fsal = None
+                    for _ in range(pieces):
+                        self._advance(tau, remaining / pieces)
+                    return
+                b, x1 = inside
+                gb = self._event_value(x1, tau, mode)[1]
+            # Bracket [a, b]: the mode holds at a, has failed by b. Illinois regula falsi.
+            a = 0.0
+            ga = max(self._event_value(x0, tau, mode)[1], 0.0)  # 0: starts on the boundary
+            xb = x1
+            side = 0
+            while b - a > self.event_tol:
+                if ga > 0.0 and gb < 0.0:
+                    m = b - gb * (b - a) / (gb - ga)
+                else:
+                    m = 0.5 * (a + b)
+                # keep the trial well inside so the bracket always shrinks
+                m = min(max(m, a + 0.1 * (b - a) * (side == 1) + 0.25 * self.event_tol),
+                        b - 0.1 * (b - a) * (side == -1) - 0.25 * self.event_tol)
+                xm = self._rk4(x0, tau, mode, m)
+                hm, gm = self._event_value(xm, tau, mode)
+                if hm:
+                    a, ga = m, max(gm, 0.0)
+                    if side == -1:
+                        gb *= 0.5
+                    side = -1
+                else:
+                    b, xb, gb = m, xm, gm
+                    if side == 1:
+                        ga *= 0.5
+                    side = 1
+            self._x = list(xb)
+            self.t += b
+            remaining -= b
+            self.event_count += 1
+            # A velocity that reached zero is set to exactly zero.
+            for i in (0, 1):
+                if mode[i] and mode[i] * self._x[2 + i] <= 0.0:
+                    self._x[2 + i] = 0.0
+            self._set_mode(self._select_mode(self._x, tau))
+
+    def step(self, tau: float, dt: float) -> tuple[float, float, float, float]:
+        """Hold torque tau (N·m) on joint 1 for dt seconds; return (q1, q2, dq1, dq2)."""
+        tau = float(tau)
+        if not math.isfinite(tau):
+            raise ValueError(f"tau must be finite, got {tau!r}")
+        if not (dt > 0.0):
+            raise ValueError(f"dt must be > 0 s, got {dt!r}")
+        if tau != self._tau:
+            # The torque is discontinuous at the period start: re-decide who is stuck.
+            self._tau = tau
+            self._set_mode(self._select_mode(self._x, tau))
+        n = max(1, math.ceil(dt / self.max_substep - 1e-9))
+        h = dt / n
+        t_end = self.t + dt
+        for _ in range(n):
+            self._advance(tau, h)
+        self.t = t_end
+        return self.x
+
+
+def simulate_torques(
+    params: ArmParams,
+    q0: tuple[float, float],
+    times: np.ndarray,
+    taus: np.ndarray,
+    dq0: tuple[float, float] = (0.0, 0.0),
+    max_substep: float = 5e-4,
+) -> np.ndarray:
+    """Open-loop run: tau[k] is held from times[k] to times[k+1].
+
+    Returns an array of shape (len(times), 4): the state [q1, q2, dq1, dq2] at
+    each times[k] (the first row is the initial state).
+    """
+    times = np.asarray(times, dtype=float)
+    taus = np.asarray(taus, dtype=float)
+    if times.ndim != 1 or taus.shape != times.shape:
+        raise ValueError("times and taus must be 1-D arrays of the same length")
+    if len(times) > 1 and not np.all(np.diff(times) > 0.0):
+        raise ValueError("times must be strictly increasing")
+    plant = StickSlipPlant(params, q0, dq0, max_substep=max_substep, t0=float(times[0]) if len(times) else 0.0)
+    out = np.empty((len(times), 4))
+    for k in range(len(times)):
+        out[k] = plant.x
+        if k + 1 < len(times):
+            plant.step(taus[k], times[k + 1] - times[k])
+    return out

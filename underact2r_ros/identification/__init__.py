@@ -1,0 +1,1 @@
+"""Identification: excitation on the arm and the least-squares fit."""

@@ -1,0 +1,257 @@
+"""Excitation for identification (ROS-free): torque on joint 1 only, designed so that both joints slide
+in both directions, stick, and link 2 sweeps its whole circle.
+
+The experiment is a sequence of segments. Each starts with a dwell at zero torque (the arm coasts to
+rest and both joints stick, so that every segment begins with a breakaway), then link 1 follows a
+velocity reference: a windowed multisine (Schroeder phases, frequencies spread over a decade) or a
+spin-and-stop (link 1 runs up one way and stops hard, which throws link 2 round). The torque is a
+velocity-tracking law on the model the controller holds, inside the effort limit; what identification
+needs is the torque actually commanded, which is recorded, so the model may be far off.
+
+Joint speeds: the reference keeps link 1 under ``speed_margin`` of the speed limit. Link 2 is not
+actuated: if either joint exceeds the limit the experiment stops with zero torque (a fault, reported).
+
+Times in s, angles in rad, speeds in rad/s, torques in N·m.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from underact2r_ros.core.model import ArmParams, ConfigError, mass_matrix
+from underact2r_ros.identification.fit import Recording
+
+
+@dataclass(frozen=True)
+class ExcitationSettings:
+    """duration: length of the experiment (s); speed_limit: largest |q̇| of either joint (rad/s);
+    effort_limit: largest |τ| (N·m); segments: number of segments; dwell: zero-torque rest at each
+    segment start (s); bandwidth: velocity-tracking bandwidth (rad/s); seed: the multisine phases."""
+
+    duration: float = 50.0
+    speed_limit: float = 4.0
+    effort_limit: float = 10.0
+    segments: int = 8
+    dwell: float = 1.5
+    bandwidth: float = 3.0
+    speed_margin: float = 0.6
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        checks = (
+            ("duration", self.duration, 1.0, 3600.0),
+            ("speed_limit", self.speed_limit, 0.05, 100.0),
+            ("effort_limit", self.effort_limit, 1e-6, 1e6),
+            ("dwell", self.dwell, 0.0, 60.0),
+            ("bandwidth", self.bandwidth, 0.1, 200.0),
+            ("speed_margin", self.speed_margin, 0.05, 0.95),
+        )
+        for name, v, lo, hi in checks:
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (lo <= v <= hi):
+                raise ConfigError(name, f"must be in [{lo}, {hi}], got {v!r}")
+        if isinstance(self.segments, bool) or not isinstance(self.segments, int) or not 1 <= self.segments <= 1000:
+            raise ConfigError("segments", f"must be an integer in [1, 1000], got {self.segments!r}")
+        if self.dwell >= self.duration / self.segments:
+            raise ConfigError("dwell", f"must be shorter than a segment ({self.duration / self.segments:.3g} s), "
+                                       f"got {self.dwell!r}")
+
+
+# Segment kinds in turn (the first is always a multisine).
+KINDS = ("multisine", "sweep", "multisine", "spin")
+# Amplitude of segment k (of speed_margin x speed_limit): small first, so that the governor learns how
+# fast link 2 swings before the large segments.
+LEVELS = (0.3, 0.55, 0.8, 1.0, 0.45, 0.9, 0.65, 1.0)
+
+
+class Reference:
+    """Link 1's velocity reference over the whole experiment, before the governor's gain.
+
+    Segment k (of ``segments``, each duration / segments long) rests for ``dwell``, then moves:
+    a multisine of harmonics 1..5-7 of the moving window (0.2-1.5 Hz for the defaults: well under the
+    fit's 6 Hz filter), Schroeder phases, under a sin² window; a sweep (one slow period: link 1
+    reverses under a steady acceleration, which drives link 2 round its circle); or a spin (up one way,
+    hold, a hard stop that throws link 2 on). Each is scaled to peak speed_margin · speed_limit · LEVELS[k].
+    """
+
+    def __init__(self, s: ExcitationSettings) -> None:
+        self.s = s
+        rng = np.random.default_rng(s.seed)
+        self.length = s.duration / s.segments
+        self.moving = self.length - s.dwell
+        self.kinds = [KINDS[k % len(KINDS)] if k > 0 else "multisine" for k in range(s.segments)]
+        self.sines = []
+        for k in range(s.segments):
+            harm = np.unique(np.round(np.geomspace(1.0, 5.0 + k % 3, 6)))
+            n = len(harm)
+            phase = -np.pi * np.arange(n) * (np.arange(n) + 1) / n + rng.uniform(0.0, 0.5)
+            sign = float(rng.choice([-1.0, 1.0]))
+            if self.kinds[k] == "spin":  # alternate, so that link 2 is thrown round both ways
+                sign = 1.0 if self.kinds[:k].count("spin") % 2 == 0 else -1.0
+            self.sines.append((2.0 * np.pi * harm / self.moving, phase, sign))
+        grid = np.linspace(0.0, self.moving, 4001)
+        self.peak = [max(max(abs(self._raw(k, u)) for u in grid), 1e-9) for k in range(s.segments)]
+
+    def _raw(self, k: int, u: float) -> float:
+        w, phase, sign = self.sines[k]
+        x = u / self.moving
+        if self.kinds[k] == "spin":
+            return sign * (math.sin(0.5 * math.pi * x / 0.4) ** 2 if x < 0.4 else 1.0 if x < 0.7
+                           else 0.5 * (1.0 + math.cos(math.pi * (x - 0.7) / 0.3)))
+        if self.kinds[k] == "sweep":
+            return sign * math.sin(2.0 * math.pi * x)
+        return math.sin(math.pi * x) ** 2 * float(np.sum(np.sin(w * u + phase)))
+
+    def segment(self, t: float) -> int:
+        """The segment at time t into the experiment."""
+        return min(int(max(t, 0.0) // self.length), self.s.segments - 1)
+
+    def __call__(self, t: float) -> tuple[float, float, bool]:
+        """(r rad/s, dr/dt rad/s², moving) at time t into the experiment; moving is False in a dwell
+        and outside [0, duration)."""
+        s = self.s
+        if t < 0.0 or t >= s.duration:
+            return 0.0, 0.0, False
+        k = self.segment(t)
+        u = t - k * self.length - s.dwell
+        if u < 0.0:
+            return 0.0, 0.0, False
+        scale = s.speed_margin * s.speed_limit * LEVELS[k % len(LEVELS)] / self.peak[k]
+        d = 1e-4
+        r0 = self._raw(k, u)
+        return scale * r0, scale * (self._raw(k, min(u + d, self.moving)) - r0) / d, True
+
+
+# Peak joint speed (of speed_limit) the governor aims a segment at.
+GOVERN = 0.7
+# Peak joint speed of a spin, of its reference's peak, before one has been run.
+SPIN_RATIO = 1.2
+# A joint above SOFT x speed_limit ends the segment's motion (zero torque until the next one).
+SOFT = 0.8
+
+
+class Excitation:
+    """The excitation as a controller: ``start(t0)``, ``update(t, y) -> τ``; ``done`` at the end,
+    ``fault`` (text) if a joint exceeded the speed limit (torque 0 from then on).
+
+    y = measured (q1, q2, dq1, dq2); a NaN velocity is replaced by the difference of positions.
+    model: the arm as believed (only the tracking law uses it).
+    """
+
+    def __init__(self, settings: ExcitationSettings, model: ArmParams) -> None:
+        self.settings = settings
+        self.model = model
+        self.reference = Reference(settings)
+        self.t0 = 0.0
+        self.done = False
+        self.fault = ""
+        self._prev: tuple[float, float, float] | None = None
+
+    def start(self, t0: float) -> None:
+        self.t0 = float(t0)
+        self.done = False
+        self.fault = ""
+        self._prev = None
+        self._tlast: float | None = None
+        self._v1f = 0.0
+        self.gain = 1.0
+        self._segment = 0
+        self._peak = 0.0
+        self._ratio: dict[str, float] = {}
+
+    def _velocities(self, t: float, y) -> tuple[float, float]:
+        v1, v2 = float(y[2]), float(y[3])
+        p = self._prev
+        if not (math.isfinite(v1) and math.isfinite(v2)):
+            if p is None or t <= p[0]:
+                v1 = v2 = 0.0
+            else:
+                v1, v2 = (y[0] - p[1]) / (t - p[0]), (y[1] - p[2]) / (t - p[0])
+        self._prev = (t, float(y[0]), float(y[1]))
+        return v1, v2
+
+    def _next_segment(self, k: int) -> None:
+        """The governor: the peak joint speed per unit of reference amplitude, per kind of segment,
+        sets segment k's gain so that its peak lands near GOVERN x speed_limit. A kind not run yet
+        takes a guess (the worst ratio of any kind; a spin's own), which the in-segment coast guards."""
+        ref, s = self.reference, self.settings
+        done = ref.kinds[self._segment]
+        level = self.gain * LEVELS[self._segment % len(LEVELS)]
+        if level > 0.0:
+            self._ratio[done] = max(self._ratio.get(done, 0.0), self._peak / level)
+        kind = ref.kinds[k]
+        # A spin's stop leaves link 2 with about link 1's speed: that is its first guess.
+        guess = max(self._ratio.values(), default=0.0)
+        if kind == "spin":
+            guess = SPIN_RATIO * s.speed_margin * s.speed_limit
+        ratio = self._ratio.get(kind, guess)
+        want = GOVERN * s.speed_limit / (ratio * LEVELS[k % len(LEVELS)]) if ratio > 0.0 else 1.0
+        self.gain = min(1.0, want)
+        self._segment, self._peak = k, 0.0
+
+    def update(self, t: float, y) -> float:
+        s, m = self.settings, self.model
+        v1, v2 = self._velocities(t, y)
+        if self.done or self.fault:
+            return 0.0
+        if max(abs(v1), abs(v2)) > s.speed_limit:
+            self.fault = (f"joint speed {max(abs(v1), abs(v2)):.3g} rad/s above speed_limit={s.speed_limit} rad/s; "
+                          f"excitation stopped with zero torque")
+            return 0.0
+        u = t - self.t0
+        if u >= s.duration:
+            self.done = True
+            return 0.0
+        k = self.reference.segment(u)
+        if k != self._segment:
+            self._next_segment(k)
+        self._peak = max(self._peak, abs(v1), abs(v2))
+        if self._peak > SOFT * s.speed_limit:
+            # Near the limit: coast (zero torque) to the end of the segment; friction slows both links.
+            self.gain = 0.0
+        r, dr, moving = self.reference(u)
+        if not moving or self.gain == 0.0:
+            return 0.0
+        r, dr = self.gain * r, self.gain * dr
+        m11 = mass_matrix(m, float(y[1]))[0]
+        # A smooth torque: its low-frequency content is what the fit uses, and the filter treats a
+        # smooth input exactly. Velocity feedback is low-passed (the differenced speed is noisy) and the
+        # friction feed-forward is a smooth sign.
+        a = 1.0 - math.exp(-s.bandwidth * 4.0 * (t - self._tlast)) if self._tlast is not None else 1.0
+        self._tlast = t
+        self._v1f += a * (v1 - self._v1f)
+        tau = m11 * (dr + s.bandwidth * (r - self._v1f)) + m.b1 * r + m.F1 * math.tanh(r / 0.05)
+        return max(-s.effort_limit, min(s.effort_limit, tau))
+
+
+def experiment(plant, excitation: Excitation, rate_hz: float, sensor=None) -> Recording:
+    """Run the excitation against a plant (``step(tau, dt)``, ``x``, ``t``: the exact plant) at rate_hz,
+    torque held per period, measuring through sensor (:class:`~underact2r_ros.core.sensors.Sensor`, None =
+    exact). The recording holds the measured positions and the true states."""
+    if not (math.isfinite(rate_hz) and rate_hz > 0.0):
+        raise ConfigError("rate", f"must be > 0 Hz, got {rate_hz!r}")
+    h = 1.0 / rate_hz
+    if sensor is not None:
+        sensor.reset()
+        sensor.model.check_period(h, "excitation period")
+    t0 = plant.t
+    excitation.start(t0)
+    n = int(math.ceil(excitation.settings.duration * rate_hz)) + 1
+    ts, taus, qs, xs = np.empty(n), np.empty(n), np.empty((n, 2)), np.empty((n, 4))
+    for k in range(n):
+        t = t0 + k * h
+        x = plant.x
+        y = sensor.measure(t, x) if sensor is not None else x
+        tau = excitation.update(t, y)
+        ts[k], taus[k], qs[k], xs[k] = t, tau, y[:2], x
+        if k + 1 < n:
+            plant.step(tau, h)
+    return Recording(ts, taus, qs, xs, excitation.fault)
+
+
+def held_out(settings: ExcitationSettings) -> ExcitationSettings:
+    """A shorter experiment with other phases, for validation: 40% of the duration and of the segments."""
+    segments = max(1, round(0.4 * settings.segments))
+    return replace(settings, seed=settings.seed + 1, duration=0.4 * settings.duration, segments=segments)

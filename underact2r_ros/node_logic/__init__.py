@@ -1,0 +1,1 @@
+"""ROS-free logic the nodes run: the move lifecycle, vetting, the plant driver."""

@@ -1,0 +1,1 @@
+"""Planning: rollouts, the multi-leg planner, the goal policy."""

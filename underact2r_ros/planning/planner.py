@@ -1,0 +1,231 @@
+"""Multi-leg plans (ROS-free, pure): reach goals the single two-stage maneuver cannot.
+
+The direct maneuver fails when Stage 1a builds up more link-1 speed than Stage 1b can brake inside the
+friction cone (link 1's internal dynamics during Stage 1a, q̈1 ≈ −(c3 sin q2d / m12) q̇1², grow without
+bound when sin q2d · q̇1 < 0), or when Stage 1a does not converge in time. Both grow with the elbow
+distance. A plan therefore splits the elbow's path into legs: each leg but the last places link 2 at a
+waypoint (Stage 1a) and brakes link 1 wherever it is (Stage 1b); the last is the two-stage move to the
+goal. Stage 1 does not depend on q1 (the arm is horizontal: q1 is cyclic), so only the elbow's path
+matters. Two paths are tried: the short way round and the long way (which avoids the fold q2 = ±π, where
+m12 = c2 + c3 cos q2 is smallest).
+
+Search, per path: legs are predicted one at a time against the controller's model, each from the rest state
+the previous one ends in (Stage 1 does not depend on q1, so a leg is a few seconds of rollout). A leg that
+fails for a reason shorter legs cure (braking infeasible, a Stage-1a or Stage-1b timeout, link 2 slipping) is
+halved and the search goes on from that leg; with max_legs legs, a failing leg gets its Stage-1a gain doubled
+(up to MAX_GAIN times) instead. With the exact (Bhat-Bernstein) law a search leg is stopped at SEARCH_SLACK
+times its known settling time plus 1 s: past that its torque is saturating. The path that stays off the fold
+is searched first; the other only if the first needed more than two legs, and only with fewer legs. The plan
+found is then predicted as one move with the settings' own limits; that prediction is the plan. The direct
+maneuver is always predicted first and kept when it succeeds, so a plan never slows a goal the direct
+maneuver handles. Refused (GoalRefused, with each path's last reason) when no plan is found within max_legs
+legs and the planning budget.
+
+Angles in rad, times in s.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+from underact2r_ros.control import laws
+from underact2r_ros.control.controller import ControllerSettings
+from underact2r_ros.core.model import ArmParams, inverse_kinematics, wrap_angle
+from underact2r_ros.core.outcome import FaultKind
+from underact2r_ros.core.trajectory import Prediction
+from underact2r_ros.planning.goals import GoalRefused
+
+# Faults that a shorter elbow leg can cure.
+SPLITTABLE = (FaultKind.BRAKING_INFEASIBLE, FaultKind.STAGE1A_TIMEOUT, FaultKind.STAGE1B_TIMEOUT,
+              FaultKind.LINK2_SLIPPED, FaultKind.MOVE_TIMEOUT)
+# Stage-1a time limit while searching (s; the settings' own if shorter): a leg that has not converged by
+# then is better split, and a search rollout that runs to a long timeout costs the budget. A plan that
+# succeeds under it succeeds identically under the settings' own limit (the limit only ends a move).
+SEARCH_STAGE1A_TIMEOUT = 10.0
+# Legs are searched with the friction margin c raised by this fraction of F2 (at most to F2 / 2): each leg then
+# ends with link 1 slow enough to brake with F2 that much lower than believed, slack for model error.
+SEARCH_EXTRA_MARGIN = 0.2
+# With the exact (Bhat-Bernstein) law, a search leg is stopped at this multiple of its settling time
+# (plus 1 s): on the model the law settles on time unless the torque saturates.
+SEARCH_SLACK = 1.5
+# With max_legs legs, a failing leg gets a quicker Stage 1a (gain doubled, up to MAX_GAIN times): near
+# the fold link 1 gathers speed against link 2's friction (F2 / m12 per second) for as long as Stage 1a
+# lasts, however short the leg.
+MAX_GAIN = 4.0
+# The longest leg of the long way round (a leg longer than π would be taken the other way by Stage 1a).
+MAX_LEG = 0.9 * math.pi
+
+
+@dataclass
+class Plan:
+    """waypoints: the elbow angles of the legs before the last (rad, along the path: unwrapped); gains:
+    per leg, the factor on the Stage-1a law's gain (empty: 1 for every leg);
+    prediction: the whole planned move against the controller's model; rollouts: predictions made;
+    planning_time: wall time spent (s); notes: what was tried."""
+
+    goal: tuple[float, float]
+    waypoints: tuple[float, ...]
+    prediction: Prediction
+    rollouts: int
+    planning_time: float
+    notes: list[str] = field(default_factory=list)
+    gains: tuple[float, ...] = ()
+
+    @property
+    def legs(self) -> int:
+        return len(self.waypoints) + 1
+
+
+def _predict(start, goal, model, settings, rate_hz, start_velocity, waypoints, place_only, gains) -> Prediction:
+    from underact2r_ros.planning.rollout import predict  # the rollout engine imports goals, as this module does: late
+
+    return predict(start, goal, model, settings, rate_hz, start_velocity=start_velocity, waypoints=waypoints,
+                   place_only=place_only, leg_gains=gains)
+
+
+def plan_joint_goal(
+    goal: tuple[float, float],
+    start: tuple[float, float],
+    model: ArmParams,
+    settings: ControllerSettings,
+    rate_hz: float,
+    start_velocity: tuple[float, float] = (0.0, 0.0),
+    max_legs: int = 24,
+    budget: float = 2.0,
+) -> Plan:
+    """The quickest plan found from start to goal (rad) at rate_hz, or GoalRefused with the reasons.
+
+    max_legs: most legs a plan may have (1 = the direct maneuver only); budget: wall time (s) after
+    which no new leg is tried. The returned prediction is one rollout of the whole plan.
+    """
+    t0 = time.perf_counter()
+    # Legs are searched with a wider friction margin than they run with: a leg found so has slack for model error.
+    margin = min(settings.margin + SEARCH_EXTRA_MARGIN * model.F2, 0.5 * model.F2)
+    search = replace(settings, stage1a_timeout=min(settings.stage1a_timeout, SEARCH_STAGE1A_TIMEOUT),
+                     margin=max(settings.margin, margin))
+    goal = (float(goal[0]), float(goal[1]))
+    if not all(math.isfinite(v) for v in goal):
+        raise GoalRefused(f"goal ({goal[0]!r}, {goal[1]!r}) is not finite")
+    count = 0
+
+    def predict(at, velocity, target, wps=(), place_only=False, s=None, gains=()) -> Prediction:
+        nonlocal count
+        count += 1
+        if s is None:
+            s = search
+            if settings.law == "bhat_bernstein" and not wps:
+                # The exact law settles in a known time; a leg far past it is saturating: stop it early.
+                g = settings.gain * (gains[0] if gains else 1.0)
+                t1a = laws.stage1a_time(wrap_angle(target[1] - at[1]), settings.a, g)
+                s = replace(search, stage1a_timeout=min(search.stage1a_timeout, SEARCH_SLACK * t1a + 1.0))
+        return _predict(at, target, model, s, rate_hz, velocity, tuple(wps), place_only, tuple(gains))
+
+    def spent() -> bool:
+        return time.perf_counter() - t0 > budget
+
+    direct = predict(start, start_velocity, goal, s=settings)  # exactly the single maneuver's verdict
+    if direct.outcome.succeeded or max_legs <= 1:
+        if not direct.outcome.succeeded:
+            raise GoalRefused(f"predicted to fail: {direct.outcome.reason}")
+        return Plan(goal, (), direct, count, time.perf_counter() - t0, ["direct"])
+    notes = [f"direct: {direct.outcome.reason}"]
+    q2s = float(start[1])
+    short = wrap_angle(goal[1] - q2s)
+    paths = [("short way", short)]
+    if short != 0.0:
+        paths.append(("long way", short - math.copysign(2.0 * math.pi, short)))
+    # The path that stays off the fold (q2 = ±π, where m12 is smallest) first.
+    base = wrap_angle(q2s)
+    paths.sort(key=lambda p: abs(base + p[1]) >= math.pi)
+    found: list[tuple[float, tuple[float, ...], tuple[float, ...]]] = []
+    for name, delta in paths:
+        cap = max_legs
+        if found:
+            if len(found[0][1]) <= 1:
+                break  # the first path needed at most two legs: the other will not be quicker
+            cap = len(found[0][1])  # the other path only if it needs fewer legs
+        if abs(delta) / MAX_LEG > cap:
+            notes.append(f"{name}: needs more than {cap} legs")
+            continue
+        n = max(1, math.ceil(abs(delta) / MAX_LEG - 1e-9))
+        points = [q2s + delta * k / n for k in range(n + 1)]  # p0 = q2s .. pn = the goal's q2, unwrapped
+        gains = [1.0] * n  # per leg, the factor on the Stage-1a gain
+        legs: list[Prediction] = []  # predicted legs of the current points, a valid prefix
+        why = ""
+        while True:
+            while len(legs) < len(points) - 1 and (not legs or legs[-1].outcome.succeeded):
+                if spent():
+                    break
+                k = len(legs)
+                x = legs[-1].trajectory.x[-1] if legs else (start[0], start[1], *start_velocity)
+                final = k == len(points) - 2
+                target = goal if final else (float(x[0]), points[k + 1])
+                legs.append(predict((float(x[0]), float(x[1])), (float(x[2]), float(x[3])), target,
+                                    place_only=not final, gains=(gains[k],)))
+            if legs and len(legs) == len(points) - 1 and legs[-1].outcome.succeeded:
+                found.append((sum(p.outcome.maneuver_time for p in legs), tuple(points[1:-1]), tuple(gains)))
+                notes.append(f"{name}: {len(legs)} legs")
+                why = ""
+                break
+            if spent() or not legs or legs[-1].outcome.succeeded:
+                why = f"planning budget {budget:g} s spent"
+                break
+            k, o = len(legs) - 1, legs[-1].outcome
+            why = f"{len(points) - 1} legs, leg {k + 1}: {o.reason}"
+            if o.fault_kind not in SPLITTABLE:
+                break
+            if len(points) - 1 < cap:
+                points.insert(k + 1, 0.5 * (points[k] + points[k + 1]))
+                gains.insert(k + 1, gains[k])
+            elif gains[k] < MAX_GAIN:
+                gains[k] *= 2.0  # no legs left: a quicker Stage 1a, less time for link 1 to gather speed
+            else:
+                why += f" ({cap} legs, gain x{MAX_GAIN:g})"
+                break
+            del legs[k:]
+        if why:
+            notes.append(f"{name}: {why}")
+    for _, wps, gains in sorted(found):
+        # The plan as the controller will run it: one rollout of every leg, with the settings' own limits.
+        pred = predict(start, start_velocity, goal, wps, s=settings, gains=gains)
+        if pred.outcome.succeeded:
+            return Plan(goal, wps, pred, count, time.perf_counter() - t0, notes, gains)
+        notes.append(f"{len(wps) + 1}-leg plan failed as one move: {pred.outcome.reason}")
+    raise GoalRefused("no plan found: " + "; ".join(notes))
+
+
+def plan_point_goal(
+    point: tuple[float, float],
+    start: tuple[float, float],
+    model: ArmParams,
+    settings: ControllerSettings,
+    rate_hz: float,
+    start_velocity: tuple[float, float] = (0.0, 0.0),
+    max_legs: int = 24,
+    budget: float = 2.0,
+) -> Plan:
+    """Plan to an end-effector point (m): each elbow solution directly, then, if neither succeeds, each
+    planned (the budget shared); the quickest plan. GoalRefused with every solution's reason."""
+    try:
+        solutions = inverse_kinematics(model, float(point[0]), float(point[1]))
+    except ValueError as exc:
+        raise GoalRefused(str(exc)) from exc
+    t0 = time.perf_counter()
+    plans, reasons = [], []
+    for legs in (1, max_legs) if max_legs > 1 else (1,):
+        for q in solutions:
+            left = budget - (time.perf_counter() - t0)
+            try:
+                plans.append(plan_joint_goal(q, start, model, settings, rate_hz, start_velocity, legs, max(left, 0.0)))
+            except GoalRefused as exc:
+                if legs == max_legs or max_legs == 1:
+                    reasons.append(f"elbow q2={q[1]:.4f} rad: {exc}")
+        if plans:
+            break
+    if not plans:
+        raise GoalRefused("no joint solution is predicted to succeed: " + "; ".join(reasons))
+    best = min(plans, key=lambda p: p.prediction.outcome.maneuver_time)
+    best.planning_time = time.perf_counter() - t0
+    return best

@@ -1,0 +1,179 @@
+"""Rollouts: the controller against a plant, offline, with no hardware touched.
+
+``predict`` runs the controller against its own model (what the move services
+use to refuse goals and to return the predicted path); ``rollout`` runs any
+controller against any plant, with optional sensor and actuator hooks for
+robustness studies.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from underact2r_ros.control.controller import ControllerSettings, Stage, TwoStageController
+from underact2r_ros.core.interfaces import Controller, Plant
+from underact2r_ros.core.model import ArmParams
+from underact2r_ros.core.outcome import FaultKind
+from underact2r_ros.core.plant import StickSlipPlant
+from underact2r_ros.core.sensors import Sensor, SensorModel
+from underact2r_ros.core.trajectory import Prediction, Trajectory
+from underact2r_ros.planning.goals import GoalRefused, check_joint_goal, choose_joint_goal
+
+Observe = Callable[[float, tuple], tuple]
+Actuate = Callable[[float, float], float]
+
+
+def time_budget(settings: ControllerSettings) -> float:
+    """Upper bound on a move's duration (s) implied by the stage timeouts, plus a slack for Stage 2."""
+    return settings.stage1a_timeout + settings.stage1b_timeout + settings.settle_timeout + 120.0
+
+
+def rollout(
+    plant: Plant,
+    controller: Controller,
+    goal: tuple[float, float],
+    rate_hz: float,
+    observe: Observe | None = None,
+    actuate: Actuate | None = None,
+    t_max: float | None = None,
+    record: bool = True,
+    delay: float = 0.0,
+    sensor: Sensor | None = None,
+    waypoints: Sequence[float] = (),
+    place_only: bool = False,
+    leg_gains: Sequence[float] = (),
+) -> Prediction:
+    """Run controller against plant at rate_hz (zero-order hold) until the move ends.
+
+    observe(t, x) -> x' maps the true state to what the controller measures;
+    actuate(t, tau) -> tau' maps the command to the torque the plant receives;
+    delay (s, >= 0): a command computed at t reaches the plant at t + delay
+    (zero torque before the first one arrives). ``tau`` in the trajectory is
+    what the controller commanded. sensor (:class:`~underact2r_ros.core.sensors.Sensor`) measures what
+    observe returns (encoder counts, noise, velocity source) at its jittered sample times; the
+    trajectory keeps the true states at those times. waypoints: elbow angles of a planned move's
+    first legs, place_only, leg_gains: see TwoStageController.start (a planned move, planner.py).
+    """
+    if not (rate_hz > 0.0 and math.isfinite(rate_hz)):
+        raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
+    if not (delay >= 0.0 and math.isfinite(delay)):
+        raise ValueError(f"delay must be >= 0 s, got {delay!r}")
+    h = 1.0 / rate_hz
+    # delay = lag whole periods + part (s); a delay within round-off of a whole period counts as whole.
+    lag = math.floor(delay / h + 1e-9)
+    part = max(0.0, delay - lag * h)
+    if part <= 1e-12 * h:
+        part = 0.0
+    sent: list[float] = [0.0] * (lag + 2)  # commands in flight, oldest first
+    t0 = plant.t
+    t_max = time_budget(controller.settings) if t_max is None else t_max
+    ts, taus, xs, stages = [], [], [], []
+
+    def measure(t, x):
+        y = observe(t, x) if observe else x
+        return sensor.measure(t, y) if sensor is not None else y
+
+    if sensor is not None:
+        sensor.reset()
+        sensor.model.check_period(h, "control period")
+    x = plant.x
+    if waypoints or place_only or leg_gains:
+        controller.start(goal, t0, measure(t0, x), waypoints=waypoints, place_only=place_only, leg_gains=leg_gains)
+    else:
+        controller.start(goal, t0, measure(t0, x))
+    held = {Stage.STAGE1B.value, Stage.STAGE2.value}
+    # A simulator that counts breakaways (the exact plant) tells the truth about link 2; others cannot.
+    counts = getattr(plant, "breakaways", None)
+    true_slip: bool | None = False if counts is not None else None
+    k = 0
+    t = t0
+    while True:
+        x = plant.x
+        tau = controller.update(t, measure(t, x))
+        if record:
+            ts.append(t)
+            taus.append(tau)
+            xs.append(x)
+            stages.append(controller.stage.value)
+        if not controller.busy:
+            break
+        if t - t0 > t_max:
+            controller.abort(t, f"move did not end within {t_max:.1f} s", FaultKind.MOVE_TIMEOUT)
+            break
+        applied = actuate(t, tau) if actuate else tau
+        breakaways = counts[1] if counts is not None else 0
+        if sensor is None or sensor.model.sample_jitter == 0.0:
+            t_next, dt = t0 + (k + 1) * h, h
+        else:
+            t_next = sensor.jittered(t0 + (k + 1) * h)
+            dt = t_next - t
+        if delay == 0.0:
+            plant.step(applied, dt)
+        else:
+            sent.append(applied)
+            sent.pop(0)
+            # Over [t, t + dt): the command of lag + 1 periods ago until t + part, then that of lag ago.
+            p = min(part, 0.5 * dt)
+            if p > 0.0:
+                plant.step(sent[-lag - 2], p)
+            plant.step(sent[-lag - 1], dt - p)
+        if counts is not None:
+            true_slip = true_slip or (counts[1] > breakaways and controller.stage.value in held)
+        k += 1
+        t = t_next
+    controller.recorder.rate(rate_hz)
+    controller.recorder.plant_slip(true_slip)
+    traj = Trajectory(np.array(ts), np.array(taus), np.array(xs).reshape(-1, 4), stages)
+    return Prediction(controller.outcome, traj)
+
+
+def predict(
+    start: tuple[float, float],
+    goal: tuple[float, float],
+    model: ArmParams,
+    settings: ControllerSettings,
+    rate_hz: float = 1000.0,
+    plant_arm: ArmParams | None = None,
+    start_velocity: tuple[float, float] = (0.0, 0.0),
+    max_substep: float | None = None,
+    sensors: SensorModel | None = None,
+    seed: int = 0,
+    waypoints: Sequence[float] = (),
+    place_only: bool = False,
+    leg_gains: Sequence[float] = (),
+    t0: float = 0.0,
+) -> Prediction:
+    """Predicted outcome and trajectory of a move from start (rad) to goal (rad).
+
+    The measurements come through ``sensors`` (default: the ones the settings believe in,
+    ``settings.sensors()``; ideal by default), their noise drawn from ``seed``.
+
+    The controller uses ``model``; the simulated plant uses ``plant_arm``
+    (default: the same model, i.e. a prediction). max_substep (s) defaults to
+    one RK4 step per control period, at most 4 ms: stick/slip events are still
+    located exactly, and on the paper's arm the result agrees with a 0.5 ms
+    substep to about 1e-11 rad at a fifth of the cost.
+    """
+    if max_substep is None:
+        max_substep = min(1.0 / rate_hz, 4e-3)
+    plant = StickSlipPlant(plant_arm or model, start, start_velocity, max_substep=max_substep, t0=t0)
+    sensors = settings.sensors() if sensors is None else sensors
+    sensor = None if sensors.ideal else Sensor(sensors, seed)
+    return rollout(plant, TwoStageController(model, settings), goal, rate_hz, sensor=sensor, waypoints=waypoints,
+                   place_only=place_only, leg_gains=leg_gains)
+
+
+__all__ = [
+    "GoalRefused",
+    "Prediction",
+    "Stage",
+    "Trajectory",
+    "check_joint_goal",
+    "choose_joint_goal",
+    "predict",
+    "rollout",
+    "time_budget",
+]

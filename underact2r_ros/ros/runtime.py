@@ -1,0 +1,137 @@
+"""The process around our nodes: argument checks, one executor, signals, a safe exit.
+
+``run_nodes`` is what ``plant_sim``, ``controller`` and ``bringup`` run:
+
+- arguments are checked before ROS starts, with the same validation as
+  ``simulate`` (params files, -p names): a problem is one line and exit 2;
+  ``--help`` prints usage and exits 0;
+- SIGINT and SIGTERM end the spin loop, not the ROS context, so each node can
+  still put its safe state on the wire (zero torque) before the context goes;
+  any exception does the same; the exit code is 0 on a signal, 1 on an error.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from collections.abc import Callable, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from underact2r_ros.config.table import check_ros_args
+from underact2r_ros.core.model import ConfigError
+from underact2r_ros.ros import convert as rc
+
+USAGE = """usage: {prog} [--help] [--ros-args [--params-file FILE]... [-p NAME:=VALUE]... [-r __ns:=/NS] ...]
+
+Starts {what}. Parameters come from ROS params files (repeat --params-file to stack
+them, later ones win) and -p overrides; every name and value is checked before the
+node starts (exit 2 naming the parameter and its allowed range). The package's
+config/params.yaml documents every parameter; see README.md.
+"""
+
+
+def make_executor(context=None) -> SingleThreadedExecutor:
+    """The executor every process of ours spins.
+
+    SingleThreadedExecutor on purpose: rclpy's MultiThreadedExecutor in the
+    Jazzy wheels re-yields tasks still queued in its thread pool and spins
+    without waiting, starving the workers (ros2/rclpy#1452, fixed by #1547).
+    Nothing of ours blocks a callback:
+    a goal's vetting runs in a worker process and the service awaits it.
+    """
+    return SingleThreadedExecutor(context=context)
+
+
+class SafeNode(Node):
+    """A node with a safe state to put out before it goes (zero torque): ``safe_stop`` does it once,
+    whichever comes first of a signal, an error and the node's destruction."""
+
+    _stopped = False
+    # Lower stops first: a controller's zero torque must go out before the plant stops listening.
+    stop_order = 1
+
+    def _put_safe_state(self) -> None:  # pragma: no cover - every node of ours overrides it
+        raise NotImplementedError
+
+    def safe_stop(self) -> None:
+        if not self._stopped:
+            self._stopped = True
+            self._put_safe_state()
+
+    def destroy_node(self) -> None:
+        try:
+            self.safe_stop()
+        except Exception:  # the context may already be gone; nothing left to tell
+            pass
+        super().destroy_node()
+
+
+def safe_stop(nodes: Sequence[Node]) -> None:
+    """Every node puts its safe state out (zero torque), in the order given."""
+    for n in nodes:
+        stop = getattr(n, "safe_stop", None)
+        if stop is not None:
+            try:
+                stop()
+            except Exception as exc:  # one node's failure must not keep the others from stopping
+                print(f"error: {n.get_name()} could not publish its safe state: {exc!r}", file=sys.stderr)
+
+
+def run_nodes(factories: Sequence[Callable[..., Node]], node_names: tuple[str, ...], what: str,
+              args: list[str] | None = None) -> int:
+    """Check the arguments, init ROS, build the nodes (each called with params_files=...), spin until a
+    signal or an error, stop safely."""
+    argv = list(sys.argv if args is None else args)
+    try:
+        ros_args, warnings = check_ros_args(argv[1:], node_names)
+    except ConfigError as exc:
+        print(f"error: invalid parameter {exc}", file=sys.stderr)
+        return 2
+    if ros_args.help:
+        print(USAGE.format(prog=argv[0].rsplit("/", 1)[-1] if argv else "node", what=what))
+        return 0
+    for w in warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    rc.ros_environment()
+    stop = threading.Event()
+
+    def on_signal(signum, frame):
+        stop.set()
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    nodes: list[Node] = []
+    code = 0
+    try:
+        try:
+            nodes = [f(params_files=ros_args.params_files) for f in factories]
+        except ConfigError as exc:
+            print(f"error: invalid parameter {exc}", file=sys.stderr)
+            return 2
+        executor = make_executor()
+        for n in nodes:
+            executor.add_node(n)
+        try:
+            # spin_once with a timeout: a Python signal handler runs only between waits.
+            while not stop.is_set():
+                executor.spin_once(timeout_sec=0.1)
+        except ExternalShutdownException:
+            pass
+        except Exception:
+            import traceback
+
+            traceback.print_exc()
+            code = 1
+        safe_stop(sorted(nodes, key=lambda n: getattr(n, "stop_order", 1)))
+        return code
+    finally:
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown()
+        for s, h in old.items():
+            signal.signal(s, h)

@@ -1,0 +1,1 @@
+"""Studies: the study file, its runs, the results database, the report."""

@@ -1,0 +1,304 @@
+"""underact2r_study: robustness studies on Dask, results in SQLite, reports from the database.
+
+    underact2r_study run STUDY.yaml --db results.sqlite [--scheduler tcp://host:8786] [--workers N]
+    underact2r_study report --db results.sqlite --out DIR
+
+``run`` expands the study file (study.py) into runs, skips those the database already holds, and runs the rest
+on a Dask LocalCluster (N worker processes, one thread each, on 127.0.0.1) or on an existing cluster
+(--scheduler). Each finished run is written at once, in its own transaction: after Ctrl-C, kill -9 or a lost
+worker the same command runs only what is missing. A worker that dies mid-run costs that run only: Dask runs it
+again elsewhere (up to 3 times). ``report`` renders the tables and the heat map from the database alone.
+
+Exit codes: 0 done, 1 some runs raised (they stay missing; the errors are printed), 2 a bad argument or study
+file, 130 interrupted (what finished is kept).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+from collections import Counter, defaultdict
+
+import numpy as np
+import yaml
+
+from underact2r_ros.core.model import ConfigError
+from underact2r_ros.study import db as study_db
+from underact2r_ros.study.spec import execute, load_study
+
+EXIT_FAILED, EXIT_BAD_ARGUMENT, EXIT_INTERRUPTED = 1, 2, 130
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="underact2r_study", description=__doc__.split("\n\n")[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run a study's missing runs")
+    r.add_argument("study", help="the study file (YAML)")
+    r.add_argument("--db", required=True, help="SQLite database of results (created if missing)")
+    r.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    r.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                   help="LocalCluster worker processes (default: the CPU count)")
+    r.add_argument("--quiet", action="store_true", help="no progress line")
+    g = sub.add_parser("report", help="render tables and a heat map from a results database")
+    g.add_argument("--db", required=True)
+    g.add_argument("--out", required=True, help="folder for report.md and heatmap.png")
+    g.add_argument("--study", help="only this study (default: every study in the database)")
+    return p
+
+
+class Progress:
+    """runs done, runs per second and the ETA, on one stderr line (at most twice a second)."""
+
+    def __init__(self, total: int, done: int, quiet: bool) -> None:
+        self.total, self.done, self.quiet = total, done, quiet
+        self.t0, self.start_done, self.shown = time.monotonic(), done, 0.0
+
+    def tick(self, force: bool = False) -> None:
+        now = time.monotonic()
+        if self.quiet or (not force and now - self.shown < 0.5):
+            return
+        self.shown = now
+        rate = (self.done - self.start_done) / max(now - self.t0, 1e-9)
+        left = self.total - self.done
+        eta = f"{left / rate:.0f} s" if rate > 0 else "?"
+        width = 30
+        filled = int(width * self.done / max(self.total, 1))
+        print(f"\r[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} runs, {rate:.2f} runs/s, "
+              f"ETA {eta}   ", end="", file=sys.stderr, flush=True)
+
+
+def run_study(path: str, db: str, scheduler: str | None = None, workers: int = 1, quiet: bool = False,
+              stats: dict | None = None) -> int:
+    """The ``run`` command as a function: returns the exit code. stats (if given) gets ``runs`` (run now),
+    ``cluster_s`` (time to a ready cluster) and ``runs_s`` (from then until the last run was written)."""
+    t_begin = time.monotonic()
+    try:
+        study = load_study(path)
+        if workers < 1:
+            raise ConfigError("--workers", f"must be >= 1, got {workers}")
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_ARGUMENT
+    conn = study_db.connect(db)
+    study_db.record_study(conn, study.name, study.text)
+    done = study_db.done_ids(conn)
+    todo = [r for r in study.runs if r.run_id not in done]
+    total = len(study.runs)
+    print(f"study {study.name}: {total} runs, {total - len(todo)} already in {db}, {len(todo)} to run",
+          file=sys.stderr)
+    if not todo:
+        return 0
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    failed = 0
+    try:
+        if scheduler:
+            client = Client(scheduler)
+        else:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                   dashboard_address=None)
+            client = Client(cluster)
+        n_workers = max(1, len(client.scheduler_info().get("workers", {})) or workers)
+        t_ready = time.monotonic()
+        window = max(8, 4 * n_workers)  # runs in flight: enough to keep every worker busy, few to lose
+        pending = iter(todo)
+        progress = Progress(total, total - len(todo), quiet)
+
+        def submit(run):
+            # The run's identity is its task key: a resubmitted run is the same task, not a second one.
+            return client.submit(execute, run, key=f"run-{run.run_id}", pure=False, retries=3)
+
+        first = [submit(r) for _, r in zip(range(window), pending, strict=False)]
+        queue = as_completed(first, with_results=False)
+        for fut in queue:
+            try:
+                row = fut.result()
+            except Exception as exc:  # a bug in a run: report it, keep going; the run stays missing
+                failed += 1
+                print(f"\nrun {fut.key} raised: {exc!r}", file=sys.stderr)
+            else:
+                study_db.write(conn, row)
+                progress.done += 1
+            fut.release()
+            nxt = next(pending, None)
+            if nxt is not None:
+                queue.add(submit(nxt))
+            progress.tick()
+        progress.tick(force=True)
+        if not quiet:
+            print(file=sys.stderr)
+        t_end = time.monotonic()
+        print(f"ran {progress.done - progress.start_done} runs in {t_end - t_ready:.1f} s on {n_workers} workers "
+              f"(cluster ready after {t_ready - t_begin:.1f} s)", file=sys.stderr)
+        if stats is not None:
+            stats.update(runs=progress.done - progress.start_done, cluster_s=t_ready - t_begin,
+                         runs_s=t_end - t_ready, workers=n_workers)
+    except KeyboardInterrupt:
+        print("\ninterrupted: the finished runs are in the database; run the same command to resume",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        try:
+            client.close()
+        except Exception:  # noqa: BLE001 - closing on the way out
+            pass
+        if cluster is not None:
+            cluster.close()
+        conn.close()
+    return EXIT_FAILED if failed else 0
+
+
+# ---------------------------------------------------------------------------------------------- report
+def _pct(x: float) -> str:
+    return f"{100.0 * x:.1f}%"
+
+
+def percentile(xs, q: float) -> float:
+    """The q-th percentile (linear), NaN for no values."""
+    return float(np.percentile(np.asarray(xs, dtype=float), q)) if len(xs) else float("nan")
+
+
+def table(headers, rows) -> str:
+    """A markdown table; floats in compact scientific or fixed form (every table of the benchmarks too)."""
+    def fmt(v):
+        if isinstance(v, float):
+            if v != v:
+                return "–"
+            if v == 0.0:
+                return "0"
+            return f"{v:.3g}" if 1e-3 <= abs(v) < 1e5 else f"{v:.2e}"
+        return str(v)
+
+    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def summarise(rows: list[dict], order: tuple[list[str], list[str]] = ([], [])) -> tuple[list[str], list[str], dict]:
+    """(conditions, strategies, cells[(condition, strategy)] = aggregates); order: the study file's
+    (conditions, strategies), others after them as first seen."""
+    conds, strats = list(order[0]), list(order[1])
+    cells = defaultdict(lambda: {"n": 0, "ok": 0, "ok3": 0, "T": [], "e": [], "why": Counter()})
+    for r in sorted(rows, key=lambda r: (r["goal_index"], r["run_id"])):
+        if r["condition"] not in conds:
+            conds.append(r["condition"])
+        if r["strategy"] not in strats:
+            strats.append(r["strategy"])
+        a = cells[(r["condition"], r["strategy"])]
+        a["n"] += 1
+        a["ok"] += r["success"]
+        a["ok3"] += r["strict_success"]
+        if r["move_time"] is not None:
+            a["T"].append(r["move_time"])
+        if r["error_q1"] is not None:
+            a["e"].append(max(r["error_q1"], r["error_q2"]))
+        if not r["success"]:
+            if r["fault_kind"]:
+                why = r["fault_kind"]
+            elif r["link2_slipped"]:
+                why = f"slipped, recovered ({r['recoveries']}x)" if r["outcome"] == "success" else "slipped"
+            else:
+                why = "true final error > tolerance"
+            a["why"][why] += 1
+    return conds, strats, cells
+
+
+def render(rows: list[dict], title: str = "", order: tuple[list[str], list[str]] = ([], [])) -> str:
+    """Markdown: success per strategy over every condition, then per condition and strategy."""
+    conds, strats, cells = summarise(rows, order)
+    total = [[s, sum(cells[(c, s)]["n"] for c in conds), _pct(sum(cells[(c, s)]["ok"] for c in conds)
+                                                              / max(1, sum(cells[(c, s)]["n"] for c in conds)))]
+             for s in strats]
+    body = []
+    for c in conds:
+        for s in strats:
+            a = cells[(c, s)]
+            if not a["n"]:
+                continue
+            why = ", ".join(f"{w} ({m})" for w, m in a["why"].most_common(3)) or "–"
+            body.append([c, s, a["n"], _pct(a["ok"] / a["n"]), _pct(a["ok3"] / a["n"]),
+                         percentile(a["T"], 50), percentile(a["T"], 95), percentile(a["e"], 50),
+                         percentile(a["e"], 95), why])
+    parts = [f"## {title}\n" if title else "",
+             table(["strategy", "runs", "success"], total), "",
+             table(["condition", "strategy", "runs", "success", "success (strict)", "median move s", "p95 move s",
+                     "median error rad", "p95 error rad", "fault kinds (count)"], body)]
+    return "\n".join(parts)
+
+
+def heatmap(rows: list[dict], path: str, order: tuple[list[str], list[str]] = ([], [])) -> bool:
+    """Success rate per condition and strategy as a PNG; False without matplotlib."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return False
+    conds, strats, cells = summarise(rows, order)
+    z = [[cells[(c, s)]["ok"] / cells[(c, s)]["n"] if cells[(c, s)]["n"] else math.nan for s in strats]
+         for c in conds]
+    fig, ax = plt.subplots(figsize=(2.2 + 1.6 * len(strats), 1.2 + 0.32 * len(conds)))
+    im = ax.imshow(z, cmap="RdYlGn", vmin=0.0, vmax=1.0, aspect="auto")
+    ax.set_xticks(range(len(strats)), strats, rotation=20, ha="right", fontsize=8)
+    ax.set_yticks(range(len(conds)), conds, fontsize=8)
+    for i in range(len(conds)):
+        for j in range(len(strats)):
+            if not math.isnan(z[i][j]):
+                ax.text(j, i, f"{100 * z[i][j]:.0f}", ha="center", va="center", fontsize=7)
+    fig.colorbar(im, ax=ax, label="success")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def study_order(text: str) -> tuple[list[str], list[str]]:
+    """(conditions, strategies) in the order the study file (as stored in the database) lists them."""
+    try:
+        s = yaml.safe_load(text)["study"]
+        return [str(c) for c in s["conditions"]], [str(k) for k in s["strategies"]]
+    except (yaml.YAMLError, TypeError, KeyError):
+        return [], []
+
+
+def report(db: str, out: str, study: str | None = None) -> int:
+    if not os.path.exists(db):
+        print(f"error: --db: {db!r} does not exist", file=sys.stderr)
+        return EXIT_BAD_ARGUMENT
+    os.makedirs(out, exist_ok=True)
+    conn = study_db.connect(db)
+    rows = study_db.rows(conn)
+    texts = dict(conn.execute("SELECT name, text FROM studies"))
+    conn.close()
+    studies = sorted({r["study"] for r in rows}) if study is None else [study]
+    parts = []
+    for name in studies:
+        sub = [r for r in rows if r["study"] == name]
+        if not sub:
+            print(f"error: --study: no runs of {name!r} in {db}", file=sys.stderr)
+            return EXIT_BAD_ARGUMENT
+        order = study_order(texts.get(name, ""))
+        png = f"heatmap_{name}.png"
+        drawn = heatmap(sub, os.path.join(out, png), order)
+        parts.append(render(sub, f"study {name}: {len(sub)} runs", order)
+                     + (f"\n\n![success]({png})" if drawn else ""))
+    with open(os.path.join(out, "report.md"), "w", encoding="utf-8") as f:
+        f.write("\n\n".join(parts) + "\n")
+    print(f"wrote {os.path.join(out, 'report.md')}", file=sys.stderr)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.command == "run":
+        return run_study(args.study, args.db, args.scheduler, args.workers, args.quiet)
+    return report(args.db, args.out, args.study)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,301 @@
+"""Robustness studies (ROS-free): a declarative study file, expanded into runs with a deterministic identity.
+
+A study file (YAML)::
+
+    study:
+      name: robustness
+      rate: 250.0                    # control rate, Hz
+      plan: false                    # true: each goal is planned (planner.py) before it runs
+      success: {final_tolerance: 1.0e-2, strict_tolerance: 1.0e-3}   # true final joint errors, rad
+      strategies:                    # name: params files (relative to the study file) and/or an overlay
+        paper: {}
+        recommended: {params: [../config/recommended.yaml]}
+        open_loop: {params: [../config/recommended.yaml], overlay: {stage2_tracking: open_loop}}
+      conditions:                    # what differs from the controller's belief, one entry per condition
+        nominal: {}
+        F2 -25%: {param: {F2: 0.75}}              # the plant's parameter = belief x factor
+        2^14 counts: {sensors: {encoder_counts: [16384, 16384], velocity_source: difference}}
+        delay 2 ms: {delay: 0.002}                # s
+        torque noise: {torque_noise: 0.01}        # N m, Gaussian per control period
+      goals:
+        random: {count: 200, seed: 20061}         # or  list: [[q1s, q2s, q1g, q2g], ...]  (rad)
+
+Every run is (strategy, condition, goal). Its identity is the SHA-256 of its inputs written canonically (the
+resolved controller settings and model, the plant, the condition, start and goal, rate, plan, criteria), and its
+noise seed is taken from that identity, so a run gives the same row wherever and whenever it executes.
+``execute(run)`` is that row. A sensors condition is also told to the controller (its thresholds and estimator
+follow its sensors) unless ``controller_knows_sensors: false``.
+
+Angles in rad, times in s, torques in N·m, rates in Hz.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import yaml
+
+from underact2r_ros.config.table import CONTROLLER_NODE, controller_config, read_stack
+from underact2r_ros.control.controller import ControllerSettings, TwoStageController
+from underact2r_ros.core.model import ArmParams, ConfigError, wrap_angle
+from underact2r_ros.core.plant import StickSlipPlant
+from underact2r_ros.core.sensors import Sensor, SensorModel
+from underact2r_ros.planning.goals import GoalRefused
+from underact2r_ros.planning.rollout import rollout
+
+CONDITION_KEYS = ("param", "sensors", "controller_knows_sensors", "delay", "torque_noise")
+SENSOR_KEYS = ("encoder_counts", "position_noise", "velocity_source")
+ARM_KEYS = ("c1", "c2", "c3", "F1", "F2", "b1", "b2")
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run's inputs (picklable: it is shipped to a worker). run_id: hex identity; seed: from it."""
+
+    run_id: str
+    study: str
+    strategy: str
+    condition: str
+    goal_index: int
+    settings: ControllerSettings
+    model: ArmParams
+    plant: ArmParams
+    start: tuple[float, float]
+    goal: tuple[float, float]
+    rate: float
+    plan: bool
+    sensors: SensorModel
+    delay: float
+    torque_noise: float
+    final_tolerance: float
+    strict_tolerance: float
+
+    @property
+    def seed(self) -> int:
+        return int(self.run_id[:16], 16)
+
+
+@dataclass
+class Study:
+    name: str
+    runs: list[Run] = field(default_factory=list)
+    text: str = ""  # the study file as read
+
+
+def random_pair(rng: np.random.Generator) -> tuple[tuple[float, float], tuple[float, float]]:
+    """A start and goal at rest; the elbow kept 0.6 rad away from the fold q2 = ±π (m12 ≈ 0 there)."""
+    def q2():
+        while True:
+            q = rng.uniform(-math.pi, math.pi)
+            if math.pi - abs(q) > 0.6:
+                return q
+
+    return (rng.uniform(-math.pi, math.pi), q2()), (rng.uniform(-math.pi, math.pi), q2())
+
+
+def _need(d: Any, key: str, where: str, kind=dict):
+    if not isinstance(d, dict) or key not in d:
+        raise ConfigError(where, f"needs '{key}'")
+    v = d[key]
+    if not isinstance(v, kind):
+        raise ConfigError(f"{where}.{key}", f"must be a {kind.__name__}, got {v!r}")
+    return v
+
+
+def _number(v: Any, where: str, lo: float, hi: float, lo_open: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < lo or v > hi \
+            or (lo_open and v == lo):
+        raise ConfigError(where, f"must be a number in {'(' if lo_open else '['}{lo}, {hi}], got {v!r}")
+    return float(v)
+
+
+def _strategy(name: str, spec: Any, folder: str):
+    where = f"strategies.{name}"
+    if spec is None:
+        spec = {}
+    if not isinstance(spec, dict) or set(spec) - {"params", "overlay"}:
+        raise ConfigError(where, "must be a mapping with 'params' (a list of files) and/or 'overlay' (parameters)")
+    files = spec.get("params", [])
+    if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+        raise ConfigError(f"{where}.params", f"must be a list of params files, got {files!r}")
+    paths = [f if os.path.isabs(f) else os.path.normpath(os.path.join(folder, f)) for f in files]
+    values = dict(read_stack(paths).get(CONTROLLER_NODE, {})) if paths else {}
+    overlay = spec.get("overlay", {})
+    if not isinstance(overlay, dict):
+        raise ConfigError(f"{where}.overlay", f"must be a mapping of controller parameters, got {overlay!r}")
+    values.update(overlay)
+    try:
+        cfg = controller_config(values)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc.field}", str(exc).split(": ", 1)[1]) from None
+    return cfg.settings, cfg.arm
+
+
+def _condition(name: str, spec: Any, model: ArmParams) -> dict:
+    where = f"conditions.{name}"
+    spec = spec or {}
+    if not isinstance(spec, dict) or set(spec) - set(CONDITION_KEYS):
+        raise ConfigError(where, f"keys must be among {', '.join(CONDITION_KEYS)}, got {spec!r}")
+    out: dict[str, Any] = {"param": {}, "sensors": {}, "controller_knows_sensors": True, "delay": 0.0,
+                           "torque_noise": 0.0}
+    param = spec.get("param", {})
+    if not isinstance(param, dict) or set(param) - set(ARM_KEYS):
+        raise ConfigError(f"{where}.param", f"must map parameters among {', '.join(ARM_KEYS)} to factors")
+    for k, f in param.items():
+        out["param"][k] = _number(f, f"{where}.param.{k}", 0.0, 100.0, lo_open=True)
+    try:
+        model.replace(**{k: getattr(model, k) * f for k, f in out["param"].items()})
+    except ConfigError as exc:
+        raise ConfigError(f"{where}.param", f"the perturbed arm is not physical: {exc}") from None
+    sensors = spec.get("sensors", {})
+    if not isinstance(sensors, dict) or set(sensors) - set(SENSOR_KEYS):
+        raise ConfigError(f"{where}.sensors", f"keys must be among {', '.join(SENSOR_KEYS)}")
+    try:
+        SensorModel(**{k: tuple(v) if isinstance(v, list) else v for k, v in sensors.items()})
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"{where}.sensors", str(exc)) from None
+    out["sensors"] = sensors
+    knows = spec.get("controller_knows_sensors", True)
+    if not isinstance(knows, bool):
+        raise ConfigError(f"{where}.controller_knows_sensors", f"must be true or false, got {knows!r}")
+    out["controller_knows_sensors"] = knows
+    out["delay"] = _number(spec.get("delay", 0.0), f"{where}.delay", 0.0, 1.0)
+    out["torque_noise"] = _number(spec.get("torque_noise", 0.0), f"{where}.torque_noise", 0.0, 100.0)
+    return out
+
+
+def _goals(spec: Any) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in ("random", "list"):
+        raise ConfigError("goals", "must be {random: {count: N, seed: S}} or {list: [[q1s, q2s, q1g, q2g], ...]}")
+    if "random" in spec:
+        r = spec["random"]
+        count, seed = _need(r, "count", "goals.random", int), _need(r, "seed", "goals.random", int)
+        if not 1 <= count <= 10_000_000:
+            raise ConfigError("goals.random.count", f"must be in [1, 10000000], got {count}")
+        rng = np.random.default_rng(seed)
+        return [random_pair(rng) for _ in range(count)]
+    rows = spec["list"]
+    if not isinstance(rows, list) or not rows:
+        raise ConfigError("goals.list", "must be a non-empty list of [q1s, q2s, q1g, q2g]")
+    out = []
+    for i, row in enumerate(rows):
+        if not isinstance(row, list) or len(row) != 4:
+            raise ConfigError(f"goals.list[{i}]", f"must be [q1s, q2s, q1g, q2g] (rad), got {row!r}")
+        v = [_number(x, f"goals.list[{i}]", -100.0, 100.0) for x in row]
+        out.append(((v[0], v[1]), (v[2], v[3])))
+    return out
+
+
+def run_id(inputs: dict) -> str:
+    """SHA-256 of the inputs, written as canonical JSON (sorted keys, floats as repr)."""
+    return hashlib.sha256(json.dumps(inputs, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def load_study(path: str) -> Study:
+    """Read and check a study file; every run expanded with its identity. ConfigError names the field."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            text = f.read()
+    except OSError as exc:
+        raise ConfigError("study", f"cannot read {path!r}: {exc.strerror}") from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError("study", f"{path} is not valid YAML: {exc}") from None
+    s = _need(doc, "study", path)
+    known = {"name", "rate", "plan", "success", "strategies", "conditions", "goals"}
+    if set(s) - known:
+        raise ConfigError("study", f"unknown keys {sorted(set(s) - known)}; known: {sorted(known)}")
+    name = s.get("name", os.path.splitext(os.path.basename(path))[0])
+    if not isinstance(name, str) or not name:
+        raise ConfigError("name", f"must be a non-empty string, got {name!r}")
+    rate = _number(s.get("rate", 250.0), "rate", 1.0, 100_000.0)
+    plan = s.get("plan", False)
+    if not isinstance(plan, bool):
+        raise ConfigError("plan", f"must be true or false, got {plan!r}")
+    success = s.get("success", {}) or {}
+    if not isinstance(success, dict) or set(success) - {"final_tolerance", "strict_tolerance"}:
+        raise ConfigError("success", "keys: final_tolerance, strict_tolerance (rad)")
+    final_tol = _number(success.get("final_tolerance", 1e-2), "success.final_tolerance", 0.0, 10.0, True)
+    strict_tol = _number(success.get("strict_tolerance", 1e-3), "success.strict_tolerance", 0.0, 10.0, True)
+    strategies = _need(s, "strategies", "study")
+    conditions = _need(s, "conditions", "study")
+    if not strategies or not conditions:
+        raise ConfigError("study", "needs at least one strategy and one condition")
+    folder = os.path.dirname(os.path.abspath(path))
+    goals = _goals(s.get("goals"))
+    study = Study(name, [], text)
+    for sname, sspec in strategies.items():
+        settings, model = _strategy(str(sname), sspec, folder)
+        for cname, cspec in conditions.items():
+            c = _condition(str(cname), cspec, model)
+            plant = model.replace(**{k: getattr(model, k) * f for k, f in c["param"].items()})
+            sensors = SensorModel(**{k: tuple(v) if isinstance(v, list) else v for k, v in c["sensors"].items()})
+            run_settings = settings
+            if c["sensors"] and c["controller_knows_sensors"]:
+                run_settings = replace(settings, encoder_counts=sensors.encoder_counts,
+                                       position_noise=sensors.position_noise, velocity_source=sensors.velocity_source)
+            for k, (start, goal) in enumerate(goals):
+                inputs = {"settings": asdict(run_settings), "model": asdict(model), "plant": asdict(plant),
+                          "sensors": asdict(sensors), "delay": c["delay"], "torque_noise": c["torque_noise"],
+                          "start": list(start), "goal": list(goal), "rate": rate, "plan": plan,
+                          "final_tolerance": final_tol, "strict_tolerance": strict_tol}
+                study.runs.append(Run(run_id(inputs), name, str(sname), str(cname), k, run_settings, model, plant,
+                                      start, goal, rate, plan, sensors, c["delay"], c["torque_noise"], final_tol,
+                                      strict_tol))
+    return study
+
+
+def execute(run: Run) -> dict[str, Any]:
+    """Run one move; its result row (see study_db.COLUMNS). Judged by the plant's true final state."""
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(run.seed)
+    waypoints, gains, outcome = (), (), None
+    if run.plan:
+        from underact2r_ros.planning.planner import plan_joint_goal
+
+        try:
+            # Planning is judged by its result, not by the wall clock: a budget would make rows depend on load.
+            p = plan_joint_goal(run.goal, run.start, run.model, run.settings, run.rate, budget=math.inf)
+            waypoints, gains = p.waypoints, p.gains
+        except GoalRefused as exc:
+            outcome = ("refused", "refused", str(exc))
+    row: dict[str, Any] = {"run_id": run.run_id, "study": run.study, "strategy": run.strategy,
+                           "condition": run.condition, "goal_index": run.goal_index,
+                           "start_q1": run.start[0], "start_q2": run.start[1], "goal_q1": run.goal[0],
+                           "goal_q2": run.goal[1], "seed": str(run.seed)}
+    if outcome is None:
+        plant = StickSlipPlant(run.plant, run.start, max_substep=min(1.0 / run.rate, 4e-3))
+        sensor = None if run.sensors.ideal else Sensor(run.sensors, rng)
+        actuate = None
+        if run.torque_noise > 0.0:
+            sd = run.torque_noise
+
+            def actuate(_t, tau):
+                return tau + float(rng.normal(0.0, sd))
+        o = rollout(plant, TwoStageController(run.model, run.settings), run.goal, run.rate, actuate=actuate,
+                    record=False, delay=run.delay, sensor=sensor, waypoints=waypoints, leg_gains=gains).outcome
+        x = plant.x
+        e1 = abs(wrap_angle(x[0] - run.goal[0]) if run.settings.wrap_joint1 else x[0] - run.goal[0])
+        e2 = abs(wrap_angle(x[1] - run.goal[1]))
+        ok = o.outcome == "success" and max(e1, e2) <= run.final_tolerance and not o.link2_slipped
+        row.update(outcome=o.outcome, fault_kind=o.fault_kind.value if o.fault_kind else None, reason=o.reason,
+                   error_q1=e1, error_q2=e2, success=int(ok),
+                   strict_success=int(ok and max(e1, e2) <= run.strict_tolerance),
+                   move_time=o.maneuver_time, link2_slipped=int(o.link2_slipped),
+                   plant_link2_slipped=None if o.plant_link2_slipped is None else int(o.plant_link2_slipped),
+                   recoveries=o.recoveries, legs=max(1, len(o.legs)),
+                   stage_times=json.dumps([[s.name, s.t_start, s.t_end] for s in o.stages]))
+    else:
+        row.update(outcome=outcome[0], fault_kind=outcome[1], reason=outcome[2], error_q1=None, error_q2=None,
+                   success=0, strict_success=0, move_time=None, link2_slipped=0, plant_link2_slipped=None,
+                   recoveries=0, legs=0, stage_times="[]")
+    row["wall_time"] = time.perf_counter() - t0
+    return row
