@@ -24,11 +24,13 @@ import numpy as np
 from common import ARM, STRATEGIES, goal_set, pool_map, table
 
 from underact2r_ros.control.controller import TwoStageController
-from underact2r_ros.core.model import ArmParams, ConfigError, wrap_angle
+from underact2r_ros.core.model import ArmParams, wrap_angle
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import Sensor, SensorModel
-from underact2r_ros.identification.excitation import Excitation, ExcitationSettings, experiment
+from underact2r_ros.errors import ConfigError
+from underact2r_ros.identification.excitation import Excitation, experiment
 from underact2r_ros.identification.fit import NAMES, fit
+from underact2r_ros.identification.settings import ExcitationSettings
 from underact2r_ros.planning.rollout import rollout
 
 RATE = 250.0

@@ -21,9 +21,9 @@ import numpy as np
 from common import ARM, SEED, STRATEGIES, pool_map, random_pair, table
 
 from underact2r_ros.control.controller import TwoStageController
-from underact2r_ros.core.model import ConfigError, wrap_angle
+from underact2r_ros.core.model import wrap_angle
 from underact2r_ros.core.plant import StickSlipPlant
-from underact2r_ros.planning.goals import GoalRefused
+from underact2r_ros.errors import ConfigError, GoalRefused
 from underact2r_ros.planning.planner import plan_joint_goal
 from underact2r_ros.planning.rollout import rollout
 

@@ -59,7 +59,8 @@ def conditions() -> dict[str, dict]:
 
 
 def _valid(conds: dict[str, dict]) -> tuple[dict, list]:
-    from underact2r_ros.core.model import ArmParams, ConfigError
+    from underact2r_ros.core.model import ArmParams
+    from underact2r_ros.errors import ConfigError
 
     ok, skipped = {}, []
     for name, c in conds.items():

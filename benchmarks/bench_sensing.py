@@ -19,7 +19,7 @@ from dataclasses import replace
 import numpy as np
 from common import ARM, ROOT, SEED, STRATEGIES, goal_set, percentile, pool_map, table
 
-from underact2r_ros.config.table import load_params_file
+from underact2r_ros.config.files import load_params_file
 from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.core.model import wrap_angle
 from underact2r_ros.core.plant import StickSlipPlant

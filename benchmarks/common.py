@@ -17,7 +17,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from underact2r_ros.config.table import load_params_file  # noqa: E402
+from underact2r_ros.config.files import load_params_file  # noqa: E402
 from underact2r_ros.control.controller import ControllerSettings  # noqa: E402
 from underact2r_ros.core.model import ArmParams  # noqa: E402
 from underact2r_ros.planning.rollout import predict  # noqa: E402

@@ -106,7 +106,7 @@ def test_a_rate_whose_trajectory_would_not_fit_in_memory_is_refused():
     import os
 
     from underact2r_ros.cli.simulate import BYTES_PER_ROW, _check_memory
-    from underact2r_ros.core.model import ConfigError
+    from underact2r_ros.errors import ConfigError
 
     avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     rate = avail / (BYTES_PER_ROW * 162.0)  # over the default 162 s time budget: all of the free memory

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import PAPER_GOAL, PAPER_START
+from helpers import PAPER_GOAL, PAPER_START
 from underact2r_ros.control import laws, profiles
 from underact2r_ros.control.controller import ControllerSettings, Stage, TwoStageController
 from underact2r_ros.core.model import ArmParams, coupling_torque, mass_matrix, wrap_angle

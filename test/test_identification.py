@@ -9,21 +9,15 @@ import numpy as np
 import pytest
 
 from underact2r_ros.cli.identify import main as identify_main
-from underact2r_ros.config.table import controller_config, read_sections
-from underact2r_ros.core.model import ArmParams, ConfigError, mode_dynamics
+from underact2r_ros.config.files import read_sections
+from underact2r_ros.config.nodes import controller_config
+from underact2r_ros.core.model import ArmParams, mode_dynamics
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import Sensor, SensorModel
-from underact2r_ros.identification.excitation import Excitation, ExcitationSettings, experiment, held_out
-from underact2r_ros.identification.fit import (
-    NAMES,
-    FitSettings,
-    Recording,
-    controller_yaml,
-    fit,
-    regressors,
-    rows,
-    validate,
-)
+from underact2r_ros.errors import ConfigError
+from underact2r_ros.identification.excitation import Excitation, experiment, held_out
+from underact2r_ros.identification.fit import NAMES, Recording, controller_yaml, fit, regressors, rows, validate
+from underact2r_ros.identification.settings import ExcitationSettings, FitSettings
 
 ENCODERS = SensorModel(encoder_counts=(2 ** 14, 2 ** 14), velocity_source="difference")
 # The accuracy: 2% on the inertias and viscous terms, 3% on the Coulomb levels.

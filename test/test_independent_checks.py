@@ -7,14 +7,16 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from conftest import PAPER_GOAL, PAPER_START
-from underact2r_ros.config.table import plant_config
+from helpers import PAPER_GOAL, PAPER_START
+from underact2r_ros.config.nodes import plant_config
 from underact2r_ros.control.controller import ControllerSettings
 from underact2r_ros.core.model import ArmParams, centripetal, forward_kinematics, inverse_kinematics, mass_matrix
 from underact2r_ros.core.plant import StickSlipPlant
+from underact2r_ros.errors import GoalRefused
 from underact2r_ros.node_logic.driver import PlantDriver
 from underact2r_ros.node_logic.supervisor import VetJob, vet
-from underact2r_ros.planning.rollout import GoalRefused, choose_joint_goal, predict
+from underact2r_ros.planning.planner import plan_point_goal
+from underact2r_ros.planning.rollout import predict
 
 
 def test_link2_breakaway_under_constant_torque_at_the_closed_form_time(paper_arm):
@@ -103,7 +105,8 @@ def test_the_elbow_with_the_shorter_predicted_move_is_chosen(paper_arm):
         if o.succeeded:
             times[q] = o.maneuver_time
     assert len(times) == 2 and abs(np.diff(list(times.values()))[0]) > 0.1  # a real choice
-    goal, pred = choose_joint_goal(point, start, paper_arm, s, 250.0)
+    plan = plan_point_goal(point, start, paper_arm, s, 250.0, max_legs=1)
+    goal, pred = plan.goal, plan.prediction
     assert goal == min(times, key=times.get)
     assert pred.outcome.maneuver_time == min(times.values())
 

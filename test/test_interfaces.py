@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import PAPER_GOAL, PAPER_START
+from helpers import PAPER_GOAL, PAPER_START
 from underact2r_ros import Controller, FaultKind, Plant, Stage, StickSlipPlant, TwoStageController
 from underact2r_ros.control.controller import ControllerSettings
 from underact2r_ros.core.outcome import Recorder

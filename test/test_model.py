@@ -2,15 +2,8 @@ import math
 
 import pytest
 
-from underact2r_ros.core.model import (
-    ArmParams,
-    ConfigError,
-    bias,
-    forward_kinematics,
-    inverse_kinematics,
-    mass_matrix,
-    wrap_angle,
-)
+from underact2r_ros.core.model import ArmParams, bias, forward_kinematics, inverse_kinematics, mass_matrix, wrap_angle
+from underact2r_ros.errors import ConfigError
 
 
 @pytest.mark.parametrize(

@@ -2,8 +2,9 @@ from pathlib import Path
 
 import pytest
 
-from underact2r_ros.config import table as params
-from underact2r_ros.core.model import ArmParams, ConfigError
+from underact2r_ros.config import files, nodes, table
+from underact2r_ros.core.model import ArmParams
+from underact2r_ros.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -15,7 +16,7 @@ def write(tmp_path, text):
 
 
 def test_shipped_file_holds_the_papers_values():
-    plant, ctrl = params.load_params_file(str(ROOT / "config" / "params.yaml"))
+    plant, ctrl = files.load_params_file(str(ROOT / "config" / "params.yaml"))
     paper = ArmParams()
     assert plant.arm == paper and ctrl.arm == paper
     assert ctrl.settings.law == "paper" and ctrl.settings.margin == 0.01 and ctrl.settings.deadband == 0.01
@@ -23,8 +24,8 @@ def test_shipped_file_holds_the_papers_values():
 
 
 def test_shipped_file_sets_every_parameter():
-    sections = params.read_sections(str(ROOT / "config" / "params.yaml"))
-    for node, specs in params.SPECS.items():
+    sections = files.read_sections(str(ROOT / "config" / "params.yaml"))
+    for node, specs in table.SPECS.items():
         missing = {s.name for s in specs} - set(sections[node]) - {"m1", "m2", "r1", "r2", "I1", "I2"}
         assert not missing, f"{node} lacks {sorted(missing)}"
 
@@ -48,14 +49,14 @@ def test_shipped_file_sets_every_parameter():
 )
 def test_bad_file_is_rejected_naming_the_field(tmp_path, body, field, words):
     with pytest.raises(ConfigError) as exc:
-        params.load_params_file(write(tmp_path, body))
+        files.load_params_file(write(tmp_path, body))
     assert exc.value.field == field
     assert words in str(exc.value)
 
 
 def test_missing_file_is_named(tmp_path):
     with pytest.raises(ConfigError, match="cannot read"):
-        params.load_params_file(str(tmp_path / "nope.yaml"))
+        files.load_params_file(str(tmp_path / "nope.yaml"))
 
 
 def test_physical_inertia_source(tmp_path):
@@ -63,31 +64,31 @@ def test_physical_inertia_source(tmp_path):
         "underact2r_plant:\n  ros__parameters:\n    inertia_source: physical\n"
         "    m1: 2.0\n    m2: 1.5\n    r1: 0.2\n    r2: 0.25\n    I1: 0.01\n    I2: 0.08\n    l1: 0.4\n"
     )
-    plant, _ = params.load_params_file(write(tmp_path, body))
+    plant, _ = files.load_params_file(write(tmp_path, body))
     assert plant.arm.c3 == pytest.approx(1.5 * 0.4 * 0.25)
     with pytest.raises(ConfigError) as exc:
-        params.load_params_file(write(tmp_path, body.replace("m2: 1.5", "m2: 0.0")))
+        files.load_params_file(write(tmp_path, body.replace("m2: 1.5", "m2: 0.0")))
     assert exc.value.field == "m2"
 
 
 def test_wildcard_section_applies_to_both_nodes(tmp_path):
     body = "/**:\n  ros__parameters:\n    F2: 0.2\n    law: bhat_bernstein\n"
-    plant, ctrl = params.load_params_file(write(tmp_path, body))
+    plant, ctrl = files.load_params_file(write(tmp_path, body))
     assert plant.arm.F2 == 0.2 and ctrl.arm.F2 == 0.2 and ctrl.settings.law == "bhat_bernstein"
 
 
 def test_defaults_round_trip_through_yaml(tmp_path):
-    plant, ctrl = params.load_params_file(write(tmp_path, params.dump_defaults()))
-    assert plant == params.plant_config() and ctrl == params.controller_config()
+    plant, ctrl = files.load_params_file(write(tmp_path, files.dump_defaults()))
+    assert plant == nodes.plant_config() and ctrl == nodes.controller_config()
 
 
 def test_recommended_stacks_on_params_and_holds_only_its_changes():
     import dataclasses
 
-    from underact2r_ros.config.table import read_sections
+    from underact2r_ros.config.files import read_sections
 
     root = Path(__file__).resolve().parent.parent / "config"
-    load_params_file = params.load_params_file
+    load_params_file = files.load_params_file
     base_plant, base = load_params_file(str(root / "params.yaml"))
     plant, rec = load_params_file([str(root / "params.yaml"), str(root / "recommended.yaml")])
     changed = {f.name for f in dataclasses.fields(rec.settings)
@@ -102,5 +103,5 @@ def test_later_files_win_key_by_key(tmp_path):
     a, b = tmp_path / "a.yaml", tmp_path / "b.yaml"
     a.write_text("underact2r_controller:\n  ros__parameters:\n    gain: 2.0\n    margin: 0.02\n")
     b.write_text("underact2r_controller:\n  ros__parameters:\n    gain: 3.0\n")
-    _, c = params.load_params_file([str(a), str(b)])
+    _, c = files.load_params_file([str(a), str(b)])
     assert (c.settings.gain, c.settings.margin) == (3.0, 0.02)

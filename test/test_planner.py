@@ -7,12 +7,12 @@ import math
 
 import pytest
 
-from conftest import PAPER_GOAL, PAPER_START
-from underact2r_ros.config.table import load_params_file
+from helpers import PAPER_GOAL, PAPER_START
+from underact2r_ros.config.files import load_params_file
 from underact2r_ros.control.controller import ControllerSettings, TwoStageController
 from underact2r_ros.core.model import ArmParams, wrap_angle
 from underact2r_ros.core.plant import StickSlipPlant
-from underact2r_ros.planning.goals import GoalRefused
+from underact2r_ros.errors import GoalRefused
 from underact2r_ros.planning.planner import plan_joint_goal, plan_point_goal
 from underact2r_ros.planning.rollout import predict, rollout
 
@@ -102,7 +102,7 @@ def test_bad_waypoints_and_gains_are_refused_by_the_controller():
 
 
 def test_the_supervisor_runs_a_plan_and_shows_the_leg():
-    from underact2r_ros.config.table import controller_config
+    from underact2r_ros.config.nodes import controller_config
     from underact2r_ros.node_logic.supervisor import MoveSupervisor, Phase, vet
 
     cfg = controller_config({**{k: getattr(RECOMMENDED, k) for k in ("law", "gain", "margin", "settle_timeout",

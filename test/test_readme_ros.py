@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import requires_ros
+from helpers import requires_ros
 
 pytestmark = requires_ros
 ROOT = Path(__file__).resolve().parent.parent

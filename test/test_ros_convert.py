@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import requires_ros
+from helpers import requires_ros
 
 pytestmark = requires_ros
 
@@ -104,7 +104,7 @@ def test_stamps():
 
 def test_plan_path_is_stamped_at_predicted_times():
     from underact2r_ros.core.model import ArmParams, forward_kinematics
-    from underact2r_ros.planning.rollout import Trajectory
+    from underact2r_ros.core.trajectory import Trajectory
     from underact2r_ros.ros import convert as rc
 
     n = 2500

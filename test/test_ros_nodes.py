@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import PAPER_GOAL, PAPER_START, harness, requires_ros, wait_until
+from helpers import PAPER_GOAL, PAPER_START, harness, requires_ros, wait_until
 
 pytestmark = requires_ros
 ROOT = Path(__file__).resolve().parent.parent
@@ -201,7 +201,7 @@ def test_invalid_parameters_are_rejected_at_startup():
     from rclpy.context import Context
     from rclpy.parameter import Parameter
 
-    from underact2r_ros.core.model import ConfigError
+    from underact2r_ros.errors import ConfigError
     from underact2r_ros.ros.controller_node import ControllerNode
     from underact2r_ros.ros.plant_node import PlantNode
 
@@ -341,7 +341,7 @@ def test_real_arm_sensors_through_ros_match_the_offline_rollout():
     """config/real_arm.yaml's sensors through ROS: the plant publishes 2^14-count positions and no velocity
     (here 'none', the harder case), the controller estimates, and lockstep agrees with the offline rollout
     through the same sensor model."""
-    from underact2r_ros.config.table import load_params_file
+    from underact2r_ros.config.files import load_params_file
     from underact2r_ros.control.controller import TwoStageController
     from underact2r_ros.core.plant import StickSlipPlant
     from underact2r_ros.core.sensors import Sensor
@@ -383,7 +383,8 @@ def test_real_arm_sensors_through_ros_match_the_offline_rollout():
 def test_identify_through_ros_finds_the_arm_adopts_it_and_then_moves(tmp_path):
     import json
 
-    from underact2r_ros.config.table import controller_config, read_sections
+    from underact2r_ros.config.files import read_sections
+    from underact2r_ros.config.nodes import controller_config
 
     truth = {"c1": 0.8, "F1": 0.3, "b2": 0.1}
     out = tmp_path / "identified.yaml"

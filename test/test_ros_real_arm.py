@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import PAPER_GOAL, PAPER_START, harness, requires_ros, wait_until
+from helpers import PAPER_GOAL, PAPER_START, harness, requires_ros, wait_until
 
 pytestmark = requires_ros
 ROOT = Path(__file__).resolve().parent.parent

@@ -10,13 +10,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from underact2r_ros.config.table import controller_config, load_params_file, plant_config
+from underact2r_ros.config.files import load_params_file
+from underact2r_ros.config.nodes import controller_config, plant_config
 from underact2r_ros.control.controller import ControllerSettings, TwoStageController
 from underact2r_ros.control.estimation import CUSUM_H, CUSUM_K, ModelObserver, WindowedLsq, kalman_gains
 from underact2r_ros.control.strategies import FiniteTimeLaw
-from underact2r_ros.core.model import ArmParams, ConfigError
+from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import Sensor, SensorModel
+from underact2r_ros.errors import ConfigError
 from underact2r_ros.planning.rollout import predict, rollout
 
 ROOT = Path(__file__).resolve().parent.parent

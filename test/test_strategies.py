@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from conftest import PAPER_GOAL, PAPER_START
+from helpers import PAPER_GOAL, PAPER_START
 from underact2r_ros.control import laws, profiles
 from underact2r_ros.control.controller import ControllerSettings
 from underact2r_ros.core.model import coupling_torque, mass_matrix

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from underact2r_ros.core.model import ConfigError
+from underact2r_ros.errors import ConfigError
 from underact2r_ros.study import db as study_db
 from underact2r_ros.study.cli import main as study_main
 from underact2r_ros.study.spec import execute, load_study

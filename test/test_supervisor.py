@@ -5,14 +5,16 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from conftest import PAPER_GOAL, PAPER_START
-from underact2r_ros.config.table import check_ros_args, controller_config, parse_ros_args, plant_config
+from helpers import PAPER_GOAL, PAPER_START
+from underact2r_ros.config.nodes import controller_config, plant_config
 from underact2r_ros.control.controller import Stage
 from underact2r_ros.control.monitors import EffortMonitor, LockstepGate, SourceMonitor, state_jump
-from underact2r_ros.core.model import ArmParams, ConfigError
+from underact2r_ros.core.model import ArmParams
+from underact2r_ros.errors import ConfigError, GoalRefused
 from underact2r_ros.node_logic.driver import PlantDriver
 from underact2r_ros.node_logic.supervisor import MoveSupervisor, Phase, vet
-from underact2r_ros.planning.rollout import GoalRefused, predict
+from underact2r_ros.planning.rollout import predict
+from underact2r_ros.ros.args import check_ros_args, parse_ros_args
 from underact2r_ros.ros.urdf import arm_urdf
 
 REST = (*PAPER_START, 0.0, 0.0)

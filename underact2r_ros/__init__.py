@@ -3,16 +3,35 @@
 Subpackages by layer, each importing only those below it: ``core`` (model, plant, sensors,
 outcome), ``control``, ``identification`` and ``planning``, ``config``, then ``node_logic``, ``cli``
 and ``study``; only ``ros`` imports rclpy and the messages.
+
+The public names below are importable from here; each loads on first use (PEP 562), so that a node
+importing ``underact2r_ros.ros.plant_node`` does not pay for the controller, the planner and scipy.
 """
 
-from underact2r_ros.control.controller import ControllerSettings, Stage, TwoStageController
-from underact2r_ros.core.interfaces import Controller, Plant
-from underact2r_ros.core.model import ArmParams, ConfigError, forward_kinematics, inverse_kinematics
-from underact2r_ros.core.outcome import FaultKind, Outcome
-from underact2r_ros.core.plant import StickSlipPlant
-from underact2r_ros.core.trajectory import Prediction, Trajectory
-from underact2r_ros.planning.goals import GoalRefused
-from underact2r_ros.planning.rollout import predict, rollout
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+_HOME = {
+    "ArmParams": "core.model",
+    "forward_kinematics": "core.model",
+    "inverse_kinematics": "core.model",
+    "StickSlipPlant": "core.plant",
+    "FaultKind": "core.outcome",
+    "Outcome": "core.outcome",
+    "Controller": "core.interfaces",
+    "Plant": "core.interfaces",
+    "Prediction": "core.trajectory",
+    "Trajectory": "core.trajectory",
+    "ControllerSettings": "control.controller",
+    "Stage": "control.controller",
+    "TwoStageController": "control.controller",
+    "predict": "planning.rollout",
+    "rollout": "planning.rollout",
+    "ConfigError": "errors",
+    "GoalRefused": "errors",
+}
 
 __all__ = [
     "ArmParams",
@@ -33,3 +52,26 @@ __all__ = [
     "predict",
     "rollout",
 ]
+
+if TYPE_CHECKING:
+    from underact2r_ros.control.controller import ControllerSettings, Stage, TwoStageController
+    from underact2r_ros.core.interfaces import Controller, Plant
+    from underact2r_ros.core.model import ArmParams, forward_kinematics, inverse_kinematics
+    from underact2r_ros.core.outcome import FaultKind, Outcome
+    from underact2r_ros.core.plant import StickSlipPlant
+    from underact2r_ros.core.trajectory import Prediction, Trajectory
+    from underact2r_ros.errors import ConfigError, GoalRefused
+    from underact2r_ros.planning.rollout import predict, rollout
+
+
+def __getattr__(name: str) -> Any:
+    home = _HOME.get(name)
+    if home is None:
+        raise AttributeError(f"module 'underact2r_ros' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"underact2r_ros.{home}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_HOME))

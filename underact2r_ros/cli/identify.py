@@ -21,10 +21,10 @@ import sys
 import numpy as np
 
 from underact2r_ros.cli.simulate import MAX_RATE_HZ, check_outputs
-from underact2r_ros.config.table import load_params_file
-from underact2r_ros.core.model import ConfigError
+from underact2r_ros.config.files import load_params_file
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import Sensor
+from underact2r_ros.errors import ConfigError
 from underact2r_ros.identification.excitation import Excitation, experiment, held_out
 from underact2r_ros.identification.fit import NAMES, Recording, controller_yaml, fit, validate
 

@@ -24,13 +24,15 @@ from dataclasses import replace
 
 import numpy as np
 
-from underact2r_ros.config.table import load_params_file
+from underact2r_ros.config.files import load_params_file
 from underact2r_ros.control.controller import TwoStageController
-from underact2r_ros.core.model import ConfigError, kinetic_energy
+from underact2r_ros.core.model import kinetic_energy
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import Sensor
+from underact2r_ros.core.trajectory import Trajectory
+from underact2r_ros.errors import ConfigError, GoalRefused
 from underact2r_ros.planning.planner import plan_joint_goal, plan_point_goal
-from underact2r_ros.planning.rollout import GoalRefused, Trajectory, rollout, time_budget
+from underact2r_ros.planning.rollout import rollout, time_budget
 
 PAPER_GOAL = (math.pi, math.pi / 6)
 MAX_RATE_HZ = 100_000.0

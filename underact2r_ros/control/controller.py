@@ -33,16 +33,10 @@ from underact2r_ros.control.strategies import (
     make_law,
     make_tracker,
 )
-from underact2r_ros.core.model import (
-    ArmParams,
-    ConfigError,
-    centripetal,
-    forward_kinematics,
-    held_link2_coupling,
-    wrap_angle,
-)
+from underact2r_ros.core.model import ArmParams, centripetal, forward_kinematics, held_link2_coupling, wrap_angle
 from underact2r_ros.core.outcome import FaultKind, Outcome, Recorder
 from underact2r_ros.core.sensors import VELOCITY_SOURCES, SensorModel
+from underact2r_ros.errors import ConfigError
 
 
 class Stage(str, Enum):

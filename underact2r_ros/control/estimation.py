@@ -22,7 +22,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.linalg import solve_discrete_are
 
 from underact2r_ros.core.model import ArmParams, mass_matrix, mode_dynamics
 from underact2r_ros.core.plant import StickSlipPlant
@@ -68,6 +67,8 @@ def kalman_gains(h: float, position_std: float, accel_std: float) -> tuple[float
     g = np.array([[0.5 * h * h], [h]])
     q = (accel_std ** 2) * (g @ g.T) + 1e-30 * np.eye(2)
     c = np.array([[1.0, 0.0]])
+    from scipy.linalg import solve_discrete_are  # only a model estimator needs it: not at import
+
     p = solve_discrete_are(a.T, c.T, q, np.array([[r]]))  # prior covariance
     k = p @ c.T / (p[0, 0] + r)
     post = (np.eye(2) - k @ c) @ p

@@ -19,18 +19,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from underact2r_ros.errors import ConfigError
+
 TWO_PI = 2.0 * math.pi
-
-
-class ConfigError(ValueError):
-    """A parameter is missing, of the wrong type or out of its allowed range.
-
-    ``field`` names the offending parameter so that callers can point at it.
-    """
-
-    def __init__(self, field: str, message: str) -> None:
-        super().__init__(f"{field}: {message}")
-        self.field = field
 
 
 def wrap_angle(x: float) -> float:

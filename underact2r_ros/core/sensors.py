@@ -16,7 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from underact2r_ros.core.model import TWO_PI, ConfigError
+from underact2r_ros.core.model import TWO_PI
+from underact2r_ros.errors import ConfigError
 
 VELOCITY_SOURCES = ("exact", "difference", "none")
 

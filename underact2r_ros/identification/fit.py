@@ -25,11 +25,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import yaml
-from scipy.optimize import lsq_linear
-from scipy.signal import butter, filtfilt
 
-from underact2r_ros.core.model import ArmParams, ConfigError
+from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.plant import simulate_torques
+from underact2r_ros.errors import ConfigError
+from underact2r_ros.identification.settings import FitSettings
 
 NAMES = ("c1", "c2", "c3", "F1", "F2", "b1", "b2")
 UNITS = ("kg m^2", "kg m^2", "kg m^2", "N m", "N m", "N m s/rad", "N m s/rad")
@@ -94,18 +94,6 @@ class Recording:
         return cls(a[:, 0], a[:, 1], a[:, 2:4])
 
 
-@dataclass(frozen=True)
-class FitSettings:
-    """cutoff: low-pass corner (Hz); order: Butterworth order (zero-phase, so twice in effect);
-    guard: samples within this long (s) of a stop or reversal of a joint leave that joint's rows;
-    slide_speed: |q̇| (rad/s, filtered) above which a joint counts as sliding."""
-
-    cutoff: float = 6.0
-    order: int = 4
-    guard: float = 0.15
-    slide_speed: float = 0.05
-
-
 @dataclass
 class Identified:
     """The fit: arm (ArmParams, kinematics copied from the prior), std_error per parameter, rows per
@@ -161,6 +149,8 @@ def regressors(rec: Recording, fs: FitSettings = FitSettings()):
     nyq = 0.5 / h
     if not (0.0 < fs.cutoff < 0.8 * nyq):
         raise ConfigError("cutoff", f"must be in (0, {0.8 * nyq:.4g}) Hz (0.8 x Nyquist), got {fs.cutoff!r}")
+    from scipy.signal import butter, filtfilt  # loaded by a fit, not by every importer of the settings
+
     b, a = butter(fs.order, fs.cutoff / nyq)
     qf = filtfilt(b, a, q, axis=0, method="gust")
     dq = np.gradient(qf, h, axis=0)
@@ -202,6 +192,8 @@ def _coverage(q2: np.ndarray, mask: np.ndarray, bins: int = 12) -> float:
 
 def fit(rec: Recording, prior: ArmParams | None = None, fs: FitSettings = FitSettings()) -> Identified:
     """Identify θ from a recording. prior: its link lengths are kept (kinematics are not identified)."""
+    from scipy import optimize  # loaded by a fit, not by every importer of this module
+
     A1, y1, A2, (t, qf, dq, ddq, slide, h) = regressors(rec, fs)
     n1, n2 = len(y1), len(A2)
     if n1 < 20:
@@ -217,7 +209,7 @@ def fit(rec: Recording, prior: ArmParams | None = None, fs: FitSettings = FitSet
         y = np.concatenate([w1 * y1, w2 * y2])
         scale = np.linalg.norm(A, axis=0)
         scale[scale == 0.0] = 1.0
-        sol = lsq_linear(A / scale, y, bounds=(lb * scale, np.full(7, np.inf)), method="bvls")
+        sol = optimize.lsq_linear(A / scale, y, bounds=(lb * scale, np.full(7, np.inf)), method="bvls")
         theta = sol.x / scale
         r1 = A1 @ theta - y1
         r2 = A2 @ theta - y2

@@ -9,7 +9,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from underact2r_ros.config.table import PlantConfig
+from underact2r_ros.config.nodes import PlantConfig
 from underact2r_ros.control.monitors import LockstepGate
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import Sensor

@@ -21,23 +21,22 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 
-from underact2r_ros.config.table import ControllerConfig
+from underact2r_ros.config.nodes import ControllerConfig
 from underact2r_ros.control.controller import ENDED, ControllerSettings, Stage, TwoStageController
 from underact2r_ros.control.monitors import EffortMonitor, SourceMonitor, state_jump
 from underact2r_ros.core.model import ArmParams
+from underact2r_ros.core.trajectory import Prediction
+from underact2r_ros.errors import GoalRefused
 from underact2r_ros.identification.excitation import Excitation
-from underact2r_ros.identification.fit import NAMES, FitSettings, Identified, Recording, controller_yaml, fit
+from underact2r_ros.identification.fit import NAMES, Identified, Recording, controller_yaml, fit
+from underact2r_ros.identification.settings import FitSettings
+from underact2r_ros.planning.goals import check_joint_goal, check_point_goal
 from underact2r_ros.planning.planner import Plan, plan_joint_goal, plan_point_goal
-from underact2r_ros.planning.rollout import GoalRefused, Prediction
 
 # Vetting returns the predicted trajectory thinned to this many rows: the plan's poses, not every
 # period (a 1 kHz rollout is ~20,000 rows, and unpickling them would cost the loop's process time).
 PLAN_ROWS = 1000
 
-# A goal angle beyond this (rad) is a unit mistake or garbage, not a place to go.
-MAX_GOAL_ANGLE = 100.0
-# A goal point beyond this (m) likewise.
-MAX_GOAL_DISTANCE = 1000.0
 
 
 class Phase(str, Enum):
@@ -369,26 +368,23 @@ class MoveSupervisor:
         (empty: the configured frame), tolerance (m) <= 0 meaning goal_tolerance.
         """
         with self._lock:
-            target = (float(a), float(b))
-            if not all(math.isfinite(v) for v in target):
-                raise self._refused(f"goal ({a!r}, {b!r}) is not finite")
             ee_tol = None
-            if kind == "joints":
-                if max(abs(v) for v in target) > MAX_GOAL_ANGLE:
-                    raise self._refused(f"goal ({a!r}, {b!r}) rad is out of range: each joint goal must be "
-                                        f"within [-{MAX_GOAL_ANGLE}, {MAX_GOAL_ANGLE}] rad")
-            elif kind == "point":
-                if frame_id not in ("", self.cfg.frame_id):
-                    raise self._refused(f"goal frame_id {frame_id!r} is not {self.cfg.frame_id!r}: "
-                                        f"give the point in {self.cfg.frame_id!r} (or leave frame_id empty)")
-                if math.hypot(*target) > MAX_GOAL_DISTANCE:
-                    raise self._refused(f"goal point ({a!r}, {b!r}) m is out of range (farther than "
-                                        f"{MAX_GOAL_DISTANCE} m)")
+            try:
+                if kind == "joints":
+                    target = check_joint_goal(a, b)
+                elif kind == "point":
+                    if frame_id not in ("", self.cfg.frame_id):
+                        raise GoalRefused(f"goal frame_id {frame_id!r} is not {self.cfg.frame_id!r}: give the "
+                                          f"point in {self.cfg.frame_id!r} (or leave frame_id empty)")
+                    target = check_point_goal(a, b)
+                else:  # pragma: no cover - a bug in the node
+                    raise ValueError(kind)
+            except GoalRefused as exc:
+                raise self._refused(str(exc)) from None
+            if kind == "point":
                 if not math.isfinite(tolerance) or tolerance < 0.0:
                     raise self._refused(f"tolerance must be a finite number >= 0 m, got {tolerance!r}")
                 ee_tol = tolerance if tolerance > 0.0 else self.cfg.goal_tolerance
-            else:  # pragma: no cover - a bug in the node
-                raise ValueError(kind)
             if self._state is None:
                 raise self._refused("no joint state received yet")
             if self.phase in BUSY:

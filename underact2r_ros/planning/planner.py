@@ -35,7 +35,8 @@ from underact2r_ros.control.controller import ControllerSettings
 from underact2r_ros.core.model import ArmParams, inverse_kinematics, wrap_angle
 from underact2r_ros.core.outcome import FaultKind
 from underact2r_ros.core.trajectory import Prediction
-from underact2r_ros.planning.goals import GoalRefused
+from underact2r_ros.errors import GoalRefused
+from underact2r_ros.planning.rollout import predict
 
 # Faults that a shorter elbow leg can cure.
 SPLITTABLE = (FaultKind.BRAKING_INFEASIBLE, FaultKind.STAGE1A_TIMEOUT, FaultKind.STAGE1B_TIMEOUT,
@@ -79,8 +80,6 @@ class Plan:
 
 
 def _predict(start, goal, model, settings, rate_hz, start_velocity, waypoints, place_only, gains) -> Prediction:
-    from underact2r_ros.planning.rollout import predict  # the rollout engine imports goals, as this module does: late
-
     return predict(start, goal, model, settings, rate_hz, start_velocity=start_velocity, waypoints=waypoints,
                    place_only=place_only, leg_gains=gains)
 

@@ -20,7 +20,6 @@ from underact2r_ros.core.outcome import FaultKind
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import Sensor, SensorModel
 from underact2r_ros.core.trajectory import Prediction, Trajectory
-from underact2r_ros.planning.goals import GoalRefused, check_joint_goal, choose_joint_goal
 
 Observe = Callable[[float, tuple], tuple]
 Actuate = Callable[[float, float], float]
@@ -164,16 +163,3 @@ def predict(
     sensor = None if sensors.ideal else Sensor(sensors, seed)
     return rollout(plant, TwoStageController(model, settings), goal, rate_hz, sensor=sensor, waypoints=waypoints,
                    place_only=place_only, leg_gains=leg_gains)
-
-
-__all__ = [
-    "GoalRefused",
-    "Prediction",
-    "Stage",
-    "Trajectory",
-    "check_joint_goal",
-    "choose_joint_goal",
-    "predict",
-    "rollout",
-    "time_budget",
-]

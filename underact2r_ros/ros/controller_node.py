@@ -24,10 +24,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from underact2r_ros.config.table import CONTROLLER_NODE, CONTROLLER_SPECS, PLANT_SPECS, controller_config
+from underact2r_ros.config.nodes import controller_config
+from underact2r_ros.config.table import CONTROLLER_NODE, CONTROLLER_SPECS, PLANT_SPECS
+from underact2r_ros.errors import GoalRefused
 from underact2r_ros.node_logic.supervisor import BUSY, MoveSupervisor, identify_fit, vet
 from underact2r_ros.node_logic.vet_worker import VetWorker
-from underact2r_ros.planning.rollout import GoalRefused
 from underact2r_ros.ros import convert as rc
 from underact2r_ros.ros.runtime import SafeNode, run_nodes
 

@@ -22,10 +22,12 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, Float64MultiArray, MultiArrayDimension
 from visualization_msgs.msg import Marker, MarkerArray
 
-from underact2r_ros.config.table import ROS_OWN_PARAMS, ParamSpec
+from underact2r_ros.config.table import ParamSpec
 from underact2r_ros.control.monitors import LockstepGate
-from underact2r_ros.core.model import ArmParams, ConfigError, forward_kinematics
-from underact2r_ros.planning.rollout import Trajectory
+from underact2r_ros.core.model import ArmParams, forward_kinematics
+from underact2r_ros.core.trajectory import Trajectory
+from underact2r_ros.errors import ConfigError
+from underact2r_ros.ros.args import ROS_OWN_PARAMS
 
 _BIG = sys.float_info.max
 

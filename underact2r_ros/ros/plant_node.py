@@ -20,8 +20,9 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from underact2r_ros.config.table import CONTROLLER_SPECS, PLANT_NODE, PLANT_SPECS, plant_config
-from underact2r_ros.core.model import ConfigError
+from underact2r_ros.config.nodes import plant_config
+from underact2r_ros.config.table import CONTROLLER_SPECS, PLANT_NODE, PLANT_SPECS
+from underact2r_ros.errors import ConfigError
 from underact2r_ros.node_logic.driver import PlantDriver
 from underact2r_ros.ros import convert as rc
 from underact2r_ros.ros.runtime import SafeNode, run_nodes

@@ -22,9 +22,9 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from underact2r_ros.config.table import check_ros_args
-from underact2r_ros.core.model import ConfigError
+from underact2r_ros.errors import ConfigError
 from underact2r_ros.ros import convert as rc
+from underact2r_ros.ros.args import check_ros_args
 
 USAGE = """usage: {prog} [--help] [--ros-args [--params-file FILE]... [-p NAME:=VALUE]... [-r __ns:=/NS] ...]
 

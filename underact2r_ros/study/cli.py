@@ -25,7 +25,7 @@ from collections import Counter, defaultdict
 import numpy as np
 import yaml
 
-from underact2r_ros.core.model import ConfigError
+from underact2r_ros.errors import ConfigError
 from underact2r_ros.study import db as study_db
 from underact2r_ros.study.spec import execute, load_study
 

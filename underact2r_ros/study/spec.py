@@ -42,12 +42,14 @@ from typing import Any
 import numpy as np
 import yaml
 
-from underact2r_ros.config.table import CONTROLLER_NODE, controller_config, read_stack
+from underact2r_ros.config.files import read_stack
+from underact2r_ros.config.nodes import controller_config
+from underact2r_ros.config.table import CONTROLLER_NODE
 from underact2r_ros.control.controller import ControllerSettings, TwoStageController
-from underact2r_ros.core.model import ArmParams, ConfigError, wrap_angle
+from underact2r_ros.core.model import ArmParams, wrap_angle
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import Sensor, SensorModel
-from underact2r_ros.planning.goals import GoalRefused
+from underact2r_ros.errors import ConfigError, GoalRefused
 from underact2r_ros.planning.rollout import rollout
 
 CONDITION_KEYS = ("param", "sensors", "controller_knows_sensors", "delay", "torque_noise")
