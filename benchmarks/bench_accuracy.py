@@ -7,7 +7,7 @@ import time
 import numpy as np
 from common import ARM, PAPER_GOAL, PAPER_START, ROOT, STRATEGIES, pool_map, table
 
-from underact2r_ros.control.controller import ControllerSettings
+from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.plant import simulate_torques
 from underact2r_ros.planning.rollout import predict
 

@@ -14,7 +14,8 @@ import time
 import numpy as np
 from common import ARM, PAPER_GOAL, PAPER_START, ROOT, table
 
-from underact2r_ros.control.controller import ControllerSettings, TwoStageController
+from underact2r_ros.control.controller import TwoStageController
+from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.plant import StickSlipPlant, simulate_torques
 from underact2r_ros.planning.rollout import rollout
 

@@ -24,7 +24,7 @@ from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.core.model import wrap_angle
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.errors import ConfigError, GoalRefused
-from underact2r_ros.planning.planner import plan_joint_goal
+from underact2r_ros.planning.planner import PlanRequest, plan_joint_goal
 from underact2r_ros.planning.rollout import rollout
 
 RATE = 250.0
@@ -36,7 +36,7 @@ def _plan(args):
     k, start, goal = args
     t0 = time.perf_counter()
     try:
-        p = plan_joint_goal(goal, start, ARM, RECOMMENDED, RATE)
+        p = plan_joint_goal(goal, PlanRequest(start, ARM, RECOMMENDED, RATE))
     except GoalRefused as exc:
         return k, False, None, None, time.perf_counter() - t0, str(exc)
     o = p.prediction.outcome

@@ -8,7 +8,8 @@ import time
 import numpy as np
 from common import ARM, PAPER_GOAL, PAPER_START, STRATEGIES, percentile, table
 
-from underact2r_ros.control.controller import ControllerSettings, TwoStageController
+from underact2r_ros.control.controller import TwoStageController
+from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.planning.rollout import predict, rollout
 

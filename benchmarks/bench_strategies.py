@@ -5,7 +5,7 @@ from __future__ import annotations
 from common import ARM, table
 
 from underact2r_ros.control import profiles
-from underact2r_ros.control.controller import ControllerSettings
+from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.planning.rollout import predict
 
 CASES = [(0.0, 2.7, 0.52), (2.7, 0.0, 0.52), (0.0, 2.7, -0.52), (2.7, 0.0, -0.52), (0.0, 1.3, 0.0),

@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from underact2r_ros.config.files import load_params_file  # noqa: E402
-from underact2r_ros.control.controller import ControllerSettings  # noqa: E402
+from underact2r_ros.control.settings import ControllerSettings  # noqa: E402
 from underact2r_ros.core.model import ArmParams  # noqa: E402
 from underact2r_ros.planning.rollout import predict  # noqa: E402
 from underact2r_ros.study.cli import percentile, table  # noqa: E402,F401  (the one table format)

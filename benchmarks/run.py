@@ -25,7 +25,7 @@ import bench_study as study_bench
 from common import ARM, HERE, PAPER_GOAL, PAPER_START, machine_info
 
 from underact2r_ros.cli.plot import animate_arm, plot_trajectory
-from underact2r_ros.control.controller import ControllerSettings
+from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.planning.rollout import predict
 
 

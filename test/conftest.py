@@ -11,7 +11,7 @@ import pytest
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(10 + os.getpid() % 90))
 
-from underact2r_ros.control.controller import ControllerSettings  # noqa: E402
+from underact2r_ros.control.settings import ControllerSettings  # noqa: E402
 from underact2r_ros.core.model import ArmParams  # noqa: E402
 
 

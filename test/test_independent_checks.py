@@ -9,13 +9,13 @@ from scipy.optimize import brentq
 
 from helpers import PAPER_GOAL, PAPER_START
 from underact2r_ros.config.nodes import plant_config
-from underact2r_ros.control.controller import ControllerSettings
+from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.model import ArmParams, centripetal, forward_kinematics, inverse_kinematics, mass_matrix
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.errors import GoalRefused
 from underact2r_ros.node_logic.driver import PlantDriver
-from underact2r_ros.node_logic.supervisor import VetJob, vet
-from underact2r_ros.planning.planner import plan_point_goal
+from underact2r_ros.node_logic.vetting import VetJob, vet
+from underact2r_ros.planning.planner import PlanRequest, plan_point_goal
 from underact2r_ros.planning.rollout import predict
 
 
@@ -105,7 +105,7 @@ def test_the_elbow_with_the_shorter_predicted_move_is_chosen(paper_arm):
         if o.succeeded:
             times[q] = o.maneuver_time
     assert len(times) == 2 and abs(np.diff(list(times.values()))[0]) > 0.1  # a real choice
-    plan = plan_point_goal(point, start, paper_arm, s, 250.0, max_legs=1)
+    plan = plan_point_goal(point, PlanRequest(start, paper_arm, s, 250.0, max_legs=1))
     goal, pred = plan.goal, plan.prediction
     assert goal == min(times, key=times.get)
     assert pred.outcome.maneuver_time == min(times.values())

@@ -8,7 +8,7 @@ import pytest
 
 from helpers import PAPER_GOAL, PAPER_START
 from underact2r_ros import Controller, FaultKind, Plant, Stage, StickSlipPlant, TwoStageController
-from underact2r_ros.control.controller import ControllerSettings
+from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.outcome import Recorder
 from underact2r_ros.planning.rollout import predict, rollout
 
@@ -34,7 +34,7 @@ class LinkOnePD:
     def outcome(self):
         return self.recorder.outcome if self.recorder else None
 
-    def start(self, goal, t, x, ee_tolerance=None):
+    def start(self, goal, t, x, ee_tolerance=None, *, waypoints=(), place_only=False, leg_gains=()):
         self.goal, self.t0 = goal, t
         self.recorder = Recorder("pd", (x[0], x[1]), goal, {})
         self.stage = Stage.STAGE2
@@ -57,6 +57,12 @@ class LinkOnePD:
     def abort(self, t, reason, kind=FaultKind.ABORTED):
         self.stage = Stage.FAULT
         self.recorder.end(t, "fault", reason, kind)
+
+    def set_measured_rate(self, rate_hz):
+        self.recorder.rate(rate_hz)
+
+    def set_plant_truth(self, link2_slipped):
+        self.recorder.plant_slip(link2_slipped)
 
 
 class FrictionlessPoint:

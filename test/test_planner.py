@@ -9,11 +9,12 @@ import pytest
 
 from helpers import PAPER_GOAL, PAPER_START
 from underact2r_ros.config.files import load_params_file
-from underact2r_ros.control.controller import ControllerSettings, TwoStageController
+from underact2r_ros.control.controller import TwoStageController
+from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.model import ArmParams, wrap_angle
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.errors import GoalRefused
-from underact2r_ros.planning.planner import plan_joint_goal, plan_point_goal
+from underact2r_ros.planning.planner import PlanRequest, plan_joint_goal, plan_point_goal
 from underact2r_ros.planning.rollout import predict, rollout
 
 RECOMMENDED = load_params_file("config/recommended.yaml")[1].settings
@@ -27,7 +28,7 @@ BUDGET = 60.0  # generous: under load a wall-time budget must not decide what a 
 
 def _plan(pair, settings=RECOMMENDED, **kw):
     start, goal = pair
-    return plan_joint_goal(goal, start, ARM, settings, RATE, budget=BUDGET, **kw)
+    return plan_joint_goal(goal, PlanRequest(start, ARM, settings, RATE, budget=BUDGET, **kw))
 
 
 @pytest.mark.parametrize("pair", [TWO_LEGS, FOUR_LEGS], ids=["two legs", "four legs"])
@@ -59,7 +60,7 @@ def test_a_refused_goal_is_reached_by_legs_each_feasible_link_2_never_dragged(pa
 
 
 def test_the_single_maneuver_is_kept_when_it_succeeds():
-    plan = plan_joint_goal(PAPER_GOAL, PAPER_START, ARM, RECOMMENDED, RATE, budget=BUDGET)
+    plan = plan_joint_goal(PAPER_GOAL, PlanRequest(PAPER_START, ARM, RECOMMENDED, RATE, budget=BUDGET))
     direct = predict(PAPER_START, PAPER_GOAL, ARM, RECOMMENDED, RATE)
     assert plan.legs == 1 and plan.rollouts == 1
     assert plan.prediction.outcome.maneuver_time == direct.outcome.maneuver_time
@@ -86,11 +87,11 @@ def test_point_goals_plan_over_both_elbows_and_unreachable_points_are_refused():
 
     start, goal = TWO_LEGS
     point = forward_kinematics(ARM, *goal)
-    plan = plan_point_goal(point, start, ARM, RECOMMENDED, RATE, budget=BUDGET)
+    plan = plan_point_goal(point, PlanRequest(start, ARM, RECOMMENDED, RATE, budget=BUDGET))
     assert plan.prediction.outcome.succeeded
     assert plan.prediction.outcome.final_error[2] < 1e-3
     with pytest.raises(GoalRefused, match="unreachable|out of reach|reach"):
-        plan_point_goal((5.0, 0.0), start, ARM, RECOMMENDED, RATE)
+        plan_point_goal((5.0, 0.0), PlanRequest(start, ARM, RECOMMENDED, RATE))
 
 
 def test_bad_waypoints_and_gains_are_refused_by_the_controller():
@@ -103,7 +104,9 @@ def test_bad_waypoints_and_gains_are_refused_by_the_controller():
 
 def test_the_supervisor_runs_a_plan_and_shows_the_leg():
     from underact2r_ros.config.nodes import controller_config
-    from underact2r_ros.node_logic.supervisor import MoveSupervisor, Phase, vet
+    from underact2r_ros.node_logic.status import Phase, format_status
+    from underact2r_ros.node_logic.supervisor import MoveSupervisor
+    from underact2r_ros.node_logic.vetting import vet
 
     cfg = controller_config({**{k: getattr(RECOMMENDED, k) for k in ("law", "gain", "margin", "settle_timeout",
                                                                       "max_recoveries", "stage2_profile",
@@ -122,7 +125,7 @@ def test_the_supervisor_runs_a_plan_and_shows_the_leg():
     t = h
     tau = sup.on_state(t, plant.x)  # the next state starts the move
     while sup.phase is Phase.RUNNING:
-        seen.add(sup.status()[2].get("leg"))
+        seen.add(format_status(sup.snapshot())[2].get("leg"))
         plant.step(tau, h)
         t += h
         now[0] = t

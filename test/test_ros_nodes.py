@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from helpers import PAPER_GOAL, PAPER_START, harness, requires_ros, wait_until
+from underact2r_ros.node_logic.status import format_status
 
 pytestmark = requires_ros
 ROOT = Path(__file__).resolve().parent.parent
@@ -19,7 +20,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_paper_scenario_through_ros_matches_offline_run():
-    from underact2r_ros.control.controller import ControllerSettings
+    from underact2r_ros.control.settings import ControllerSettings
     from underact2r_ros.core.model import ArmParams
     from underact2r_ros.planning.rollout import predict
 
@@ -102,7 +103,7 @@ def test_goal_before_any_joint_state_is_refused():
         fut = cli.call_async(req)
         ex.spin_until_future_complete(fut, timeout_sec=5.0)
         assert fut.done() and not fut.result().plan.poses
-        assert ctrl.sup.status()[2]["refusal"] == "no joint state received yet"
+        assert format_status(ctrl.sup.snapshot())[2]["refusal"] == "no joint state received yet"
         ex.shutdown()
         ctrl.destroy_node()
         client.destroy_node()

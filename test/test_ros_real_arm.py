@@ -85,7 +85,7 @@ def test_goal_on_a_dead_plant_is_refused():
 
 # ---------------------------------------------------------------- 2. lockstep one to one
 def test_lockstep_stays_one_state_per_command_after_resets_cancels_and_kicks(cpu_hog):
-    from underact2r_ros.control.controller import ControllerSettings
+    from underact2r_ros.control.settings import ControllerSettings
     from underact2r_ros.core.model import ArmParams
     from underact2r_ros.planning.rollout import predict
 

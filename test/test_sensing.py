@@ -12,8 +12,9 @@ import pytest
 
 from underact2r_ros.config.files import load_params_file
 from underact2r_ros.config.nodes import controller_config, plant_config
-from underact2r_ros.control.controller import ControllerSettings, TwoStageController
+from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.control.estimation import CUSUM_H, CUSUM_K, ModelObserver, WindowedLsq, kalman_gains
+from underact2r_ros.control.settings import ControllerSettings, SensorTerms
 from underact2r_ros.control.strategies import FiniteTimeLaw
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.plant import StickSlipPlant
@@ -193,11 +194,10 @@ def test_thresholds_are_widened_to_the_sensor():
     s = real_arm()
     tol = s.in_sensor_terms()
     std = RES14 / math.sqrt(12)
-    assert tol["slip_tolerance"] == pytest.approx(2 * RES14 + 6 * std)
-    assert tol["q2_tolerance"] == pytest.approx(RES14) and tol["settle_tolerance"] == pytest.approx(RES14)
+    assert tol.slip_tolerance == pytest.approx(2 * RES14 + 6 * std)
+    assert tol.q2_tolerance == pytest.approx(RES14) and tol.settle_tolerance == pytest.approx(RES14)
     ideal = ControllerSettings()
-    assert ideal.in_sensor_terms() == {"q2_tolerance": ideal.q2_tolerance, "slip_tolerance": ideal.slip_tolerance,
-                                       "settle_tolerance": ideal.settle_tolerance}
+    assert ideal.in_sensor_terms() == SensorTerms(ideal.q2_tolerance, ideal.slip_tolerance, ideal.settle_tolerance)
 
 
 # ---------------------------------------------------------------- the sampled Stage-1a law

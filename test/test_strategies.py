@@ -9,7 +9,7 @@ import pytest
 
 from helpers import PAPER_GOAL, PAPER_START
 from underact2r_ros.control import laws, profiles
-from underact2r_ros.control.controller import ControllerSettings
+from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.model import coupling_torque, mass_matrix
 from underact2r_ros.planning.rollout import predict
 

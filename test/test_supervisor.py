@@ -12,7 +12,9 @@ from underact2r_ros.control.monitors import EffortMonitor, LockstepGate, SourceM
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.errors import ConfigError, GoalRefused
 from underact2r_ros.node_logic.driver import PlantDriver
-from underact2r_ros.node_logic.supervisor import MoveSupervisor, Phase, vet
+from underact2r_ros.node_logic.status import Phase, format_status
+from underact2r_ros.node_logic.supervisor import MoveSupervisor
+from underact2r_ros.node_logic.vetting import vet
 from underact2r_ros.planning.rollout import predict
 from underact2r_ros.ros.args import check_ros_args, parse_ros_args
 from underact2r_ros.ros.urdf import arm_urdf
@@ -65,12 +67,13 @@ def test_goal_lifecycle_vetting_accepted_running_done_against_the_plant():
     off = predict(PAPER_START, PAPER_GOAL, ArmParams(), sup.cfg.settings, rate_hz=1000.0, max_substep=1e-3)
     assert plant.x[:2] == pytest.approx(tuple(off.trajectory.x[-1, :2]), abs=1e-12)
     assert any("succeeded" in text and lv == "info" for lv, text in logs)
-    level, msg, values = sup.status()
+    level, msg, values = format_status(sup.snapshot())
     assert level == 0 and msg == "DONE" and values["phase"] == "DONE"
     assert float(values["elapsed"]) == pytest.approx(sup.ctrl.outcome.maneuver_time, abs=2 * h)
     # elapsed stops at the move's end
     sup.on_state(t + 5.0, plant.x)
-    assert float(sup.status()[2]["elapsed"]) == pytest.approx(sup.ctrl.outcome.maneuver_time, abs=2 * h)
+    elapsed = float(format_status(sup.snapshot())[2]["elapsed"])
+    assert elapsed == pytest.approx(sup.ctrl.outcome.maneuver_time, abs=2 * h)
 
 
 def test_a_goal_is_refused_on_a_stale_state_and_dropped_if_states_stop_before_it_starts():
@@ -93,7 +96,7 @@ def test_a_goal_is_refused_on_a_stale_state_and_dropped_if_states_stop_before_it
     clock.now = 1.5
     assert "no joint state" in sup.check_watchdog()
     assert sup.phase is Phase.DROPPED and sup.dropped == 1
-    level, msg, values = sup.status()
+    level, msg, values = format_status(sup.snapshot())
     assert level == 2 and "no joint state" in msg and values["dropped"] == "1"
     assert any(lv == "error" and "dropped" in text for lv, text in logs)
 
@@ -124,7 +127,7 @@ def test_cancel_before_start_and_during_the_move():
     ok, msg = sup.cancel()
     assert ok and "braking" in msg and sup.ctrl.stage is Stage.STOPPING
     sup.on_state(0.012, REST)  # already at rest: the stop ends at once
-    assert sup.phase is Phase.CANCELLED and sup.status()[0] == 0
+    assert sup.phase is Phase.CANCELLED and format_status(sup.snapshot())[0] == 0
     assert any(lv == "info" and "cancelled" in text for lv, text in logs)
 
 
@@ -305,7 +308,7 @@ def _excite(sup, clock, plant, h=1.0 / 250.0, until=None, steps=None):
 def test_identify_excites_fits_adopts_and_writes_the_arm(tmp_path):
     from underact2r_ros.core.plant import StickSlipPlant
     from underact2r_ros.identification.fit import NAMES
-    from underact2r_ros.node_logic.supervisor import identify_fit
+    from underact2r_ros.node_logic.vetting import identify_fit
 
     truth = ArmParams(c1=0.8, F1=0.3, b2=0.1)
     out = tmp_path / "identified.yaml"
@@ -328,10 +331,10 @@ def test_identify_excites_fits_adopts_and_writes_the_arm(tmp_path):
     for n in NAMES:  # a shorter excitation than the default, so a looser check than the benchmark's
         assert getattr(sup.cfg.arm, n) == pytest.approx(getattr(truth, n), rel=0.05), n
     assert "c1" in out.read_text()
-    assert '"adopted": true' in sup.status()[2]["identified_json"]
+    assert '"adopted": true' in format_status(sup.snapshot())[2]["identified_json"]
     # A later reconfiguration keeps the adopted arm.
     sup.reconfigure(controller_config({"margin": 0.02}))
-    assert sup.cfg.arm == sup.adopted and sup.cfg.settings.margin == 0.02
+    assert sup.cfg.arm == sup.identify.adopted and sup.cfg.settings.margin == 0.02
 
 
 def test_identify_cancel_watchdog_and_jump_end_the_excitation_with_zero_torque():
@@ -342,7 +345,7 @@ def test_identify_cancel_watchdog_and_jump_end_the_excitation_with_zero_torque()
     sup.on_state(0.0, plant.x)
     assert sup.begin_identify()[0]
     _excite(sup, clock, plant, steps=700)  # into the first segment's motion
-    assert sup.status()[1].startswith("IDENTIFYING segment 1 of 8")
+    assert format_status(sup.snapshot())[1].startswith("IDENTIFYING segment 1 of 8")
     ok, msg = sup.cancel()
     assert ok and sup.phase is Phase.CANCELLED and "zero torque" in msg
     assert sup.on_state(plant.t + 0.004, plant.x) == 0.0 and sup.take_fit_job() is None
@@ -376,7 +379,7 @@ def test_identify_needs_a_fresh_state_and_a_failed_fit_is_a_fault():
         clock.now = t
         sup.on_state(t, REST)
     job = sup.take_fit_job()
-    from underact2r_ros.node_logic.supervisor import identify_fit
+    from underact2r_ros.node_logic.vetting import identify_fit
     try:
         result = identify_fit(job)
     except ConfigError as exc:

@@ -24,7 +24,7 @@ _HOME = {
     "Plant": "core.interfaces",
     "Prediction": "core.trajectory",
     "Trajectory": "core.trajectory",
-    "ControllerSettings": "control.controller",
+    "ControllerSettings": "control.settings",
     "Stage": "control.controller",
     "TwoStageController": "control.controller",
     "predict": "planning.rollout",
@@ -54,7 +54,8 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:
-    from underact2r_ros.control.controller import ControllerSettings, Stage, TwoStageController
+    from underact2r_ros.control.controller import Stage, TwoStageController
+    from underact2r_ros.control.settings import ControllerSettings
     from underact2r_ros.core.interfaces import Controller, Plant
     from underact2r_ros.core.model import ArmParams, forward_kinematics, inverse_kinematics
     from underact2r_ros.core.outcome import FaultKind, Outcome

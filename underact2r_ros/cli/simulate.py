@@ -31,7 +31,7 @@ from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import Sensor
 from underact2r_ros.core.trajectory import Trajectory
 from underact2r_ros.errors import ConfigError, GoalRefused
-from underact2r_ros.planning.planner import plan_joint_goal, plan_point_goal
+from underact2r_ros.planning.planner import PlanRequest, plan_joint_goal, plan_point_goal
 from underact2r_ros.planning.rollout import rollout, time_budget
 
 PAPER_GOAL = (math.pi, math.pi / 6)
@@ -263,17 +263,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_ARGUMENT
     legs = 1 if args.no_plan else ctrl_cfg.plan_max_legs
+    request = PlanRequest(start, ctrl_cfg.arm, settings, args.rate, max_legs=legs, budget=ctrl_cfg.plan_budget)
     waypoints, gains = (), ()
     try:
         if args.goal_point:
-            plan = plan_point_goal(tuple(args.goal_point), start, ctrl_cfg.arm, settings, args.rate,
-                                   max_legs=legs, budget=ctrl_cfg.plan_budget)
+            plan = plan_point_goal(tuple(args.goal_point), request)
             goal, waypoints, gains = plan.goal, plan.waypoints, plan.gains
         else:
             goal = tuple(args.goal) if args.goal else PAPER_GOAL
             if not args.force:
-                plan = plan_joint_goal(goal, start, ctrl_cfg.arm, settings, args.rate, max_legs=legs,
-                                       budget=ctrl_cfg.plan_budget)
+                plan = plan_joint_goal(goal, request)
                 waypoints, gains = plan.waypoints, plan.gains
     except GoalRefused as exc:
         hint = "" if args.goal_point else " (--force runs it anyway)"

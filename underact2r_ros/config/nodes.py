@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from underact2r_ros.config.table import CONTROLLER_NODE, CONTROLLER_SPECS, PLANT_NODE, PLANT_SPECS, check_values
-from underact2r_ros.control.controller import ControllerSettings
+from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.sensors import SensorModel
 from underact2r_ros.errors import ConfigError

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from underact2r_ros.control import laws, profiles
-from underact2r_ros.control.controller import FEEDFORWARDS, TRACKINGS
 from underact2r_ros.control.estimation import ESTIMATORS
+from underact2r_ros.control.strategies import FEEDFORWARDS, TRACKINGS
 from underact2r_ros.core.sensors import VELOCITY_SOURCES
 from underact2r_ros.errors import ConfigError
 

@@ -20,23 +20,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from enum import Enum
 
 from underact2r_ros.control import laws, profiles
-from underact2r_ros.control.estimation import ESTIMATORS, Estimate, make_estimator
-from underact2r_ros.control.strategies import (
-    FEEDFORWARDS,
-    TRACKINGS,
-    RecoveryPolicy,
-    SlipMonitor,
-    make_law,
-    make_tracker,
-)
-from underact2r_ros.core.model import ArmParams, centripetal, forward_kinematics, held_link2_coupling, wrap_angle
+from underact2r_ros.control.estimation import Estimate, make_estimator
+from underact2r_ros.control.legs import Legs, final_error, judge_final
+from underact2r_ros.control.settings import ControllerSettings
+from underact2r_ros.control.strategies import RecoveryPolicy, SlipMonitor, make_law, make_tracker
+from underact2r_ros.core.model import ArmParams, centripetal, held_link2_coupling, wrap_angle
 from underact2r_ros.core.outcome import FaultKind, Outcome, Recorder
-from underact2r_ros.core.sensors import VELOCITY_SOURCES, SensorModel
-from underact2r_ros.errors import ConfigError
 
 
 class Stage(str, Enum):
@@ -58,141 +50,6 @@ ACTIVE = (Stage.STAGE1A, Stage.STAGE1B, Stage.STAGE2, Stage.RECOVER, Stage.STOPP
 ENDED = (Stage.DONE, Stage.FAULT, Stage.CANCELLED)
 
 
-@dataclass(frozen=True)
-class ControllerSettings:
-    """Tuning of the two-stage controller.
-
-    law: "paper" (v2 as printed) or "bhat_bernstein" (exact finite-time law).
-    a: Bhat–Bernstein exponent, 0 < a < 1. gain: time scale λ of the Stage-1a law.
-    margin: c, friction margin kept in Stages 1b and 2 (N·m), 0 <= c < F2.
-    deadband: ε, Stage-1b velocity dead band (rad/s).
-    effort_limit: largest |τ| commanded (N·m).
-    q2_tolerance, dq2_tolerance: Stage-1a exit, |q2 − q2d| (rad) and |q̇2| (rad/s).
-    rest_velocity: |q̇1| (rad/s) under which link 1 counts as at rest.
-    slip_tolerance, slip_velocity: drift of link 2 (rad) or its speed (rad/s)
-        in Stages 1b/2 that counts as a slip.
-    final_tolerance: largest final joint error (rad) for "success".
-    stage1a_timeout, stage1b_timeout, settle_timeout: s.
-    wrap_joint1: move link 1 the shortest way round (s wrapped to (−π, π]).
-    max_recoveries: slips after which Stage 1 is re-entered before FAULT.
-    recovery_factor: after a slip the controller believes F2 = factor × (F2 − c): the elbow let go
-        under at most the coupling F2 − c it was asked to bear. Every later stage uses that F2.
-    stage2_profile: "paper" (constant ±α) or "time_optimal" (coupling at the bound throughout).
-    feedforward: "zoh" (torque sampled at the period start, the paper) or
-        "sampled_exact" (the profile's exact mean torque over the coming period).
-    stage2_tracking: "open_loop" (the paper) or "feedback" (PID on the Stage-2 reference,
-        its acceleration clamped to the coupling bound at the measured q̇1).
-    tracking_bandwidth: natural frequency of the feedback, rad/s.
-    tracking_reserve: with feedback, the fraction of the coupling bound F2 − c that the Stage-2
-        profile leaves unused, so that corrections have room (the clamp still allows all of it).
-    settle_tolerance: with feedback, |q1 − q1d| (rad) at which link 1 may stop.
-    sampled_law: the Stage-1a law designed for the sample period (no chatter near the target and its
-        switching curve; :class:`~underact2r_ros.control.strategies.FiniteTimeLaw`), or (False) as printed.
-    encoder_counts, position_noise, velocity_source: the sensors as the controller believes them
-        (:class:`~underact2r_ros.core.sensors.SensorModel`); its thresholds are widened to them.
-    estimator: ``auto`` (none for ideal sensors, else model), ``none``, ``model`` or ``lsq``
-        (:mod:`underact2r_ros.control.estimation`).
-    estimator_accel_noise: the model's acceleration uncertainty the ``model`` estimator allows, rad/s².
-    """
-
-    law: str = "paper"
-    a: float = 1.0 / 3.0
-    gain: float = 1.0
-    margin: float = 0.01
-    deadband: float = 0.01
-    effort_limit: float = 10.0
-    q2_tolerance: float = 1e-4
-    dq2_tolerance: float = 1e-3
-    rest_velocity: float = 1e-4
-    slip_tolerance: float = 1e-3
-    slip_velocity: float = 0.02
-    final_tolerance: float = 1e-2
-    stage1a_timeout: float = 30.0
-    stage1b_timeout: float = 10.0
-    settle_timeout: float = 2.0
-    wrap_joint1: bool = True
-    max_recoveries: int = 0
-    recovery_factor: float = 0.8
-    stage2_profile: str = "paper"
-    feedforward: str = "zoh"
-    stage2_tracking: str = "open_loop"
-    tracking_bandwidth: float = 3.0
-    settle_tolerance: float = 1e-4
-    tracking_reserve: float = 0.0
-    sampled_law: bool = False
-    encoder_counts: tuple[int, int] = (0, 0)
-    position_noise: tuple[float, float] = (0.0, 0.0)
-    velocity_source: str = "exact"
-    estimator: str = "auto"
-    estimator_accel_noise: float = 2.0
-
-    def sensors(self) -> SensorModel:
-        """The sensors as the controller believes them."""
-        return SensorModel(tuple(self.encoder_counts), tuple(self.position_noise), self.velocity_source)
-
-    def in_sensor_terms(self) -> dict[str, float]:
-        """The position thresholds widened to what the sensors resolve (rad): a count and the noise's
-        spread. q2_tolerance: Stage-1a exit; slip_tolerance: a drift of link 2 that noise alone cannot
-        make (two counts and 6σ); settle_tolerance: how close link 1 can be known to settle. Ideal
-        sensors leave them as set."""
-        sm = self.sensors()
-        r1, r2 = sm.resolution(0), sm.resolution(1)
-        return {
-            "q2_tolerance": max(self.q2_tolerance, r2 + 2.0 * sm.position_noise[1]),
-            "slip_tolerance": max(self.slip_tolerance, 2.0 * r2 + 6.0 * sm.position_std(1)),
-            "settle_tolerance": max(self.settle_tolerance, r1 + 2.0 * sm.position_noise[0]),
-        }
-
-    def validate(self, model: ArmParams) -> None:
-        """The controller's cross-field rules, for this belief of the arm: raises ConfigError naming the field.
-
-        (Each field's own type and range is the parameter table's job: :mod:`underact2r_ros.config.table`.)
-        """
-        why = model.method_applies()
-        if why:
-            raise ConfigError("c2", why)
-        if not 0.0 <= self.margin < model.F2:
-            raise ConfigError("margin", f"must be in [0, F2={model.F2}) N m, got {self.margin!r}")
-        if self.dq2_tolerance >= self.slip_velocity:
-            raise ConfigError("dq2_tolerance", f"must be below slip_velocity={self.slip_velocity} rad/s, "
-                                               f"got {self.dq2_tolerance!r}")
-        for name, allowed in (("law", laws.LAWS), ("stage2_profile", profiles.PROFILES),
-                              ("feedforward", FEEDFORWARDS), ("stage2_tracking", TRACKINGS),
-                              ("estimator", ESTIMATORS), ("velocity_source", VELOCITY_SOURCES)):
-            if getattr(self, name) not in allowed:
-                raise ConfigError(name, f"must be one of {', '.join(map(repr, allowed))}, "
-                                        f"got {getattr(self, name)!r}")
-        if self.estimator == "none" and self.velocity_source == "none":
-            raise ConfigError("estimator", "must not be 'none' when velocity_source is 'none' (nothing would "
-                                           "give the controller a velocity): use 'auto', 'model' or 'lsq'")
-        self.sensors()  # its own checks (counts >= 0, noise >= 0)
-
-    def tolerances(self) -> dict[str, float]:
-        """The thresholds in force (position ones in the sensor's terms: :meth:`in_sensor_terms`)."""
-        tol = self.in_sensor_terms()
-        return {
-            "q2_tolerance": tol["q2_tolerance"],
-            "dq2_tolerance": self.dq2_tolerance,
-            "rest_velocity": self.rest_velocity,
-            "slip_tolerance": tol["slip_tolerance"],
-            "final_tolerance": self.final_tolerance,
-            "margin": self.margin,
-            "deadband": self.deadband,
-            "settle_tolerance": tol["settle_tolerance"],
-        }
-
-    def strategy(self) -> str:
-        """One line naming every choice that changes the behaviour."""
-        text = (f"law={self.law} stage2_profile={self.stage2_profile} feedforward={self.feedforward} "
-                f"stage2_tracking={self.stage2_tracking} max_recoveries={self.max_recoveries}")
-        sm = self.sensors()
-        if self.sampled_law:
-            text += " sampled_law=true"
-        if not sm.ideal:
-            text += f" estimator={self.estimator} (sensors: {sm.describe()})"
-        return text
-
-
 class TwoStageController:
     """State machine of the Mahindrakar–Rao–Banavar method over a model of the arm.
 
@@ -210,22 +67,20 @@ class TwoStageController:
         self.settings = s = settings or ControllerSettings()
         s.validate(model)
         self.leg = 0                         # index of the leg under way (0 .. len(waypoints))
-        self.leg_gains: tuple[float, ...] = (1.0,)
+        self._legs = Legs()
         self._set_law()
         sensors = s.sensors()
         self._estimator = make_estimator(s.estimator, model, sensors, s.estimator_accel_noise)
         self._est = Estimate((0.0, 0.0, 0.0, 0.0))
         self._tau = 0.0
         tol = s.in_sensor_terms()  # thresholds in the sensor's terms
-        self._q2_tolerance = tol["q2_tolerance"]
-        self._tracker = make_tracker(s, tol["settle_tolerance"])
-        self._slip = SlipMonitor(tol["slip_tolerance"], s.slip_velocity)
+        self._q2_tolerance = tol.q2_tolerance
+        self._tracker = make_tracker(s, tol.settle_tolerance)
+        self._slip = SlipMonitor(tol.slip_tolerance, s.slip_velocity)
         self._recovery = RecoveryPolicy(s.max_recoveries, s.recovery_factor, s.margin)
         self.stage = Stage.IDLE
         self.recorder: Recorder | None = None
         self.goal: tuple[float, float] | None = None
-        self.waypoints: tuple[float, ...] = ()
-        self._place_all = False              # the last leg is Stage 1 only too
         self.ee_tolerance: float | None = None
         self.profile: profiles.Profile | None = None
         self.belief = model                  # the model in use: F2 lowered after each slip
@@ -244,7 +99,17 @@ class TwoStageController:
     def outcome(self) -> Outcome | None:
         return self.recorder.outcome if self.recorder is not None else None
 
-    def start(self, goal: tuple[float, float], t: float, x, ee_tolerance: float | None = None,
+    def set_measured_rate(self, rate_hz: float) -> None:
+        """The rate (Hz) the move actually ran at, as whoever drove it measured it (the outcome records it)."""
+        if self.recorder is not None:
+            self.recorder.rate(rate_hz)
+
+    def set_plant_truth(self, link2_slipped: bool | None) -> None:
+        """What a simulated plant knows of link 2's slips while held (None: no simulator knows)."""
+        if self.recorder is not None:
+            self.recorder.plant_slip(link2_slipped)
+
+    def start(self, goal: tuple[float, float], t: float, x, ee_tolerance: float | None = None, *,
               waypoints: Sequence[float] = (), place_only: bool = False,
               leg_gains: Sequence[float] = ()) -> Outcome:
         """Begin a move from measured state x = [q1, q2, dq1, dq2] at time t (s) to goal (q1d, q2d) rad.
@@ -260,19 +125,11 @@ class TwoStageController:
         q1d, q2d = float(goal[0]), float(goal[1])
         if not (math.isfinite(q1d) and math.isfinite(q2d)):
             raise ValueError(f"goal must be finite, got {goal!r}")
-        wps = tuple(float(w) for w in waypoints)
-        if not all(math.isfinite(w) for w in wps):
-            raise ValueError(f"waypoints must be finite, got {waypoints!r}")
+        legs = Legs.of(waypoints, leg_gains, place_only)
         if self.busy:
             raise RuntimeError(f"controller is busy in {self.stage.value}")
         self.goal = (q1d, q2d)
-        gains = tuple(float(g) for g in leg_gains) or (1.0,) * (len(wps) + 1)
-        if len(gains) != len(wps) + 1 or not all(math.isfinite(g) and g > 0.0 for g in gains):
-            raise ValueError(f"leg_gains must be {len(wps) + 1} factors > 0, got {leg_gains!r}")
-        self.waypoints = wps
-        self.leg_gains = gains
-        self.leg = 0
-        self._place_all = bool(place_only)
+        self._legs, self.leg = legs, 0
         self._set_law()
         self.ee_tolerance = ee_tolerance
         self.profile = None
@@ -287,21 +144,21 @@ class TwoStageController:
 
     def _set_law(self) -> None:
         s = self.settings
-        self._law = make_law(s.law, s.a, s.gain * self.leg_gains[self.leg], s.sampled_law)
+        self._law = make_law(s.law, s.a, s.gain * self._legs.gains[self.leg], s.sampled_law)
 
     @property
     def legs(self) -> int:
         """Legs of the move under way: the waypoints and the goal."""
-        return len(self.waypoints) + 1
+        return self._legs.count
 
     @property
     def _place_only(self) -> bool:
-        return self.leg < len(self.waypoints) or self._place_all
+        return self._legs.place_only(self.leg)
 
     @property
     def _leg_q2(self) -> float:
         """The elbow angle the current leg places link 2 at (rad)."""
-        return self.waypoints[self.leg] if self.leg < len(self.waypoints) else self.goal[1]
+        return self._legs.q2(self.leg, self.goal[1])
 
     def cancel(self, t: float, reason: str = "cancelled on request") -> None:
         """Controlled stop: brake link 1 inside the friction cone until both links rest, then
@@ -380,7 +237,7 @@ class TwoStageController:
         # torque for a moment, enough to drag link 2. Inside the dead band it stops on its own.
         creeping_back = dq1 * self._stage2_distance(q1) < 0.0
         if self._at_rest(dq1, dq2) and not creeping_back:
-            if self._place_only and self.leg == len(self.waypoints):  # place_only: done where link 1 stopped
+            if self._place_only and self.leg == self._legs.count - 1:  # place_only: done where link 1 stopped
                 self.goal = (q1, self.goal[1])
                 self._finish(t, q1, q2)
                 return 0.0
@@ -506,26 +363,14 @@ class TwoStageController:
         return 0.0
 
     def _final_error(self, q1: float, q2: float) -> tuple[float, float, float]:
-        s, m = self.settings, self.model
-        q1d, q2d = self.goal
-        e1 = wrap_angle(q1 - q1d) if s.wrap_joint1 else q1 - q1d
-        e2 = wrap_angle(q2 - q2d)
-        xd, yd = forward_kinematics(m, q1d, q2d)
-        x, y = forward_kinematics(m, q1, q2)
-        return e1, e2, math.hypot(x - xd, y - yd)
+        return final_error(self.model, self.settings, self.goal, q1, q2)
 
     def _finish(self, t: float, q1: float, q2: float) -> None:
-        s = self.settings
         err = self._final_error(q1, q2)
-        e1, e2, ee = err
-        if max(abs(e1), abs(e2)) > s.final_tolerance:
+        failed = judge_final(self.settings, err, self.ee_tolerance)
+        if failed is not None:
             self._enter(Stage.FAULT, t)
-            self.recorder.end(t, "fault", f"final joint error ({e1:.3g}, {e2:.3g}) rad exceeds "
-                                          f"final_tolerance={s.final_tolerance} rad", FaultKind.FINAL_ERROR, err)
-        elif self.ee_tolerance is not None and ee > self.ee_tolerance:
-            self._enter(Stage.FAULT, t)
-            self.recorder.end(t, "fault", f"final end-effector error {ee:.3g} m exceeds {self.ee_tolerance} m",
-                              FaultKind.END_EFFECTOR_ERROR, err)
+            self.recorder.end(t, "fault", failed[1], failed[0], err)
         else:
             self._enter(Stage.DONE, t)
             self.recorder.end(t, "success", "", None, err)

@@ -7,6 +7,7 @@ inheriting anything. States are x = [q1, q2, dq1, dq2] (rad, rad/s), times s, to
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Protocol, runtime_checkable
 
 from underact2r_ros.core.outcome import FaultKind, Outcome, Recorder
@@ -38,8 +39,21 @@ class Controller(Protocol):
     @property
     def outcome(self) -> Outcome | None: ...
 
-    def start(self, goal: tuple[float, float], t: float, x, ee_tolerance: float | None = None) -> Outcome: ...
+    def start(self, goal: tuple[float, float], t: float, x, ee_tolerance: float | None = None, *,
+              waypoints: Sequence[float] = (), place_only: bool = False,
+              leg_gains: Sequence[float] = ()) -> Outcome:
+        """Begin a move at time t (s) from measured x; waypoints (rad), place_only and leg_gains describe a
+        planned multi-leg move (a controller without legs may ignore them)."""
+        ...
 
     def update(self, t: float, x) -> float: ...
 
     def abort(self, t: float, reason: str, kind: FaultKind = FaultKind.ABORTED) -> None: ...
+
+    def set_measured_rate(self, rate_hz: float) -> None:
+        """The rate (Hz) the move ran at, measured by whoever drove it."""
+        ...
+
+    def set_plant_truth(self, link2_slipped: bool | None) -> None:
+        """Whether link 2 slipped while held, as a simulated plant knows it (None: unknown)."""
+        ...

@@ -1,117 +1,40 @@
-"""The controller as a node runs it: goal lifecycle, vetting, cancel, watchdogs, status.
+"""The controller as a node runs it: the goal lifecycle, cancel, watchdogs, source checks.
 
 ROS-free, so the node stays a translator. ``t`` is the time stamped on the
 joint states (s); watchdog times come from an injected monotonic clock (s).
 
 A goal goes VETTING → ACCEPTED → RUNNING → DONE | FAULT | CANCELLED, or ends
 DROPPED (accepted but could not start) or REFUSED. Vetting (the rollout of the
-goal) is a pure function, :func:`vet`, that the node runs off the control loop
-(in a worker process) between :meth:`MoveSupervisor.begin` and
-:meth:`MoveSupervisor.complete`, so states keep being answered at rate.
+goal, vetting.py) runs off the control loop (in a worker process) between
+:meth:`MoveSupervisor.begin` and :meth:`MoveSupervisor.complete`, so states keep
+being answered at rate. ~/identify is an :class:`IdentifySession` the supervisor
+steps under the same checks as a move.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from enum import Enum
 
 from underact2r_ros.config.nodes import ControllerConfig
-from underact2r_ros.control.controller import ENDED, ControllerSettings, Stage, TwoStageController
+from underact2r_ros.control.controller import ENDED, Stage, TwoStageController
 from underact2r_ros.control.monitors import EffortMonitor, SourceMonitor, state_jump
-from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.trajectory import Prediction
 from underact2r_ros.errors import GoalRefused
-from underact2r_ros.identification.excitation import Excitation
-from underact2r_ros.identification.fit import NAMES, Identified, Recording, controller_yaml, fit
-from underact2r_ros.identification.settings import FitSettings
+from underact2r_ros.identification.fit import Identified
+from underact2r_ros.node_logic.identify_session import IdentifySession
+from underact2r_ros.node_logic.status import BUSY, Phase, StatusSnapshot
+from underact2r_ros.node_logic.vetting import FitJob, VetJob
 from underact2r_ros.planning.goals import check_joint_goal, check_point_goal
-from underact2r_ros.planning.planner import Plan, plan_joint_goal, plan_point_goal
+from underact2r_ros.planning.planner import Plan
 
-# Vetting returns the predicted trajectory thinned to this many rows: the plan's poses, not every
-# period (a 1 kHz rollout is ~20,000 rows, and unpickling them would cost the loop's process time).
-PLAN_ROWS = 1000
-
-
-
-class Phase(str, Enum):
-    IDLE = "IDLE"
-    VETTING = "VETTING"
-    ACCEPTED = "ACCEPTED"
-    RUNNING = "RUNNING"
-    DONE = "DONE"
-    FAULT = "FAULT"
-    CANCELLED = "CANCELLED"
-    DROPPED = "DROPPED"
-    IDENTIFYING = "IDENTIFYING"  # ~/identify: the excitation is running on the arm
-    FITTING = "FITTING"          # ~/identify: the excitation is over (zero torque), the fit is running
-
-
-BUSY = (Phase.VETTING, Phase.ACCEPTED, Phase.RUNNING, Phase.IDENTIFYING, Phase.FITTING)
 _END = {Stage.DONE: Phase.DONE, Stage.FAULT: Phase.FAULT, Stage.CANCELLED: Phase.CANCELLED}
 
 
-@dataclass(frozen=True)
-class VetJob:
-    """Everything vetting needs (picklable, so it can run in another process).
-
-    kind "joints": target = (q1d, q2d) rad; kind "point": target = (x, y) m with
-    ee_tolerance (m). start = [q1, q2, dq1, dq2] (rad, rad/s) at stamp t_request (s).
-    """
-
-    ticket: int
-    kind: str
-    target: tuple[float, float]
-    ee_tolerance: float | None
-    start: tuple[float, float, float, float]
-    t_request: float
-    arm: ArmParams
-    settings: ControllerSettings
-    rate_hz: float
-    max_legs: int = 1
-    budget: float = 2.0
-
-
-def vet(job: VetJob) -> Plan:
-    """Plan the goal against the controller's model (planner.py: the single maneuver when it is
-    predicted to succeed, else legs): the plan, its prediction's trajectory thinned to PLAN_ROWS; or
-    raise GoalRefused."""
-    start, v = job.start[:2], job.start[2:]
-    if not all(math.isfinite(u) for u in v):  # a JointState without velocity: the vetted start is at rest
-        v = (0.0, 0.0)
-    args = (start, job.arm, job.settings, job.rate_hz, v, job.max_legs, job.budget)
-    if job.kind == "joints":
-        plan = plan_joint_goal(job.target, *args)
-    else:
-        plan = plan_point_goal(job.target, *args)
-        err = plan.prediction.outcome.final_error[2]
-        if err > job.ee_tolerance:
-            raise GoalRefused(f"predicted end-effector error {err:.3g} m exceeds tolerance {job.ee_tolerance:.3g} m")
-    pred = plan.prediction
-    plan.prediction = Prediction(pred.outcome, pred.trajectory.thinned(PLAN_ROWS))
-    return plan
-
-
-@dataclass(frozen=True)
-class FitJob:
-    """The fit of a finished ~/identify excitation (picklable, to run in the worker process)."""
-
-    ticket: int
-    recording: Recording
-    prior: ArmParams
-    settings: FitSettings
-
-
-def identify_fit(job: FitJob) -> Identified:
-    return fit(job.recording, job.prior, job.settings)
-
-
-@dataclass
+@dataclasses.dataclass(frozen=True)
 class Accepted:
     """A goal that was accepted: its joint target (rad), the prediction, and the move number."""
 
@@ -155,12 +78,8 @@ class MoveSupervisor:
         self.end_reason = ""
         self.accepted: Accepted | None = None
         self.bad_states = 0
-        self._excitation: Excitation | None = None
-        self._samples: list[tuple[float, float, float, float]] = []  # (t, tau, q1, q2) of the excitation
+        self.identify = IdentifySession()
         self._fit_job: FitJob | None = None
-        self.identified: Identified | None = None
-        self.adopted: ArmParams | None = None
-        self.identify_note = ""
         self._stream_sources = ""  # from the states themselves (numbering, stamps)
         self._graph_sources = ""   # from the graph (publisher count)
         self._apply_config(cfg)
@@ -171,8 +90,8 @@ class MoveSupervisor:
         return self._graph_sources or self._stream_sources
 
     def _apply_config(self, cfg: ControllerConfig) -> None:
-        if self.adopted is not None:  # an identified arm, adopted: it stays until the node restarts
-            cfg = dataclasses.replace(cfg, arm=self.adopted)
+        if self.identify.adopted is not None:  # an identified arm, adopted: it stays until the node restarts
+            cfg = dataclasses.replace(cfg, arm=self.identify.adopted)
         self.cfg = cfg
         self.ctrl = TwoStageController(cfg.arm, cfg.settings)
         self._sources = SourceMonitor()
@@ -228,7 +147,7 @@ class MoveSupervisor:
                 if not self.ctrl.busy:
                     if n > 0 and t > t_first:
                         # The rate the move actually ran at, from the state stamps.
-                        self.ctrl.recorder.rate(n / (t - t_first))
+                        self.ctrl.set_measured_rate(n / (t - t_first))
                     self._ended(t)
             self._last_tau = tau
             return tau
@@ -240,31 +159,20 @@ class MoveSupervisor:
         if why:
             self._identify_end(Phase.FAULT, why)
             return 0.0
-        ex = self._excitation
-        tau = ex.update(t, x)
-        self._effort.commanded(tau)
-        self._samples.append((t, tau, x[0], x[1]))
-        if ex.fault:
-            self._identify_end(Phase.FAULT, ex.fault)
-        elif ex.done:
-            a = self._samples
-            try:
-                rec = Recording([r[0] for r in a], [r[1] for r in a], [(r[2], r[3]) for r in a])
-            except ValueError as exc:  # e.g. repeated stamps: nothing to fit
-                self._identify_end(Phase.FAULT, f"recording unusable: {exc}")
-                return 0.0
-            self._ticket += 1
-            self._fit_job = FitJob(self._ticket, rec, self.cfg.arm, self.cfg.fit)
+        step = self.identify.step(t, x, self.cfg)
+        self._effort.commanded(step.tau)
+        if step.fault:
+            self._identify_end(Phase.FAULT, step.fault)
+        elif step.fit_job is not None:
+            self._fit_job = step.fit_job
             self.phase = Phase.FITTING
-            self._log("info", f"identification: excitation done ({len(a)} states over {a[-1][0] - a[0][0]:.1f} s), "
-                              f"fitting")
-        return tau
+            self._log("info", step.note)
+        return step.tau
 
     def _identify_end(self, phase: Phase, reason: str) -> None:
         self.phase = phase
         self.end_reason = reason
-        self._excitation = None
-        self._samples = []
+        self.identify.stop()
         self._fit_job = None
         self._log("error" if phase is Phase.FAULT else "info",
                   f"identification {phase.value.lower()}: {reason}" + ("; zero torque" if phase is Phase.FAULT else ""))
@@ -281,17 +189,11 @@ class MoveSupervisor:
                 return False, f"last joint state is {age:.3f} s old (state_timeout={self.cfg.state_timeout} s)"
             if self.sources_reason:
                 return False, self.sources_reason
-            self._excitation = Excitation(self.cfg.excitation, self.cfg.arm)
-            self._excitation.start(self._state[0])
-            self._samples = []
+            msg = self.identify.start(self._state[0], self.cfg)
             self._effort.reset()
             self._effort.commanded(self._last_tau)
             self.phase = Phase.IDENTIFYING
             self.end_reason = ""
-            self.identify_note = ""
-            e = self.cfg.excitation
-            msg = (f"identification started: {e.duration:g} s excitation on joint 1 ({e.segments} segments, speed "
-                   f"limit {e.speed_limit:g} rad/s), then the fit; watch ~/status")
             self._log("info", msg)
             return True, msg
 
@@ -304,35 +206,16 @@ class MoveSupervisor:
     def complete_identify(self, job: FitJob, result: Identified | Exception) -> None:
         """The fit's result: report it, adopt it (identify_adopt), write it (identify_output)."""
         with self._lock:
-            if self.phase is not Phase.FITTING or job.ticket != self._ticket:
+            if self.phase is not Phase.FITTING or not self.identify.is_current(job):
                 return  # cancelled meanwhile
             if isinstance(result, Exception):
                 self._identify_end(Phase.FAULT, f"fit failed: {result}")
                 return
-            self.identified = result
-            notes = []
-            if self.cfg.identify_output:
-                try:
-                    with open(self.cfg.identify_output, "w", encoding="utf-8") as f:
-                        f.write(controller_yaml(result, "identified by the controller node's ~/identify"))
-                    notes.append(f"written to {self.cfg.identify_output}")
-                except OSError as exc:
-                    notes.append(f"not written to {self.cfg.identify_output}: {exc.strerror}")
-            if self.cfg.identify_adopt:
-                try:
-                    self.cfg.settings.validate(result.arm)
-                except ValueError as exc:
-                    notes.append(f"not adopted: {exc}")
-                else:
-                    self.adopted = result.arm
-                    self._apply_config(self.cfg)
-                    notes.append("adopted")
-            self.identify_note = "; ".join(notes)
-            text = ", ".join(f"{n} {v:.4g}" for n, v in zip(NAMES, result.theta, strict=True))
+            adopted = self.identify.adopted
+            self.end_reason = self.identify.complete(result, self.cfg)
+            if self.identify.adopted is not adopted:
+                self._apply_config(self.cfg)
             self.phase = Phase.DONE
-            self.end_reason = f"identified {text}" + (f" ({self.identify_note})" if notes else "")
-            self._excitation = None
-            self._samples = []
             self._log("info", self.end_reason)
 
     def _start_pending(self, t: float, x) -> None:
@@ -425,7 +308,7 @@ class MoveSupervisor:
                                     f"state_timeout={self.cfg.state_timeout} s)")
             x = self._state[1]
             moved = max(abs(a - b) for a, b in zip(x[:2], job.start[:2], strict=True))
-            if moved > self.cfg.settings.in_sensor_terms()["slip_tolerance"]:
+            if moved > self.cfg.settings.in_sensor_terms().slip_tolerance:
                 raise self._refused(f"the arm moved {moved:.3g} rad while the goal was vetted")
             goal, pred = result.goal, result.prediction
             self._pending = (goal, job.ee_tolerance, result.waypoints, result.gains)
@@ -541,58 +424,29 @@ class MoveSupervisor:
     def stage(self) -> Stage:
         return self.ctrl.stage
 
-    def status(self) -> tuple[int, str, dict[str, str]]:
-        """(level 0 OK | 1 WARN | 2 ERROR, message, key-values) for the status topic."""
+    def snapshot(self) -> StatusSnapshot:
+        """The status as plain values (status.format_status turns it into the status topic's fields)."""
         with self._lock:
-            st, ph = self.ctrl.stage, self.phase
+            st, ph, goal = self.ctrl.stage, self.phase, self.ctrl.goal
             o = self.ctrl.outcome if self.move_id else None
-            values = {"phase": ph.value, "stage": st.value, "move_id": str(self.move_id),
-                      "has_state": str(self._state is not None).lower()}
-            if self.ctrl.goal is not None:
-                values["goal_q1"], values["goal_q2"] = (repr(v) for v in self.ctrl.goal)
-            if self._state is not None and self.ctrl.goal is not None:
+            error = elapsed = None
+            if self._state is not None and goal is not None:
                 t, x = self._state
-                values["error_q1"] = repr(x[0] - self.ctrl.goal[0])
-                values["error_q2"] = repr(x[1] - self.ctrl.goal[1])
+                error = (x[0] - goal[0], x[1] - goal[1])
                 if o is not None and o.stages:
-                    values["elapsed"] = repr((self._t_end if self._t_end is not None else t) - o.stages[0].t_start)
-            if self.accepted is not None:
-                values["predicted_time"] = repr(self.accepted.prediction.outcome.maneuver_time)
-                values["legs"] = str(len(self.accepted.waypoints) + 1)
-            if self.ctrl.busy:
-                values["leg"] = f"{self.ctrl.leg + 1} of {self.ctrl.legs}"
-            if o is not None:
-                values["recoveries"] = str(o.recoveries)
-                if st in ENDED:
-                    values["outcome_json"] = json.dumps(o.to_dict())
-            values["refusal"] = self.last_refusal
-            values["refusals"] = str(self.refusals)
-            values["dropped"] = str(self.dropped)
-            values["bad_states"] = str(self.bad_states)
-            values["end_reason"] = self.end_reason
-            if self.sources_reason:
-                values["sources"] = self.sources_reason
-            if ph is Phase.IDENTIFYING and self._excitation is not None and self._state is not None:
-                ex = self._excitation
-                u = self._state[0] - ex.t0
-                values["identify_elapsed"] = repr(u)
-                values["identify_duration"] = repr(ex.settings.duration)
-                values["identify_segment"] = f"{ex.reference.segment(u) + 1} of {ex.settings.segments}"
-            if self.identified is not None:
-                r = self.identified
-                values["identified_json"] = json.dumps({
-                    "value": dict(zip(NAMES, map(float, r.theta), strict=True)),
-                    "std_error": dict(zip(NAMES, map(float, r.std_error), strict=True)),
-                    "residual_rms": list(r.residual_rms), "condition": r.condition, "rows": list(r.rows),
-                    "adopted": self.adopted == r.arm, "note": self.identify_note})
-            level = 2 if ph in (Phase.FAULT, Phase.DROPPED) or self.sources_reason else 0
-            msg = ph.value if ph not in (Phase.RUNNING,) else f"{ph.value} {st.value}"
-            if ph is Phase.RUNNING and self.ctrl.legs > 1:
-                msg += " leg " + values["leg"]
-            if "identify_segment" in values:
-                msg += " segment " + values["identify_segment"]
-            if ph in (Phase.FAULT, Phase.DROPPED, Phase.CANCELLED) and self.end_reason:
-                msg += ": " + self.end_reason
-            elif self.sources_reason:
-                msg += ": " + self.sources_reason
-            return level, msg, values
+                    elapsed = (self._t_end if self._t_end is not None else t) - o.stages[0].t_start
+            acc = self.accepted
+            progress = None
+            if ph is Phase.IDENTIFYING and self._state is not None:
+                progress = self.identify.progress(self._state[0])
+            return StatusSnapshot(
+                phase=ph, stage=st.value, move_id=self.move_id, has_state=self._state is not None,
+                goal=goal, error=error, elapsed=elapsed,
+                predicted_time=acc.prediction.outcome.maneuver_time if acc is not None else None,
+                legs=len(acc.waypoints) + 1 if acc is not None else None,
+                leg=(self.ctrl.leg + 1, self.ctrl.legs) if self.ctrl.busy else None,
+                recoveries=o.recoveries if o is not None else None,
+                outcome=o.to_dict() if o is not None and st in ENDED else None,
+                refusal=self.last_refusal, refusals=self.refusals, dropped=self.dropped,
+                bad_states=self.bad_states, end_reason=self.end_reason, sources=self.sources_reason,
+                identify=progress, identified=self.identify.identified_summary())

@@ -28,10 +28,10 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 from underact2r_ros.control import laws
-from underact2r_ros.control.controller import ControllerSettings
+from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.model import ArmParams, inverse_kinematics, wrap_angle
 from underact2r_ros.core.outcome import FaultKind
 from underact2r_ros.core.trajectory import Prediction
@@ -59,19 +59,33 @@ MAX_GAIN = 4.0
 MAX_LEG = 0.9 * math.pi
 
 
+@dataclass(frozen=True)
+class PlanRequest:
+    """Where a plan starts and what it may use: start (q1, q2) rad at start_velocity (rad/s), the
+    controller's model and settings, the control rate (Hz), at most max_legs legs, and budget: wall
+    time (s) after which no new leg is tried."""
+
+    start: tuple[float, float]
+    model: ArmParams
+    settings: ControllerSettings
+    rate_hz: float
+    start_velocity: tuple[float, float] = (0.0, 0.0)
+    max_legs: int = 24
+    budget: float = 2.0
+
+
 @dataclass
 class Plan:
     """waypoints: the elbow angles of the legs before the last (rad, along the path: unwrapped); gains:
     per leg, the factor on the Stage-1a law's gain (empty: 1 for every leg);
     prediction: the whole planned move against the controller's model; rollouts: predictions made;
-    planning_time: wall time spent (s); notes: what was tried."""
+    planning_time: wall time spent (s)."""
 
     goal: tuple[float, float]
     waypoints: tuple[float, ...]
     prediction: Prediction
     rollouts: int
     planning_time: float
-    notes: list[str] = field(default_factory=list)
     gains: tuple[float, ...] = ()
 
     @property
@@ -84,21 +98,14 @@ def _predict(start, goal, model, settings, rate_hz, start_velocity, waypoints, p
                    place_only=place_only, leg_gains=gains)
 
 
-def plan_joint_goal(
-    goal: tuple[float, float],
-    start: tuple[float, float],
-    model: ArmParams,
-    settings: ControllerSettings,
-    rate_hz: float,
-    start_velocity: tuple[float, float] = (0.0, 0.0),
-    max_legs: int = 24,
-    budget: float = 2.0,
-) -> Plan:
-    """The quickest plan found from start to goal (rad) at rate_hz, or GoalRefused with the reasons.
+def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
+    """The quickest plan found to the joint goal (rad), or GoalRefused with the reasons.
 
-    max_legs: most legs a plan may have (1 = the direct maneuver only); budget: wall time (s) after
-    which no new leg is tried. The returned prediction is one rollout of the whole plan.
+    The returned prediction is one rollout of the whole plan (request.max_legs = 1: the direct
+    maneuver only).
     """
+    start, model, settings, rate_hz = request.start, request.model, request.settings, request.rate_hz
+    start_velocity, max_legs, budget = request.start_velocity, request.max_legs, request.budget
     t0 = time.perf_counter()
     # Legs are searched with a wider friction margin than they run with: a leg found so has slack for model error.
     margin = min(settings.margin + SEARCH_EXTRA_MARGIN * model.F2, 0.5 * model.F2)
@@ -128,7 +135,7 @@ def plan_joint_goal(
     if direct.outcome.succeeded or max_legs <= 1:
         if not direct.outcome.succeeded:
             raise GoalRefused(f"predicted to fail: {direct.outcome.reason}")
-        return Plan(goal, (), direct, count, time.perf_counter() - t0, ["direct"])
+        return Plan(goal, (), direct, count, time.perf_counter() - t0)
     notes = [f"direct: {direct.outcome.reason}"]
     q2s = float(start[1])
     short = wrap_angle(goal[1] - q2s)
@@ -190,23 +197,15 @@ def plan_joint_goal(
         # The plan as the controller will run it: one rollout of every leg, with the settings' own limits.
         pred = predict(start, start_velocity, goal, wps, s=settings, gains=gains)
         if pred.outcome.succeeded:
-            return Plan(goal, wps, pred, count, time.perf_counter() - t0, notes, gains)
+            return Plan(goal, wps, pred, count, time.perf_counter() - t0, gains)
         notes.append(f"{len(wps) + 1}-leg plan failed as one move: {pred.outcome.reason}")
     raise GoalRefused("no plan found: " + "; ".join(notes))
 
 
-def plan_point_goal(
-    point: tuple[float, float],
-    start: tuple[float, float],
-    model: ArmParams,
-    settings: ControllerSettings,
-    rate_hz: float,
-    start_velocity: tuple[float, float] = (0.0, 0.0),
-    max_legs: int = 24,
-    budget: float = 2.0,
-) -> Plan:
+def plan_point_goal(point: tuple[float, float], request: PlanRequest) -> Plan:
     """Plan to an end-effector point (m): each elbow solution directly, then, if neither succeeds, each
     planned (the budget shared); the quickest plan. GoalRefused with every solution's reason."""
+    model, max_legs, budget = request.model, request.max_legs, request.budget
     try:
         solutions = inverse_kinematics(model, float(point[0]), float(point[1]))
     except ValueError as exc:
@@ -217,7 +216,7 @@ def plan_point_goal(
         for q in solutions:
             left = budget - (time.perf_counter() - t0)
             try:
-                plans.append(plan_joint_goal(q, start, model, settings, rate_hz, start_velocity, legs, max(left, 0.0)))
+                plans.append(plan_joint_goal(q, replace(request, max_legs=legs, budget=max(left, 0.0))))
             except GoalRefused as exc:
                 if legs == max_legs or max_legs == 1:
                     reasons.append(f"elbow q2={q[1]:.4f} rad: {exc}")

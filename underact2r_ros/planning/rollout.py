@@ -13,7 +13,8 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from underact2r_ros.control.controller import ControllerSettings, Stage, TwoStageController
+from underact2r_ros.control.controller import Stage, TwoStageController
+from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.interfaces import Controller, Plant
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.outcome import FaultKind
@@ -79,10 +80,7 @@ def rollout(
         sensor.reset()
         sensor.model.check_period(h, "control period")
     x = plant.x
-    if waypoints or place_only or leg_gains:
-        controller.start(goal, t0, measure(t0, x), waypoints=waypoints, place_only=place_only, leg_gains=leg_gains)
-    else:
-        controller.start(goal, t0, measure(t0, x))
+    controller.start(goal, t0, measure(t0, x), waypoints=waypoints, place_only=place_only, leg_gains=leg_gains)
     held = {Stage.STAGE1B.value, Stage.STAGE2.value}
     # A simulator that counts breakaways (the exact plant) tells the truth about link 2; others cannot.
     counts = getattr(plant, "breakaways", None)
@@ -123,8 +121,8 @@ def rollout(
             true_slip = true_slip or (counts[1] > breakaways and controller.stage.value in held)
         k += 1
         t = t_next
-    controller.recorder.rate(rate_hz)
-    controller.recorder.plant_slip(true_slip)
+    controller.set_measured_rate(rate_hz)
+    controller.set_plant_truth(true_slip)
     traj = Trajectory(np.array(ts), np.array(taus), np.array(xs).reshape(-1, 4), stages)
     return Prediction(controller.outcome, traj)
 

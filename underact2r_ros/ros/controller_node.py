@@ -27,8 +27,10 @@ from std_srvs.srv import Trigger
 from underact2r_ros.config.nodes import controller_config
 from underact2r_ros.config.table import CONTROLLER_NODE, CONTROLLER_SPECS, PLANT_SPECS
 from underact2r_ros.errors import GoalRefused
-from underact2r_ros.node_logic.supervisor import BUSY, MoveSupervisor, identify_fit, vet
+from underact2r_ros.node_logic.status import BUSY
+from underact2r_ros.node_logic.supervisor import MoveSupervisor
 from underact2r_ros.node_logic.vet_worker import VetWorker
+from underact2r_ros.node_logic.vetting import identify_fit, vet
 from underact2r_ros.ros import convert as rc
 from underact2r_ros.ros.runtime import SafeNode, run_nodes
 
@@ -201,8 +203,7 @@ class ControllerNode(SafeNode):
         if on_change and shown == self._shown:
             return
         self._shown = shown
-        level, message, values = self.sup.status()
-        status = rc.diagnostic(self.get_fully_qualified_name(), level, message, values)
+        status = rc.controller_status(self.get_fully_qualified_name(), self.sup.snapshot())
         self._status_pub.publish(status)
         self._diag_pub.publish(rc.diagnostic_array(self.get_clock().now().nanoseconds, [status]))
 

@@ -27,6 +27,7 @@ from underact2r_ros.control.monitors import LockstepGate
 from underact2r_ros.core.model import ArmParams, forward_kinematics
 from underact2r_ros.core.trajectory import Trajectory
 from underact2r_ros.errors import ConfigError
+from underact2r_ros.node_logic.status import StatusSnapshot, format_status
 from underact2r_ros.ros.args import ROS_OWN_PARAMS
 
 _BIG = sys.float_info.max
@@ -174,6 +175,12 @@ def diagnostic(name: str, level: int, message: str, values: dict[str, str], hard
         hardware_id=hardware_id,
         values=[KeyValue(key=k, value=str(v)) for k, v in values.items()],
     )
+
+
+def controller_status(name: str, snapshot: StatusSnapshot) -> DiagnosticStatus:
+    """The controller's ~/status message from the supervisor's snapshot."""
+    level, message, values = format_status(snapshot)
+    return diagnostic(name, level, message, values)
 
 
 def diagnostic_array(ns: int, statuses: Sequence[DiagnosticStatus]) -> DiagnosticArray:

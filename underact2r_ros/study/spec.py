@@ -45,7 +45,8 @@ import yaml
 from underact2r_ros.config.files import read_stack
 from underact2r_ros.config.nodes import controller_config
 from underact2r_ros.config.table import CONTROLLER_NODE
-from underact2r_ros.control.controller import ControllerSettings, TwoStageController
+from underact2r_ros.control.controller import TwoStageController
+from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.model import ArmParams, wrap_angle
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import Sensor, SensorModel
@@ -261,11 +262,11 @@ def execute(run: Run) -> dict[str, Any]:
     rng = np.random.default_rng(run.seed)
     waypoints, gains, outcome = (), (), None
     if run.plan:
-        from underact2r_ros.planning.planner import plan_joint_goal
+        from underact2r_ros.planning.planner import PlanRequest, plan_joint_goal
 
         try:
             # Planning is judged by its result, not by the wall clock: a budget would make rows depend on load.
-            p = plan_joint_goal(run.goal, run.start, run.model, run.settings, run.rate, budget=math.inf)
+            p = plan_joint_goal(run.goal, PlanRequest(run.start, run.model, run.settings, run.rate, budget=math.inf))
             waypoints, gains = p.waypoints, p.gains
         except GoalRefused as exc:
             outcome = ("refused", "refused", str(exc))

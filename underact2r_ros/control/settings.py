@@ -1,0 +1,157 @@
+"""The two-stage controller's settings: every tuning choice, with the cross-field rules that need the
+controller's belief of the arm. (Each field's own type and range is the parameter table's job.)"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from underact2r_ros.control import laws, profiles
+from underact2r_ros.control.estimation import ESTIMATORS
+from underact2r_ros.control.strategies import FEEDFORWARDS, TRACKINGS
+from underact2r_ros.core.model import ArmParams
+from underact2r_ros.core.sensors import VELOCITY_SOURCES, SensorModel
+from underact2r_ros.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class SensorTerms:
+    """Position thresholds in the sensor's terms (rad). q2_tolerance: Stage-1a exit; slip_tolerance: a drift
+    of link 2 that noise alone cannot make (two counts and 6σ); settle_tolerance: how close link 1 can be
+    known to settle."""
+
+    q2_tolerance: float
+    slip_tolerance: float
+    settle_tolerance: float
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """Tuning of the two-stage controller.
+
+    law: "paper" (v2 as printed) or "bhat_bernstein" (exact finite-time law).
+    a: Bhat–Bernstein exponent, 0 < a < 1. gain: time scale λ of the Stage-1a law.
+    margin: c, friction margin kept in Stages 1b and 2 (N·m), 0 <= c < F2.
+    deadband: ε, Stage-1b velocity dead band (rad/s).
+    effort_limit: largest |τ| commanded (N·m).
+    q2_tolerance, dq2_tolerance: Stage-1a exit, |q2 − q2d| (rad) and |q̇2| (rad/s).
+    rest_velocity: |q̇1| (rad/s) under which link 1 counts as at rest.
+    slip_tolerance, slip_velocity: drift of link 2 (rad) or its speed (rad/s)
+        in Stages 1b/2 that counts as a slip.
+    final_tolerance: largest final joint error (rad) for "success".
+    stage1a_timeout, stage1b_timeout, settle_timeout: s.
+    wrap_joint1: move link 1 the shortest way round (s wrapped to (−π, π]).
+    max_recoveries: slips after which Stage 1 is re-entered before FAULT.
+    recovery_factor: after a slip the controller believes F2 = factor × (F2 − c): the elbow let go
+        under at most the coupling F2 − c it was asked to bear. Every later stage uses that F2.
+    stage2_profile: "paper" (constant ±α) or "time_optimal" (coupling at the bound throughout).
+    feedforward: "zoh" (torque sampled at the period start, the paper) or
+        "sampled_exact" (the profile's exact mean torque over the coming period).
+    stage2_tracking: "open_loop" (the paper) or "feedback" (PID on the Stage-2 reference,
+        its acceleration clamped to the coupling bound at the measured q̇1).
+    tracking_bandwidth: natural frequency of the feedback, rad/s.
+    tracking_reserve: with feedback, the fraction of the coupling bound F2 − c that the Stage-2
+        profile leaves unused, so that corrections have room (the clamp still allows all of it).
+    settle_tolerance: with feedback, |q1 − q1d| (rad) at which link 1 may stop.
+    sampled_law: the Stage-1a law designed for the sample period (no chatter near the target and its
+        switching curve; :class:`~underact2r_ros.control.strategies.FiniteTimeLaw`), or (False) as printed.
+    encoder_counts, position_noise, velocity_source: the sensors as the controller believes them
+        (:class:`~underact2r_ros.core.sensors.SensorModel`); its thresholds are widened to them.
+    estimator: ``auto`` (none for ideal sensors, else model), ``none``, ``model`` or ``lsq``
+        (:mod:`underact2r_ros.control.estimation`).
+    estimator_accel_noise: the model's acceleration uncertainty the ``model`` estimator allows, rad/s².
+    """
+
+    law: str = "paper"
+    a: float = 1.0 / 3.0
+    gain: float = 1.0
+    margin: float = 0.01
+    deadband: float = 0.01
+    effort_limit: float = 10.0
+    q2_tolerance: float = 1e-4
+    dq2_tolerance: float = 1e-3
+    rest_velocity: float = 1e-4
+    slip_tolerance: float = 1e-3
+    slip_velocity: float = 0.02
+    final_tolerance: float = 1e-2
+    stage1a_timeout: float = 30.0
+    stage1b_timeout: float = 10.0
+    settle_timeout: float = 2.0
+    wrap_joint1: bool = True
+    max_recoveries: int = 0
+    recovery_factor: float = 0.8
+    stage2_profile: str = "paper"
+    feedforward: str = "zoh"
+    stage2_tracking: str = "open_loop"
+    tracking_bandwidth: float = 3.0
+    settle_tolerance: float = 1e-4
+    tracking_reserve: float = 0.0
+    sampled_law: bool = False
+    encoder_counts: tuple[int, int] = (0, 0)
+    position_noise: tuple[float, float] = (0.0, 0.0)
+    velocity_source: str = "exact"
+    estimator: str = "auto"
+    estimator_accel_noise: float = 2.0
+
+    def sensors(self) -> SensorModel:
+        """The sensors as the controller believes them."""
+        return SensorModel(tuple(self.encoder_counts), tuple(self.position_noise), self.velocity_source)
+
+    def in_sensor_terms(self) -> SensorTerms:
+        """The position thresholds widened to what the sensors resolve (rad): a count and the noise's
+        spread. Ideal sensors leave them as set."""
+        sm = self.sensors()
+        r1, r2 = sm.resolution(0), sm.resolution(1)
+        return SensorTerms(
+            q2_tolerance=max(self.q2_tolerance, r2 + 2.0 * sm.position_noise[1]),
+            slip_tolerance=max(self.slip_tolerance, 2.0 * r2 + 6.0 * sm.position_std(1)),
+            settle_tolerance=max(self.settle_tolerance, r1 + 2.0 * sm.position_noise[0]),
+        )
+
+    def validate(self, model: ArmParams) -> None:
+        """The controller's cross-field rules, for this belief of the arm: raises ConfigError naming the field.
+
+        (Each field's own type and range is the parameter table's job: :mod:`underact2r_ros.config.table`.)
+        """
+        why = model.method_applies()
+        if why:
+            raise ConfigError("c2", why)
+        if not 0.0 <= self.margin < model.F2:
+            raise ConfigError("margin", f"must be in [0, F2={model.F2}) N m, got {self.margin!r}")
+        if self.dq2_tolerance >= self.slip_velocity:
+            raise ConfigError("dq2_tolerance", f"must be below slip_velocity={self.slip_velocity} rad/s, "
+                                               f"got {self.dq2_tolerance!r}")
+        for name, allowed in (("law", laws.LAWS), ("stage2_profile", profiles.PROFILES),
+                              ("feedforward", FEEDFORWARDS), ("stage2_tracking", TRACKINGS),
+                              ("estimator", ESTIMATORS), ("velocity_source", VELOCITY_SOURCES)):
+            if getattr(self, name) not in allowed:
+                raise ConfigError(name, f"must be one of {', '.join(map(repr, allowed))}, "
+                                        f"got {getattr(self, name)!r}")
+        if self.estimator == "none" and self.velocity_source == "none":
+            raise ConfigError("estimator", "must not be 'none' when velocity_source is 'none' (nothing would "
+                                           "give the controller a velocity): use 'auto', 'model' or 'lsq'")
+        self.sensors()  # its own checks (counts >= 0, noise >= 0)
+
+    def tolerances(self) -> dict[str, float]:
+        """The thresholds in force (position ones in the sensor's terms: :meth:`in_sensor_terms`)."""
+        tol = self.in_sensor_terms()
+        return {
+            "q2_tolerance": tol.q2_tolerance,
+            "dq2_tolerance": self.dq2_tolerance,
+            "rest_velocity": self.rest_velocity,
+            "slip_tolerance": tol.slip_tolerance,
+            "final_tolerance": self.final_tolerance,
+            "margin": self.margin,
+            "deadband": self.deadband,
+            "settle_tolerance": tol.settle_tolerance,
+        }
+
+    def strategy(self) -> str:
+        """One line naming every choice that changes the behaviour."""
+        text = (f"law={self.law} stage2_profile={self.stage2_profile} feedforward={self.feedforward} "
+                f"stage2_tracking={self.stage2_tracking} max_recoveries={self.max_recoveries}")
+        sm = self.sensors()
+        if self.sampled_law:
+            text += " sampled_law=true"
+        if not sm.ideal:
+            text += f" estimator={self.estimator} (sensors: {sm.describe()})"
+        return text
