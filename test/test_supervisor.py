@@ -95,7 +95,7 @@ def test_a_goal_is_refused_on_a_stale_state_and_dropped_if_states_stop_before_it
     assert sup.phase is Phase.ACCEPTED
     clock.now = 1.5
     assert "no joint state" in sup.check_watchdog()
-    assert sup.phase is Phase.DROPPED and sup.dropped == 1
+    assert sup.phase is Phase.DROPPED and sup.run.dropped == 1
     level, msg, values = format_status(sup.snapshot())
     assert level == 2 and "no joint state" in msg and values["dropped"] == "1"
     assert any(lv == "error" and "dropped" in text for lv, text in logs)
@@ -139,7 +139,7 @@ def test_goal_requests_out_of_range_wrong_frame_and_bad_tolerance_are_refused():
                         (("point", 0.3, 0.3, 0.0, "map"), "frame_id 'map'")]:
         with pytest.raises(GoalRefused, match=words):
             sup.begin(*args)
-    assert sup.refusals == 5 and sup.phase is Phase.IDLE
+    assert sup.desk.refusals == 5 and sup.phase is Phase.IDLE
     assert sup.begin("point", 0.3, 0.3, 0.0, "base_link").kind == "point"
 
 
@@ -148,8 +148,8 @@ def test_a_repeated_state_gets_the_same_answer_without_stepping_the_controller()
     sup.on_state(0.0, REST)
     accept(sup)
     tau = sup.on_state(0.004, REST)
-    samples = sup._move_samples
-    assert sup.on_state(0.004, REST) == tau and sup._move_samples == samples
+    samples = sup.run._samples
+    assert sup.on_state(0.004, REST) == tau and sup.run._samples == samples
 
 
 def test_state_jump_effort_mismatch_and_two_sources_end_a_running_move():

@@ -42,6 +42,7 @@ class IdentifySession:
         self._excitation: Excitation | None = None
         self._samples: list[tuple[float, float, float, float]] = []  # (t, tau, q1, q2)
         self._ticket = 0
+        self._fit_job: FitJob | None = None  # the finished excitation's fit, until the node takes it
         self.identified: Identified | None = None
         self.adopted: ArmParams | None = None
         self.note = ""
@@ -78,12 +79,18 @@ class IdentifySession:
             return Step(0.0, fault=f"recording unusable: {exc}")
         self._ticket += 1
         self._excitation, self._samples = None, []
+        self._fit_job = FitJob(self._ticket, rec, cfg.arm, cfg.fit)
         note = f"identification: excitation done ({len(a)} states over {a[-1][0] - a[0][0]:.1f} s), fitting"
-        return Step(tau, fit_job=FitJob(self._ticket, rec, cfg.arm, cfg.fit), note=note)
+        return Step(tau, fit_job=self._fit_job, note=note)
+
+    def take_fit_job(self) -> FitJob | None:
+        """The fit to run off the loop, once, when an excitation has just ended."""
+        job, self._fit_job = self._fit_job, None
+        return job
 
     def stop(self) -> None:
         """Drop the excitation and its recording (cancel, fault, or a fit that will not be taken)."""
-        self._excitation, self._samples = None, []
+        self._excitation, self._samples, self._fit_job = None, [], None
         self._ticket += 1  # a fit still running for the old ticket is ignored when it returns
 
     def is_current(self, job: FitJob) -> bool:

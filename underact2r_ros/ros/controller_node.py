@@ -199,7 +199,7 @@ class ControllerNode(SafeNode):
 
     def _publish_status(self, on_change: bool = False) -> None:
         """~/status and /diagnostics: 10 Hz, and at once when the phase or stage changes."""
-        shown = (self.sup.phase, self.sup.stage, self.sup.move_id, self.sup.refusals)
+        shown = (self.sup.phase, self.sup.ctrl.stage, self.sup.run.move_id, self.sup.desk.refusals)
         if on_change and shown == self._shown:
             return
         self._shown = shown

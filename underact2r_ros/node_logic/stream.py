@@ -1,0 +1,89 @@
+"""The joint-state stream as the controller node sees it: the last state, its age, and what the stream
+says about itself (a second source, a jump, the arm's reported effort against the commands).
+
+ROS-free and not thread-safe on its own: the MoveSupervisor calls it under its lock. Stamps in s; ages
+from the injected monotonic clock (s); torques N·m.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from underact2r_ros.control.monitors import EffortMonitor, SourceMonitor, state_jump
+
+State = tuple[float, tuple[float, float, float, float]]  # (stamp, [q1, q2, dq1, dq2])
+
+
+class StateStream:
+    """The latest state and the stream's health. ``sources`` is why the states are believed to come from
+    two sources ("" if not): from the states themselves (numbering, stamps) or from the graph's count."""
+
+    def __init__(self, clock: Callable[[], float], log: Callable[[str, str], None], effort_tolerance: float,
+                 jump_tolerance: float) -> None:
+        self._clock, self._log = clock, log
+        self.state: State | None = None
+        self.rx_time: float | None = None
+        self._monitor = SourceMonitor()
+        self.effort = EffortMonitor(effort_tolerance)
+        self._jump_tolerance = jump_tolerance
+        self._from_stream = ""
+        self._from_graph = ""
+
+    def reconfigure(self, effort_tolerance: float, jump_tolerance: float) -> None:
+        self._monitor = SourceMonitor()
+        self.effort = EffortMonitor(effort_tolerance)
+        self._jump_tolerance = jump_tolerance
+
+    @property
+    def sources(self) -> str:
+        return self._from_graph or self._from_stream
+
+    def age(self) -> float | None:
+        """Seconds since the last state arrived (None before the first)."""
+        return None if self.rx_time is None else self._clock() - self.rx_time
+
+    def receive(self, t: float, x: tuple[float, float, float, float], seq: int | None,
+                idle: bool) -> tuple[State | None, bool]:
+        """Take a state; returns the previous one and whether this one repeats it (a re-sent message, which
+        counts as arrived but is not news). idle: no move under way (a second source seen while idle clears
+        once the stream is clean again, since it only blocks new goals)."""
+        prev = self.state
+        self.rx_time = self._clock()
+        if prev is not None and prev == (t, x):
+            return prev, True
+        self.state = (t, x)
+        reason = self._monitor.update(t, seq)
+        if reason and not self._from_stream:
+            self._from_stream = reason
+            self._log("error", reason)
+        if self._from_stream and idle and self._monitor.clean:
+            self._from_stream = ""
+        return prev, False
+
+    def fault_reason(self, prev: State | None, t: float, x, effort: float | None, *, move: bool) -> str:
+        """Why a running move (move=True) or excitation must end at this state ("" if it may go on): a
+        second source, a jump its velocity does not explain, or the reported effort far from every recent
+        command. In a move, a jump with the numbering going back names the second source."""
+        jump = state_jump(*prev, t, x, self._jump_tolerance) if prev is not None else None
+        if move and jump and self._monitor.went_back:
+            # A jump with the numbering going backwards: another publisher, not a reset.
+            self._from_stream = (f"joint states from two sources: {jump}, from a state numbered "
+                                 f"or stamped before the previous one")
+            self._log("error", self._from_stream)
+        return self.sources or jump or self.effort.update(effort) or ""
+
+    def publishers(self, count: int, topic: str) -> str:
+        """The graph's publisher count on the joint-state topic; returns the two-source reason ("" if one)."""
+        if count <= 1:
+            self._from_graph = ""
+            return ""
+        reason = f"joint states from two sources: {count} publishers on {topic}"
+        if not self._from_graph:
+            self._log("error", reason)
+        self._from_graph = reason
+        return reason
+
+    def restart_effort(self, last_tau: float) -> None:
+        """A new move or excitation: the effort check starts from the torque last commanded."""
+        self.effort.reset()
+        self.effort.commanded(last_tau)
