@@ -7,7 +7,8 @@ import pytest
 
 from helpers import PAPER_GOAL, PAPER_START
 from underact2r_ros.control import laws, profiles
-from underact2r_ros.control.controller import Stage, TwoStageController
+from underact2r_ros.control.controller import TwoStageController
+from underact2r_ros.control.lifecycle import Stage
 from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.model import ArmParams, coupling_torque, mass_matrix, wrap_angle
 from underact2r_ros.core.plant import StickSlipPlant

@@ -7,7 +7,7 @@ import pytest
 
 from helpers import PAPER_GOAL, PAPER_START
 from underact2r_ros.config.nodes import controller_config, plant_config
-from underact2r_ros.control.controller import Stage
+from underact2r_ros.control.lifecycle import Stage
 from underact2r_ros.control.monitors import EffortMonitor, LockstepGate, SourceMonitor, state_jump
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.errors import ConfigError, GoalRefused

@@ -25,7 +25,7 @@ _HOME = {
     "Prediction": "core.trajectory",
     "Trajectory": "core.trajectory",
     "ControllerSettings": "control.settings",
-    "Stage": "control.controller",
+    "Stage": "control.lifecycle",
     "TwoStageController": "control.controller",
     "predict": "planning.rollout",
     "rollout": "planning.rollout",
@@ -54,7 +54,8 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:
-    from underact2r_ros.control.controller import Stage, TwoStageController
+    from underact2r_ros.control.controller import TwoStageController
+    from underact2r_ros.control.lifecycle import Stage
     from underact2r_ros.control.settings import ControllerSettings
     from underact2r_ros.core.interfaces import Controller, Plant
     from underact2r_ros.core.model import ArmParams, forward_kinematics, inverse_kinematics

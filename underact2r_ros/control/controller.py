@@ -20,37 +20,21 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from enum import Enum
 
 from underact2r_ros.control import laws, profiles
 from underact2r_ros.control.estimation import Estimate, make_estimator
-from underact2r_ros.control.legs import Legs, final_error, judge_final
+from underact2r_ros.control.legs import Legs, stage2_distance
+from underact2r_ros.control.lifecycle import MoveLifecycle, Stage
 from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.control.strategies import RecoveryPolicy, SlipMonitor, make_law, make_tracker
-from underact2r_ros.core.model import ArmParams, centripetal, held_link2_coupling, wrap_angle
+from underact2r_ros.core.model import ArmParams, held_link2_coupling, wrap_angle
 from underact2r_ros.core.outcome import FaultKind, Outcome, Recorder
-
-
-class Stage(str, Enum):
-    IDLE = "IDLE"
-    STAGE1A = "STAGE1A"
-    STAGE1B = "STAGE1B"
-    STAGE2 = "STAGE2"
-    RECOVER = "RECOVER"
-    STOPPING = "STOPPING"
-    DONE = "DONE"
-    FAULT = "FAULT"
-    CANCELLED = "CANCELLED"
-
 
 # Multiple of the velocity estimate's spread under which its sign is not trusted (Stage-2 feedback).
 VELOCITY_BAND = 1.0
 
-ACTIVE = (Stage.STAGE1A, Stage.STAGE1B, Stage.STAGE2, Stage.RECOVER, Stage.STOPPING)
-ENDED = (Stage.DONE, Stage.FAULT, Stage.CANCELLED)
 
-
-class TwoStageController:
+class TwoStageController(MoveLifecycle):
     """State machine of the Mahindrakar–Rao–Banavar method over a model of the arm.
 
     It decides the stage; the strategies chosen from the settings (:mod:`underact2r_ros.control.strategies`:
@@ -63,9 +47,9 @@ class TwoStageController:
     """
 
     def __init__(self, model: ArmParams, settings: ControllerSettings | None = None) -> None:
-        self.model = model
-        self.settings = s = settings or ControllerSettings()
+        s = settings or ControllerSettings()
         s.validate(model)
+        super().__init__(model, s)
         self.leg = 0                         # index of the leg under way (0 .. len(waypoints))
         self._legs = Legs()
         self._set_law()
@@ -78,37 +62,13 @@ class TwoStageController:
         self._tracker = make_tracker(s, tol.settle_tolerance)
         self._slip = SlipMonitor(tol.slip_tolerance, s.slip_velocity)
         self._recovery = RecoveryPolicy(s.max_recoveries, s.recovery_factor, s.margin)
-        self.stage = Stage.IDLE
-        self.recorder: Recorder | None = None
-        self.goal: tuple[float, float] | None = None
-        self.ee_tolerance: float | None = None
         self.profile: profiles.Profile | None = None
         self.belief = model                  # the model in use: F2 lowered after each slip
-        self._t_stage = 0.0
         self._t_last: float | None = None
         self._h = 0.0                        # last sample interval, s (the period ahead is taken alike)
-        self._stop_reason = ""
         self._just_slipped = False
 
     # ---------------------------------------------------------------- public
-    @property
-    def busy(self) -> bool:
-        return self.stage in ACTIVE
-
-    @property
-    def outcome(self) -> Outcome | None:
-        return self.recorder.outcome if self.recorder is not None else None
-
-    def set_measured_rate(self, rate_hz: float) -> None:
-        """The rate (Hz) the move actually ran at, as whoever drove it measured it (the outcome records it)."""
-        if self.recorder is not None:
-            self.recorder.rate(rate_hz)
-
-    def set_plant_truth(self, link2_slipped: bool | None) -> None:
-        """What a simulated plant knows of link 2's slips while held (None: no simulator knows)."""
-        if self.recorder is not None:
-            self.recorder.plant_slip(link2_slipped)
-
     def start(self, goal: tuple[float, float], t: float, x, ee_tolerance: float | None = None, *,
               waypoints: Sequence[float] = (), place_only: bool = False,
               leg_gains: Sequence[float] = ()) -> Outcome:
@@ -160,18 +120,6 @@ class TwoStageController:
         """The elbow angle the current leg places link 2 at (rad)."""
         return self._legs.q2(self.leg, self.goal[1])
 
-    def cancel(self, t: float, reason: str = "cancelled on request") -> None:
-        """Controlled stop: brake link 1 inside the friction cone until both links rest, then
-        zero torque and outcome "cancelled" with the reason. A stop already under way goes on."""
-        if self.busy and self.stage is not Stage.STOPPING:
-            self._stop_reason = reason
-            self._enter(Stage.STOPPING, t)
-
-    def abort(self, t: float, reason: str, kind: FaultKind = FaultKind.ABORTED) -> None:
-        """End the move now: zero torque from now on, outcome "fault" with the reason."""
-        if self.busy:
-            self._fault(t, kind, reason)
-
     def update(self, t: float, x) -> float:
         """Torque (N·m) to hold from t until the next sample, given x = [q1, q2, dq1, dq2]."""
         if not self.busy:
@@ -197,7 +145,9 @@ class TwoStageController:
         self._tau = tau
         # The coupling ratio counts while link 2 is meant to be held, not on the sample a slip was seen.
         held = self.stage in (Stage.STAGE1B, Stage.STAGE2) and not self._just_slipped
-        self.recorder.torque(tau, self._coupling_ratio(tau, q2, dq1) if held else None)
+        # |coupling| / F2 (of the model as configured) predicted for tau with link 2 still.
+        ratio = abs(held_link2_coupling(self.belief, q2, dq1, tau)) / self.model.F2 if held else None
+        self.recorder.torque(tau, ratio)
         return tau
 
     # --------------------------------------------------------------- stages
@@ -205,7 +155,8 @@ class TwoStageController:
         s, m = self.settings, self.belief
         if self.stage is Stage.STAGE1A:
             e = wrap_angle(q2 - self._leg_q2)
-            if abs(e) <= self._q2_tolerance and self._still_enough(dq2):
+            # Exit on link 2's speed: stuck (the estimator's confirmed evidence), or under dq2_tolerance.
+            if abs(e) <= self._q2_tolerance and (self._est.stuck[1] or abs(dq2) <= s.dq2_tolerance):
                 self._enter(Stage.STAGE1B, t)
                 self._slip.hold(q2)
             elif t - self._t_stage > s.stage1a_timeout:
@@ -251,10 +202,8 @@ class TwoStageController:
             self._begin_stage2(t, q1, q2)
             return self._stage2_torque(t, q1, q2, dq1, dq2) if self.stage is Stage.STAGE2 else 0.0
         if not laws.brake_feasible(m, q2_hold, dq1, s.margin):
-            cent = abs(centripetal(m, q2_hold)) * dq1 * dq1
-            return self._fault(t, FaultKind.BRAKING_INFEASIBLE,
-                               f"braking infeasible: centripetal push c3|sin q2d|dq1^2 = {cent:.4g} N·m "
-                               f">= F2 - c = {m.F2 - s.margin:.4g} N·m at dq1 = {dq1:.4g} rad/s")
+            reason = laws.brake_infeasible_reason(m, q2_hold, dq1, s.margin)
+            return self._fault(t, FaultKind.BRAKING_INFEASIBLE, reason)
         if t - self._t_stage > s.stage1b_timeout:
             return self._fault(t, FaultKind.STAGE1B_TIMEOUT,
                                f"link 1 did not stop within stage1b_timeout={s.stage1b_timeout} s")
@@ -270,27 +219,26 @@ class TwoStageController:
 
     def _recover_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
         """Bring link 1 to rest with the coupling at the lowered limit, then Stage 1 again."""
-        s, m = self.settings, self.belief
         if self._at_rest(dq1, dq2):
             self._enter(Stage.STAGE1A, t)
             return self._stage_torque(t, q1, q2, dq1, dq2)
-        if t - self._t_stage > s.stage1b_timeout:
-            return self._fault(t, FaultKind.RECOVERY_TIMEOUT, "recovery did not bring the arm to rest within "
-                                                              f"stage1b_timeout={s.stage1b_timeout} s")
-        return laws.brake_torque(m, q2, dq1, s.margin, s.deadband)
+        return self._brake(t, q2, dq1, FaultKind.RECOVERY_TIMEOUT, "recovery did not bring the arm to rest")
 
     def _stop_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
         """Cancel: the Stage-1b brake at the current q2 (link 2 sliding, if it is, stops on its own
         friction, since the coupling stays below F2 - c), then CANCELLED once both links rest."""
-        s, m = self.settings, self.belief
         if self._at_rest(dq1, dq2):
             self._enter(Stage.CANCELLED, t)
             self.recorder.end(t, "cancelled", self._stop_reason, final_error=self._final_error(q1, q2))
             return 0.0
+        return self._brake(t, q2, dq1, FaultKind.STOP_TIMEOUT, f"{self._stop_reason}: the arm did not come to rest")
+
+    def _brake(self, t: float, q2: float, dq1: float, kind: FaultKind, what: str) -> float:
+        """The Stage-1b brake at q2 (rad), or FAULT kind ("what within stage1b_timeout") once that is spent."""
+        s = self.settings
         if t - self._t_stage > s.stage1b_timeout:
-            return self._fault(t, FaultKind.STOP_TIMEOUT, f"{self._stop_reason}: the arm did not come to rest "
-                                                          f"within stage1b_timeout={s.stage1b_timeout} s")
-        return laws.brake_torque(m, q2, dq1, s.margin, s.deadband)
+            return self._fault(t, kind, f"{what} within stage1b_timeout={s.stage1b_timeout} s")
+        return laws.brake_torque(self.belief, q2, dq1, s.margin, s.deadband)
 
     def _at_rest(self, dq1: float, dq2: float) -> bool:
         """Both links at rest: known stuck (the estimator's evidence), or slower than rest_velocity."""
@@ -300,18 +248,9 @@ class TwoStageController:
         r = self.settings.rest_velocity
         return abs(dq1) <= r and abs(dq2) <= r
 
-    def _still_enough(self, dq2: float) -> bool:
-        """Stage-1a exit on link 2's speed: stuck (the estimator's confirmed evidence), or under
-        dq2_tolerance."""
-        return self._est.stuck[1] or abs(dq2) <= self.settings.dq2_tolerance
-
     def _stage2_distance(self, q1: float) -> float:
-        """Signed Stage-2 distance from q1 to the goal, rad (the shortest way round with wrap_joint1);
-        0 in a leg that has no Stage 2."""
-        if self._place_only:
-            return 0.0
-        d = self.goal[0] - q1
-        return wrap_angle(d) if self.settings.wrap_joint1 else d
+        """Signed Stage-2 distance from q1 to the goal (rad); 0 in a leg that has no Stage 2."""
+        return 0.0 if self._place_only else stage2_distance(self.goal[0], q1, self.settings.wrap_joint1)
 
     def _begin_stage2(self, t: float, q1: float, q2: float) -> None:
         s, m = self.settings, self.belief
@@ -345,32 +284,3 @@ class TwoStageController:
         drift = self._slip.drift(q2)
         return self._fault(t, FaultKind.LINK2_SLIPPED,
                            f"link 2 slipped in {stage}: drift {drift:.3g} rad, dq2 {dq2:.3g} rad/s")
-
-    def _coupling_ratio(self, tau: float, q2: float, dq1: float) -> float:
-        """|coupling torque| / F2 (of the model as configured) predicted for tau with link 2 still."""
-        return abs(held_link2_coupling(self.belief, q2, dq1, tau)) / self.model.F2
-
-    # ------------------------------------------------------------ bookkeeping
-    def _enter(self, stage: Stage, t: float) -> None:
-        self.stage = stage
-        self._t_stage = t
-        self.recorder.enter(stage.value, t, stage in ACTIVE)
-
-    def _fault(self, t: float, kind: FaultKind, reason: str) -> float:
-        """FAULT with zero torque from now on; returns that torque, 0."""
-        self._enter(Stage.FAULT, t)
-        self.recorder.end(t, "fault", reason, kind)
-        return 0.0
-
-    def _final_error(self, q1: float, q2: float) -> tuple[float, float, float]:
-        return final_error(self.model, self.settings, self.goal, q1, q2)
-
-    def _finish(self, t: float, q1: float, q2: float) -> None:
-        err = self._final_error(q1, q2)
-        failed = judge_final(self.settings, err, self.ee_tolerance)
-        if failed is not None:
-            self._enter(Stage.FAULT, t)
-            self.recorder.end(t, "fault", failed[1], failed[0], err)
-        else:
-            self._enter(Stage.DONE, t)
-            self.recorder.end(t, "success", "", None, err)

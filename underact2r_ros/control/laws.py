@@ -87,6 +87,13 @@ def brake_torque(p: ArmParams, q2d: float, dq1: float, margin: float, deadband: 
     return 0.0
 
 
+def brake_infeasible_reason(p: ArmParams, q2d: float, dq1: float, margin: float) -> str:
+    """Why the Stage-1b brake cannot stop link 1 at speed dq1 (rad/s) without dragging link 2 at q2d."""
+    cent = abs(centripetal(p, q2d)) * dq1 * dq1
+    return (f"braking infeasible: centripetal push c3|sin q2d|dq1^2 = {cent:.4g} N·m "
+            f">= F2 - c = {p.F2 - margin:.4g} N·m at dq1 = {dq1:.4g} rad/s")
+
+
 def brake_feasible(p: ArmParams, q2d: float, dq1: float, margin: float) -> bool:
     """Whether the Stage 1b law can decelerate link 1 at speed dq1 without dragging link 2.
 

@@ -49,6 +49,12 @@ class Legs:
         return self.waypoints[leg] if leg < len(self.waypoints) else goal_q2
 
 
+def stage2_distance(q1d: float, q1: float, wrap: bool) -> float:
+    """Signed Stage-2 distance from q1 to q1d (rad): the shortest way round when wrap (wrap_joint1)."""
+    d = q1d - q1
+    return wrap_angle(d) if wrap else d
+
+
 def final_error(model: ArmParams, settings: ControllerSettings, goal: tuple[float, float], q1: float,
                 q2: float) -> tuple[float, float, float]:
     """(q1 error, q2 error) rad, wrapped as the move counts them, and the end-effector error (m)."""

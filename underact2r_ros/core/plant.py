@@ -19,9 +19,11 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
+from underact2r_ros.core.events import dip_inside, locate
 from underact2r_ros.core.model import ArmParams, consistent_mode, mode_dynamics
 
 
@@ -101,7 +103,6 @@ class StickSlipPlant:
         self.t = float(t0)
         self._x = [vals[0], vals[1], vals[2], vals[3], 0.0, 0.0]
         self._tau = 0.0
-        self.event_count = 0
         # transitions[i]: stick<->slip changes of joint i since reset
         self.transitions = [0, 0]
         # breakaways[i]: stuck -> sliding changes of joint i since reset
@@ -143,7 +144,8 @@ class StickSlipPlant:
 
     # -------------------------------------------------------------- dynamics
     def _dynamics(self, x, tau: float, mode):
-        """Accelerations (a1, a2) and static-friction needs (f1, f2) in one mode (see model.mode_dynamics)."""
+        """Accelerations (a1, a2) and static-friction needs (f1, f2) in one mode (model.mode_dynamics; a
+        subclass may add a load)."""
         return mode_dynamics(self.params, x, tau, mode)
 
     def _deriv(self, x, tau: float, mode):
@@ -177,17 +179,10 @@ class StickSlipPlant:
             out[1], out[3] = x[1], 0.0
         return out
 
-    def _event_value(self, x, tau: float, mode) -> tuple[bool, float]:
-        """(holds, g): whether the mode is still valid at x, and a continuous margin g.
-
-        A stuck joint holds while its need |f_i| <= F_i (margin F_i - |f_i|);
-        a sliding joint while its velocity keeps the sliding sign (margin k_i q̇_i > 0).
-        """
-        holds, g, _ = self._event_margins(x, tau, mode)
-        return holds, g
-
     def _event_margins(self, x, tau: float, mode) -> tuple[bool, float, list[float]]:
-        """_event_value's (holds, g), and the stuck joints' own margins F_i − |f_i| (N·m)."""
+        """(holds, g, stuck): whether the mode is still valid at x, a continuous margin g, and the stuck
+        joints' own margins F_i − |f_i| (N·m). A stuck joint holds while its need |f_i| <= F_i (margin
+        F_i − |f_i|); a sliding joint while its velocity keeps the sliding sign (margin k_i q̇_i > 0)."""
         p = self.params
         _, _, f1, f2 = self._dynamics(x, tau, mode)
         holds, g, stuck = True, math.inf, []
@@ -227,34 +222,6 @@ class StickSlipPlant:
             return 1
         return min(1000, math.ceil(1.2 * ratio ** 0.25))
 
-    def _stuck_margins(self, x, tau: float, mode) -> list[float]:
-        """F_i − |need_i| for each stuck joint (N·m): it stays stuck while this is >= 0."""
-        return self._event_margins(x, tau, mode)[2]
-
-    def _breakaway_inside(self, x0, g0, x1, g1, tau: float, mode, h: float):
-        """Look inside a substep whose ends both hold for a stuck joint's need that exceeds F_i in between.
-
-        g0, g1: the stuck joints' margins at the two ends (the caller asks only when one of g1 is
-        within 5% of F_i: the need moves far less than that in one substep at this arm's speeds).
-        Returns (s, x) at a point where the mode fails, or None. The need is smooth within a substep
-        (the torque is constant and the mode fixed), so a quadratic through its margin at the start,
-        middle and end finds a short excursion.
-        """
-        xm = self._rk4(x0, tau, mode, 0.5 * h)
-        gm = self._stuck_margins(xm, tau, mode)
-        if min(gm) < 0.0:
-            return 0.5 * h, xm
-        for a, b, m in zip(g0, g1, gm, strict=True):
-            c = 2.0 * (a + b - 2.0 * m)
-            if c <= 0.0:
-                continue
-            u = -(b - a - c) / (2.0 * c)  # the quadratic a + (b − a − c) u + c u², u in (0, 1)
-            if 0.0 < u < 1.0 and a + (b - a - c) * u + c * u * u < 0.0:
-                xs = self._rk4(x0, tau, mode, u * h)
-                if not self._event_value(xs, tau, mode)[0]:
-                    return u * h, xs
-        return None
-
     # ------------------------------------------------------------ integration
     def _advance(self, tau: float, h: float) -> None:
         """Integrate h seconds at torque tau, splitting at every mode change."""
@@ -266,6 +233,8 @@ class StickSlipPlant:
                 raise RuntimeError("stick-slip events do not stop accumulating (Zeno behaviour)")
             mode = self._mode
             x0 = self._x
+            trial = partial(self._rk4, x0, tau, mode)  # the state s into the substep
+            value = partial(self._event_margins, tau=tau, mode=mode)  # (holds, g, stuck joints' margins)
             stages: list = []
             x1 = self._rk4(x0, tau, mode, remaining, stages)
             holds, gb, g1 = self._event_margins(x1, tau, mode)
@@ -277,8 +246,8 @@ class StickSlipPlant:
                     # mode was just chosen (or held through the last substep), so it holds there.
                     m0 = self._margins_at
                     g0 = m0[1] if m0 is not None and m0[0] is x0 and m0[2] == (tau, mode) else \
-                        self._stuck_margins(x0, tau, mode)
-                    inside = self._breakaway_inside(x0, g0, x1, g1, tau, mode, remaining)
+                        value(x0)[2]
+                    inside = dip_inside(trial, value, g0, g1, remaining)
                 self._margins_at = (x1, g1, (tau, mode))
                 fast = max(abs(x1[2]), abs(x1[3])) > self.fast_speed
                 if inside is None:
@@ -294,36 +263,13 @@ class StickSlipPlant:
                         self._advance(tau, remaining / pieces)
                     return
                 b, x1 = inside
-                gb = self._event_value(x1, tau, mode)[1]
-            # Bracket [a, b]: the mode holds at a, has failed by b. Illinois regula falsi.
-            a = 0.0
-            ga = max(self._event_value(x0, tau, mode)[1], 0.0)  # 0: starts on the boundary
-            xb = x1
-            side = 0
-            while b - a > self.event_tol:
-                if ga > 0.0 and gb < 0.0:
-                    m = b - gb * (b - a) / (gb - ga)
-                else:
-                    m = 0.5 * (a + b)
-                # keep the trial well inside so the bracket always shrinks
-                m = min(max(m, a + 0.1 * (b - a) * (side == 1) + 0.25 * self.event_tol),
-                        b - 0.1 * (b - a) * (side == -1) - 0.25 * self.event_tol)
-                xm = self._rk4(x0, tau, mode, m)
-                hm, gm = self._event_value(xm, tau, mode)
-                if hm:
-                    a, ga = m, max(gm, 0.0)
-                    if side == -1:
-                        gb *= 0.5
-                    side = -1
-                else:
-                    b, xb, gb = m, xm, gm
-                    if side == 1:
-                        ga *= 0.5
-                    side = 1
+                gb = value(x1)[1]
+            # Bracket [0, b]: the mode holds at 0, has failed by b.
+            ga = max(value(x0)[1], 0.0)  # 0: starts on the boundary
+            b, xb = locate(trial, value, ga, b, x1, gb, self.event_tol)
             self._x = list(xb)
             self.t += b
             remaining -= b
-            self.event_count += 1
             # A velocity that reached zero is set to exactly zero.
             for i in (0, 1):
                 if mode[i] and mode[i] * self._x[2 + i] <= 0.0:

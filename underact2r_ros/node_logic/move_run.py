@@ -11,7 +11,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from underact2r_ros.control.controller import ENDED, Stage, TwoStageController
+from underact2r_ros.control.controller import TwoStageController
+from underact2r_ros.control.lifecycle import ENDED, Stage
 from underact2r_ros.core.trajectory import Prediction
 from underact2r_ros.node_logic.status import Phase
 from underact2r_ros.node_logic.vetting import VetJob

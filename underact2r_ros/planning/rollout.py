@@ -13,7 +13,8 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from underact2r_ros.control.controller import Stage, TwoStageController
+from underact2r_ros.control.controller import TwoStageController
+from underact2r_ros.control.lifecycle import Stage
 from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.interfaces import Controller, Plant
 from underact2r_ros.core.model import ArmParams

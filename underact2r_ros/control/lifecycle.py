@@ -1,0 +1,99 @@
+"""What every move of the controller shares, apart from its control law: the stage it is in, the Recorder
+that alone writes its Outcome, entering stages, faulting, aborting, and the final judgement.
+
+Times in s (the measurement stamps), angles rad, errors rad and m.
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+
+from underact2r_ros.control.legs import final_error, judge_final
+from underact2r_ros.control.settings import ControllerSettings
+from underact2r_ros.core.model import ArmParams
+from underact2r_ros.core.outcome import FaultKind, Outcome, Recorder
+
+
+class Stage(str, Enum):
+    IDLE = "IDLE"
+    STAGE1A = "STAGE1A"
+    STAGE1B = "STAGE1B"
+    STAGE2 = "STAGE2"
+    RECOVER = "RECOVER"
+    STOPPING = "STOPPING"
+    DONE = "DONE"
+    FAULT = "FAULT"
+    CANCELLED = "CANCELLED"
+
+
+ACTIVE = (Stage.STAGE1A, Stage.STAGE1B, Stage.STAGE2, Stage.RECOVER, Stage.STOPPING)
+ENDED = (Stage.DONE, Stage.FAULT, Stage.CANCELLED)
+
+
+class MoveLifecycle:
+    """The stage, the record and the end of a move; a controller sets ``goal`` and ``ee_tolerance`` at its
+    start and decides the stages."""
+
+    def __init__(self, model: ArmParams, settings: ControllerSettings) -> None:
+        self.model = model
+        self.settings = settings
+        self.stage = Stage.IDLE
+        self.recorder: Recorder | None = None
+        self.goal: tuple[float, float] | None = None
+        self.ee_tolerance: float | None = None
+        self._t_stage = 0.0
+        self._stop_reason = ""
+
+    @property
+    def busy(self) -> bool:
+        return self.stage in ACTIVE
+
+    @property
+    def outcome(self) -> Outcome | None:
+        return self.recorder.outcome if self.recorder is not None else None
+
+    def set_measured_rate(self, rate_hz: float) -> None:
+        """The rate (Hz) the move actually ran at, as whoever drove it measured it (the outcome records it)."""
+        if self.recorder is not None:
+            self.recorder.rate(rate_hz)
+
+    def set_plant_truth(self, link2_slipped: bool | None) -> None:
+        """What a simulated plant knows of link 2's slips while held (None: no simulator knows)."""
+        if self.recorder is not None:
+            self.recorder.plant_slip(link2_slipped)
+
+    def cancel(self, t: float, reason: str = "cancelled on request") -> None:
+        """Controlled stop: the controller brings the arm to rest (STOPPING), then zero torque and outcome
+        "cancelled" with the reason. A stop already under way goes on."""
+        if self.busy and self.stage is not Stage.STOPPING:
+            self._stop_reason = reason
+            self._enter(Stage.STOPPING, t)
+
+    def abort(self, t: float, reason: str, kind: FaultKind = FaultKind.ABORTED) -> None:
+        """End the move now: zero torque from now on, outcome "fault" with the reason."""
+        if self.busy:
+            self._fault(t, kind, reason)
+
+    def _enter(self, stage: Stage, t: float) -> None:
+        self.stage = stage
+        self._t_stage = t
+        self.recorder.enter(stage.value, t, stage in ACTIVE)
+
+    def _fault(self, t: float, kind: FaultKind, reason: str) -> float:
+        """FAULT with zero torque from now on; returns that torque, 0."""
+        self._enter(Stage.FAULT, t)
+        self.recorder.end(t, "fault", reason, kind)
+        return 0.0
+
+    def _final_error(self, q1: float, q2: float) -> tuple[float, float, float]:
+        return final_error(self.model, self.settings, self.goal, q1, q2)
+
+    def _finish(self, t: float, q1: float, q2: float) -> None:
+        err = self._final_error(q1, q2)
+        failed = judge_final(self.settings, err, self.ee_tolerance)
+        if failed is not None:
+            self._enter(Stage.FAULT, t)
+            self.recorder.end(t, "fault", failed[1], failed[0], err)
+        else:
+            self._enter(Stage.DONE, t)
+            self.recorder.end(t, "success", "", None, err)
