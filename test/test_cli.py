@@ -35,6 +35,7 @@ def test_json_and_csv_of_the_papers_scenario(tmp_path):
     assert rows[-1]["stage"] == "DONE"
 
 
+@pytest.mark.slow
 def test_goal_point_and_law_flags(tmp_path):
     j = tmp_path / "o.json"
     r = run("--law", "bhat_bernstein", "--start", "0.0", "0.5", "--goal-point", "0.3", "0.35", "--json", str(j))
@@ -128,6 +129,7 @@ def test_a_goal_predicted_to_fail_is_refused_with_its_own_code_and_force_runs_it
     assert r.returncode == 3 and "unreachable" in r.stderr
 
 
+@pytest.mark.slow
 def test_a_refused_single_maneuver_is_planned_in_legs(tmp_path):
     # The recommended strategy's single maneuver brakes infeasibly here; planned, two legs reach it. A large
     # planning budget: under load the default 2 s of wall time must not decide what the test sees.
@@ -158,6 +160,7 @@ def test_fault_prints_its_reason_and_exits_nonzero(tmp_path):
     assert "outcome: fault" in r.stdout and "slipped" in r.stdout
 
 
+@pytest.mark.slow
 def test_plot_writes_a_png(tmp_path):
     pytest.importorskip("matplotlib")
     png = tmp_path / "f.png"
@@ -166,6 +169,7 @@ def test_plot_writes_a_png(tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_animate_writes_a_gif_of_the_move_and_the_open_loop_plot_has_its_marks(tmp_path):
     pytest.importorskip("matplotlib")
     from PIL import Image
@@ -191,6 +195,7 @@ def test_animate_writes_a_gif_of_the_move_and_the_open_loop_plot_has_its_marks(t
     assert len(list(csv.DictReader((tmp_path / "o.csv").open()))) == 5  # the CSV keeps the rows' own times
 
 
+@pytest.mark.slow
 def test_readme_shows_what_simulate_prints():
     import re
     from pathlib import Path

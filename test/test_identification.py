@@ -97,6 +97,7 @@ def test_only_sliding_samples_away_from_stops_enter_a_joints_rows(paper_run):
         assert np.all(gap > g)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sensors", [ENCODERS, None], ids=["2^14 counts, difference", "ideal"])
 @pytest.mark.parametrize("seed", [11, 12])
 def test_a_random_arm_is_identified_within_the_tolerances(sensors, seed):
@@ -110,6 +111,7 @@ def test_a_random_arm_is_identified_within_the_tolerances(sensors, seed):
     assert np.all(ident.std_error > 0.0)
 
 
+@pytest.mark.slow
 def test_bounds_keep_a_frictionless_joint_physical():
     truth = ArmParams(F1=0.0, b2=0.0)
     ident = fit(_run(truth, ENCODERS), BELIEF)
@@ -117,6 +119,7 @@ def test_bounds_keep_a_frictionless_joint_physical():
     assert ident.arm.F1 < 0.01 and ident.arm.b2 < 0.005
 
 
+@pytest.mark.slow
 def test_validation_is_exact_for_the_true_arm_and_worse_for_a_wrong_one():
     truth = ArmParams()
     rec = _run(truth, None, held_out(ExcitationSettings()))
@@ -173,6 +176,7 @@ def test_the_written_section_loads_as_the_identified_arm(tmp_path, paper_run):
     assert _theta(cfg.arm).tolist() == pytest.approx(ident.theta.tolist(), rel=1e-15)
 
 
+@pytest.mark.slow
 def test_identify_command_offline_and_from_csv(tmp_path, capsys):
     out, rec = tmp_path / "id.yaml", tmp_path / "rec.csv"
     params = tmp_path / "p.yaml"

@@ -71,6 +71,7 @@ def test_one_leg_allowed_refuses_with_the_single_maneuvers_reason():
         _plan(TWO_LEGS, max_legs=1)
 
 
+@pytest.mark.slow
 def test_a_plan_tolerates_ten_percent_mismatch():
     plan = _plan(FOUR_LEGS)
     start, goal = FOUR_LEGS

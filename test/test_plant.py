@@ -131,6 +131,7 @@ def test_reference_stick_slip_transition_counts():
     assert plant.transitions == [4, 6]
 
 
+@pytest.mark.slow
 def test_result_does_not_depend_on_substep():
     d = np.genfromtxt(DATA / "open_loop_public.csv", delimiter=",", names=True)
     a = simulate_torques(ArmParams(), (0.3, -1.0), d["t"], d["tau"], max_substep=1e-3)
@@ -203,6 +204,7 @@ def _square_wave(plant, amp, seconds=2.0):
     return np.array(xs)
 
 
+@pytest.mark.slow
 def test_error_control_refines_fast_motion_and_leaves_moderate_motion_alone(paper_arm):
     inf = float("inf")
     # Moderate (link speeds up to 2 rad/s): the estimate stays within tolerance, so every substep is the

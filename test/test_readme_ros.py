@@ -20,7 +20,7 @@ import pytest
 
 from helpers import requires_ros
 
-pytestmark = requires_ros
+pytestmark = [requires_ros, pytest.mark.ros]
 ROOT = Path(__file__).resolve().parent.parent
 VENV = Path(sys.prefix)
 

@@ -7,7 +7,7 @@ import pytest
 
 from helpers import requires_ros
 
-pytestmark = requires_ros
+pytestmark = [requires_ros, pytest.mark.ros]
 
 
 def test_joint_state_round_trip():

@@ -14,7 +14,7 @@ import pytest
 from helpers import PAPER_GOAL, PAPER_START, harness, requires_ros, wait_until
 from underact2r_ros.node_logic.status import format_status
 
-pytestmark = requires_ros
+pytestmark = [requires_ros, pytest.mark.ros]
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -150,7 +150,8 @@ def test_effort_is_clamped_and_command_watchdog_zeroes_torque():
         on = next(r[0] for r in rows if r[5] == 0.5)
         off = next(r[0] for r in rows if r[0] > on and r[5] == 0.0)
         assert 0.06 <= off - on <= 0.15
-        wait_until(lambda: h.plant_status().get("watchdog_trips") == str(trips + 1), 5, "the trip count")
+        # At least one more trip: under load the controller's own (first) trip can land after `trips` was read.
+        wait_until(lambda: int(h.plant_status().get("watchdog_trips", "0")) >= trips + 1, 5, "the trip count")
         assert h.plant_status()["clamped_commands"] == "1"
 
 

@@ -16,7 +16,7 @@ import pytest
 
 from helpers import PAPER_GOAL, PAPER_START, harness, requires_ros, wait_until
 
-pytestmark = requires_ros
+pytestmark = [requires_ros, pytest.mark.ros]
 ROOT = Path(__file__).resolve().parent.parent
 
 

@@ -113,6 +113,7 @@ def test_a_run_is_written_once(tmp_path, study_file):
     assert conn.execute("SELECT COUNT(*), MAX(wall_time) FROM runs").fetchone() == (1, row["wall_time"])
 
 
+@pytest.mark.slow
 def test_local_cluster_then_resume_after_kill_9_gives_the_uninterrupted_rows(tmp_path, study_file, reference):
     db = tmp_path / "results.sqlite"
     cmd = [sys.executable, "-m", "underact2r_ros.study.cli", "run", str(study_file), "--db", str(db),
@@ -155,6 +156,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow
 def test_a_separately_started_scheduler_and_workers_give_the_same_rows_even_losing_a_worker(tmp_path, study_file,
                                                                                             reference):
     bindir = Path(sys.executable).parent

@@ -8,11 +8,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from underact2r_ros.core.model import ArmParams, forward_kinematics, held_link2_coupling
 from underact2r_ros.core.trajectory import Trajectory
+
+if TYPE_CHECKING:
+    from underact2r_ros.identification.fit import Validation
 
 STAGE_COLOURS = {"STAGE1A": "#dbe9f6", "STAGE1B": "#fde2c8", "STAGE2": "#dff2d8", "RECOVER": "#f6d5e5",
                  "STOPPING": "#eeeeee"}
@@ -183,7 +187,7 @@ def animate_arm(traj: Trajectory, arm: ArmParams, path: str, goal: Sequence[floa
     return len(frames)
 
 
-def plot_validation(validations: Sequence[tuple[str, object]], path: str, title: str) -> None:
+def plot_validation(validations: Sequence[tuple[str, Validation]], path: str, title: str) -> None:
     """Measured joint angles of a held-out excitation against each model's open-loop prediction.
     validations: (label, :class:`~underact2r_ros.identification.fit.Validation`) pairs on the same recording."""
     plt = _pyplot()

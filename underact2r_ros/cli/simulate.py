@@ -264,7 +264,8 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_ARGUMENT
     legs = 1 if args.no_plan else ctrl_cfg.plan_max_legs
     request = PlanRequest(start, ctrl_cfg.arm, settings, args.rate, max_legs=legs, budget=ctrl_cfg.plan_budget)
-    waypoints, gains = (), ()
+    waypoints: tuple[float, ...] = ()
+    gains: tuple[float, ...] = ()
     try:
         if args.goal_point:
             plan = plan_point_goal(tuple(args.goal_point), request)

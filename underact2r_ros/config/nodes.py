@@ -139,7 +139,8 @@ def controller_config(values: dict[str, Any] | None = None) -> ControllerConfig:
     v = check_values(CONTROLLER_NODE, values or {})
     arm = _arm(v)
     names = {f.name for f in ControllerSettings.__dataclass_fields__.values()}
-    settings = ControllerSettings(**{k: tuple(v[k]) if isinstance(v[k], list) else v[k] for k in names})
+    fields: dict[str, Any] = {k: tuple(v[k]) if isinstance(v[k], list) else v[k] for k in names}
+    settings = ControllerSettings(**fields)
     # The controller's cross-field rules (its belief must be an arm the method fits, margin < F2, ...)
     # live with the settings, so the Python API and the params files run the same checks.
     settings.validate(arm)

@@ -108,8 +108,8 @@ class ParamSpec:
 
 def _arm_specs(role: str) -> list[ParamSpec]:
     d = f"({role})"
-    pos = dict(lo=0.0, lo_open=True)
-    nonneg = dict(lo=0.0)
+    pos: dict[str, Any] = dict(lo=0.0, lo_open=True)
+    nonneg: dict[str, Any] = dict(lo=0.0)
     return [
         ParamSpec("inertia_source", "string", "constants",
                   f"{d} 'constants': use c1 c2 c3; 'physical': compute them from m1 m2 r1 r2 I1 I2 and l1",

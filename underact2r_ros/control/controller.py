@@ -27,7 +27,7 @@ from underact2r_ros.control.legs import Legs, stage2_distance
 from underact2r_ros.control.lifecycle import MoveLifecycle, Stage
 from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.control.strategies import RecoveryPolicy, SlipMonitor, make_law, make_tracker
-from underact2r_ros.core.model import ArmParams, held_link2_coupling, wrap_angle
+from underact2r_ros.core.model import ArmParams, State, held_link2_coupling, wrap_angle
 from underact2r_ros.core.outcome import FaultKind, Outcome, Recorder
 
 # Multiple of the velocity estimate's spread under which its sign is not trusted (Stage-2 feedback).
@@ -69,7 +69,7 @@ class TwoStageController(MoveLifecycle):
         self._just_slipped = False
 
     # ---------------------------------------------------------------- public
-    def start(self, goal: tuple[float, float], t: float, x, ee_tolerance: float | None = None, *,
+    def start(self, goal: tuple[float, float], t: float, x: State, ee_tolerance: float | None = None, *,
               waypoints: Sequence[float] = (), place_only: bool = False,
               leg_gains: Sequence[float] = ()) -> Outcome:
         """Begin a move from measured state x = [q1, q2, dq1, dq2] at time t (s) to goal (q1d, q2d) rad.
@@ -99,8 +99,8 @@ class TwoStageController(MoveLifecycle):
         self._tau = 0.0
         self._est = self._estimator.start(t, x)
         self._enter(Stage.STAGE1A, t)
-        self.recorder.leg(0, t, self._leg_q2)
-        return self.outcome
+        self._rec.leg(0, t, self._leg_q2)
+        return self._rec.outcome
 
     def _set_law(self) -> None:
         s = self.settings
@@ -118,9 +118,9 @@ class TwoStageController(MoveLifecycle):
     @property
     def _leg_q2(self) -> float:
         """The elbow angle the current leg places link 2 at (rad)."""
-        return self._legs.q2(self.leg, self.goal[1])
+        return self._legs.q2(self.leg, self._target[1])
 
-    def update(self, t: float, x) -> float:
+    def update(self, t: float, x: State) -> float:
         """Torque (N·m) to hold from t until the next sample, given x = [q1, q2, dq1, dq2]."""
         if not self.busy:
             return 0.0
@@ -147,7 +147,7 @@ class TwoStageController(MoveLifecycle):
         held = self.stage in (Stage.STAGE1B, Stage.STAGE2) and not self._just_slipped
         # |coupling| / F2 (of the model as configured) predicted for tau with link 2 still.
         ratio = abs(held_link2_coupling(self.belief, q2, dq1, tau)) / self.model.F2 if held else None
-        self.recorder.torque(tau, ratio)
+        self._rec.torque(tau, ratio)
         return tau
 
     # --------------------------------------------------------------- stages
@@ -189,7 +189,7 @@ class TwoStageController(MoveLifecycle):
         creeping_back = dq1 * self._stage2_distance(q1) < 0.0
         if self._at_rest(dq1, dq2) and not creeping_back:
             if self._place_only and self.leg == self._legs.count - 1:  # place_only: done where link 1 stopped
-                self.goal = (q1, self.goal[1])
+                self.goal = (q1, self._target[1])
                 self._finish(t, q1, q2)
                 return 0.0
             if self._place_only:
@@ -197,7 +197,7 @@ class TwoStageController(MoveLifecycle):
                 self.leg += 1
                 self._set_law()
                 self._enter(Stage.STAGE1A, t)
-                self.recorder.leg(self.leg, t, self._leg_q2)
+                self._rec.leg(self.leg, t, self._leg_q2)
                 return self._stage_torque(t, q1, q2, dq1, dq2)
             self._begin_stage2(t, q1, q2)
             return self._stage2_torque(t, q1, q2, dq1, dq2) if self.stage is Stage.STAGE2 else 0.0
@@ -229,7 +229,7 @@ class TwoStageController(MoveLifecycle):
         friction, since the coupling stays below F2 - c), then CANCELLED once both links rest."""
         if self._at_rest(dq1, dq2):
             self._enter(Stage.CANCELLED, t)
-            self.recorder.end(t, "cancelled", self._stop_reason, final_error=self._final_error(q1, q2))
+            self._rec.end(t, "cancelled", self._stop_reason, final_error=self._final_error(q1, q2))
             return 0.0
         return self._brake(t, q2, dq1, FaultKind.STOP_TIMEOUT, f"{self._stop_reason}: the arm did not come to rest")
 
@@ -250,7 +250,7 @@ class TwoStageController(MoveLifecycle):
 
     def _stage2_distance(self, q1: float) -> float:
         """Signed Stage-2 distance from q1 to the goal (rad); 0 in a leg that has no Stage 2."""
-        return 0.0 if self._place_only else stage2_distance(self.goal[0], q1, self.settings.wrap_joint1)
+        return 0.0 if self._place_only else stage2_distance(self._target[0], q1, self.settings.wrap_joint1)
 
     def _begin_stage2(self, t: float, q1: float, q2: float) -> None:
         s, m = self.settings, self.belief
@@ -258,7 +258,7 @@ class TwoStageController(MoveLifecycle):
         margin = self._tracker.planning_margin(m, s.margin)
         prof = profiles.plan_stage2(m, self._stage2_distance(q1), q2d, margin, s.stage2_profile)
         alpha = prof.state(1e-9 * prof.T)[2] if prof.T > 0.0 else 0.0
-        self.recorder.stage2(q1, alpha, prof.T, prof.case or None)
+        self._rec.stage2(q1, alpha, prof.T, prof.case or None)
         self.profile = prof
         self._tracker.begin(prof, q1, self._slip.q2_hold)
         self._tracker.velocity_band = VELOCITY_BAND * self._estimator.velocity_std(0)
@@ -274,8 +274,8 @@ class TwoStageController(MoveLifecycle):
     def _on_slip(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
         stage = self.stage.value
         self._just_slipped = True
-        lowered = self._recovery.lowered(self.belief, self.outcome.recoveries)
-        self.recorder.slip(recovered=lowered is not None)
+        lowered = self._recovery.lowered(self.belief, self._rec.outcome.recoveries)
+        self._rec.slip(recovered=lowered is not None)
         if lowered is not None:
             # The elbow's static friction is weaker than believed: ask less of it from now on.
             self.belief = lowered

@@ -23,7 +23,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from underact2r_ros.core.model import ArmParams, mass_matrix, mode_dynamics
+from underact2r_ros.core.model import ArmParams, State, mass_matrix, mode_dynamics
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import SensorModel
 
@@ -97,10 +97,10 @@ class PassThrough:
 
     name = "none"
 
-    def start(self, t: float, y) -> Estimate:
+    def start(self, t: float, y: State) -> Estimate:
         return self.update(t, y, 0.0)
 
-    def update(self, t: float, y, tau: float) -> Estimate:
+    def update(self, t: float, y: State, tau: float) -> Estimate:
         return Estimate((float(y[0]), float(y[1]), float(y[2]), float(y[3])))
 
     def velocity_std(self, i: int = 1) -> float:
@@ -193,7 +193,7 @@ class ModelObserver:
         self.h = 4e-3
         self.gains = self._gains(self.h)
 
-    def _gains(self, h: float):
+    def _gains(self, h: float) -> list[tuple[float, float, float, float]]:
         h = max(round(h, 5), 1e-5)
         return [kalman_gains(h, self.sensors.position_std(i), self.accel_std) for i in (0, 1)]
 
@@ -201,7 +201,7 @@ class ModelObserver:
         """Standard deviation of a sliding joint i's velocity estimate (Gaussian figure), rad/s."""
         return self.gains[i][3]
 
-    def start(self, t: float, y) -> Estimate:
+    def start(self, t: float, y: State) -> Estimate:
         """Begin at the measured positions, at rest."""
         self._plant = StickSlipPlant(self.model, (float(y[0]), float(y[1])), (0.0, 0.0), max_substep=self.h, t0=t)
         self._t = t
@@ -209,8 +209,9 @@ class ModelObserver:
             self._tests[i].begin(float(y[i]))
         return self._estimate((False, False))
 
-    def update(self, t: float, y, tau: float) -> Estimate:
+    def update(self, t: float, y: State, tau: float) -> Estimate:
         p = self._plant
+        assert p is not None, "start() first"
         if p is None:
             return self.start(t, y)
         dt = t - self._t
@@ -266,10 +267,11 @@ class ModelObserver:
         for i in (0, 1):
             if p.stuck[i] and not before[i]:  # the correction brought it to rest
                 self._tests[i].begin(x[i])
-        return self._estimate(tuple(released))
+        return self._estimate((released[0], released[1]))
 
-    def _estimate(self, released) -> Estimate:
+    def _estimate(self, released: tuple[bool, bool]) -> Estimate:
         p = self._plant
+        assert p is not None, "start() first"
         st = p.stuck
         if not (st[0] or st[1]):
             return Estimate(p.x, (False, False), released)
@@ -278,7 +280,8 @@ class ModelObserver:
         m11, _, m22 = mass_matrix(self.model, x[1])
         # Half the friction the torque leaves over: the model's F may be a little high.
         decel = (0.5 * (self.model.F1 - abs(f1)) / m11, 0.5 * (self.model.F2 - abs(f2)) / m22)
-        stuck = tuple(st[i] and self._tests[i].confirmed(decel[i], self.h) for i in (0, 1))
+        tests = self._tests
+        stuck = (st[0] and tests[0].confirmed(decel[0], self.h), st[1] and tests[1].confirmed(decel[1], self.h))
         return Estimate(x, stuck, released)
 
 
@@ -293,7 +296,7 @@ class WindowedLsq:
         self.sensors = sensors
         self.window = window
         self.still_samples = still_samples
-        self._hist: deque = deque(maxlen=window)
+        self._hist: deque[tuple[float, float, float]] = deque(maxlen=window)
 
     def velocity_std(self, i: int = 1) -> float:
         """Standard deviation of the window's slope at its newest sample (quadratic fit, white errors,
@@ -301,11 +304,11 @@ class WindowedLsq:
         n, h = self.window, 4e-3
         return 2.0 * self.sensors.position_std(i) * math.sqrt(12.0 / (n * (n * n - 1.0))) / h
 
-    def start(self, t: float, y) -> Estimate:
+    def start(self, t: float, y: State) -> Estimate:
         self._hist.clear()
         return self.update(t, y, 0.0)
 
-    def update(self, t: float, y, tau: float) -> Estimate:
+    def update(self, t: float, y: State, tau: float) -> Estimate:
         self._hist.append((t, float(y[0]), float(y[1])))
         h = np.array(self._hist)
         n = len(h)
@@ -328,7 +331,8 @@ class WindowedLsq:
         return Estimate((q[0], q[1], v[0], v[1]), (stuck[0], stuck[1]))
 
 
-def make_estimator(name: str, model: ArmParams, sensors: SensorModel, accel_std: float = 2.0):
+def make_estimator(name: str, model: ArmParams, sensors: SensorModel,
+                   accel_std: float = 2.0) -> PassThrough | ModelObserver | WindowedLsq:
     """The estimator ``name`` (``auto``: none for exact positions and velocities, else model).
     ``none`` takes the measured velocities as they come (differenced ones too: today's baseline)."""
     if name == "auto":

@@ -118,19 +118,20 @@ def unit_settling_time(a: float = 1.0 / 3.0) -> float:
     """
     from scipy.integrate import solve_ivp
 
-    def rhs(_t, y):
+    def rhs(_t: float, y: list[float]) -> list[float]:
         return [y[1], finite_time_v2("bhat_bernstein", y[0], y[1], a)]
 
-    def on_curve(_t, y):
+    def on_curve(_t: float, y: list[float]) -> float:
         return y[0] + _spow(y[1], 2.0 - a) / (2.0 - a)
 
-    on_curve.terminal = True
-    on_curve.direction = -1.0
+    on_curve.terminal = True  # type: ignore[attr-defined]  # solve_ivp reads these attributes of an event
+    on_curve.direction = -1.0  # type: ignore[attr-defined]
     sol = solve_ivp(rhs, (0.0, 100.0), [1.0, 0.0], method="DOP853", rtol=1e-11, atol=1e-13, events=on_curve)
     if not sol.t_events[0].size:  # pragma: no cover - the law always reaches the curve
         raise RuntimeError("Bhat-Bernstein law did not reach its sliding curve")
     w = abs(sol.y_events[0][0][1])
-    return float(sol.t_events[0][0]) + w ** (1.0 - a) / (1.0 - a)
+    t: float = float(sol.t_events[0][0]) + w ** (1.0 - a) / (1.0 - a)
+    return t
 
 
 def stage1a_time(e0: float, a: float = 1.0 / 3.0, gain: float = 1.0) -> float:
@@ -141,4 +142,5 @@ def stage1a_time(e0: float, a: float = 1.0 / 3.0, gain: float = 1.0) -> float:
     """
     if e0 == 0.0:
         return 0.0
-    return unit_settling_time(a) * abs(e0) ** ((1.0 - a) / (2.0 - a)) / gain
+    t: float = unit_settling_time(a) * abs(e0) ** ((1.0 - a) / (2.0 - a)) / gain
+    return t

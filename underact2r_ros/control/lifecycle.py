@@ -45,6 +45,20 @@ class MoveLifecycle:
         self._stop_reason = ""
 
     @property
+    def _rec(self) -> Recorder:
+        """The move's recorder (a move has started)."""
+        if self.recorder is None:
+            raise RuntimeError("no move started")
+        return self.recorder
+
+    @property
+    def _target(self) -> tuple[float, float]:
+        """The move's goal (a move has started)."""
+        if self.goal is None:
+            raise RuntimeError("no move started")
+        return self.goal
+
+    @property
     def busy(self) -> bool:
         return self.stage in ACTIVE
 
@@ -77,23 +91,23 @@ class MoveLifecycle:
     def _enter(self, stage: Stage, t: float) -> None:
         self.stage = stage
         self._t_stage = t
-        self.recorder.enter(stage.value, t, stage in ACTIVE)
+        self._rec.enter(stage.value, t, stage in ACTIVE)
 
     def _fault(self, t: float, kind: FaultKind, reason: str) -> float:
         """FAULT with zero torque from now on; returns that torque, 0."""
         self._enter(Stage.FAULT, t)
-        self.recorder.end(t, "fault", reason, kind)
+        self._rec.end(t, "fault", reason, kind)
         return 0.0
 
     def _final_error(self, q1: float, q2: float) -> tuple[float, float, float]:
-        return final_error(self.model, self.settings, self.goal, q1, q2)
+        return final_error(self.model, self.settings, self._target, q1, q2)
 
     def _finish(self, t: float, q1: float, q2: float) -> None:
         err = self._final_error(q1, q2)
         failed = judge_final(self.settings, err, self.ee_tolerance)
         if failed is not None:
             self._enter(Stage.FAULT, t)
-            self.recorder.end(t, "fault", failed[1], failed[0], err)
+            self._rec.end(t, "fault", failed[1], failed[0], err)
         else:
             self._enter(Stage.DONE, t)
-            self.recorder.end(t, "success", "", None, err)
+            self._rec.end(t, "success", "", None, err)

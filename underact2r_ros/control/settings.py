@@ -94,7 +94,8 @@ class ControllerSettings:
 
     def sensors(self) -> SensorModel:
         """The sensors as the controller believes them."""
-        return SensorModel(tuple(self.encoder_counts), tuple(self.position_noise), self.velocity_source)
+        return SensorModel(tuple(self.encoder_counts), tuple(self.position_noise),  # type: ignore[arg-type]
+                           self.velocity_source)  # (SensorModel checks the lengths itself)
 
     def in_sensor_terms(self) -> SensorTerms:
         """The position thresholds widened to what the sensors resolve (rad): a count and the noise's

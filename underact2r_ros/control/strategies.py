@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from underact2r_ros.control import laws, profiles
 from underact2r_ros.core.model import ArmParams, centripetal, joint1_torque, mass_matrix, wrap_angle
@@ -61,7 +62,8 @@ def _chord(x: float, p: float, x0: float) -> float:
     """sign(x)|x|^p, replaced below |x| = x0 by the line through 0 and (x0, x0^p)."""
     if abs(x) >= x0:
         return laws._spow(x, p)
-    return x * x0 ** (p - 1.0)
+    y: float = x * x0 ** (p - 1.0)
+    return y
 
 
 def make_law(name: str, a: float, gain: float, sampled: bool = False) -> FiniteTimeLaw:
@@ -79,6 +81,7 @@ class OpenLoopTracker:
     mean over the coming period (sampled_exact). Done once the profile has ended and the arm rests."""
 
     feedback = False
+    velocity_band = 0.0  # rad/s: the feedback tracker's trust in the velocity's sign; unused open loop
 
     def __init__(self, exact: bool, settle_timeout: float) -> None:
         self.exact = exact
@@ -196,7 +199,7 @@ class FeedbackTracker(OpenLoopTracker):
         return visc + max(lo, min(hi, m11 * a_cmd))
 
 
-def make_tracker(settings, settle_tolerance: float | None = None) -> OpenLoopTracker:
+def make_tracker(settings: Any, settle_tolerance: float | None = None) -> OpenLoopTracker:
     """The Stage-2 tracker the settings choose (``stage2_tracking``, ``feedforward`` and their tuning);
     settle_tolerance (rad) overrides the settings' (the controller widens it to the sensors)."""
     exact = settings.feedforward == "sampled_exact"

@@ -10,11 +10,12 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
-Trial = Callable[[float], list]
-Value = Callable[[list], tuple[bool, float, list[float]]]
+Trial = Callable[[float], list[float]]
+Value = Callable[[list[float]], tuple[bool, float, list[float]]]
 
 
-def locate(trial: Trial, value: Value, ga: float, b: float, xb: list, gb: float, tol: float) -> tuple[float, list]:
+def locate(trial: Trial, value: Value, ga: float, b: float, xb: list[float], gb: float,
+           tol: float) -> tuple[float, list[float]]:
     """The first failure of the mode in (0, b], to within tol (s): (s, x there, just past it).
 
     The mode holds at 0 with margin ga >= 0 and has failed by b (state xb, margin gb < 0). Illinois regula
@@ -41,7 +42,7 @@ def locate(trial: Trial, value: Value, ga: float, b: float, xb: list, gb: float,
 
 
 def dip_inside(trial: Trial, value: Value, g0: Sequence[float], g1: Sequence[float],
-               h: float) -> tuple[float, list] | None:
+               h: float) -> tuple[float, list[float]] | None:
     """A point (s, x) inside a substep of h s where a stuck joint's margin dips below 0 although both ends
     hold, or None. g0, g1: the stuck joints' margins F_i − |need_i| at the ends. The need is smooth within
     the substep, so a quadratic through its margin at the start, middle and end finds a short excursion."""

@@ -8,9 +8,10 @@ inheriting anything. States are x = [q1, q2, dq1, dq2] (rad, rad/s), times s, to
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
-from underact2r_ros.core.outcome import FaultKind, Outcome, Recorder
+from underact2r_ros.core.model import State
+from underact2r_ros.core.outcome import FaultKind, Outcome
 
 
 @runtime_checkable
@@ -25,13 +26,24 @@ class Plant(Protocol):
     def step(self, tau: float, dt: float) -> tuple[float, float, float, float]: ...
 
 
+class Named(Protocol):
+    @property
+    def value(self) -> str: ...
+
+
 @runtime_checkable
 class Controller(Protocol):
     """(t, x) -> τ with a start, an end, and an Outcome kept by its Recorder."""
 
-    settings: object
-    recorder: Recorder | None
-    stage: object  # an Enum whose .value names the stage (recorded per sample)
+    @property
+    def settings(self) -> Any:
+        """The controller's tuning; a rollout's time limit reads its stage timeouts (controller/settings.py)."""
+        ...
+
+    @property
+    def stage(self) -> Named:
+        """The stage now; its .value names it (recorded per sample)."""
+        ...
 
     @property
     def busy(self) -> bool: ...
@@ -39,14 +51,14 @@ class Controller(Protocol):
     @property
     def outcome(self) -> Outcome | None: ...
 
-    def start(self, goal: tuple[float, float], t: float, x, ee_tolerance: float | None = None, *,
+    def start(self, goal: tuple[float, float], t: float, x: State, ee_tolerance: float | None = None, *,
               waypoints: Sequence[float] = (), place_only: bool = False,
               leg_gains: Sequence[float] = ()) -> Outcome:
         """Begin a move at time t (s) from measured x; waypoints (rad), place_only and leg_gains describe a
         planned multi-leg move (a controller without legs may ignore them)."""
         ...
 
-    def update(self, t: float, x) -> float: ...
+    def update(self, t: float, x: State) -> float: ...
 
     def abort(self, t: float, reason: str, kind: FaultKind = FaultKind.ABORTED) -> None: ...
 

@@ -17,11 +17,19 @@ stuck joint or ±1 for one sliding in that direction.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from underact2r_ros.errors import ConfigError
 
 TWO_PI = 2.0 * math.pi
+
+# A state x = [q1, q2, dq1, dq2] (rad, rad/s), as any sequence of floats.
+State = Sequence[float]
+# A friction mode per joint: 0 stuck, +1 / -1 sliding forward / backward.
+Mode = tuple[int, int]
+# (a1, a2, need1, need2): accelerations (rad/s²) and static-friction needs (N·m) in one mode.
+Dynamics = Callable[[State, float, Mode], tuple[float, float, float, float]]
 
 
 def wrap_angle(x: float) -> float:
@@ -155,7 +163,7 @@ def coupling_torque(p: ArmParams, q2: float, dq1: float, ddq1: float) -> float:
     return mass_matrix(p, q2)[1] * ddq1 + centripetal(p, q2) * dq1 * dq1
 
 
-def mode_dynamics(p: ArmParams, x, tau: float, mode) -> tuple[float, float, float, float]:
+def mode_dynamics(p: ArmParams, x: State, tau: float, mode: Mode) -> tuple[float, float, float, float]:
     """(a1, a2, need1, need2) in a stick/slip mode at state x = [q1, q2, dq1, dq2] under τ on joint 1.
 
     a_i is joint i's acceleration (rad/s², 0 for a stuck joint); need_i the friction torque (N·m)
@@ -188,7 +196,7 @@ def mode_dynamics(p: ArmParams, x, tau: float, mode) -> tuple[float, float, floa
 _AT_REST = (0, 1, -1)
 
 
-def consistent_mode(p: ArmParams, x, tau: float, dynamics=None) -> tuple[int, int]:
+def consistent_mode(p: ArmParams, x: State, tau: float, dynamics: Dynamics | None = None) -> Mode:
     """The stick/slip mode the set-valued friction law picks at state x under τ.
 
     ``dynamics(x, tau, mode) -> (a1, a2, need1, need2)`` defaults to :func:`mode_dynamics` of p
@@ -216,6 +224,7 @@ def consistent_mode(p: ArmParams, x, tau: float, dynamics=None) -> tuple[int, in
                 return mode
             if violation < best_violation:
                 best, best_violation = mode, violation
+    assert best is not None  # some mode has a finite violation
     return best
 
 

@@ -72,7 +72,7 @@ class Outcome:
     q10: float | None = None
     alpha: float | None = None
     stage2_time: float | None = None
-    maneuver_time: float | None = None
+    maneuver_time: float = 0.0  # s, set when the move ends
     final_error: tuple[float, float, float] | None = None
     peak_torque: float = 0.0
     max_coupling_ratio: float = 0.0
@@ -173,7 +173,7 @@ class Recorder:
         if final_error is not None:
             o.final_error = final_error
         o.outcome, o.reason, o.fault_kind = outcome, reason, kind
-        o.maneuver_time = t - self._t_start
+        o.maneuver_time = t - (self._t_start if self._t_start is not None else t)
         if o.legs and o.legs[-1].t_end is None:
             o.legs[-1].t_end = t
 

@@ -24,7 +24,10 @@ from functools import partial
 import numpy as np
 
 from underact2r_ros.core.events import dip_inside, locate
-from underact2r_ros.core.model import ArmParams, consistent_mode, mode_dynamics
+from underact2r_ros.core.model import ArmParams, Mode, State, consistent_mode, mode_dynamics
+
+# d/dt of [q1, q2, dq1, dq2, work in, friction losses]
+Deriv = tuple[float, float, float, float, float, float]
 
 
 @dataclass(frozen=True)
@@ -85,8 +88,8 @@ class StickSlipPlant:
         self.vel_tol = float(vel_tol)
         self.fast_speed = float(fast_speed)
         self._near = 0.05 * min(params.F1, params.F2)
-        self._fsal = None
-        self._margins_at = None  # (state list, stuck margins there, (tau, mode)): the last step's end
+        self._fsal: tuple[list[float], float, Mode, Deriv] | None = None  # (x, tau, mode, f(x)) of the last end
+        self._margins_at: tuple[list[float], list[float], tuple[float, Mode]] | None = None  # (x, margins, (tau, mode))
         self.reset(q, dq, t0)
 
     # ------------------------------------------------------------------ state
@@ -143,12 +146,11 @@ class StickSlipPlant:
         return (self._mode[0] == 0, self._mode[1] == 0)
 
     # -------------------------------------------------------------- dynamics
-    def _dynamics(self, x, tau: float, mode):
-        """Accelerations (a1, a2) and static-friction needs (f1, f2) in one mode (model.mode_dynamics; a
-        subclass may add a load)."""
+    def _dynamics(self, x: State, tau: float, mode: Mode) -> tuple[float, float, float, float]:
+        """(a1, a2, f1, f2) in one mode: model.mode_dynamics (a subclass may add a load)."""
         return mode_dynamics(self.params, x, tau, mode)
 
-    def _deriv(self, x, tau: float, mode):
+    def _deriv(self, x: State, tau: float, mode: Mode) -> Deriv:
         a1, a2, _, _ = self._dynamics(x, tau, mode)
         p = self.params
         dq1 = x[2] if mode[0] else 0.0
@@ -156,7 +158,7 @@ class StickSlipPlant:
         loss = p.F1 * abs(dq1) + p.b1 * dq1 * dq1 + p.F2 * abs(dq2) + p.b2 * dq2 * dq2
         return (dq1, dq2, a1, a2, tau * dq1, loss)
 
-    def _rk4(self, x, tau: float, mode, h: float, stages: list | None = None):
+    def _rk4(self, x: list[float], tau: float, mode: Mode, h: float, stages: list[Deriv] | None = None) -> list[float]:
         """One RK4 step of h from x in one mode. With ``stages``, k4 is appended to it (for the error
         estimate). k1 is reused when x is the end of the last accepted step (first same as last)."""
         d = self._deriv
@@ -179,7 +181,7 @@ class StickSlipPlant:
             out[1], out[3] = x[1], 0.0
         return out
 
-    def _event_margins(self, x, tau: float, mode) -> tuple[bool, float, list[float]]:
+    def _event_margins(self, x: State, tau: float, mode: Mode) -> tuple[bool, float, list[float]]:
         """(holds, g, stuck): whether the mode is still valid at x, a continuous margin g, and the stuck
         joints' own margins F_i − |f_i| (N·m). A stuck joint holds while its need |f_i| <= F_i (margin
         F_i − |f_i|); a sliding joint while its velocity keeps the sliding sign (margin k_i q̇_i > 0)."""
@@ -194,12 +196,12 @@ class StickSlipPlant:
             g = min(g, gi)
         return holds, g, stuck
 
-    def _select_mode(self, x, tau: float):
+    def _select_mode(self, x: State, tau: float) -> Mode:
         """The friction mode consistent with the set-valued law at state x (model.consistent_mode), under
         this plant's own dynamics."""
         return consistent_mode(self.params, x, tau, self._dynamics)
 
-    def _set_mode(self, mode) -> None:
+    def _set_mode(self, mode: Mode) -> None:
         for i in (0, 1):
             if (self._mode[i] == 0) != (mode[i] == 0):
                 self.transitions[i] += 1
@@ -208,7 +210,7 @@ class StickSlipPlant:
                 self.events.append((self.t, i, "stick" if mode[i] == 0 else "slip"))
         self._mode = mode
 
-    def _accuracy_split(self, x1, tau: float, mode, h: float, k4) -> int:
+    def _accuracy_split(self, x1: list[float], tau: float, mode: Mode, h: float, k4: Deriv) -> int:
         """Into how many equal pieces an event-free substep h must be cut to meet the error tolerance.
 
         The estimate is the embedded third-order partner of RK4 that reuses its stages plus f at the
@@ -220,7 +222,8 @@ class StickSlipPlant:
         ratio = max(abs(k4[i] - k5[i]) * h / 6.0 / (self.pos_tol if i < 2 else self.vel_tol) for i in range(4))
         if ratio <= 1.0:
             return 1
-        return min(1000, math.ceil(1.2 * ratio ** 0.25))
+        pieces: int = min(1000, math.ceil(1.2 * ratio ** 0.25))
+        return pieces
 
     # ------------------------------------------------------------ integration
     def _advance(self, tau: float, h: float) -> None:
@@ -235,7 +238,7 @@ class StickSlipPlant:
             x0 = self._x
             trial = partial(self._rk4, x0, tau, mode)  # the state s into the substep
             value = partial(self._event_margins, tau=tau, mode=mode)  # (holds, g, stuck joints' margins)
-            stages: list = []
+            stages: list[Deriv] = []
             x1 = self._rk4(x0, tau, mode, remaining, stages)
             holds, gb, g1 = self._event_margins(x1, tau, mode)
             b = remaining

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from underact2r_ros.core.model import TWO_PI
+from underact2r_ros.core.model import TWO_PI, State
 from underact2r_ros.errors import ConfigError
 
 VELOCITY_SOURCES = ("exact", "difference", "none")
@@ -124,7 +124,7 @@ class Sensor:
         j = self.model.sample_jitter
         return t_nominal + (self.rng.uniform(-j, j) if j > 0.0 else 0.0)
 
-    def measure(self, t: float, x) -> tuple[float, float, float, float]:
+    def measure(self, t: float, x: State) -> tuple[float, float, float, float]:
         m = self.model
         if m.ideal:
             return (float(x[0]), float(x[1]), float(x[2]), float(x[3]))
@@ -142,6 +142,6 @@ class Sensor:
         else:
             p = self._prev
             dt = t - p[0] if p is not None else 0.0
-            v = ((q[0] - p[1]) / dt, (q[1] - p[2]) / dt) if dt > 0.0 else (0.0, 0.0)
+            v = ((q[0] - p[1]) / dt, (q[1] - p[2]) / dt) if p is not None and dt > 0.0 else (0.0, 0.0)
         self._prev = (t, q[0], q[1])
         return (q[0], q[1], v[0], v[1])

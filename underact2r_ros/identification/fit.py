@@ -254,8 +254,8 @@ def validate(arm: ArmParams, rec: Recording) -> Validation:
     """Predict rec (which must start at rest, as an excitation does) with arm, open loop."""
     x = simulate_torques(arm, (float(rec.q[0, 0]), float(rec.q[0, 1])), rec.t, rec.tau)
     e = x[:, :2] - rec.q
-    return Validation(rec.t, rec.q, x[:, :2], tuple(float(v) for v in np.max(np.abs(e), axis=0)),
-                      tuple(float(v) for v in np.sqrt(np.mean(e * e, axis=0))))
+    peak, rms = np.max(np.abs(e), axis=0), np.sqrt(np.mean(e * e, axis=0))
+    return Validation(rec.t, rec.q, x[:, :2], (float(peak[0]), float(peak[1])), (float(rms[0]), float(rms[1])))
 
 
 def controller_yaml(ident: Identified, header: str = "") -> str:

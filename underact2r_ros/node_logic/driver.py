@@ -150,8 +150,8 @@ class PlantDriver:
 
     def reset(self, q: Sequence[float] | None = None) -> None:
         """Back to rest at q (default initial_positions), zero torque, simulation time kept."""
-        q = tuple(q) if q is not None else self.cfg.initial_positions
-        self.plant.reset(q, (0.0, 0.0), self.plant.t)
+        at = (float(q[0]), float(q[1])) if q is not None else self.cfg.initial_positions
+        self.plant.reset(at, (0.0, 0.0), self.plant.t)
         self.sensor.reset()
         self._tau = 0.0
         self.applied = 0.0

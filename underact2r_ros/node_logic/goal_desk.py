@@ -36,7 +36,7 @@ class GoalDesk:
         return GoalRefused(reason)
 
     def request(self, cfg: ControllerConfig, kind: str, a: float, b: float, tolerance: float, frame_id: str, *,
-                not_ready: str, state: tuple[float, tuple[float, float, float, float]]) -> VetJob:
+                not_ready: str, state: tuple[float, tuple[float, float, float, float]] | None) -> VetJob:
         """The vetting job for a request from the arm's state (stamp, x), or GoalRefused: a bad request, or
         not_ready says why no goal can be taken now."""
         try:
@@ -56,8 +56,8 @@ class GoalDesk:
             if not math.isfinite(tolerance) or tolerance < 0.0:
                 raise self.refuse(f"tolerance must be a finite number >= 0 m, got {tolerance!r}")
             ee_tol = tolerance if tolerance > 0.0 else cfg.goal_tolerance
-        if not_ready:
-            raise self.refuse(not_ready)
+        if not_ready or state is None:
+            raise self.refuse(not_ready or "no joint state received yet")
         t, x = state
         self._ticket += 1
         self._vetting = VetJob(self._ticket, kind, target, ee_tol, x, t, cfg.arm, cfg.settings, cfg.expected_rate,
@@ -65,8 +65,8 @@ class GoalDesk:
         self.cancelled = False
         return self._vetting
 
-    def result(self, cfg: ControllerConfig, job: VetJob, result: Plan | GoalRefused, *, age: float,
-               x: tuple[float, float, float, float]) -> Plan:
+    def result(self, cfg: ControllerConfig, job: VetJob, result: Plan | GoalRefused, *, age: float | None,
+               state: tuple[float, tuple[float, float, float, float]] | None) -> Plan:
         """Vetting's plan for job, or GoalRefused: vetting refused it, or meanwhile the goal was cancelled,
         the states stopped (age: s since the last one) or the arm moved from where vetting started it."""
         if self._vetting is None or job.ticket != self._vetting.ticket:  # pragma: no cover - a node bug
@@ -76,6 +76,9 @@ class GoalDesk:
             raise self.refuse("cancelled while vetting")
         if isinstance(result, GoalRefused):
             raise self.refuse(str(result))
+        if state is None or age is None:  # pragma: no cover - a goal is vetted from a state
+            raise self.refuse("no joint state")
+        x = state[1]
         if cfg.state_timeout > 0.0 and age > cfg.state_timeout:
             raise self.refuse(f"joint states stopped while vetting (last one {age:.3f} s old, "
                               f"state_timeout={cfg.state_timeout} s)")

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from underact2r_ros.config.nodes import ControllerConfig
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.identification.excitation import Excitation
@@ -74,7 +76,8 @@ class IdentifySession:
             return Step(tau)
         a = self._samples
         try:
-            rec = Recording([r[0] for r in a], [r[1] for r in a], [(r[2], r[3]) for r in a])
+            rec = Recording(np.array([r[0] for r in a]), np.array([r[1] for r in a]),
+                            np.array([(r[2], r[3]) for r in a]))
         except ValueError as exc:  # e.g. repeated stamps: nothing to fit
             return Step(0.0, fault=f"recording unusable: {exc}")
         self._ticket += 1

@@ -7,6 +7,7 @@ Times are the joint states' stamps (s); angles rad; torques N·m.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -86,11 +87,12 @@ class MoveRun:
     def end(self, t: float) -> tuple[Phase, str]:
         """The move has ended at stamp t: its phase and reason, logged."""
         o = self.ctrl.outcome
+        assert o is not None, "a move that ended has an outcome"
         phase = _END[self.ctrl.stage]
         self.t_end = t
         mid = self.move_id
         if phase is Phase.DONE:
-            e = o.final_error
+            e = o.final_error or (math.nan, math.nan, math.nan)
             self._log("info", f"move {mid} succeeded in {o.maneuver_time:.3f} s: final error q1 {e[0]:.3g} rad, "
                               f"q2 {e[1]:.3g} rad, end effector {e[2]:.3g} m")
         elif phase is Phase.CANCELLED:

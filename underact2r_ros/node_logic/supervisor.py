@@ -75,7 +75,7 @@ class MoveSupervisor:
         The same state delivered again (a re-sent message) gets the same answer and does
         not step the controller.
         """
-        x = tuple(float(v) for v in x)
+        x = (float(x[0]), float(x[1]), float(x[2]), float(x[3]))
         with self._lock:
             prev, repeated = self.stream.receive(t, x, seq, idle=not self.ctrl.busy)
             if repeated:
@@ -130,6 +130,7 @@ class MoveSupervisor:
             why = self._not_ready("excitation")
             if why:
                 return False, why
+            assert self.stream.state is not None  # _not_ready said so
             msg = self.identify.start(self.stream.state[0], self.cfg)
             self.stream.restart_effort(self._last_tau)
             self.phase = Phase.IDENTIFYING
@@ -186,7 +187,7 @@ class MoveSupervisor:
             return f"busy: a goal is {self.phase.value.lower()} ({self.ctrl.stage.value})" if what == "goal" \
                 else f"busy: {self.phase.value.lower()}"
         age = self.stream.age()
-        if self.cfg.state_timeout > 0.0 and age > self.cfg.state_timeout:
+        if self.cfg.state_timeout > 0.0 and age is not None and age > self.cfg.state_timeout:
             hint = ": is the arm running?" if what == "goal" else ""
             return f"last joint state is {age:.3f} s old (state_timeout={self.cfg.state_timeout} s){hint}"
         return self.sources_reason
@@ -211,7 +212,7 @@ class MoveSupervisor:
         """
         with self._lock:
             self.phase = Phase.IDLE
-            plan = self.desk.result(self.cfg, job, result, age=self.stream.age(), x=self.stream.state[1])
+            plan = self.desk.result(self.cfg, job, result, age=self.stream.age(), state=self.stream.state)
             self.phase = Phase.ACCEPTED
             self.end_reason = ""
             return self.run.accept(plan, job)

@@ -88,7 +88,8 @@ class VetWorker:
             proc, self._proc = self._proc, None
         if proc is not None and proc.poll() is None:
             try:
-                proc.stdin.close()
+                if proc.stdin is not None:
+                    proc.stdin.close()
             except OSError:
                 pass
             try:

@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from underact2r_ros.control.controller import ControllerSettings
+from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.trajectory import Prediction
 from underact2r_ros.errors import GoalRefused
@@ -55,7 +55,8 @@ def vet(job: VetJob) -> Plan:
         plan = plan_joint_goal(job.target, request)
     else:
         plan = plan_point_goal(job.target, request)
-        err = plan.prediction.outcome.final_error[2]
+        fe = plan.prediction.outcome.final_error
+        err = fe[2] if fe is not None else math.inf
         if job.ee_tolerance is not None and err > job.ee_tolerance:
             raise GoalRefused(f"predicted end-effector error {err:.3g} m exceeds tolerance {job.ee_tolerance:.3g} m")
     pred = plan.prediction

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 from underact2r_ros.control import laws
@@ -93,11 +94,6 @@ class Plan:
         return len(self.waypoints) + 1
 
 
-def _predict(start, goal, model, settings, rate_hz, start_velocity, waypoints, place_only, gains) -> Prediction:
-    return predict(start, goal, model, settings, rate_hz, start_velocity=start_velocity, waypoints=waypoints,
-                   place_only=place_only, leg_gains=gains)
-
-
 def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
     """The quickest plan found to the joint goal (rad), or GoalRefused with the reasons.
 
@@ -116,7 +112,9 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
         raise GoalRefused(f"goal ({goal[0]!r}, {goal[1]!r}) is not finite")
     count = 0
 
-    def predict(at, velocity, target, wps=(), place_only=False, s=None, gains=()) -> Prediction:
+    def leg(at: tuple[float, float], velocity: tuple[float, float], target: tuple[float, float],
+            wps: Sequence[float] = (), place_only: bool = False, s: ControllerSettings | None = None,
+            gains: Sequence[float] = ()) -> Prediction:
         nonlocal count
         count += 1
         if s is None:
@@ -126,12 +124,13 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
                 g = settings.gain * (gains[0] if gains else 1.0)
                 t1a = laws.stage1a_time(wrap_angle(target[1] - at[1]), settings.a, g)
                 s = replace(search, stage1a_timeout=min(search.stage1a_timeout, SEARCH_SLACK * t1a + 1.0))
-        return _predict(at, target, model, s, rate_hz, velocity, tuple(wps), place_only, tuple(gains))
+        return predict(at, target, model, s, rate_hz, start_velocity=velocity, waypoints=tuple(wps),
+                       place_only=place_only, leg_gains=tuple(gains))
 
     def spent() -> bool:
         return time.perf_counter() - t0 > budget
 
-    direct = predict(start, start_velocity, goal, s=settings)  # exactly the single maneuver's verdict
+    direct = leg(start, start_velocity, goal, s=settings)  # exactly the single maneuver's verdict
     if direct.outcome.succeeded or max_legs <= 1:
         if not direct.outcome.succeeded:
             raise GoalRefused(f"predicted to fail: {direct.outcome.reason}")
@@ -157,7 +156,7 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
             continue
         n = max(1, math.ceil(abs(delta) / MAX_LEG - 1e-9))
         points = [q2s + delta * k / n for k in range(n + 1)]  # p0 = q2s .. pn = the goal's q2, unwrapped
-        gains = [1.0] * n  # per leg, the factor on the Stage-1a gain
+        gains: list[float] = [1.0] * n  # per leg, the factor on the Stage-1a gain
         legs: list[Prediction] = []  # predicted legs of the current points, a valid prefix
         why = ""
         while True:
@@ -168,7 +167,7 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
                 x = legs[-1].trajectory.x[-1] if legs else (start[0], start[1], *start_velocity)
                 final = k == len(points) - 2
                 target = goal if final else (float(x[0]), points[k + 1])
-                legs.append(predict((float(x[0]), float(x[1])), (float(x[2]), float(x[3])), target,
+                legs.append(leg((float(x[0]), float(x[1])), (float(x[2]), float(x[3])), target,
                                     place_only=not final, gains=(gains[k],)))
             if legs and len(legs) == len(points) - 1 and legs[-1].outcome.succeeded:
                 found.append((sum(p.outcome.maneuver_time for p in legs), tuple(points[1:-1]), tuple(gains)))
@@ -193,11 +192,11 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
             del legs[k:]
         if why:
             notes.append(f"{name}: {why}")
-    for _, wps, gains in sorted(found):
+    for _, wps, leg_gains in sorted(found):
         # The plan as the controller will run it: one rollout of every leg, with the settings' own limits.
-        pred = predict(start, start_velocity, goal, wps, s=settings, gains=gains)
+        pred = leg(start, start_velocity, goal, wps, s=settings, gains=leg_gains)
         if pred.outcome.succeeded:
-            return Plan(goal, wps, pred, count, time.perf_counter() - t0, gains)
+            return Plan(goal, wps, pred, count, time.perf_counter() - t0, leg_gains)
         notes.append(f"{len(wps) + 1}-leg plan failed as one move: {pred.outcome.reason}")
     raise GoalRefused("no plan found: " + "; ".join(notes))
 

@@ -17,13 +17,13 @@ from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.control.lifecycle import Stage
 from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.interfaces import Controller, Plant
-from underact2r_ros.core.model import ArmParams
+from underact2r_ros.core.model import ArmParams, State
 from underact2r_ros.core.outcome import FaultKind
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import Sensor, SensorModel
 from underact2r_ros.core.trajectory import Prediction, Trajectory
 
-Observe = Callable[[float, tuple], tuple]
+Observe = Callable[[float, State], State]
 Actuate = Callable[[float, float], float]
 
 
@@ -73,7 +73,7 @@ def rollout(
     t_max = time_budget(controller.settings) if t_max is None else t_max
     ts, taus, xs, stages = [], [], [], []
 
-    def measure(t, x):
+    def measure(t: float, x: State) -> State:
         y = observe(t, x) if observe else x
         return sensor.measure(t, y) if sensor is not None else y
 
@@ -125,7 +125,9 @@ def rollout(
     controller.set_measured_rate(rate_hz)
     controller.set_plant_truth(true_slip)
     traj = Trajectory(np.array(ts), np.array(taus), np.array(xs).reshape(-1, 4), stages)
-    return Prediction(controller.outcome, traj)
+    outcome = controller.outcome
+    assert outcome is not None, "a started controller has an outcome"
+    return Prediction(outcome, traj)
 
 
 def predict(

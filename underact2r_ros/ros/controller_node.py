@@ -57,7 +57,8 @@ class ControllerNode(SafeNode):
         self._cmd_pub = self.create_publisher(Float64MultiArray, "effort_controller/commands", 10)
         self._status_pub = self.create_publisher(DiagnosticStatus, "~/status", 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self._js_sub = self.create_subscription(JointState, "joint_states", self._on_state, 10)
+        # (msg, MessageInfo) callbacks are rclpy's since Iron; its annotation names the one-argument form only.
+        self._js_sub = self.create_subscription(JointState, "joint_states", self._on_state, 10)  # type: ignore[arg-type]
         self.create_service(GetPlan, "move_to_point", self._on_move_to_point, qos_profile=services,
                             callback_group=calls)
         self.create_service(GetPlan, "move_to_joints", self._on_move_to_joints, qos_profile=services,

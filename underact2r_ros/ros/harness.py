@@ -132,8 +132,8 @@ class Harness:
         self._cli_reset = c.create_client(Trigger, n("underact2r_plant/reset"))
         self._cli_identify = c.create_client(Trigger, n("underact2r_controller/identify"))
         self.executor = make_executor(self.context)
-        for n in (self.plant, self.controller, self.client):
-            self.executor.add_node(n)
+        for node in (self.plant, self.controller, self.client):
+            self.executor.add_node(node)
         self._thread = threading.Thread(target=self.executor.spin, daemon=True)
         self._thread.start()
         try:

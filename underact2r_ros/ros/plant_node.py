@@ -70,8 +70,8 @@ class PlantNode(SafeNode):
         self.overruns = 0
         self.published = 0
         self.worst_gap = 0.0
-        self._last_pub_wall = None
-        self._last_status = None
+        self._last_pub_wall: float | None = None
+        self._last_status: tuple[int, str] | None = None
         if lockstep:
             self.create_timer(0.05, self._kick)
         else:

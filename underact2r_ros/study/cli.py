@@ -21,6 +21,7 @@ import os
 import sys
 import time
 from collections import Counter, defaultdict
+from typing import Any
 
 import numpy as np
 import yaml
@@ -182,7 +183,8 @@ def summarise(rows: list[dict], order: tuple[list[str], list[str]] = ([], [])) -
     """(conditions, strategies, cells[(condition, strategy)] = aggregates); order: the study file's
     (conditions, strategies), others after them as first seen."""
     conds, strats = list(order[0]), list(order[1])
-    cells = defaultdict(lambda: {"n": 0, "ok": 0, "ok3": 0, "T": [], "e": [], "why": Counter()})
+    cells: defaultdict[tuple[str, str], dict[str, Any]] = defaultdict(
+        lambda: {"n": 0, "ok": 0, "ok3": 0, "T": [], "e": [], "why": Counter()})
     for r in sorted(rows, key=lambda r: (r["goal_index"], r["run_id"])):
         if r["condition"] not in conds:
             conds.append(r["condition"])

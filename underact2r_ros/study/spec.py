@@ -141,6 +141,11 @@ def _strategy(name: str, spec: Any, folder: str):
     return cfg.settings, cfg.arm
 
 
+def _sensor_fields(sensors: dict) -> dict[str, Any]:
+    """A study's sensors section as SensorModel's keyword arguments (YAML lists become tuples)."""
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in sensors.items()}
+
+
 def _condition(name: str, spec: Any, model: ArmParams) -> dict:
     where = f"conditions.{name}"
     spec = spec or {}
@@ -161,7 +166,7 @@ def _condition(name: str, spec: Any, model: ArmParams) -> dict:
     if not isinstance(sensors, dict) or set(sensors) - set(SENSOR_KEYS):
         raise ConfigError(f"{where}.sensors", f"keys must be among {', '.join(SENSOR_KEYS)}")
     try:
-        SensorModel(**{k: tuple(v) if isinstance(v, list) else v for k, v in sensors.items()})
+        SensorModel(**_sensor_fields(sensors))
     except (ValueError, TypeError) as exc:
         raise ConfigError(f"{where}.sensors", str(exc)) from None
     out["sensors"] = sensors
@@ -240,7 +245,7 @@ def load_study(path: str) -> Study:
         for cname, cspec in conditions.items():
             c = _condition(str(cname), cspec, model)
             plant = model.replace(**{k: getattr(model, k) * f for k, f in c["param"].items()})
-            sensors = SensorModel(**{k: tuple(v) if isinstance(v, list) else v for k, v in c["sensors"].items()})
+            sensors = SensorModel(**_sensor_fields(c["sensors"]))
             run_settings = settings
             if c["sensors"] and c["controller_knows_sensors"]:
                 run_settings = replace(settings, encoder_counts=sensors.encoder_counts,
@@ -260,7 +265,9 @@ def execute(run: Run) -> dict[str, Any]:
     """Run one move; its result row (see study_db.COLUMNS). Judged by the plant's true final state."""
     t0 = time.perf_counter()
     rng = np.random.default_rng(run.seed)
-    waypoints, gains, outcome = (), (), None
+    waypoints: tuple[float, ...] = ()
+    gains: tuple[float, ...] = ()
+    outcome: tuple[str, str, str] | None = None
     if run.plan:
         from underact2r_ros.planning.planner import PlanRequest, plan_joint_goal
 
