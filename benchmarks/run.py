@@ -1,15 +1,19 @@
 """Run every benchmark and write benchmarks/RESULTS.md (and the PNGs beside it).
 
-    python benchmarks/run.py            # full: about an hour on 2 cores
-    python benchmarks/run.py --quick    # short version: about 2 minutes, fewer goals and repeats
+    python benchmarks/run.py                      # every section: about an hour on 2 cores
+    python benchmarks/run.py --only planner       # one section, replaced in RESULTS.md
+    python benchmarks/run.py --quick              # fewer goals and repeats, into RESULTS_quick.md
 
-Each section prints markdown tables; the full run also writes RESULTS.md. Needs the `bench` extra
+Each section prints markdown tables and is written to the results file as soon as it finishes, headed by the
+command, commit and machine that produced it. Needs the `bench` extra
 (matplotlib, mujoco) and, for the ROS rows, the `ros` extra.
 """
 
 from __future__ import annotations
 
-import math
+import argparse
+import re
+import subprocess
 import sys
 import time
 
@@ -45,46 +49,80 @@ def pictures() -> str:
     return "\n\n".join(lines)
 
 
-def main() -> int:
-    quick = "--quick" in sys.argv
-    t0 = time.monotonic()
-    out = [f"# Benchmark results{' (quick run)' if quick else ''}\n", f"Machine: {machine_info()}.\n",
-           "Command: `python benchmarks/run.py" + (" --quick" if quick else "") + "`. Seeded; every number below is "
-           "from this run.\n"]
-    sections = [("1. Speed", speed.run), ("2. Accuracy", accuracy.run)]
-    for title, fn in sections:
-        print(f"[{title}]", file=sys.stderr, flush=True)
-        out.append(f"## {title}\n\n" + fn(quick))
-    print("[strategies]", file=sys.stderr, flush=True)
-    out.append("## 3. Beyond the paper, side by side\n\n" + strategies.run(quick))
-    print("[robustness]", file=sys.stderr, flush=True)
+ROBUSTNESS_INTRO = ("The controller keeps the nominal model while one factor varies. Encoder noise is added to the "
+                    "positions the controller sees (velocities as the drive reports them, except in the 'by "
+                    "differencing' row); command delay shifts every torque in time; torque noise is added per "
+                    "control period.\n\n"
+                    "Success under ±10% mismatch of any single parameter (F1, F2, b1, b2, c1–c3):\n\n")
+
+
+def robustness_section(quick: bool) -> str:
     text, extra = robustness.run(quick)
-    out.append("## 4. Robustness sweep\n\n"
-               "The controller keeps the nominal model while one factor varies. Encoder noise is added to the "
-               "positions the controller sees (velocities as the drive reports them, except in the 'by differencing' "
-               "row); command delay shifts every torque in time; torque noise is added per control period.\n\n"
-               "Success under ±10% mismatch of any single parameter (F1, F2, b1, b2, c1–c3):\n\n"
-               + extra["summary"] + "\n\n" + f"![success-rate heat map]({extra['heatmap']})\n\n" + text)
-    print("[sensing]", file=sys.stderr, flush=True)
-    out.append("## 4b. Real sensors: encoder counts, noise, differenced or no velocity\n\n" + sensing.run(quick))
-    print("[identification]", file=sys.stderr, flush=True)
-    out.append("## 4c. Identify the arm: excitation, fit, and what it buys\n\n" + identification.run(quick))
-    print("[planner]", file=sys.stderr, flush=True)
-    out.append("## 4d. Reaching every goal: multi-leg plans\n\n" + planner.run(quick))
-    print("[study tool]", file=sys.stderr, flush=True)
-    out.append("## 4e. The study tool: Dask, SQLite, resume\n\n" + study_bench.run(quick))
-    print("[mujoco]", file=sys.stderr, flush=True)
-    out.append("## 5. MuJoCo side by side\n\n" + peer_mujoco.run(quick))
-    out.append("## 6. Pictures\n\n" + pictures())
-    out.append(f"\nTotal benchmark time: {time.monotonic() - t0:.0f} s.\n")
-    doc = "\n\n".join(out)
-    print(doc)
-    path = HERE / ("RESULTS_quick.md" if quick else "RESULTS.md")
-    path.write_text(doc)
+    return (ROBUSTNESS_INTRO + extra["summary"] + "\n\n" + f"![success-rate heat map]({extra['heatmap']})\n\n" + text)
+
+
+# (key, heading, function): `--only KEY` re-runs one section and replaces it in RESULTS.md.
+SECTIONS = [
+    ("speed", "1. Speed", speed.run),
+    ("accuracy", "2. Accuracy", accuracy.run),
+    ("strategies", "3. Beyond the paper, side by side", strategies.run),
+    ("robustness", "4. Robustness sweep", robustness_section),
+    ("sensing", "4b. Real sensors: encoder counts, noise, differenced or no velocity", sensing.run),
+    ("identification", "4c. Identify the arm: excitation, fit, and what it buys", identification.run),
+    ("planner", "4d. Reaching every goal: multi-leg plans", planner.run),
+    ("study", "4e. The study tool: Dask, SQLite, resume", study_bench.run),
+    ("mujoco", "5. MuJoCo side by side", peer_mujoco.run),
+    ("pictures", "6. Pictures", lambda quick: pictures()),
+]
+
+
+def commit() -> str:
+    try:
+        out = subprocess.run(["git", "-C", str(HERE), "describe", "--always", "--dirty"], capture_output=True,
+                             text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        out = "unknown"
+    return out
+
+
+def split_sections(doc: str) -> tuple[str, dict[str, str]]:
+    """RESULTS.md as its head (before the first section) and its sections by heading."""
+    parts = re.split(r"^## ", doc, flags=re.M)
+    head, body = parts[0], {}
+    for part in parts[1:]:
+        title = part.split("\n", 1)[0].strip()
+        body[title] = "## " + part.rstrip() + "\n"
+    return head, body
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description="Run the benchmarks and write benchmarks/RESULTS.md")
+    ap.add_argument("--quick", action="store_true", help="fewer goals and repeats (writes RESULTS_quick.md)")
+    ap.add_argument("--only", choices=[k for k, _, _ in SECTIONS], action="append",
+                    help="run only this section (repeatable) and replace it in the results file")
+    args = ap.parse_args(argv)
+    path = HERE / ("RESULTS_quick.md" if args.quick else "RESULTS.md")
+    head, done = split_sections(path.read_text()) if path.exists() else ("", {})
+    if not head.strip():
+        head = "# Benchmark results\n\n"
+    flags = " --quick" if args.quick else ""
+    for key, title, fn in SECTIONS:
+        if args.only and key not in args.only:
+            continue
+        print(f"[{key}]", file=sys.stderr, flush=True)
+        t0 = time.monotonic()
+        text = fn(args.quick)
+        stamp = (f"_Produced by `python benchmarks/run.py --only {key}{flags}` at commit {commit()}, "
+                 f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, in {time.monotonic() - t0:.0f} s; "
+                 f"machine: {machine_info()}._")
+        done[title] = f"## {title}\n\n{stamp}\n\n{text.rstrip()}\n"
+        # Written as each section finishes: an interrupted run keeps what it measured.
+        order = [t for _, t, _ in SECTIONS] + [t for t in done if t not in {t for _, t, _ in SECTIONS}]
+        path.write_text(head.rstrip() + "\n\n" + "\n\n".join(done[t] for t in order if t in done))
+        print(done[title])
     print(f"wrote {path}", file=sys.stderr)
     return 0
 
 
 if __name__ == "__main__":
-    math.isfinite(0.0)
     sys.exit(main())

@@ -59,7 +59,7 @@ class LinkOnePD:
         self.recorder.end(t, "fault", reason, kind)
 
     def set_measured_rate(self, rate_hz):
-        self.recorder.rate(rate_hz)
+        self.recorder.control_rate(rate_hz)
 
     def set_plant_truth(self, link2_slipped):
         self.recorder.plant_slip(link2_slipped)

@@ -82,9 +82,9 @@ def main(argv: list[str] | None = None) -> int:
             rec = _read(args.csv, "--csv")
             held = _read(args.validate_csv, "--validate-csv") if args.validate_csv else None
         else:
-            rate = args.rate or ctrl_cfg.expected_rate
-            if ctrl_cfg.fit.cutoff >= 0.4 * rate:
-                raise ConfigError("identify_cutoff", f"must be below 0.8 x Nyquist of --rate {rate:g} Hz")
+            rate_hz = args.rate or ctrl_cfg.expected_rate
+            if ctrl_cfg.fit.cutoff >= 0.4 * rate_hz:
+                raise ConfigError("identify_cutoff", f"must be below 0.8 x Nyquist of --rate {rate_hz:g} Hz")
             truth = plant_cfg.arm
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -95,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
         for k, settings in enumerate((ctrl_cfg.excitation, held_out(ctrl_cfg.excitation))):
             plant = StickSlipPlant(truth, plant_cfg.initial_positions, max_substep=plant_cfg.max_substep)
             sensor = None if plant_cfg.sensors.ideal else Sensor(plant_cfg.sensors, plant_cfg.sensor_seed + k)
-            runs.append(experiment(plant, Excitation(settings, belief), rate, sensor))
+            runs.append(experiment(plant, Excitation(settings, belief), rate_hz, sensor))
         rec, held = runs
         if args.record_csv:
             rec.write_csv(args.record_csv)

@@ -175,16 +175,16 @@ def check_outputs(args, flags=("json", "csv", "plot", "animate"), pictures=("plo
                 raise ConfigError("--" + flag, "needs matplotlib: pip install 'underact2r_ros[plot]'") from None
 
 
-def _check_memory(rate: float, seconds: float) -> None:
+def _check_memory(rate_hz: float, seconds: float) -> None:
     """Refuse a run whose recorded trajectory would not fit in the memory available now."""
-    need = rate * seconds * BYTES_PER_ROW
+    need = rate_hz * seconds * BYTES_PER_ROW
     try:
         avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     except (ValueError, OSError, AttributeError):  # pragma: no cover - not Linux
         return
     if need > 0.5 * avail:
-        raise ConfigError("--rate", f"{rate:g} Hz over the move's time budget of {seconds:.0f} s would record "
-                                    f"{rate * seconds:.3g} periods, about {need / 2**30:.1f} GiB; "
+        raise ConfigError("--rate", f"{rate_hz:g} Hz over the move's time budget of {seconds:.0f} s would record "
+                                    f"{rate_hz * seconds:.3g} periods, about {need / 2**30:.1f} GiB; "
                                     f"{avail / 2**30:.1f} GiB are available: lower --rate")
 
 

@@ -1,4 +1,4 @@
-"""The two-stage point-to-point controller as a pure state machine (SPEC §3).
+"""The two-stage point-to-point controller as a pure state machine (docs/DESIGN.md §3).
 
 Feed it the measured state, get the torque to hold until the next sample:
 

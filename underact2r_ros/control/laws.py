@@ -1,4 +1,4 @@
-"""Control laws of the two-stage method (SPEC §3) as pure functions.
+"""Control laws of the two-stage method (docs/DESIGN.md §3) as pure functions.
 
 Angles in rad, velocities in rad/s, accelerations in rad/s², torques in N·m,
 times in s.

@@ -69,7 +69,7 @@ class MoveLifecycle:
     def set_measured_rate(self, rate_hz: float) -> None:
         """The rate (Hz) the move actually ran at, as whoever drove it measured it (the outcome records it)."""
         if self.recorder is not None:
-            self.recorder.rate(rate_hz)
+            self.recorder.control_rate(rate_hz)
 
     def set_plant_truth(self, link2_slipped: bool | None) -> None:
         """What a simulated plant knows of link 2's slips while held (None: no simulator knows)."""

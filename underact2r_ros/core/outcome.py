@@ -1,4 +1,4 @@
-"""The one result type of a maneuver (SPEC §3 "Outcomes").
+"""The one result type of a maneuver (docs/DESIGN.md §5 "One result type").
 
 The offline JSON, the harness's return value and the controller's status are
 all views of :class:`Outcome`.
@@ -6,7 +6,6 @@ all views of :class:`Outcome`.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
@@ -88,10 +87,6 @@ class Outcome:
     @property
     def succeeded(self) -> bool:
         return self.outcome == "success"
-
-    def to_json(self) -> str:
-        """The offline ``--json`` document as JSON text."""
-        return json.dumps(self.to_dict(), indent=2)
 
     def to_dict(self) -> dict[str, Any]:
         """The offline ``--json`` document as a dict: exactly the keys the CLI promises."""
@@ -177,9 +172,9 @@ class Recorder:
         if o.legs and o.legs[-1].t_end is None:
             o.legs[-1].t_end = t
 
-    def rate(self, hz: float) -> None:
+    def control_rate(self, rate_hz: float) -> None:
         """The control rate the move ran at (Hz)."""
-        self.outcome.control_rate_hz = hz
+        self.outcome.control_rate_hz = rate_hz
 
     def plant_slip(self, slipped: bool | None) -> None:
         """What a simulated plant knows of link 2's slips (None: no simulator)."""

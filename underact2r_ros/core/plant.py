@@ -1,4 +1,4 @@
-"""Exact stick–slip plant of the 2R arm (switch model, SPEC §2).
+"""Exact stick–slip plant of the 2R arm (switch model, docs/DESIGN.md §2).
 
 Friction is set-valued: a joint at exactly zero velocity is *stuck* while the
 friction it needs is within its static level F_i, and then its velocity stays

@@ -31,7 +31,7 @@ USAGE = """usage: {prog} [--help] [--ros-args [--params-file FILE]... [-p NAME:=
 Starts {what}. Parameters come from ROS params files (repeat --params-file to stack
 them, later ones win) and -p overrides; every name and value is checked before the
 node starts (exit 2 naming the parameter and its allowed range). The package's
-config/params.yaml documents every parameter; see README.md.
+config/params.yaml documents every parameter; see README.md and docs/.
 """
 
 

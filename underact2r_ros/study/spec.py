@@ -72,7 +72,7 @@ class Run:
     plant: ArmParams
     start: tuple[float, float]
     goal: tuple[float, float]
-    rate: float
+    rate_hz: float
     plan: bool
     sensors: SensorModel
     delay: float
@@ -273,7 +273,7 @@ def execute(run: Run) -> dict[str, Any]:
 
         try:
             # Planning is judged by its result, not by the wall clock: a budget would make rows depend on load.
-            p = plan_joint_goal(run.goal, PlanRequest(run.start, run.model, run.settings, run.rate, budget=math.inf))
+            p = plan_joint_goal(run.goal, PlanRequest(run.start, run.model, run.settings, run.rate_hz, budget=math.inf))
             waypoints, gains = p.waypoints, p.gains
         except GoalRefused as exc:
             outcome = ("refused", "refused", str(exc))
@@ -282,7 +282,7 @@ def execute(run: Run) -> dict[str, Any]:
                            "start_q1": run.start[0], "start_q2": run.start[1], "goal_q1": run.goal[0],
                            "goal_q2": run.goal[1], "seed": str(run.seed)}
     if outcome is None:
-        plant = StickSlipPlant(run.plant, run.start, max_substep=min(1.0 / run.rate, 4e-3))
+        plant = StickSlipPlant(run.plant, run.start, max_substep=min(1.0 / run.rate_hz, 4e-3))
         sensor = None if run.sensors.ideal else Sensor(run.sensors, rng)
         actuate = None
         if run.torque_noise > 0.0:
@@ -290,7 +290,7 @@ def execute(run: Run) -> dict[str, Any]:
 
             def actuate(_t, tau):
                 return tau + float(rng.normal(0.0, sd))
-        o = rollout(plant, TwoStageController(run.model, run.settings), run.goal, run.rate, actuate=actuate,
+        o = rollout(plant, TwoStageController(run.model, run.settings), run.goal, run.rate_hz, actuate=actuate,
                     record=False, delay=run.delay, sensor=sensor, waypoints=waypoints, leg_gains=gains).outcome
         x = plant.x
         e1 = abs(wrap_angle(x[0] - run.goal[0]) if run.settings.wrap_joint1 else x[0] - run.goal[0])
