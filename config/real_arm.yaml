@@ -1,7 +1,7 @@
 # underact2r_ros on REAL SENSORS: 2^14-count encoders on both joints, velocity by backward difference, states
 # at 250 Hz. Only what it changes, stacked on params.yaml and recommended.yaml (later files win):
 #   simulate --params-file config/params.yaml --params-file config/recommended.yaml --params-file config/real_arm.yaml
-#   ros2 run underact2r_ros plant --ros-args --params-file $PARAMS --params-file $REAL_ARM
+#   ros2 run underact2r_ros plant_sim --ros-args --params-file $PARAMS --params-file $REAL_ARM
 #   ros2 run underact2r_ros controller --ros-args --params-file $PARAMS --params-file $RECOMMENDED --params-file $REAL_ARM
 # The plant section makes the simulated arm measure like this; on hardware, leave it out and set the
 # controller's section to your drive's encoders. benchmarks/RESULTS.md has the numbers.

@@ -204,3 +204,27 @@ def test_readme_shows_what_simulate_prints():
     shown = re.search(r"`simulate` prints:\n\n```\n(.*?)```", readme, re.S).group(1)
     r = run()
     assert r.returncode == 0 and r.stdout == shown
+
+
+@pytest.mark.parametrize("goal", [("200", "0.5"), ("1e20", "0")])
+def test_a_goal_the_services_refuse_is_refused_here_too(goal):
+    # ROS refuses |goal| > 100 rad; simulate ran 200 rad, and named 1e20 a "final joint error".
+    r = run("--goal", *goal)
+    assert r.returncode == 3 and "out of range: each joint goal must be within [-100.0, 100.0] rad" in r.stderr
+    assert "--force" not in r.stderr  # no hint to force a goal that is not one
+
+
+@pytest.mark.parametrize("args, flag", [(["--torque-csv", "t.csv", "--goal", "1", "1"], "--torque-csv"),
+                                        (["--goal-point", "0.3", "0.3", "--force"], "--force")])
+def test_flags_that_would_be_ignored_are_refused(args, flag):
+    r = run(*args)
+    assert r.returncode == 2 and r.stderr.startswith(f"error: {flag}: ") and r.stderr.count("\n") == 1
+
+
+def test_version_and_an_empty_params_file_warns(tmp_path):
+    r = run("--version")
+    assert r.returncode == 0 and r.stdout.startswith("simulate ")
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("# nothing yet\n")
+    r = run("--params-file", str(empty), "--rate", "250")
+    assert r.returncode == 0 and "sets no parameter of either node: running on defaults" in r.stderr

@@ -11,7 +11,7 @@ import pytest
 
 PKG = Path(__file__).resolve().parent.parent / "underact2r_ros"
 # A subpackage may import its own modules and those of a lower rank; never one of the same rank or higher.
-RANK = {"errors": 0, "core": 1, "control": 2, "identification": 3, "planning": 3, "config": 4,
+RANK = {"errors": 0, "version": 0, "core": 1, "control": 2, "identification": 3, "planning": 3, "config": 4,
         "node_logic": 5, "cli": 5, "study": 5, "ros": 6}
 MAX_MODULE_LINES = 400
 MAX_CLASS_LINES = 250

@@ -177,7 +177,7 @@ class Probe:
         rclpy.try_shutdown(context=self.ctx)
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT])
 def test_a_signal_mid_move_leaves_zero_torque_and_exits_0(sig, cpu_hog):
     params = str(ROOT / "config" / "params.yaml")
     plant = _node_process("plant_node", "--ros-args", "--params-file", params)

@@ -226,6 +226,18 @@ def test_driver_lockstep_refused_and_stale_commands_never_advance():
     assert d.on_command([0.2], ns) == (None, False) and d.counters.stale == 2
 
 
+def test_a_frozen_lockstep_plant_reports_the_zero_it_was_given():
+    # The controller's last word (unsolicited zero) does not step a lockstep arm; its reported effort is that zero,
+    # not the torque of the last step (the plant once kept publishing 0.77 N m after the controller stopped).
+    d = PlantDriver(plant_config({"step_mode": "lockstep"}))
+    assert d.on_command([0.77], d.published()) == (None, True)
+    d.advance(d.cfg.physics_per_publish)
+    x = d.plant.x
+    assert d.applied == 0.77
+    assert d.on_command([0.0], LockstepGate.UNSOLICITED) == (None, False)
+    assert d.applied == 0.0 and d.plant.x == x  # the new torque is reported, and nothing moved
+
+
 # ---------------------------------------------------------------- arguments
 def test_parse_ros_args():
     a = parse_ros_args(["--ros-args", "--params-file", "a.yaml", "-p", "F2:=0.5", "-r", "__ns:=/x",

@@ -27,12 +27,14 @@ from underact2r_ros.core.sensors import Sensor
 from underact2r_ros.errors import ConfigError
 from underact2r_ros.identification.excitation import Excitation, experiment, held_out
 from underact2r_ros.identification.fit import NAMES, Recording, controller_yaml, fit, validate
+from underact2r_ros.version import package_version
 
 EXIT_FAILED, EXIT_BAD_ARGUMENT = 1, 2
 
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="identify", description=__doc__.split("\n\n")[0])
+    p.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
     p.add_argument("--params-file", action="append", default=[], metavar="FILE",
                    help="ROS 2 params YAML; repeat to stack files, later ones winning")
     p.add_argument("--csv", metavar="PATH", help="fit this recording (columns t, tau, q1, q2: s, N m, rad) "

@@ -24,15 +24,17 @@ from dataclasses import replace
 
 import numpy as np
 
-from underact2r_ros.config.files import load_params_file
+from underact2r_ros.config.files import load_params_file, read_sections
 from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.core.model import kinetic_energy
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import Sensor
 from underact2r_ros.core.trajectory import Trajectory
 from underact2r_ros.errors import ConfigError, GoalRefused
+from underact2r_ros.planning.goals import check_joint_goal, check_point_goal
 from underact2r_ros.planning.planner import PlanRequest, plan_joint_goal, plan_point_goal
 from underact2r_ros.planning.rollout import rollout, time_budget
+from underact2r_ros.version import package_version
 
 PAPER_GOAL = (math.pi, math.pi / 6)
 MAX_RATE_HZ = 100_000.0
@@ -44,6 +46,7 @@ EXIT_FAULT, EXIT_BAD_ARGUMENT, EXIT_REFUSED = 1, 2, 3
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="simulate", description=__doc__.split("\n\n")[0])
+    p.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
     p.add_argument("--params-file", action="append", default=[], metavar="FILE",
                    help="ROS 2 params YAML; repeat to stack files, later ones winning (default: built-in paper values)")
     p.add_argument("--start", nargs=2, type=float, metavar=("Q1", "Q2"),
@@ -252,8 +255,17 @@ def main(argv: list[str] | None = None) -> int:
             v = getattr(args, flag)
             if v is not None and not all(math.isfinite(x) for x in v):
                 raise ConfigError("--" + flag.replace("_", "-"), f"must be finite, got {v!r}")
+        if args.torque_csv and (args.goal or args.goal_point or args.force or args.no_plan):
+            raise ConfigError("--torque-csv", "runs open loop: --goal, --goal-point, --force and --no-plan do not "
+                                              "apply to it; leave them out")
+        if args.force and args.goal_point:
+            raise ConfigError("--force", "applies to --goal only: a --goal-point is always planned (both elbows)")
         check_outputs(args)
         plant_cfg, ctrl_cfg = load_params_file(args.params_file)
+        for f in args.params_file:
+            if not any(read_sections(f).values()):
+                print(f"warning: params file {f!r} sets no parameter of either node: running on defaults",
+                      file=sys.stderr)
         if args.torque_csv:
             return run_open_loop(args, plant_cfg)
         settings = ctrl_cfg.settings if args.law is None else replace(ctrl_cfg.settings, law=args.law)
@@ -267,6 +279,11 @@ def main(argv: list[str] | None = None) -> int:
     waypoints: tuple[float, ...] = ()
     gains: tuple[float, ...] = ()
     try:
+        # The move services' own checks (finite, within 100 rad or 1000 m): the same goal, the same answer.
+        if args.goal_point:
+            check_point_goal(*args.goal_point)
+        elif args.goal:
+            check_joint_goal(*args.goal)
         if args.goal_point:
             plan = plan_point_goal(tuple(args.goal_point), request)
             goal, waypoints, gains = plan.goal, plan.waypoints, plan.gains
@@ -276,7 +293,7 @@ def main(argv: list[str] | None = None) -> int:
                 plan = plan_joint_goal(goal, request)
                 waypoints, gains = plan.waypoints, plan.gains
     except GoalRefused as exc:
-        hint = "" if args.goal_point else " (--force runs it anyway)"
+        hint = "" if args.goal_point or "out of range" in str(exc) else " (--force runs it anyway)"
         print(f"refused: {exc}{hint}", file=sys.stderr)
         return EXIT_REFUSED
     if waypoints:

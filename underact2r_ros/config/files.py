@@ -15,6 +15,7 @@ from typing import Any
 
 import yaml
 
+from underact2r_ros.config import yaml_text
 from underact2r_ros.config.nodes import ControllerConfig, PlantConfig, controller_config, plant_config
 from underact2r_ros.config.table import CONTROLLER_NODE, PLANT_NODE, SPECS, defaults
 from underact2r_ros.errors import ConfigError
@@ -33,13 +34,7 @@ def read_sections(path: str) -> dict[str, dict[str, Any]]:
     or a wildcard ('/**', '/arm1/**'), which applies to both nodes (node-specific keys win;
     a wildcard key neither node knows is an error). Raises ConfigError naming the problem.
     """
-    try:
-        with open(path, encoding="utf-8") as f:
-            doc = yaml.safe_load(f)
-    except OSError as exc:
-        raise ConfigError("params_file", f"cannot read {path!r}: {exc.strerror}") from exc
-    except yaml.YAMLError as exc:
-        raise ConfigError("params_file", f"{path!r} is not valid YAML: {' '.join(str(exc).split())}") from exc
+    doc = yaml_text.load(path)
     if doc is None:
         doc = {}
     if not isinstance(doc, dict):

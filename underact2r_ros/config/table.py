@@ -9,6 +9,7 @@ allowed range.
 
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -22,6 +23,8 @@ from underact2r_ros.errors import ConfigError
 PLANT_NODE = "underact2r_plant"
 CONTROLLER_NODE = "underact2r_controller"
 STEP_MODES = ("realtime", "lockstep")
+# Largest effort_limit (N m): far above any drive this method suits, far below where the dynamics overflow.
+MAX_EFFORT = 1000.0
 
 
 @dataclass(frozen=True)
@@ -44,6 +47,7 @@ class ParamSpec:
     length: int | None = None
     read_only: bool = False
     unique: bool = False
+    max_len: int = 256  # longest string (or string element): a frame_id is published in every message
 
     def range_text(self) -> str:
         if self.choices:
@@ -72,6 +76,8 @@ class ParamSpec:
         elif t == "string":
             if not isinstance(value, str):
                 raise ConfigError(n, f"must be a string, got {value!r}")
+            if len(value) > self.max_len:
+                raise ConfigError(n, f"must be at most {self.max_len} characters, got {len(value)}")
             if self.choices and value not in self.choices:
                 raise ConfigError(n, f"must be {self.range_text()}, got {value!r}")
         elif t in ("double_array", "int_array", "string_array"):
@@ -86,6 +92,8 @@ class ParamSpec:
                     if isinstance(v, bool) or not isinstance(v, int):
                         raise ConfigError(n, f"elements must be integers, got {v!r}")
                     self._check_number(v)
+                if t == "string_array" and isinstance(v, str) and len(v) > self.max_len:
+                    raise ConfigError(n, f"elements must be at most {self.max_len} characters, got {len(v)}")
                 if t == "string_array" and (not isinstance(v, str) or not v):
                     raise ConfigError(n, f"elements must be non-empty strings, got {v!r}")
             if self.unique and len(set(value)) != len(value):
@@ -170,7 +178,9 @@ PLANT_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("true plant") + [
               "'realtime': advance with the wall clock; 'lockstep': advance one publish period per command",
               choices=STEP_MODES, read_only=True),
     ParamSpec("publish_clock", "bool", False, "publish /clock from simulation time", read_only=True),
-    ParamSpec("effort_limit", "double", 10.0, "clamp on the applied joint-1 torque, N m", lo=0.0, lo_open=True),
+    # Bounded to a drive's range: a 1e308 limit let a finite command overflow the dynamics.
+    ParamSpec("effort_limit", "double", 10.0, "clamp on the applied joint-1 torque, N m", lo=0.0, hi=MAX_EFFORT,
+              lo_open=True),
     ParamSpec("command_timeout", "double", 0.1,
               "apply zero torque when no command arrived for this long, s (sim time); 0 disables", lo=0.0),
     ParamSpec("max_substep", "double", 5e-4, "largest RK4 substep of the plant, s", lo=1e-6, hi=0.01),
@@ -193,7 +203,8 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
               lo=0.0, hi=100.0, lo_open=True),
     ParamSpec("margin", "double", 0.01, "c: friction margin kept below F2 in Stages 1b and 2, N m; < F2", lo=0.0),
     ParamSpec("deadband", "double", 0.01, "epsilon: Stage-1b dead band on |dq1|, rad/s", lo=0.0),
-    ParamSpec("effort_limit", "double", 10.0, "largest |torque| commanded, N m", lo=0.0, lo_open=True),
+    ParamSpec("effort_limit", "double", 10.0, "largest |torque| commanded, N m", lo=0.0, hi=MAX_EFFORT,
+              lo_open=True),
     ParamSpec("q2_tolerance", "double", 1e-4, "Stage-1a exit: |q2 - q2d|, rad", lo=0.0, lo_open=True),
     ParamSpec("dq2_tolerance", "double", 1e-3, "Stage-1a exit: |dq2|, rad/s", lo=0.0, lo_open=True),
     ParamSpec("rest_velocity", "double", 1e-4, "|dq1| below which link 1 is at rest, rad/s", lo=0.0),
@@ -266,7 +277,7 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
               "x Nyquist of the state rate", lo=0.0, hi=10000.0, lo_open=True),
     ParamSpec("identify_adopt", "bool", False, "after ~/identify, control with the identified arm"),
     ParamSpec("identify_output", "string", "", "after ~/identify, write the identified controller section "
-              "to this YAML file ('' = do not write)"),
+              "to this YAML file ('' = do not write)", max_len=4096),
 ])
 
 SPECS = {PLANT_NODE: PLANT_SPECS, CONTROLLER_NODE: CONTROLLER_SPECS}
@@ -277,12 +288,19 @@ def defaults(node: str) -> dict[str, Any]:
     return {s.name: s.default for s in SPECS[node]}
 
 
+def suggest(name: str, known: Any) -> str:
+    """ ' (did you mean F2?)' for a near miss of a known name, else ''."""
+    by_lower = {str(k).lower(): str(k) for k in known}
+    close = difflib.get_close_matches(str(name).lower(), sorted(by_lower), n=1, cutoff=0.6)
+    return f" (did you mean {by_lower[close[0]]}?)" if close else ""
+
+
 def check_values(node: str, values: dict[str, Any]) -> dict[str, Any]:
     """Defaults overlaid with values, each checked for type and range. Unknown names are an error."""
     specs = {s.name: s for s in SPECS[node]}
     out = defaults(node)
     for k, v in values.items():
         if k not in specs:
-            raise ConfigError(k, f"is not a parameter of {node} (known: {', '.join(sorted(specs))})")
+            raise ConfigError(k, f"is not a parameter of {node}{suggest(k, specs)} (known: {', '.join(sorted(specs))})")
         out[k] = specs[k].check(v)
     return out

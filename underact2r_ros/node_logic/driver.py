@@ -98,6 +98,9 @@ class PlantDriver:
         if verdict == "answer" and reason is None:
             self.gate.consume()
             return None, True
+        # Taken without a step (the controller's zero at a fault or exit): the frozen arm now holds this torque,
+        # and what it reports must say so, not the torque of the last step.
+        self.applied = self._tau
         return reason, False
 
     def command(self, data: Sequence[float]) -> str | None:

@@ -98,7 +98,9 @@ class MoveRun:
         elif phase is Phase.CANCELLED:
             self._log("info", f"move {mid} cancelled after {o.maneuver_time:.3f} s ({o.reason}); arm at rest")
         else:
-            self._log("error", f"move {mid} FAULT after {o.maneuver_time:.3f} s: {o.reason}; zero torque")
+            said = "zero torque" in o.reason  # the reason may already say it (the watchdog's does)
+            self._log("error", f"move {mid} FAULT after {o.maneuver_time:.3f} s: {o.reason}"
+                               + ("" if said else "; zero torque"))
         return phase, o.reason
 
     def cancel(self, t: float) -> tuple[bool, str]:

@@ -121,8 +121,8 @@ class MoveSupervisor:
         self.phase = phase
         self.end_reason = reason
         self.identify.stop()
-        self._log("error" if phase is Phase.FAULT else "info",
-                  f"identification {phase.value.lower()}: {reason}" + ("; zero torque" if phase is Phase.FAULT else ""))
+        tail = "; zero torque" if phase is Phase.FAULT and "zero torque" not in reason else ""
+        self._log("error" if phase is Phase.FAULT else "info", f"identification {phase.value.lower()}: {reason}{tail}")
 
     def begin_identify(self) -> tuple[bool, str]:
         """~/identify: start the excitation at the next state. (success, message)."""

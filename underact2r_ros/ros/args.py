@@ -5,9 +5,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from underact2r_ros.config import yaml_text
 from underact2r_ros.config.files import node_of, read_sections, read_stack
 from underact2r_ros.config.nodes import controller_config, plant_config
-from underact2r_ros.config.table import CONTROLLER_NODE, PLANT_NODE, SPECS
+from underact2r_ros.config.table import CONTROLLER_NODE, PLANT_NODE, SPECS, suggest
 from underact2r_ros.errors import ConfigError
 
 
@@ -40,6 +41,10 @@ def parse_ros_args(argv: list[str]) -> RosArgs:
         elif a == "--" and ros:
             ros = False
         elif not ros:
+            if a in ("--params-file", "-p", "--param"):
+                # Outside --ros-args rcl ignores it, and the node would run on defaults without a word.
+                raise ConfigError(a, f"is a ROS argument: write --ros-args {a} ... (it was outside --ros-args, "
+                                     "where it would be ignored)")
             help_ = help_ or a in ("-h", "--help")
         elif a == "--params-file":
             f = next(it, None)
@@ -68,16 +73,23 @@ def check_ros_args(argv: list[str], nodes: tuple[str, ...]) -> tuple[RosArgs, li
     for f in args.params_files:
         if not any(read_sections(f).values()):
             warnings.append(f"params file {f!r} sets no parameter of {' or '.join(nodes)}: running on defaults")
-    for name, _ in args.overrides:
+    for name, text in args.overrides:
         # "-p node:name:=value" is for that node only (rcl's syntax); "-p name:=value" for every node.
         target, _, pname = name.rpartition(":")
         targets = [n for n in nodes if not target or node_of(target) == n]
         if target and not targets:
             continue  # another node's parameter
+        if pname in ROS_OWN_PARAMS:
+            continue
         known = {s.name for n in targets for s in SPECS[n]}
-        if pname not in known and pname not in ROS_OWN_PARAMS:
-            raise ConfigError(pname, f"(-p) is not a parameter of {' or '.join(targets)} "
+        if pname not in known:
+            raise ConfigError(pname, f"(-p) is not a parameter of {' or '.join(targets)}{suggest(pname, known)} "
                                      f"(known: {', '.join(sorted(known))})")
+        # rcl parses the value as YAML and then the node checks it: both before anything starts.
+        value = yaml_text.parse(text, f"the value {text!r}", pname)
+        for n in targets:
+            if any(s.name == pname for s in SPECS[n]):
+                sections[n][pname] = value
     plant_config(sections[PLANT_NODE])
     controller_config(sections[CONTROLLER_NODE])
     return args, warnings

@@ -5,9 +5,10 @@
 - arguments are checked before ROS starts, with the same validation as
   ``simulate`` (params files, -p names): a problem is one line and exit 2;
   ``--help`` prints usage and exits 0;
-- SIGINT and SIGTERM end the spin loop, not the ROS context, so each node can
-  still put its safe state on the wire (zero torque) before the context goes;
-  any exception does the same; the exit code is 0 on a signal, 1 on an error.
+- SIGINT, SIGTERM, SIGHUP and SIGQUIT end the spin loop, not the ROS context, so
+  each node can still put its safe state on the wire (zero torque) before the
+  context goes; any exception does the same; the exit code is 0 on a signal, 1 on
+  an error, 2 when rcl itself refuses an argument (one line).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from underact2r_ros.errors import ConfigError
+from underact2r_ros.errors import ConfigError, one_line
 from underact2r_ros.ros import convert as rc
 from underact2r_ros.ros.args import check_ros_args
 
@@ -82,6 +83,9 @@ def safe_stop(nodes: Sequence[Node]) -> None:
                 print(f"error: {n.get_name()} could not publish its safe state: {exc!r}", file=sys.stderr)
 
 
+STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT") if hasattr(signal, n))
+
+
 def run_nodes(factories: Sequence[Callable[..., Node]], node_names: tuple[str, ...], what: str,
               args: list[str] | None = None) -> int:
     """Check the arguments, init ROS, build the nodes (each called with params_files=...), spin until a
@@ -103,11 +107,16 @@ def run_nodes(factories: Sequence[Callable[..., Node]], node_names: tuple[str, .
     def on_signal(signum, frame):
         stop.set()
 
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    # A closed terminal (SIGHUP) or Ctrl-\ (SIGQUIT) ends a node like SIGTERM: safely, zero torque last.
+    old = {s: signal.signal(s, on_signal) for s in STOP_SIGNALS}
     nodes: list[Node] = []
     code = 0
     try:
+        try:
+            rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        except Exception as exc:  # rcl's own refusal of an argument or file it parses itself
+            print(f"error: ROS refused the arguments: {one_line(str(exc))}", file=sys.stderr)
+            return 2
         try:
             nodes = [f(params_files=ros_args.params_files) for f in factories]
         except ConfigError as exc:

@@ -24,17 +24,19 @@ from collections import Counter, defaultdict
 from typing import Any
 
 import numpy as np
-import yaml
 
+from underact2r_ros.config import yaml_text
 from underact2r_ros.errors import ConfigError
 from underact2r_ros.study import db as study_db
 from underact2r_ros.study.spec import execute, load_study
+from underact2r_ros.version import package_version
 
 EXIT_FAILED, EXIT_BAD_ARGUMENT, EXIT_INTERRUPTED = 1, 2, 130
 
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="underact2r_study", description=__doc__.split("\n\n")[0])
+    p.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run a study's missing runs")
     r.add_argument("study", help="the study file (YAML)")
@@ -45,7 +47,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress line")
     g = sub.add_parser("report", help="render tables and a heat map from a results database")
     g.add_argument("--db", required=True)
-    g.add_argument("--out", required=True, help="folder for report.md and heatmap.png")
+    g.add_argument("--out", required=True, help="folder for report.md and heatmap_<study>.png (with matplotlib)")
     g.add_argument("--study", help="only this study (default: every study in the database)")
     return p
 
@@ -92,7 +94,12 @@ def run_study(path: str, db: str, scheduler: str | None = None, workers: int = 1
           file=sys.stderr)
     if not todo:
         return 0
-    from distributed import Client, LocalCluster, as_completed
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        print("error: running a study needs Dask's distributed scheduler: pip install 'underact2r_ros[study]' "
+              "(or pip install 'dask[distributed]')", file=sys.stderr)
+        return EXIT_BAD_ARGUMENT
 
     cluster = None
     failed = 0
@@ -262,9 +269,9 @@ def heatmap(rows: list[dict], path: str, order: tuple[list[str], list[str]] = ([
 def study_order(text: str) -> tuple[list[str], list[str]]:
     """(conditions, strategies) in the order the study file (as stored in the database) lists them."""
     try:
-        s = yaml.safe_load(text)["study"]
+        s = yaml_text.parse(text, "stored study")["study"]
         return [str(c) for c in s["conditions"]], [str(k) for k in s["strategies"]]
-    except (yaml.YAMLError, TypeError, KeyError):
+    except (ConfigError, TypeError, KeyError):
         return [], []
 
 
@@ -287,6 +294,9 @@ def report(db: str, out: str, study: str | None = None) -> int:
         order = study_order(texts.get(name, ""))
         png = f"heatmap_{name}.png"
         drawn = heatmap(sub, os.path.join(out, png), order)
+        if not drawn:
+            print(f"warning: no {png}: the heat map needs matplotlib (pip install 'underact2r_ros[plot]')",
+                  file=sys.stderr)
         parts.append(render(sub, f"study {name}: {len(sub)} runs", order)
                      + (f"\n\n![success]({png})" if drawn else ""))
     with open(os.path.join(out, "report.md"), "w", encoding="utf-8") as f:

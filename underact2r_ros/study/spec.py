@@ -40,8 +40,8 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
-import yaml
 
+from underact2r_ros.config import yaml_text
 from underact2r_ros.config.files import read_stack
 from underact2r_ros.config.nodes import controller_config
 from underact2r_ros.config.table import CONTROLLER_NODE
@@ -208,15 +208,8 @@ def run_id(inputs: dict) -> str:
 
 def load_study(path: str) -> Study:
     """Read and check a study file; every run expanded with its identity. ConfigError names the field."""
-    try:
-        with open(path, encoding="utf-8") as f:
-            text = f.read()
-    except OSError as exc:
-        raise ConfigError("study", f"cannot read {path!r}: {exc.strerror}") from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError("study", f"{path} is not valid YAML: {exc}") from None
+    text = yaml_text.read_text(path, "study")
+    doc = yaml_text.parse(text, repr(path), "study")
     s = _need(doc, "study", path)
     known = {"name", "rate", "plan", "success", "strategies", "conditions", "goals"}
     if set(s) - known:
