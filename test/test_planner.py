@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from helpers import PAPER_GOAL, PAPER_START
@@ -133,3 +134,21 @@ def test_the_supervisor_runs_a_plan_and_shows_the_leg():
         tau = sup.on_state(t, plant.x)
     assert sup.phase is Phase.DONE, sup.end_reason
     assert {"1 of 2", "2 of 2"} <= seen
+
+
+def test_the_budget_is_counted_in_rollouts_so_load_cannot_change_a_plan(cpu_hog):
+    # The same goal, planned with a CPU hog beside it and (after it) alone: the same plan, rollout for rollout.
+    start, goal = FOUR_LEGS
+    loaded = plan_joint_goal(goal, PlanRequest(start, ARM, RECOMMENDED, RATE))
+    cpu_hog.kill()
+    cpu_hog.wait()
+    idle = plan_joint_goal(goal, PlanRequest(start, ARM, RECOMMENDED, RATE))
+    assert (loaded.waypoints, loaded.gains, loaded.rollouts) == (idle.waypoints, idle.gains, idle.rollouts)
+    assert np.array_equal(loaded.prediction.trajectory.x, idle.prediction.trajectory.x)
+
+
+def test_a_spent_rollout_budget_refuses_with_that_reason_and_its_cost():
+    start, goal = FOUR_LEGS
+    with pytest.raises(GoalRefused, match="planning budget of 3 rollouts spent") as exc:
+        plan_joint_goal(goal, PlanRequest(start, ARM, RECOMMENDED, RATE, max_rollouts=3))
+    assert exc.value.rollouts == 3

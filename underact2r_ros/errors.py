@@ -30,7 +30,9 @@ class ConfigError(ValueError):
 
 
 class GoalRefused(ValueError):
-    """A goal that cannot or should not be attempted; the message says why (cut to MAX_MESSAGE characters)."""
+    """A goal that cannot or should not be attempted; the message says why (cut to MAX_MESSAGE characters).
+    rollouts: how many the planner spent before it refused (0 when it did not plan)."""
 
-    def __init__(self, reason: str = "") -> None:
+    def __init__(self, reason: str = "", rollouts: int = 0) -> None:
         super().__init__(_cut(str(reason)))
+        self.rollouts = rollouts

@@ -275,7 +275,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_ARGUMENT
     legs = 1 if args.no_plan else ctrl_cfg.plan_max_legs
-    request = PlanRequest(start, ctrl_cfg.arm, settings, args.rate, max_legs=legs, budget=ctrl_cfg.plan_budget)
+    request = PlanRequest(start, ctrl_cfg.arm, settings, args.rate, max_legs=legs, budget=ctrl_cfg.plan_budget,
+                          max_rollouts=ctrl_cfg.plan_rollouts)
     waypoints: tuple[float, ...] = ()
     gains: tuple[float, ...] = ()
     try:

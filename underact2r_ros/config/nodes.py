@@ -55,7 +55,8 @@ class ControllerConfig:
     expected_rate: float = 250.0
     frame_id: str = "base_link"
     plan_max_legs: int = 24
-    plan_budget: float = 2.0
+    plan_rollouts: int = 300
+    plan_budget: float = 30.0
     excitation: ExcitationSettings = field(default_factory=ExcitationSettings)
     fit: FitSettings = field(default_factory=FitSettings)
     identify_adopt: bool = False
@@ -166,6 +167,7 @@ def controller_config(values: dict[str, Any] | None = None) -> ControllerConfig:
         expected_rate=v["expected_rate"],
         frame_id=v["frame_id"],
         plan_max_legs=v["plan_max_legs"],
+        plan_rollouts=v["plan_rollouts"],
         plan_budget=v["plan_budget"],
         excitation=excitation,
         fit=FitSettings(cutoff=v["identify_cutoff"]),

@@ -262,8 +262,10 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
     ParamSpec("plan_max_legs", "int", 24,
               "most legs of a planned move (planner.py): waypoints for the elbow, then the two-stage move; "
               "1 = the single maneuver only (the paper's method)", lo=1, hi=64),
-    ParamSpec("plan_budget", "double", 2.0, "wall time a goal's planning may take, s (in the vetting worker)",
-              lo=0.0, hi=600.0),
+    ParamSpec("plan_rollouts", "int", 300, "most rollouts a goal's planning may use (each predicted leg or plan "
+              "is one): a deterministic budget, the same plan or refusal under any load", lo=1, hi=100000),
+    ParamSpec("plan_budget", "double", 30.0, "outer wall-time limit of a goal's planning, s (a safety limit "
+              "only: plan_rollouts is the budget; a refusal that hits this limit says so)", lo=0.0, hi=600.0),
     # Identification (~/identify and the identify command): the excitation and the fit.
     ParamSpec("identify_duration", "double", 50.0, "length of the identification excitation, s", lo=1.0,
               hi=3600.0),

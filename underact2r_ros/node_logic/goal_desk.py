@@ -61,7 +61,7 @@ class GoalDesk:
         t, x = state
         self._ticket += 1
         self._vetting = VetJob(self._ticket, kind, target, ee_tol, x, t, cfg.arm, cfg.settings, cfg.expected_rate,
-                               cfg.plan_max_legs, cfg.plan_budget)
+                               cfg.plan_max_legs, cfg.plan_budget, cfg.plan_rollouts)
         self.cancelled = False
         return self._vetting
 

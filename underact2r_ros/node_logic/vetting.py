@@ -39,7 +39,8 @@ class VetJob:
     settings: ControllerSettings
     rate_hz: float
     max_legs: int = 1
-    budget: float = 2.0
+    budget: float = 30.0
+    max_rollouts: int = 300
 
 
 def vet(job: VetJob) -> Plan:
@@ -50,7 +51,8 @@ def vet(job: VetJob) -> Plan:
     if not all(math.isfinite(u) for u in v):  # a JointState without velocity: the vetted start is at rest
         v = (0.0, 0.0)
     request = PlanRequest((job.start[0], job.start[1]), job.arm, job.settings, job.rate_hz,
-                          start_velocity=(v[0], v[1]), max_legs=job.max_legs, budget=job.budget)
+                          start_velocity=(v[0], v[1]), max_legs=job.max_legs, budget=job.budget,
+                          max_rollouts=job.max_rollouts)
     if job.kind == "joints":
         plan = plan_joint_goal(job.target, request)
     else:

@@ -63,8 +63,10 @@ MAX_LEG = 0.9 * math.pi
 @dataclass(frozen=True)
 class PlanRequest:
     """Where a plan starts and what it may use: start (q1, q2) rad at start_velocity (rad/s), the
-    controller's model and settings, the control rate (Hz), at most max_legs legs, and budget: wall
-    time (s) after which no new leg is tried."""
+    controller's model and settings, the control rate (Hz), at most max_legs legs. The budget is
+    deterministic: at most max_rollouts rollouts (each predicted leg or plan is one), so the same goal gets
+    the same plan or the same refusal on any machine under any load. budget (s of wall time) is only an
+    outer safety limit; a refusal that hit it says so."""
 
     start: tuple[float, float]
     model: ArmParams
@@ -72,7 +74,8 @@ class PlanRequest:
     rate_hz: float
     start_velocity: tuple[float, float] = (0.0, 0.0)
     max_legs: int = 24
-    budget: float = 2.0
+    budget: float = 30.0
+    max_rollouts: int = 300
 
 
 @dataclass
@@ -127,13 +130,19 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
         return predict(at, target, model, s, rate_hz, start_velocity=velocity, waypoints=tuple(wps),
                        place_only=place_only, leg_gains=tuple(gains))
 
+    wall_hit = False
+
     def spent() -> bool:
-        return time.perf_counter() - t0 > budget
+        nonlocal wall_hit
+        if count >= request.max_rollouts:
+            return True
+        wall_hit = wall_hit or time.perf_counter() - t0 > budget
+        return wall_hit
 
     direct = leg(start, start_velocity, goal, s=settings)  # exactly the single maneuver's verdict
     if direct.outcome.succeeded or max_legs <= 1:
         if not direct.outcome.succeeded:
-            raise GoalRefused(f"predicted to fail: {direct.outcome.reason}")
+            raise GoalRefused(f"predicted to fail: {direct.outcome.reason}", rollouts=count)
         return Plan(goal, (), direct, count, time.perf_counter() - t0)
     notes = [f"direct: {direct.outcome.reason}"]
     q2s = float(start[1])
@@ -175,7 +184,9 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
                 why = ""
                 break
             if spent() or not legs or legs[-1].outcome.succeeded:
-                why = f"planning budget {budget:g} s spent"
+                why = (f"the planning wall-time limit of {budget:g} s was hit before the budget of "
+                       f"{request.max_rollouts} rollouts (the machine is slow or loaded)" if wall_hit else
+                       f"planning budget of {request.max_rollouts} rollouts spent")
                 break
             k, o = len(legs) - 1, legs[-1].outcome
             why = f"{len(points) - 1} legs, leg {k + 1}: {o.reason}"
@@ -198,13 +209,14 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
         if pred.outcome.succeeded:
             return Plan(goal, wps, pred, count, time.perf_counter() - t0, leg_gains)
         notes.append(f"{len(wps) + 1}-leg plan failed as one move: {pred.outcome.reason}")
-    raise GoalRefused("no plan found: " + "; ".join(notes))
+    raise GoalRefused("no plan found: " + "; ".join(notes), rollouts=count)
 
 
 def plan_point_goal(point: tuple[float, float], request: PlanRequest) -> Plan:
     """Plan to an end-effector point (m): each elbow solution directly, then, if neither succeeds, each
     planned (the budget shared); the quickest plan. GoalRefused with every solution's reason."""
     model, max_legs, budget = request.model, request.max_legs, request.budget
+    used = 0  # rollouts, shared by every elbow and both rounds
     try:
         solutions = inverse_kinematics(model, float(point[0]), float(point[1]))
     except ValueError as exc:
@@ -215,14 +227,17 @@ def plan_point_goal(point: tuple[float, float], request: PlanRequest) -> Plan:
         for q in solutions:
             left = budget - (time.perf_counter() - t0)
             try:
-                plans.append(plan_joint_goal(q, replace(request, max_legs=legs, budget=max(left, 0.0))))
+                plans.append(plan_joint_goal(q, replace(request, max_legs=legs, budget=max(left, 0.0),
+                                                        max_rollouts=max(request.max_rollouts - used, 0))))
+                used += plans[-1].rollouts
             except GoalRefused as exc:
+                used += exc.rollouts
                 if legs == max_legs or max_legs == 1:
                     reasons.append(f"elbow q2={q[1]:.4f} rad: {exc}")
         if plans:
             break
     if not plans:
-        raise GoalRefused("no joint solution is predicted to succeed: " + "; ".join(reasons))
+        raise GoalRefused("no joint solution is predicted to succeed: " + "; ".join(reasons), rollouts=used)
     best = min(plans, key=lambda p: p.prediction.outcome.maneuver_time)
     best.planning_time = time.perf_counter() - t0
     return best
