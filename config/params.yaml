@@ -8,12 +8,24 @@ underact2r_plant:
     c1: 0.725                      # kg m^2
     c2: 0.3179
     c3: 0.3147
-    F1: 0.26                       # Coulomb = static friction, N m
+    F1: 0.26                       # Coulomb friction, N m
     F2: 0.116
     b1: 0.6236                     # viscous friction, N m s/rad
     b2: 0.1223
     l1: 0.3                        # link lengths, m (kinematics only; the paper gives none)
     l2: 0.3
+    # real-arm effects, all off here (the textbook arm): see docs/DESIGN.md section 1
+    Fs1: 0.0                       # static (breakaway) friction, N m, >= F1; 0 = equal to F1
+    Fs2: 0.0
+    stribeck_velocity: 0.01        # rad/s, how fast sliding friction falls from Fs to F
+    g1: 0.0                        # tilted base: gravity on joint 1 and link 2, N m (or give tilt + mass_moments)
+    g2: 0.0
+    gravity_phase: 0.0             # rad, the downhill direction in the arm's plane
+    tilt: 0.0                      # rad; with mass_moments [m1 r1 + m2 l1, m2 r2] (kg m) it sets g1, g2
+    mass_moments: [0.0, 0.0]
+    ripple_amplitude: 0.0          # N m, torque ripple / cogging on joint 1: A sin(n q1 + phase)
+    ripple_periods: 12
+    ripple_phase: 0.0
     joint_names: [joint1, joint2]
     initial_positions: [0.6283185307179586, 0.7853981633974483]   # (pi/5, pi/4) rad
     physics_rate: 1000.0           # Hz, torque held (ZOH) per physics period
@@ -23,6 +35,7 @@ underact2r_plant:
                                    # realtime stamps the ROS clock unless this is true
     effort_limit: 10.0             # N m
     command_timeout: 0.1           # s; 0 disables the watchdog
+    drive_delay: 0.0               # s, the drive's transport delay (a real-arm effect; 0 = none)
     max_substep: 0.0005            # s, RK4 substep
     frame_id: base_link
     # simulated sensors (ideal here; config/real_arm.yaml has a real arm's)
@@ -45,6 +58,18 @@ underact2r_controller:
     b2: 0.1223
     l1: 0.3
     l2: 0.3
+    # what the controller believes of the real-arm effects (identify finds them); all off here
+    Fs1: 0.0
+    Fs2: 0.0
+    stribeck_velocity: 0.01
+    g1: 0.0
+    g2: 0.0
+    gravity_phase: 0.0
+    tilt: 0.0
+    mass_moments: [0.0, 0.0]
+    ripple_amplitude: 0.0
+    ripple_periods: 12
+    ripple_phase: 0.0
     joint_names: [joint1, joint2]
     law: paper                     # paper (as printed; matches Fig. 3) or bhat_bernstein
     a: 0.3333333333333333          # Bhat-Bernstein exponent

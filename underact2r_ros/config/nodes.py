@@ -30,6 +30,7 @@ class PlantConfig:
     publish_clock: bool = False
     effort_limit: float = 10.0
     command_timeout: float = 0.1
+    drive_delay: float = 0.0
     max_substep: float = 5e-4
     frame_id: str = "base_link"
     sensors: SensorModel = field(default_factory=SensorModel)
@@ -92,15 +93,31 @@ def _check_defaults_against_the_table() -> None:
 _check_defaults_against_the_table()
 
 
+ARM_EFFECTS = ("Fs1", "Fs2", "stribeck_velocity", "g1", "g2", "gravity_phase", "ripple_amplitude", "ripple_periods",
+               "ripple_phase")
+
+
 def _arm(v: dict[str, Any]) -> ArmParams:
-    friction = {k: v[k] for k in ("F1", "F2", "b1", "b2")}
+    friction = {k: v[k] for k in ("F1", "F2", "b1", "b2", *ARM_EFFECTS)}
     if v["inertia_source"] == "physical":
         for k in ("m2", "r2"):
             if v[k] <= 0.0:
                 raise ConfigError(k, f"must be > 0 when inertia_source is 'physical', got {v[k]!r}")
-        return ArmParams.from_physical(v["m1"], v["m2"], v["l1"], v["r1"], v["r2"], v["I1"], v["I2"], v["l2"],
-                                       **friction)
-    return ArmParams(c1=v["c1"], c2=v["c2"], c3=v["c3"], l1=v["l1"], l2=v["l2"], **friction)
+        arm = ArmParams.from_physical(v["m1"], v["m2"], v["l1"], v["r1"], v["r2"], v["I1"], v["I2"], v["l2"],
+                                      **friction)
+    else:
+        arm = ArmParams(c1=v["c1"], c2=v["c2"], c3=v["c3"], l1=v["l1"], l2=v["l2"], **friction)
+    if v["tilt"] == 0.0:
+        return arm
+    if v["g1"] or v["g2"]:
+        raise ConfigError("tilt", "give either tilt (with mass_moments) or g1 and g2, not both")
+    moments = tuple(v["mass_moments"])
+    if moments == (0.0, 0.0) and v["inertia_source"] == "physical":
+        moments = (v["m1"] * v["r1"] + v["m2"] * v["l1"], v["m2"] * v["r2"])
+    if moments == (0.0, 0.0):
+        raise ConfigError("mass_moments", "must be given with tilt ([m1 r1 + m2 l1, m2 r2], kg m), or set "
+                                          "inertia_source physical with the masses and lengths")
+    return arm.with_tilt(v["tilt"], v["gravity_phase"], moments[0], moments[1])
 
 
 def plant_config(values: dict[str, Any] | None = None) -> PlantConfig:
@@ -121,6 +138,7 @@ def plant_config(values: dict[str, Any] | None = None) -> PlantConfig:
         publish_clock=v["publish_clock"],
         effort_limit=v["effort_limit"],
         command_timeout=v["command_timeout"],
+        drive_delay=v["drive_delay"],
         max_substep=v["max_substep"],
         frame_id=v["frame_id"],
         sensors=_sensors(v, 1.0 / v["publish_rate"]),

@@ -141,6 +141,29 @@ def _arm_specs(role: str) -> list[ParamSpec]:
         ParamSpec("b2", "double", 0.1223, f"{d} viscous friction of joint 2, N m s/rad", **nonneg, read_only=True),
         ParamSpec("l1", "double", 0.3, f"{d} length of link 1, m", **pos, read_only=True),
         ParamSpec("l2", "double", 0.3, f"{d} length of link 2 (to the end effector), m", **pos, read_only=True),
+        # Real-arm effects (core/model.py), every one off by default.
+        ParamSpec("Fs1", "double", 0.0, f"{d} static (breakaway) friction of joint 1, N m; >= F1, 0 = equal to F1",
+                  lo=0.0, hi=100.0, read_only=True),
+        ParamSpec("Fs2", "double", 0.0, f"{d} static (breakaway) friction of joint 2, N m; >= F2, 0 = equal to F2",
+                  lo=0.0, hi=100.0, read_only=True),
+        ParamSpec("stribeck_velocity", "double", 0.01, f"{d} Stribeck velocity of the friction's fall from Fs to F, "
+                  "rad/s", lo=0.0, hi=10.0, lo_open=True, read_only=True),
+        ParamSpec("g1", "double", 0.0, f"{d} gravity of a tilted base on joint 1, N m: (m1 r1 + m2 l1) g sin(tilt); "
+                  "or give tilt", lo=0.0, hi=100.0, read_only=True),
+        ParamSpec("g2", "double", 0.0, f"{d} gravity of a tilted base on link 2, N m: m2 r2 g sin(tilt); or give tilt",
+                  lo=0.0, hi=100.0, read_only=True),
+        ParamSpec("gravity_phase", "double", 0.0, f"{d} downhill direction of the tilted base in the arm's plane, "
+                  "rad (from the base x axis)", lo=-math.pi, hi=math.pi, read_only=True),
+        ParamSpec("tilt", "double", 0.0, f"{d} tilt of the base, rad: sets g1 and g2 from mass_moments (leave g1, g2 "
+                  "at 0)", lo=0.0, hi=0.5 * math.pi, hi_open=True, read_only=True),
+        ParamSpec("mass_moments", "double_array", [0.0, 0.0], f"{d} with tilt: [m1 r1 + m2 l1, m2 r2], kg m (from "
+                  "m1 m2 r1 r2 l1 when inertia_source is physical and these are 0)", lo=0.0, length=2,
+                  read_only=True),
+        ParamSpec("ripple_amplitude", "double", 0.0, f"{d} torque ripple / cogging on joint 1, N m: "
+                  "A sin(n q1 + phase)", lo=0.0, hi=100.0, read_only=True),
+        ParamSpec("ripple_periods", "int", 12, f"{d} ripple periods per turn of joint 1", lo=1, hi=1000,
+                  read_only=True),
+        ParamSpec("ripple_phase", "double", 0.0, f"{d} ripple phase, rad", lo=-math.pi, hi=math.pi, read_only=True),
     ]
 
 
@@ -184,6 +207,8 @@ PLANT_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("true plant") + [
     ParamSpec("command_timeout", "double", 0.1,
               "apply zero torque when no command arrived for this long, s (sim time); 0 disables", lo=0.0),
     ParamSpec("max_substep", "double", 5e-4, "largest RK4 substep of the plant, s", lo=1e-6, hi=0.01),
+    ParamSpec("drive_delay", "double", 0.0, "transport delay of the drive: a command reaches the joint this long "
+              "after it arrives, s (any value, not only whole periods)", lo=0.0, hi=1.0, read_only=True),
     ParamSpec("frame_id", "string", "base_link", "frame of the joint states and the end-effector point",
               read_only=True),
     *_sensor_specs("simulated sensors"),

@@ -19,6 +19,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
 
 from underact2r_ros.errors import ConfigError
 
@@ -42,11 +44,21 @@ def wrap_angle(x: float) -> float:
 
 @dataclass(frozen=True)
 class ArmParams:
-    """Inertia constants, friction and link lengths of the 2R horizontal arm.
+    """Inertia constants, friction and link lengths of the 2R arm, and the effects a real arm adds.
 
     c1 = m1 r1² + m2 l1² + I1, c2 = m2 r2² + I2, c3 = m2 l1 r2 (kg·m²);
-    F1, F2 Coulomb (= static) friction levels (N·m); b1, b2 viscous
-    coefficients (N·m·s/rad); l1, l2 link lengths (m), used by kinematics only.
+    F1, F2 Coulomb friction levels (N·m); b1, b2 viscous coefficients (N·m·s/rad); l1, l2 link
+    lengths (m), used by kinematics only.
+
+    Real-arm effects, every one off by default (docs/DESIGN.md §1):
+
+    - Fs1, Fs2: static friction (breakaway) levels, N·m, >= F_i; 0 = equal to F_i. Sliding friction
+      follows the Stribeck curve F_i + (Fs_i − F_i)·exp(−(q̇_i/stribeck_velocity)²).
+    - g1, g2 (N·m), gravity_phase φ (rad): a tilted base. G = (g1 cos(q1 − φ) + g2 cos(q1 + q2 − φ),
+      g2 cos(q1 + q2 − φ)) enters as M q̈ + h + G = τ − f; g1 = (m1 r1 + m2 l1)·g·sin β and
+      g2 = m2 r2·g·sin β for a tilt β, φ the downhill direction (see :meth:`with_tilt`).
+    - ripple_amplitude A (N·m), ripple_periods n, ripple_phase ψ (rad): torque ripple or cogging on
+      joint 1, A sin(n q1 + ψ) added to the motor torque.
     """
 
     c1: float = 0.725
@@ -58,18 +70,37 @@ class ArmParams:
     b2: float = 0.1223
     l1: float = 0.3
     l2: float = 0.3
+    Fs1: float = 0.0
+    Fs2: float = 0.0
+    stribeck_velocity: float = 0.01
+    g1: float = 0.0
+    g2: float = 0.0
+    gravity_phase: float = 0.0
+    ripple_amplitude: float = 0.0
+    ripple_periods: int = 12
+    ripple_phase: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("c1", "c2", "c3", "F1", "F2", "b1", "b2", "l1", "l2"):
+        for name in ("c1", "c2", "c3", "F1", "F2", "b1", "b2", "l1", "l2", "Fs1", "Fs2", "stribeck_velocity",
+                     "g1", "g2", "gravity_phase", "ripple_amplitude", "ripple_periods", "ripple_phase"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ConfigError(name, f"must be a finite number, got {v!r}")
         for name in ("c1", "c2", "c3", "l1", "l2"):
             if getattr(self, name) <= 0.0:
                 raise ConfigError(name, f"must be > 0, got {getattr(self, name)!r}")
-        for name in ("F1", "F2", "b1", "b2"):
+        for name in ("F1", "F2", "b1", "b2", "ripple_amplitude"):
             if getattr(self, name) < 0.0:
                 raise ConfigError(name, f"must be >= 0, got {getattr(self, name)!r}")
+        for name, coulomb in (("Fs1", self.F1), ("Fs2", self.F2)):
+            v = getattr(self, name)
+            if v != 0.0 and v < coulomb:
+                raise ConfigError(name, f"must be >= F{name[-1]}={coulomb!r} N m (static friction is at least the "
+                                        f"Coulomb level) or 0 (equal to it), got {v!r}")
+        if self.stribeck_velocity <= 0.0:
+            raise ConfigError("stribeck_velocity", f"must be > 0 rad/s, got {self.stribeck_velocity!r}")
+        if self.ripple_periods < 1 or self.ripple_periods != int(self.ripple_periods):
+            raise ConfigError("ripple_periods", f"must be a whole number >= 1, got {self.ripple_periods!r}")
         if self.c1 * self.c2 <= self.c3 * self.c3:
             # det M = c1 c2 - c3² cos² q2: positive for every q2 only then.
             raise ConfigError(
@@ -78,6 +109,29 @@ class ArmParams:
                 f"(got c1={self.c1!r}, c2={self.c2!r}, c3={self.c3!r}: c1*c2 = {self.c1 * self.c2:.6g}, "
                 f"c3^2 = {self.c3 * self.c3:.6g})",
             )
+
+    @cached_property
+    def static1(self) -> float:
+        """Joint 1's breakaway level (N·m): Fs1, or F1 when Fs1 is 0."""
+        return self.Fs1 if self.Fs1 > 0.0 else self.F1
+
+    @cached_property
+    def static2(self) -> float:
+        """Joint 2's breakaway level (N·m): Fs2, or F2 when Fs2 is 0."""
+        return self.Fs2 if self.Fs2 > 0.0 else self.F2
+
+    @cached_property  # read in the plant's inner loop; the arm is frozen
+    def textbook(self) -> bool:
+        """No real-arm effect is on: static = Coulomb friction, no gravity, no ripple."""
+        return (self.static1 == self.F1 and self.static2 == self.F2 and self.g1 == 0.0 and self.g2 == 0.0
+                and self.ripple_amplitude == 0.0)
+
+    def with_tilt(self, tilt: float, direction: float, moment1: float, moment2: float,
+                  gravity: float = 9.81) -> ArmParams:
+        """This arm on a base tilted by tilt (rad) towards direction φ (rad, the downhill direction in the arm's
+        plane), with mass moments moment1 = m1 r1 + m2 l1 and moment2 = m2 r2 (kg·m)."""
+        s = gravity * math.sin(tilt)
+        return self.replace(g1=moment1 * s, g2=moment2 * s, gravity_phase=direction)
 
     def method_applies(self) -> str:
         """"" if the two-stage method applies to this arm, else why not (it needs c2 > c3)."""
@@ -97,10 +151,10 @@ class ArmParams:
         I1: float,
         I2: float,
         l2: float,
-        **friction: float,
+        **friction: Any,
     ) -> ArmParams:
         """Build from masses (kg), lengths (m), centre-of-mass distances r1, r2 (m)
-        and link inertias about their centres of mass I1, I2 (kg·m²)."""
+        and link inertias about their centres of mass I1, I2 (kg·m²); friction and the real-arm effects as keywords."""
         for name, v in (("m1", m1), ("m2", m2), ("r1", r1), ("r2", r2), ("I1", I1), ("I2", I2)):
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0.0:
                 raise ConfigError(name, f"must be a finite number >= 0, got {v!r}")
@@ -113,7 +167,7 @@ class ArmParams:
             **friction,
         )
 
-    def replace(self, **changes: float) -> ArmParams:
+    def replace(self, **changes: Any) -> ArmParams:
         """A copy with some fields changed (validated again)."""
         d = {k: getattr(self, k) for k in self.__dataclass_fields__}
         d.update(changes)
@@ -178,19 +232,51 @@ def mode_dynamics(p: ArmParams, x: State, tau: float, mode: Mode) -> tuple[float
     m22 = p.c2
     r1 = tau + s3 * (2.0 * dq1 * dq2 + dq2 * dq2)  # τ − h1
     r2 = -s3 * dq1 * dq1                           # −h2
+    F1, F2 = p.F1, p.F2
+    if not p.textbook:
+        G1, G2 = gravity(p, x[0], q2)
+        r1 += ripple(p, x[0]) - G1
+        r2 -= G2
+        F1, F2 = sliding_friction(p, dq1, dq2)
     k1, k2 = mode
     if k1 and k2:
-        g1 = r1 - p.F1 * k1 - p.b1 * dq1
-        g2 = r2 - p.F2 * k2 - p.b2 * dq2
+        g1 = r1 - F1 * k1 - p.b1 * dq1
+        g2 = r2 - F2 * k2 - p.b2 * dq2
         det = m11 * m22 - m12 * m12
         return (m22 * g1 - m12 * g2) / det, (m11 * g2 - m12 * g1) / det, 0.0, 0.0
     if k2:
-        a2 = (r2 - p.F2 * k2 - p.b2 * dq2) / m22
+        a2 = (r2 - F2 * k2 - p.b2 * dq2) / m22
         return 0.0, a2, r1 - m12 * a2, 0.0
     if k1:
-        a1 = (r1 - p.F1 * k1 - p.b1 * dq1) / m11
+        a1 = (r1 - F1 * k1 - p.b1 * dq1) / m11
         return a1, 0.0, 0.0, r2 - m12 * a1
     return 0.0, 0.0, r1, r2
+
+
+def sliding_friction(p: ArmParams, dq1: float, dq2: float) -> tuple[float, float]:
+    """The Coulomb-plus-Stribeck friction level of each joint at its speed (N·m): F_i + (Fs_i − F_i)
+    exp(−(q̇_i/v_s)²); at rest, the breakaway level."""
+    vs = p.stribeck_velocity
+    return (p.F1 + (p.static1 - p.F1) * math.exp(-(dq1 / vs) ** 2),
+            p.F2 + (p.static2 - p.F2) * math.exp(-(dq2 / vs) ** 2))
+
+
+def gravity(p: ArmParams, q1: float, q2: float) -> tuple[float, float]:
+    """The gravity torques (G1, G2) of a tilted base at (q1, q2) rad (N·m); M q̈ + h + G = τ − f."""
+    g2 = p.g2 * math.cos(q1 + q2 - p.gravity_phase)
+    return p.g1 * math.cos(q1 - p.gravity_phase) + g2, g2
+
+
+def ripple(p: ArmParams, q1: float) -> float:
+    """Torque ripple on joint 1 at q1 (rad): A sin(n q1 + ψ), N·m, added to the motor torque."""
+    return p.ripple_amplitude * math.sin(p.ripple_periods * q1 + p.ripple_phase)
+
+
+def potential_energy(p: ArmParams, q1: float, q2: float) -> float:
+    """The potential (J) whose gradient is G minus the ripple: g1 sin(q1 − φ) + g2 sin(q1 + q2 − φ)
+    + (A/n) cos(n q1 + ψ). Work in = ΔT + ΔV + friction losses."""
+    v = p.g1 * math.sin(q1 - p.gravity_phase) + p.g2 * math.sin(q1 + q2 - p.gravity_phase)
+    return v + p.ripple_amplitude / p.ripple_periods * math.cos(p.ripple_periods * q1 + p.ripple_phase)
 
 
 _AT_REST = (0, 1, -1)
@@ -215,7 +301,7 @@ def consistent_mode(p: ArmParams, x: State, tau: float, dynamics: Dynamics | Non
             mode = (k1, k2)
             a1, a2, f1, f2 = (dynamics or (lambda x_, t_, m_: mode_dynamics(p, x_, t_, m_)))(x, tau, mode)
             violation = 0.0
-            for k, v, a, f, F in ((k1, x[2], a1, f1, p.F1), (k2, x[3], a2, f2, p.F2)):
+            for k, v, a, f, F in ((k1, x[2], a1, f1, p.static1), (k2, x[3], a2, f2, p.static2)):
                 if k == 0:
                     violation += max(0.0, abs(f) - F)
                 elif v == 0.0 and k * a <= 0.0:
@@ -235,7 +321,7 @@ def held_link2_coupling(p: ArmParams, q2: float, dq1: float, tau: float) -> floa
         k1 = 1 if dq1 > 0.0 else -1
     else:
         need = mode_dynamics(p, x, tau, (0, 0))[2]
-        k1 = 0 if abs(need) <= p.F1 else (1 if need > 0.0 else -1)
+        k1 = 0 if abs(need) <= p.static1 else (1 if need > 0.0 else -1)
     return -mode_dynamics(p, x, tau, (k1, 0))[3]
 
 

@@ -24,7 +24,7 @@ from functools import partial
 import numpy as np
 
 from underact2r_ros.core.events import dip_inside, locate
-from underact2r_ros.core.model import ArmParams, Mode, State, consistent_mode, mode_dynamics
+from underact2r_ros.core.model import ArmParams, Mode, State, consistent_mode, mode_dynamics, sliding_friction
 
 # d/dt of [q1, q2, dq1, dq2, work in, friction losses]
 Deriv = tuple[float, float, float, float, float, float]
@@ -155,7 +155,8 @@ class StickSlipPlant:
         p = self.params
         dq1 = x[2] if mode[0] else 0.0
         dq2 = x[3] if mode[1] else 0.0
-        loss = p.F1 * abs(dq1) + p.b1 * dq1 * dq1 + p.F2 * abs(dq2) + p.b2 * dq2 * dq2
+        F1, F2 = (p.F1, p.F2) if p.textbook else sliding_friction(p, dq1, dq2)
+        loss = F1 * abs(dq1) + p.b1 * dq1 * dq1 + F2 * abs(dq2) + p.b2 * dq2 * dq2
         return (dq1, dq2, a1, a2, tau * dq1, loss)
 
     def _rk4(self, x: list[float], tau: float, mode: Mode, h: float, stages: list[Deriv] | None = None) -> list[float]:
@@ -188,7 +189,7 @@ class StickSlipPlant:
         p = self.params
         _, _, f1, f2 = self._dynamics(x, tau, mode)
         holds, g, stuck = True, math.inf, []
-        for k, v, f, F in ((mode[0], x[2], f1, p.F1), (mode[1], x[3], f2, p.F2)):
+        for k, v, f, F in ((mode[0], x[2], f1, p.static1), (mode[1], x[3], f2, p.static2)):
             gi = k * v if k else F - abs(f)
             if not k:
                 stuck.append(gi)
@@ -197,8 +198,7 @@ class StickSlipPlant:
         return holds, g, stuck
 
     def _select_mode(self, x: State, tau: float) -> Mode:
-        """The friction mode consistent with the set-valued law at state x (model.consistent_mode), under
-        this plant's own dynamics."""
+        """The mode the set-valued friction law picks at x, under this plant's own dynamics (consistent_mode)."""
         return consistent_mode(self.params, x, tau, self._dynamics)
 
     def _set_mode(self, mode: Mode) -> None:

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 from underact2r_ros.config.nodes import PlantConfig
 from underact2r_ros.control.monitors import LockstepGate
+from underact2r_ros.core.drive import DelayedPlant
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import Sensor
 
@@ -39,7 +40,8 @@ class PlantDriver:
 
     def __init__(self, cfg: PlantConfig, stamp_offset_ns: int = 0) -> None:
         self.cfg = cfg
-        self.plant = StickSlipPlant(cfg.arm, cfg.initial_positions, max_substep=cfg.max_substep)
+        self.arm = StickSlipPlant(cfg.arm, cfg.initial_positions, max_substep=cfg.max_substep)
+        self.plant = DelayedPlant(self.arm, cfg.drive_delay)  # the drive in front of the arm (no delay: a pass)
         self.sensor = Sensor(cfg.sensors, cfg.sensor_seed)
         self.counters = DriverCounters()
         self.gate = LockstepGate()
@@ -61,7 +63,7 @@ class PlantDriver:
     def reconfigure(self, cfg: PlantConfig) -> None:
         """Take new runtime settings (limits, timeout, substep); the arm and rates stay."""
         self.cfg = cfg
-        self.plant.max_substep = cfg.max_substep
+        self.arm.max_substep = cfg.max_substep
 
     @property
     def lockstep(self) -> bool:

@@ -137,7 +137,7 @@ class PlantNode(SafeNode):
 
     def _publish_markers(self) -> None:
         d = self.driver
-        self._marker_pub.publish(rc.arm_markers(d.stamp_ns(), self.cfg.arm, d.plant.x, d.plant.stuck[1],
+        self._marker_pub.publish(rc.arm_markers(d.stamp_ns(), self.cfg.arm, d.plant.x, d.arm.stuck[1],
                                                 self.cfg.frame_id))
 
     def _publish_status(self, force: bool = False) -> None:
