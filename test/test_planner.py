@@ -152,3 +152,14 @@ def test_a_spent_rollout_budget_refuses_with_that_reason_and_its_cost():
     with pytest.raises(GoalRefused, match="planning budget of 3 rollouts spent") as exc:
         plan_joint_goal(goal, PlanRequest(start, ARM, RECOMMENDED, RATE, max_rollouts=3))
     assert exc.value.rollouts == 3
+
+
+def test_a_goal_whose_elbow_gravity_cannot_hold_is_refused_with_that_reason():
+    # A tilted base: G2 = g2 cos(q1 + q2 - phi) at the goal is above F2, so no controller could hold link 2 there.
+    tilted = ARM.replace(g2=1.5 * ARM.F2, gravity_phase=0.0)
+    with pytest.raises(GoalRefused, match="the elbow cannot be held at rest at the goal .* gravity on link 2"):
+        plan_joint_goal((0.0, 0.0), PlanRequest((0.5, 0.5), tilted, RECOMMENDED, RATE))
+    # Where G2 is within static friction the goal is not refused for it (cos(q1 + q2) = 0.5: G2 = 0.75 F2).
+    from underact2r_ros.planning.goals import holding_reason
+
+    assert holding_reason(tilted, (0.0, math.pi / 3)) == ""

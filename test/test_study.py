@@ -207,3 +207,28 @@ def test_the_shipped_example_study_loads():
     study = load_study(str(ROOT / "benchmarks" / "study.study.yaml"))
     assert len(study.runs) == 4 * 30 and {r.condition for r in study.runs} == {"nominal", "F2 -10%", "b1 +10%",
                                                                               "torque noise"}
+
+
+def test_conditions_set_real_arm_effects_and_a_textbook_arm_keeps_its_identity(tmp_path):
+    from underact2r_ros.core.model import ArmParams
+    from underact2r_ros.study.spec import arm_inputs
+
+    # Runs on the textbook arm are identified exactly as before the effects existed (old databases resume).
+    assert set(arm_inputs(ArmParams())) == {"c1", "c2", "c3", "F1", "F2", "b1", "b2", "l1", "l2"}
+    text = STUDY.replace("    torque noise: {torque_noise: 0.01}\n",
+                         "    stiction: {effects: {Fs1: 0.39, Fs2: 0.174}}\n"
+                         "    tilt known: {effects: {tilt: 0.0044, mass_moments: [0.5, 0.3], gravity_phase: 1.0}, "
+                         "controller_knows_effects: true}\n")
+    p = tmp_path / "fx.yaml"
+    p.write_text(text)
+    runs = {(r.strategy, r.condition): r for r in load_study(str(p)).runs if r.goal_index == 0}
+    st, tilt = runs[("recommended", "stiction")], runs[("recommended", "tilt known")]
+    assert st.plant.static1 == 0.39 and st.model.textbook  # the controller does not know it
+    assert tilt.plant.g1 > 0.0 and tilt.model == tilt.plant  # the controller knows it
+    assert len({r.run_id for r in runs.values()}) == len(runs)
+    row = execute(st)
+    assert row["condition"] == "stiction" and row["outcome"] in ("success", "fault", "refused")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(STUDY.replace("    torque noise: {torque_noise: 0.01}\n", "    x: {effects: {Fs1: 0.1}}\n"))
+    with pytest.raises(ConfigError, match=r"conditions.x.effects: not a physical arm: Fs1: must be >= F1"):
+        load_study(str(bad))

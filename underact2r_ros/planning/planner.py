@@ -37,6 +37,7 @@ from underact2r_ros.core.model import ArmParams, inverse_kinematics, wrap_angle
 from underact2r_ros.core.outcome import FaultKind
 from underact2r_ros.core.trajectory import Prediction
 from underact2r_ros.errors import GoalRefused
+from underact2r_ros.planning.goals import holding_reason
 from underact2r_ros.planning.rollout import predict
 
 # Faults that a shorter elbow leg can cure.
@@ -113,6 +114,9 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
     goal = (float(goal[0]), float(goal[1]))
     if not all(math.isfinite(v) for v in goal):
         raise GoalRefused(f"goal ({goal[0]!r}, {goal[1]!r}) is not finite")
+    unholdable = holding_reason(model, goal)
+    if unholdable:
+        raise GoalRefused(unholdable)
     count = 0
 
     def leg(at: tuple[float, float], velocity: tuple[float, float], target: tuple[float, float],

@@ -36,7 +36,7 @@ import json
 import math
 import os
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
@@ -53,7 +53,12 @@ from underact2r_ros.core.sensors import Sensor, SensorModel
 from underact2r_ros.errors import ConfigError, GoalRefused
 from underact2r_ros.planning.rollout import rollout
 
-CONDITION_KEYS = ("param", "sensors", "controller_knows_sensors", "delay", "torque_noise")
+CONDITION_KEYS = ("param", "sensors", "controller_knows_sensors", "delay", "torque_noise", "effects",
+                  "controller_knows_effects")
+# Real-arm effects a condition sets on the plant, as absolute values (core/model.py); tilt (rad) with
+# mass_moments [m1 r1 + m2 l1, m2 r2] (kg m) sets g1 and g2.
+EFFECT_KEYS = ("Fs1", "Fs2", "stribeck_velocity", "g1", "g2", "gravity_phase", "ripple_amplitude", "ripple_periods",
+               "ripple_phase", "tilt", "mass_moments")
 SENSOR_KEYS = ("encoder_counts", "position_noise", "velocity_source")
 ARM_KEYS = ("c1", "c2", "c3", "F1", "F2", "b1", "b2")
 
@@ -146,13 +151,35 @@ def _sensor_fields(sensors: dict) -> dict[str, Any]:
     return {k: tuple(v) if isinstance(v, list) else v for k, v in sensors.items()}
 
 
+def with_effects(arm: ArmParams, effects: dict[str, Any]) -> ArmParams:
+    """arm with a condition's real-arm effects (absolute values; tilt with mass_moments sets g1 and g2)."""
+    fx = dict(effects)
+    tilt, moments = fx.pop("tilt", 0.0), fx.pop("mass_moments", None)
+    arm = arm.replace(**fx) if fx else arm
+    if tilt:
+        if not (isinstance(moments, list) and len(moments) == 2):
+            raise ConfigError("mass_moments", "must be [m1 r1 + m2 l1, m2 r2] (kg m) with tilt")
+        arm = arm.with_tilt(float(tilt), arm.gravity_phase, float(moments[0]), float(moments[1]))
+    return arm
+
+
+def arm_inputs(arm: ArmParams) -> dict[str, Any]:
+    """The arm as a run's identity sees it: effects at their defaults are left out, so that a textbook arm keeps
+    the identity it had before the effects existed (old databases resume)."""
+    d = asdict(arm)
+    for f in fields(ArmParams):
+        if f.name in EFFECT_KEYS and d[f.name] == f.default:
+            del d[f.name]
+    return d
+
+
 def _condition(name: str, spec: Any, model: ArmParams) -> dict:
     where = f"conditions.{name}"
     spec = spec or {}
     if not isinstance(spec, dict) or set(spec) - set(CONDITION_KEYS):
         raise ConfigError(where, f"keys must be among {', '.join(CONDITION_KEYS)}, got {spec!r}")
     out: dict[str, Any] = {"param": {}, "sensors": {}, "controller_knows_sensors": True, "delay": 0.0,
-                           "torque_noise": 0.0}
+                           "torque_noise": 0.0, "effects": {}, "controller_knows_effects": False}
     param = spec.get("param", {})
     if not isinstance(param, dict) or set(param) - set(ARM_KEYS):
         raise ConfigError(f"{where}.param", f"must map parameters among {', '.join(ARM_KEYS)} to factors")
@@ -174,6 +201,18 @@ def _condition(name: str, spec: Any, model: ArmParams) -> dict:
     if not isinstance(knows, bool):
         raise ConfigError(f"{where}.controller_knows_sensors", f"must be true or false, got {knows!r}")
     out["controller_knows_sensors"] = knows
+    effects = spec.get("effects", {})
+    if not isinstance(effects, dict) or set(effects) - set(EFFECT_KEYS):
+        raise ConfigError(f"{where}.effects", f"must map effects among {', '.join(EFFECT_KEYS)} to values")
+    out["effects"] = dict(effects)
+    try:
+        with_effects(model, out["effects"])
+    except (ConfigError, TypeError, ValueError) as exc:
+        raise ConfigError(f"{where}.effects", f"not a physical arm: {exc}") from None
+    knows_fx = spec.get("controller_knows_effects", False)
+    if not isinstance(knows_fx, bool):
+        raise ConfigError(f"{where}.controller_knows_effects", f"must be true or false, got {knows_fx!r}")
+    out["controller_knows_effects"] = knows_fx
     out["delay"] = _number(spec.get("delay", 0.0), f"{where}.delay", 0.0, 1.0)
     out["torque_noise"] = _number(spec.get("torque_noise", 0.0), f"{where}.torque_noise", 0.0, 100.0)
     return out
@@ -237,18 +276,20 @@ def load_study(path: str) -> Study:
         settings, model = _strategy(str(sname), sspec, folder)
         for cname, cspec in conditions.items():
             c = _condition(str(cname), cspec, model)
-            plant = model.replace(**{k: getattr(model, k) * f for k, f in c["param"].items()})
+            plant = with_effects(model.replace(**{k: getattr(model, k) * f for k, f in c["param"].items()}),
+                                 c["effects"])
+            belief = with_effects(model, c["effects"]) if c["controller_knows_effects"] else model
             sensors = SensorModel(**_sensor_fields(c["sensors"]))
             run_settings = settings
             if c["sensors"] and c["controller_knows_sensors"]:
                 run_settings = replace(settings, encoder_counts=sensors.encoder_counts,
                                        position_noise=sensors.position_noise, velocity_source=sensors.velocity_source)
             for k, (start, goal) in enumerate(goals):
-                inputs = {"settings": asdict(run_settings), "model": asdict(model), "plant": asdict(plant),
+                inputs = {"settings": asdict(run_settings), "model": arm_inputs(belief), "plant": arm_inputs(plant),
                           "sensors": asdict(sensors), "delay": c["delay"], "torque_noise": c["torque_noise"],
                           "start": list(start), "goal": list(goal), "rate": rate, "plan": plan,
                           "final_tolerance": final_tol, "strict_tolerance": strict_tol}
-                study.runs.append(Run(run_id(inputs), name, str(sname), str(cname), k, run_settings, model, plant,
+                study.runs.append(Run(run_id(inputs), name, str(sname), str(cname), k, run_settings, belief, plant,
                                       start, goal, rate, plan, sensors, c["delay"], c["torque_noise"], final_tol,
                                       strict_tol))
     return study
