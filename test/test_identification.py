@@ -4,6 +4,7 @@ within its limits, and a known arm is found within the stated tolerances from si
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -159,7 +160,7 @@ def test_csv_round_trip_and_bad_files(tmp_path, paper_run):
     with pytest.raises(ConfigError, match="line 2"):
         Recording.read_csv(str(bad))
     with pytest.raises(ConfigError, match="increasing"):
-        Recording(np.zeros(60), np.zeros(60), np.zeros((60, 2)))
+        Recording(np.zeros(300), np.zeros(300), np.zeros((300, 2)))  # (at least MIN_SAMPLES = 200)
 
 
 def test_a_still_arm_cannot_be_identified():
@@ -194,3 +195,39 @@ def test_identify_command_offline_and_from_csv(tmp_path, capsys):
     assert identify_main(["--validate-csv", str(rec)]) == 2
     assert "--validate-csv" in capsys.readouterr().err
     assert identify_main(["--csv", str(tmp_path / "missing.csv")]) == 2
+
+
+def _csv(path, t, tau, q):
+    with open(path, "w") as f:
+        f.write("t,tau,q1,q2\n")
+        for a, b, c, d in zip(t, tau, q[:, 0], q[:, 1], strict=True):
+            f.write(f"{float(a)!r},{float(b)!r},{float(c)!r},{float(d)!r}\n")
+    return str(path)
+
+
+@pytest.mark.parametrize("case, words", [
+    ("50 rows", "needs at least 200 samples, got 50"),
+    ("torque x 1e300", r"\|tau\| must be at most 1e\+06 N m"),
+    ("a gap to t = 1e12", "sampling too uneven to resample"),
+    ("all-zero torque", "joint 1 slides in only 0 usable samples"),
+])
+def test_a_recording_that_cannot_identify_the_arm_is_refused_in_one_line(tmp_path, case, words):
+    import subprocess
+    import sys
+
+    rng = np.random.default_rng(3)
+    n = 50 if case == "50 rows" else 600
+    t = np.arange(n) * 0.004
+    tau = rng.normal(size=n) * (1e300 if case == "torque x 1e300" else 1.0)
+    q = np.cumsum(rng.normal(size=(n, 2)) * 1e-3, axis=0)
+    if case == "a gap to t = 1e12":
+        t[-1] = 1e12
+    if case == "all-zero torque":
+        tau, q = np.zeros(n), np.zeros((n, 2))
+    out = tmp_path / "section.yaml"
+    path = _csv(tmp_path / "r.csv", t, tau, q)
+    r = subprocess.run([sys.executable, "-m", "underact2r_ros.cli.identify", "--csv", path, "--out", str(out)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
+    assert re.search(words, r.stderr), r.stderr
+    assert not out.exists()  # refused: nothing written

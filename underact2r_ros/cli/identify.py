@@ -10,7 +10,8 @@ Offline, the true arm and its sensors are the ``underact2r_plant`` section; the 
 excitation with other phases is held out for validation: both models (the belief before and the
 identified one) predict it open loop, and the errors are printed (and plotted with --plot).
 
-Exit codes: 0 identified, 1 the excitation faulted or the fit failed, 2 a bad argument or file.
+Exit codes: 0 identified, 1 the excitation faulted, 2 a bad argument or file, or a recording that does not identify
+the arm (too short, uneven, not excited, not physical): one line with the reason, nothing written.
 """
 
 from __future__ import annotations
@@ -107,9 +108,10 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_FAILED
     try:
         ident = fit(rec, belief, ctrl_cfg.fit)
-    except ConfigError as exc:
-        print(f"failed: {exc}", file=sys.stderr)
-        return EXIT_FAILED
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # ConfigError included
+        # The data do not identify the arm: refused with the reason, nothing written.
+        print(f"error: the recording cannot be fitted: {' '.join(str(exc).split())[:500]}", file=sys.stderr)
+        return EXIT_BAD_ARGUMENT
     print(ident.table(truth))
     if held is not None:
         checks = [("belief before", validate(belief, held)), ("identified", validate(ident.arm, held))]

@@ -32,6 +32,10 @@ from underact2r_ros.errors import ConfigError
 from underact2r_ros.identification.settings import FitSettings
 
 NAMES = ("c1", "c2", "c3", "F1", "F2", "b1", "b2")
+MIN_SAMPLES = 200       # the zero-phase filter and the derivatives need a few hundred samples
+MAX_TORQUE = 1e6        # N m: beyond any drive; torques scaled by 1e300 broke the least squares
+MAX_ANGLE = 1e6         # rad
+MAX_CONDITION = 1e8     # of the column-scaled regressor: above it the data do not separate the parameters
 UNITS = ("kg m^2", "kg m^2", "kg m^2", "N m", "N m", "N m s/rad", "N m s/rad")
 
 
@@ -55,12 +59,26 @@ class Recording:
         if self.tau.shape != (n,) or len(self.q) != n:
             raise ConfigError("recording", f"t, tau and q must have the same length (got {n}, {len(self.tau)}, "
                                            f"{len(self.q)})")
-        if n < 50:
-            raise ConfigError("recording", f"needs at least 50 samples, got {n}")
+        if n < MIN_SAMPLES:
+            raise ConfigError("recording", f"needs at least {MIN_SAMPLES} samples, got {n}")
         if not (np.all(np.isfinite(self.t)) and np.all(np.isfinite(self.tau)) and np.all(np.isfinite(self.q))):
             raise ConfigError("recording", "t, tau, q1, q2 must all be finite")
-        if not np.all(np.diff(self.t) > 0.0):
+        if np.max(np.abs(self.tau)) > MAX_TORQUE or np.max(np.abs(self.q)) > MAX_ANGLE:
+            raise ConfigError("recording", f"|tau| must be at most {MAX_TORQUE:g} N m and |q| at most {MAX_ANGLE:g} "
+                                           f"rad (got {np.max(np.abs(self.tau)):.3g} N m, {np.max(np.abs(self.q)):.3g} "
+                                           "rad): not a recording of this arm")
+        dt = np.diff(self.t)
+        if not np.all(dt > 0.0):
             raise ConfigError("t", "sample times must be strictly increasing")
+        # The fit resamples onto the median period: a gap, or a near-duplicate stamp, must not blow the grid up.
+        h = float(np.median(dt))
+        grid = (self.t[-1] - self.t[0]) / h
+        if grid > 4.0 * n:
+            raise ConfigError("t", f"sampling too uneven to resample: the median step is {h:.3g} s but the "
+                                   f"recording spans {self.t[-1] - self.t[0]:.3g} s (largest gap {dt.max():.3g} s); "
+                                   "record at a steady rate")
+        if h < 1e-6:
+            raise ConfigError("t", f"the median sample step is {h:.3g} s: at most a MHz recording is fitted")
 
     def write_csv(self, path: str) -> None:
         with open(path, "w", newline="") as f:
@@ -221,6 +239,10 @@ def fit(rec: Recording, prior: ArmParams | None = None, fs: FitSettings = FitSet
     scale = np.linalg.norm(A, axis=0)
     As = A / scale
     cond = float(np.linalg.cond(As))
+    if not cond < MAX_CONDITION:
+        raise ConfigError("recording", f"does not identify the arm: the regressor's condition number is {cond:.3g} "
+                                       f"(at most {MAX_CONDITION:g}); the excitation must move both joints in both "
+                                       "directions at several speeds")
     dof = max(1, len(r) - 7)
     # Filtered samples are not independent: about 2·cutoff/fs of them carry new information.
     corr = max(1.0, 0.5 / (h * fs.cutoff))
