@@ -137,3 +137,18 @@ def test_the_effects_are_parameters_of_the_plant_and_simulate_takes_them(tmp_pat
         assert r.returncode in (0, 1), r.stderr
         out[name] = json.loads(path.read_text())
     assert out["real"]["stages"] != out["textbook"]["stages"]  # the delayed drive changed the move
+
+
+def test_the_example_in_docs_loads_as_the_arm_it_describes(tmp_path):
+    import re
+    from pathlib import Path
+
+    from underact2r_ros.config.files import load_params_file
+
+    text = (Path(__file__).resolve().parent.parent / "docs" / "real_arm.md").read_text(encoding="utf-8")
+    block = re.search(r"```yaml\n(.*?)```", text, re.S).group(1)
+    p = tmp_path / "that.yaml"
+    p.write_text(block)
+    plant, _ = load_params_file(str(p))
+    assert plant.arm.static1 == 0.39
+    assert plant.arm.g2 == pytest.approx(1.05 * 9.81 * math.sin(0.0043633))
