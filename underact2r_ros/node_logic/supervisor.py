@@ -50,9 +50,9 @@ class MoveSupervisor:
         self.end_reason = ""
         self.bad_states = 0
         self.identify = IdentifySession()
+        self.cfg = cfg  # (nothing is adopted yet: _apply_config's work, done once)
         self.stream = StateStream(clock, self._log, cfg.effort_tolerance, cfg.jump_tolerance)
         self.run = MoveRun(TwoStageController(cfg.arm, cfg.settings), self._log)
-        self._apply_config(cfg)
 
     @property
     def sources_reason(self) -> str:
