@@ -228,3 +228,13 @@ def test_version_and_an_empty_params_file_warns(tmp_path):
     empty.write_text("# nothing yet\n")
     r = run("--params-file", str(empty), "--rate", "250")
     assert r.returncode == 0 and "sets no parameter of either node: running on defaults" in r.stderr
+
+
+def test_a_goal_line_is_drawn_on_the_turn_the_angle_ended_on():
+    # A multi-leg move that ends at q1 = 2π for a goal of 0 drew the goal line at 0: it looked like a miss.
+    import math
+
+    from underact2r_ros.cli.plot import goal_line
+
+    assert goal_line(0.0, 2 * math.pi - 1e-4) == 2 * math.pi
+    assert goal_line(0.5236, 0.5237) == 0.5236 and goal_line(1.0, -5.2) == pytest.approx(1.0 - 2 * math.pi)

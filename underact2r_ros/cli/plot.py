@@ -76,8 +76,10 @@ def plot_trajectory(traj: Trajectory, path: str, title: str = "", arm: ArmParams
     axes[0].plot(t, x[:, 0], label="q1", color="C0")
     axes[1].plot(t, x[:, 1], label="q2", color="C1")
     if goal is not None:
-        axes[0].axhline(goal[0], ls="--", color="C0", lw=1, label="q1 goal")
-        axes[1].axhline(goal[1], ls="--", color="C1", lw=1, label="q2 goal")
+        # The goal as the same turn the angle ends on (angles are not wrapped: a move may end 2π away from it).
+        lines = [goal_line(goal[i], float(x[-1, i])) for i in (0, 1)]
+        axes[0].axhline(lines[0], ls="--", color="C0", lw=1, label="q1 goal")
+        axes[1].axhline(lines[1], ls="--", color="C1", lw=1, label="q2 goal")
     axes[0].set_ylabel("q1 (rad)")
     axes[1].set_ylabel("q2 (rad)")
     axes[2].plot(t, x[:, 2], label="dq1", color="C0")
@@ -134,6 +136,11 @@ def plot_open_loop(traj: Trajectory, events: Sequence[tuple[float, int, str]], p
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def goal_line(goal: float, end: float) -> float:
+    """The goal angle (rad) shifted by whole turns to the turn of the angle a move ended at."""
+    return goal + 2.0 * math.pi * round((end - goal) / (2.0 * math.pi))
 
 
 def animate_arm(traj: Trajectory, arm: ArmParams, path: str, goal: Sequence[float] | None = None,
