@@ -109,6 +109,7 @@ underact2r_controller:
     estimator: auto                # none for ideal sensors, else model (Kalman filter around the stick-slip model)
     estimator_accel_noise: 2.0     # rad/s^2, the model estimator's allowance for model error
     plan_max_legs: 24              # legs of a planned move (1 = the single two-stage maneuver, the paper's)
+    plan_poses: 100                # poses of the path a move service returns (a 1 kHz plan has ~20,000 states)
     plan_rollouts: 300             # the planning budget, in rollouts: the same plan or refusal under any load
     plan_budget: 30.0              # s: an outer wall-time safety limit on a goal's planning only
     # Identification (~/identify, and the identify command): the excitation on joint 1, then the fit.

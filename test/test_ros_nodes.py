@@ -65,7 +65,7 @@ def test_move_to_point_and_refusals():
         assert not r.accepted and "not finite" in r.reason
 
         r = h.move_to_point(*target, tolerance=0.002, wait=False)
-        assert r.accepted and len(r.plan.poses) > 10
+        assert r.accepted and 10 < len(r.plan.poses) <= 101  # plan_poses (100) and the last one
         busy = h.move_to_joints(0.0, 0.0)
         assert not busy.accepted and "busy" in busy.reason
         import json

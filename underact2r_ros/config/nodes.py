@@ -56,6 +56,7 @@ class ControllerConfig:
     expected_rate: float = 250.0
     frame_id: str = "base_link"
     plan_max_legs: int = 24
+    plan_poses: int = 100
     plan_rollouts: int = 300
     plan_budget: float = 30.0
     excitation: ExcitationSettings = field(default_factory=ExcitationSettings)
@@ -185,6 +186,7 @@ def controller_config(values: dict[str, Any] | None = None) -> ControllerConfig:
         expected_rate=v["expected_rate"],
         frame_id=v["frame_id"],
         plan_max_legs=v["plan_max_legs"],
+        plan_poses=v["plan_poses"],
         plan_rollouts=v["plan_rollouts"],
         plan_budget=v["plan_budget"],
         excitation=excitation,

@@ -287,6 +287,8 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
     ParamSpec("plan_max_legs", "int", 24,
               "most legs of a planned move (planner.py): waypoints for the elbow, then the two-stage move; "
               "1 = the single maneuver only (the paper's method)", lo=1, hi=64),
+    ParamSpec("plan_poses", "int", 100, "most poses of the path a move service returns (the predicted end-effector "
+              "path, thinned; the last pose is always included)", lo=2, hi=100000),
     ParamSpec("plan_rollouts", "int", 300, "most rollouts a goal's planning may use (each predicted leg or plan "
               "is one): a deterministic budget, the same plan or refusal under any load", lo=1, hi=100000),
     ParamSpec("plan_budget", "double", 30.0, "outer wall-time limit of a goal's planning, s (a safety limit "

@@ -157,7 +157,8 @@ class ControllerNode(SafeNode):
             self._publish_status()
             return response
         t0 = acc.t_request + (self._epoch or 0)
-        response.plan = rc.plan_path(acc.prediction.trajectory, self.cfg.arm, t0, self.cfg.frame_id)
+        response.plan = rc.plan_path(acc.prediction.trajectory, self.cfg.arm, t0, self.cfg.frame_id,
+                                     max_poses=self.cfg.plan_poses)
         self._publish_status()
         return response
 
