@@ -29,11 +29,12 @@ class Progress:
 
 @dataclass(frozen=True)
 class Step:
-    """One state's answer: the torque (N·m), and a fault reason, or the fit job once the excitation is done."""
+    """One state's answer: the torque (N·m), and a fault reason, or fitting once the excitation is done (its job
+    then waits in the session: take_fit_job)."""
 
     tau: float
     fault: str = ""
-    fit_job: FitJob | None = None
+    fitting: bool = False
     note: str = ""
 
 
@@ -84,7 +85,7 @@ class IdentifySession:
         self._excitation, self._samples = None, []
         self._fit_job = FitJob(self._ticket, rec, cfg.arm, cfg.fit)
         note = f"identification: excitation done ({len(a)} states over {a[-1][0] - a[0][0]:.1f} s), fitting"
-        return Step(tau, fit_job=self._fit_job, note=note)
+        return Step(tau, fitting=True, note=note)
 
     def take_fit_job(self) -> FitJob | None:
         """The fit to run off the loop, once, when an excitation has just ended."""

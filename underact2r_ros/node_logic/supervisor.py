@@ -112,7 +112,7 @@ class MoveSupervisor:
         self.stream.effort.commanded(step.tau)
         if step.fault:
             self._identify_end(Phase.FAULT, step.fault)
-        elif step.fit_job is not None:
+        elif step.fitting:
             self.phase = Phase.FITTING
             self._log("info", step.note)
         return step.tau
