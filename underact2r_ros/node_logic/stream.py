@@ -23,13 +23,12 @@ class StateStream:
         self._clock, self._log = clock, log
         self.state: State | None = None
         self.rx_time: float | None = None
-        self._monitor = SourceMonitor()
-        self.effort = EffortMonitor(effort_tolerance)
-        self._jump_tolerance = jump_tolerance
         self._from_stream = ""
         self._from_graph = ""
+        self.reconfigure(effort_tolerance, jump_tolerance)
 
     def reconfigure(self, effort_tolerance: float, jump_tolerance: float) -> None:
+        """New tolerances: the monitors start afresh (the last state and the graph's verdict are kept)."""
         self._monitor = SourceMonitor()
         self.effort = EffortMonitor(effort_tolerance)
         self._jump_tolerance = jump_tolerance
