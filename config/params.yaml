@@ -36,6 +36,7 @@ underact2r_plant:
     effort_limit: 10.0             # N m
     command_timeout: 0.1           # s; 0 disables the watchdog
     drive_delay: 0.0               # s, the drive's transport delay (a real-arm effect; 0 = none)
+    drive_lag: 0.0                 # s, the drive's first-order torque lag (a real-arm effect; 0 = none)
     max_substep: 0.0005            # s, RK4 substep
     frame_id: base_link
     # simulated sensors (ideal here; config/real_arm.yaml has a real arm's)

@@ -1,12 +1,13 @@
 """The real-arm effects of the plant against closed forms: static friction above Coulomb, a tilted base,
-torque ripple, and a transport delay on the drive. With every effect off the plant is the textbook one."""
+torque ripple, and a transport delay and a first-order lag on the drive. With every effect off the plant is the
+textbook one."""
 
 import math
 
 import numpy as np
 import pytest
 
-from underact2r_ros.core.drive import DelayedPlant
+from underact2r_ros.core.drive import DelayedPlant, LaggedPlant, make_arm
 from underact2r_ros.core.model import ArmParams, gravity, kinetic_energy, potential_energy, sliding_friction
 from underact2r_ros.core.plant import StickSlipPlant
 
@@ -113,6 +114,49 @@ def test_a_delay_shifts_the_trajectory_exactly(delay):
             assert np.allclose(a, b, rtol=0.0, atol=1e-12), k  # round-off only: the same substeps, shifted
         else:
             assert np.allclose(a, b, rtol=0.0, atol=1e-9), k
+
+
+def test_the_lags_step_response_is_exact():
+    # Link 2 held by a large static friction at q2 = 0 (no centripetal push), link 1 at rest, a step u at t = 0:
+    # the torque is u (1 − e^(−t/T)); link 1 breaks away at t_b where it reaches F1, then
+    # m11 v' + b1 v = (u − F1)(1 − e^(−(t − t_b)/T)), a linear ODE with a closed form.
+    arm = ARM.replace(Fs2=100.0)
+    lag, u, h = 5e-3, 2.0, 4e-3
+    plant = LaggedPlant(arm, (0.3, 0.0), lag=lag, max_substep=1e-4)  # RK4 on the e^(-t/T) input: (h/T)^4
+    m = arm.c1 + arm.c2 + 2.0 * arm.c3
+    alpha, beta, k = arm.b1 / m, 1.0 / lag, u - arm.F1
+    c = -k / (m * (alpha - beta))
+    t_b = -lag * math.log(1.0 - arm.F1 / u)
+    for n in range(1, 251):
+        q1, q2, dq1, dq2 = plant.step(u, h)
+        t = n * h
+        assert plant.applied_torque == pytest.approx(u * (1.0 - math.exp(-t / lag)), rel=1e-14)
+        s = t - t_b
+        v = k / arm.b1 * (1 - math.exp(-alpha * s)) + c * (math.exp(-beta * s) - math.exp(-alpha * s))
+        q = 0.3 + k / arm.b1 * (s - (1 - math.exp(-alpha * s)) / alpha) + c * (
+            (1 - math.exp(-beta * s)) / beta - (1 - math.exp(-alpha * s)) / alpha)
+        assert (q1, dq1) == pytest.approx((q, v), abs=1e-10), t
+        assert (q2, dq2) == (0.0, 0.0)
+    assert plant.breakaways == [1, 0] and plant.events[0][0] == pytest.approx(t_b, abs=1e-10)
+
+
+def test_a_lagged_drive_keeps_the_energy_balance_and_stacks_with_a_delay():
+    arm = ARM.replace(Fs1=0.35, g1=0.05, g2=0.03, gravity_phase=-0.4)
+    rng = np.random.default_rng(3)
+    plant = make_arm(arm, (0.2, -0.4), lag=7e-3, delay=2.5e-3)
+    assert isinstance(plant, DelayedPlant) and isinstance(plant.plant, LaggedPlant)
+    start = potential_energy(arm, 0.2, -0.4)
+    for tau in rng.uniform(-1.5, 1.5, 40):
+        for _ in range(25):
+            plant.step(float(tau), 4e-3)
+    s = plant.state
+    end = kinetic_energy(arm, s.q[1], *s.dq) + potential_energy(arm, *s.q)
+    assert plant.transitions[0] + plant.transitions[1] > 4
+    assert s.work_in == pytest.approx(end - start + s.dissipated, abs=1e-8)
+    # With no lag and no delay the factory gives the textbook plant, bit for bit.
+    a, b = make_arm(ARM, (0.1, 0.2)), StickSlipPlant(ARM, (0.1, 0.2))
+    assert type(a) is StickSlipPlant
+    assert [a.step(0.7, 4e-3) for _ in range(50)] == [b.step(0.7, 4e-3) for _ in range(50)]
 
 
 def test_the_effects_are_parameters_of_the_plant_and_simulate_takes_them(tmp_path):

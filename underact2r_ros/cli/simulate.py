@@ -26,8 +26,7 @@ import numpy as np
 
 from underact2r_ros.config.files import load_params_file, read_sections
 from underact2r_ros.control.controller import TwoStageController
-from underact2r_ros.core.drive import DelayedPlant
-from underact2r_ros.core.interfaces import Plant
+from underact2r_ros.core.drive import make_arm
 from underact2r_ros.core.model import kinetic_energy
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import Sensor
@@ -302,10 +301,10 @@ def main(argv: list[str] | None = None) -> int:
     if waypoints:
         print(f"planned: {len(waypoints) + 1} legs, elbow waypoints "
               + ", ".join(f"{w:.4f}" for w in waypoints) + f" rad (planned in {plan.planning_time:.2f} s)")
-    plant = StickSlipPlant(plant_cfg.arm, start, max_substep=plant_cfg.max_substep)
+    arm = make_arm(plant_cfg.arm, start, delay=plant_cfg.drive_delay, lag=plant_cfg.drive_lag,
+                   max_substep=plant_cfg.max_substep)
     # The plant section's sensors measure the arm (ideal by default; config/real_arm.yaml has encoders).
     sensor = None if plant_cfg.sensors.ideal else Sensor(plant_cfg.sensors, plant_cfg.sensor_seed)
-    arm: Plant = DelayedPlant(plant, plant_cfg.drive_delay) if plant_cfg.drive_delay > 0.0 else plant
     pred = rollout(arm, TwoStageController(ctrl_cfg.arm, settings), goal, args.rate, sensor=sensor,
                    waypoints=waypoints, leg_gains=gains)
     o = pred.outcome

@@ -31,6 +31,7 @@ class PlantConfig:
     effort_limit: float = 10.0
     command_timeout: float = 0.1
     drive_delay: float = 0.0
+    drive_lag: float = 0.0
     max_substep: float = 5e-4
     frame_id: str = "base_link"
     sensors: SensorModel = field(default_factory=SensorModel)
@@ -140,6 +141,7 @@ def plant_config(values: dict[str, Any] | None = None) -> PlantConfig:
         effort_limit=v["effort_limit"],
         command_timeout=v["command_timeout"],
         drive_delay=v["drive_delay"],
+        drive_lag=v["drive_lag"],
         max_substep=v["max_substep"],
         frame_id=v["frame_id"],
         sensors=_sensors(v, 1.0 / v["publish_rate"]),

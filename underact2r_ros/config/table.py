@@ -209,6 +209,8 @@ PLANT_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("true plant") + [
     ParamSpec("max_substep", "double", 5e-4, "largest RK4 substep of the plant, s", lo=1e-6, hi=0.01),
     ParamSpec("drive_delay", "double", 0.0, "transport delay of the drive: a command reaches the joint this long "
               "after it arrives, s (any value, not only whole periods)", lo=0.0, hi=1.0, read_only=True),
+    ParamSpec("drive_lag", "double", 0.0, "time constant of the drive's first-order torque lag, s (0 = none)",
+              lo=0.0, hi=1.0, read_only=True),
     ParamSpec("frame_id", "string", "base_link", "frame of the joint states and the end-effector point",
               read_only=True),
     *_sensor_specs("simulated sensors"),

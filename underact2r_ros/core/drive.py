@@ -1,10 +1,12 @@
-"""The drive between a controller and the arm: a transport delay on the commanded torque.
+"""The drive between a controller and the arm: a transport delay and a first-order lag on the commanded torque.
 
-A command given at time t (s) reaches the joint at t + delay, whatever the delay (not only whole control
-periods); before the first one arrives the joint gets zero torque. The wrapped plant is stepped piecewise, split
-exactly at the instants the delayed commands take effect, so a delay shifts the trajectory and nothing else.
-(A first-order torque lag is not modelled yet.)
-"""
+- Delay: a command given at time t (s) reaches the drive at t + delay, whatever the delay (not only whole control
+  periods); before the first one arrives the joint gets zero torque. The wrapped plant is stepped piecewise, split
+  exactly at the instants the delayed commands take effect, so a delay shifts the trajectory and nothing else.
+- Lag: the torque on the joint follows the command u that reached the drive as dτ/dt = (u − τ)/lag. Under a held
+  u it is u + (τ0 − u)·exp(−t/lag), which :class:`LaggedPlant` evaluates in closed form at every Runge–Kutta
+  stage (the torque is a seventh state, never integrated), so the lag is exact within a period and the arm's own
+  stick–slip events are located as without it."""
 
 from __future__ import annotations
 
@@ -12,6 +14,38 @@ import math
 from collections import deque
 
 from underact2r_ros.core.interfaces import Plant
+from underact2r_ros.core.model import ArmParams
+from underact2r_ros.core.plant import StickSlipPlant
+
+
+class LaggedPlant(StickSlipPlant):
+    """The stick–slip arm behind a drive whose torque lags its command by a first-order lag (s)."""
+
+    _lagged = True
+
+    def __init__(self, params: ArmParams, q: tuple[float, float] = (0.0, 0.0),
+                 dq: tuple[float, float] = (0.0, 0.0), *, lag: float, **options: float) -> None:
+        if not (lag > 0.0 and math.isfinite(lag)):
+            raise ValueError(f"lag must be a finite number > 0 s, got {lag!r}")
+        self.lag = float(lag)
+        super().__init__(params, q, dq, **options)
+
+    def _applied(self, now: float, tau: float, h: float) -> float:
+        return tau + (now - tau) * math.exp(-h / self.lag)
+
+    @property
+    def applied_torque(self) -> float:
+        """The torque on joint 1 now (N·m), which approaches the command with the lag."""
+        return self._x[6]
+
+
+def make_arm(params: ArmParams, q: tuple[float, float], *, delay: float = 0.0, lag: float = 0.0,
+             max_substep: float = 5e-4, t0: float = 0.0) -> Plant:
+    """The simulated arm with its drive: a StickSlipPlant, a LaggedPlant when lag > 0 (s), behind a
+    DelayedPlant when delay > 0 (s)."""
+    arm: StickSlipPlant = (LaggedPlant(params, q, lag=lag, max_substep=max_substep, t0=t0) if lag > 0.0
+                           else StickSlipPlant(params, q, max_substep=max_substep, t0=t0))
+    return DelayedPlant(arm, delay) if delay > 0.0 else arm
 
 
 class DelayedPlant:

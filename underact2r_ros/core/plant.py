@@ -65,18 +65,9 @@ class StickSlipPlant:
             check's extra evaluation is not spent, so moderate moves cost what they did.
     """
 
-    def __init__(
-        self,
-        params: ArmParams,
-        q: tuple[float, float] = (0.0, 0.0),
-        dq: tuple[float, float] = (0.0, 0.0),
-        max_substep: float = 5e-4,
-        event_tol: float = 1e-11,
-        t0: float = 0.0,
-        pos_tol: float = 1e-12,
-        vel_tol: float = 1e-10,
-        fast_speed: float = 3.0,
-    ) -> None:
+    def __init__(self, params: ArmParams, q: tuple[float, float] = (0.0, 0.0), dq: tuple[float, float] = (0.0, 0.0),
+                 *, max_substep: float = 5e-4, event_tol: float = 1e-11, t0: float = 0.0, pos_tol: float = 1e-12,
+                 vel_tol: float = 1e-10, fast_speed: float = 3.0) -> None:
         if not (max_substep > 0.0 and math.isfinite(max_substep)):
             raise ValueError(f"max_substep must be > 0 s, got {max_substep!r}")
         if not (event_tol > 0.0):
@@ -104,7 +95,7 @@ class StickSlipPlant:
         if not all(math.isfinite(v) for v in vals):
             raise ValueError(f"initial state must be finite, got q={q!r}, dq={dq!r}")
         self.t = float(t0)
-        self._x = [vals[0], vals[1], vals[2], vals[3], 0.0, 0.0]
+        self._x = [vals[0], vals[1], vals[2], vals[3], 0.0, 0.0] + [0.0] * self._lagged
         self._tau = 0.0
         # transitions[i]: stick<->slip changes of joint i since reset
         self.transitions = [0, 0]
@@ -126,14 +117,8 @@ class StickSlipPlant:
     @property
     def state(self) -> PlantState:
         x = self._x
-        return PlantState(
-            t=self.t,
-            q=(x[0], x[1]),
-            dq=(x[2], x[3]),
-            stuck=(self._mode[0] == 0, self._mode[1] == 0),
-            work_in=x[4],
-            dissipated=x[5],
-        )
+        return PlantState(t=self.t, q=(x[0], x[1]), dq=(x[2], x[3]), stuck=(self._mode[0] == 0, self._mode[1] == 0),
+                          work_in=x[4], dissipated=x[5])
 
     @property
     def x(self) -> tuple[float, float, float, float]:
@@ -146,11 +131,19 @@ class StickSlipPlant:
         return (self._mode[0] == 0, self._mode[1] == 0)
 
     # -------------------------------------------------------------- dynamics
+    _lagged = False  # LaggedPlant (core/drive.py): the applied torque is a seventh state, x[6]
+
+    def _applied(self, now: float, tau: float, h: float) -> float:
+        """The torque on the joint h s after it was ``now`` under command tau (a drive lag's closed form)."""
+        return tau
+
     def _dynamics(self, x: State, tau: float, mode: Mode) -> tuple[float, float, float, float]:
         """(a1, a2, f1, f2) in one mode: model.mode_dynamics (a subclass may add a load)."""
-        return mode_dynamics(self.params, x, tau, mode)
+        return mode_dynamics(self.params, x, x[6] if self._lagged else tau, mode)
 
     def _deriv(self, x: State, tau: float, mode: Mode) -> Deriv:
+        if self._lagged:
+            tau = x[6]
         a1, a2, _, _ = self._dynamics(x, tau, mode)
         p = self.params
         dq1 = x[2] if mode[0] else 0.0
@@ -165,16 +158,25 @@ class StickSlipPlant:
         d = self._deriv
         fsal = self._fsal
         k1 = fsal[3] if fsal is not None and fsal[0] is x and fsal[1] == tau and fsal[2] == mode else d(x, tau, mode)
+        lagged = self._lagged  # a drive lag's torque rides in x[6], in closed form at each stage's time
         x2 = [x[i] + 0.5 * h * k1[i] for i in range(6)]
+        if lagged:
+            x2.append(self._applied(x[6], tau, 0.5 * h))
         k2 = d(x2, tau, mode)
         x3 = [x[i] + 0.5 * h * k2[i] for i in range(6)]
+        if lagged:
+            x3.append(x2[6])
         k3 = d(x3, tau, mode)
         x4 = [x[i] + h * k3[i] for i in range(6)]
+        if lagged:
+            x4.append(self._applied(x[6], tau, h))
         k4 = d(x4, tau, mode)
         if stages is not None:
             stages.append(k4)
         h6 = h / 6.0
         out = [x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(6)]
+        if lagged:
+            out.append(x4[6])
         # A stuck joint is exactly still, not merely still to round-off.
         if mode[0] == 0:
             out[0], out[2] = x[0], 0.0
@@ -211,19 +213,10 @@ class StickSlipPlant:
         self._mode = mode
 
     def _accuracy_split(self, x1: list[float], tau: float, mode: Mode, h: float, k4: Deriv) -> int:
-        """Into how many equal pieces an event-free substep h must be cut to meet the error tolerance.
-
-        The estimate is the embedded third-order partner of RK4 that reuses its stages plus f at the
-        end point (weights 1/6, 1/3, 1/3, 0, 1/6): y4 − y3 = h/6 (k4 − f(y1)). It overstates RK4's own
-        error, is free (f(y1) is the next step's k1), and scales as h⁴, so n pieces cut it by n⁴.
-        """
+        """Into how many equal pieces an event-free substep h must be cut (:func:`accuracy_pieces`)."""
         k5 = self._deriv(x1, tau, mode)
-        self._fsal = (x1, tau, mode, k5)
-        ratio = max(abs(k4[i] - k5[i]) * h / 6.0 / (self.pos_tol if i < 2 else self.vel_tol) for i in range(4))
-        if ratio <= 1.0:
-            return 1
-        pieces: int = min(1000, math.ceil(1.2 * ratio ** 0.25))
-        return pieces
+        self._fsal = (x1, tau, mode, k5)  # f(y1) is the next step's k1
+        return accuracy_pieces(k4, k5, h, self.pos_tol, self.vel_tol)
 
     # ------------------------------------------------------------ integration
     def _advance(self, tau: float, h: float) -> None:
@@ -297,6 +290,20 @@ class StickSlipPlant:
             self._advance(tau, h)
         self.t = t_end
         return self.x
+
+
+def accuracy_pieces(k4: Deriv, k5: Deriv, h: float, pos_tol: float, vel_tol: float) -> int:
+    """Into how many equal pieces an RK4 substep h must be cut to meet the error tolerance (rad, rad/s).
+
+    The estimate is the embedded third-order partner of RK4 that reuses its stages plus f at the
+    end point (weights 1/6, 1/3, 1/3, 0, 1/6): y4 − y3 = h/6 (k4 − f(y1)), k5 = f(y1). It overstates RK4's own
+    error, is free (f(y1) is the next step's k1), and scales as h⁴, so n pieces cut it by n⁴.
+    """
+    ratio = max(abs(k4[i] - k5[i]) * h / 6.0 / (pos_tol if i < 2 else vel_tol) for i in range(4))
+    if ratio <= 1.0:
+        return 1
+    pieces: int = min(1000, math.ceil(1.2 * ratio ** 0.25))
+    return pieces
 
 
 def simulate_torques(

@@ -15,7 +15,8 @@ A study file (YAML)::
         nominal: {}
         F2 -25%: {param: {F2: 0.75}}              # the plant's parameter = belief x factor
         2^14 counts: {sensors: {encoder_counts: [16384, 16384], velocity_source: difference}}
-        delay 2 ms: {delay: 0.002}                # s
+        delay 2 ms: {delay: 0.002}                # s, a transport delay of the drive
+        lag 5 ms: {lag: 0.005}                    # s, the drive's first-order torque lag
         torque noise: {torque_noise: 0.01}        # N m, Gaussian per control period
       goals:
         random: {count: 200, seed: 20061}         # or  list: [[q1s, q2s, q1g, q2g], ...]  (rad)
@@ -47,13 +48,13 @@ from underact2r_ros.config.nodes import controller_config
 from underact2r_ros.config.table import CONTROLLER_NODE
 from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.control.settings import ControllerSettings
+from underact2r_ros.core.drive import make_arm
 from underact2r_ros.core.model import ArmParams, wrap_angle
-from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import Sensor, SensorModel
 from underact2r_ros.errors import ConfigError, GoalRefused
 from underact2r_ros.planning.rollout import rollout
 
-CONDITION_KEYS = ("param", "sensors", "controller_knows_sensors", "delay", "torque_noise", "effects",
+CONDITION_KEYS = ("param", "sensors", "controller_knows_sensors", "delay", "lag", "torque_noise", "effects",
                   "controller_knows_effects")
 # Real-arm effects a condition sets on the plant, as absolute values (core/model.py); tilt (rad) with
 # mass_moments [m1 r1 + m2 l1, m2 r2] (kg m) sets g1 and g2.
@@ -84,6 +85,7 @@ class Run:
     torque_noise: float
     final_tolerance: float
     strict_tolerance: float
+    lag: float = 0.0
 
     @property
     def seed(self) -> int:
@@ -214,6 +216,7 @@ def _condition(name: str, spec: Any, model: ArmParams) -> dict:
         raise ConfigError(f"{where}.controller_knows_effects", f"must be true or false, got {knows_fx!r}")
     out["controller_knows_effects"] = knows_fx
     out["delay"] = _number(spec.get("delay", 0.0), f"{where}.delay", 0.0, 1.0)
+    out["lag"] = _number(spec.get("lag", 0.0), f"{where}.lag", 0.0, 1.0)
     out["torque_noise"] = _number(spec.get("torque_noise", 0.0), f"{where}.torque_noise", 0.0, 100.0)
     return out
 
@@ -289,9 +292,11 @@ def load_study(path: str) -> Study:
                           "sensors": asdict(sensors), "delay": c["delay"], "torque_noise": c["torque_noise"],
                           "start": list(start), "goal": list(goal), "rate": rate, "plan": plan,
                           "final_tolerance": final_tol, "strict_tolerance": strict_tol}
+                if c["lag"]:  # only when set, so that the runs of older studies keep their identities
+                    inputs["lag"] = c["lag"]
                 study.runs.append(Run(run_id(inputs), name, str(sname), str(cname), k, run_settings, belief, plant,
                                       start, goal, rate, plan, sensors, c["delay"], c["torque_noise"], final_tol,
-                                      strict_tol))
+                                      strict_tol, c["lag"]))
     return study
 
 
@@ -316,7 +321,7 @@ def execute(run: Run) -> dict[str, Any]:
                            "start_q1": run.start[0], "start_q2": run.start[1], "goal_q1": run.goal[0],
                            "goal_q2": run.goal[1], "seed": str(run.seed)}
     if outcome is None:
-        plant = StickSlipPlant(run.plant, run.start, max_substep=min(1.0 / run.rate_hz, 4e-3))
+        plant = make_arm(run.plant, run.start, lag=run.lag, max_substep=min(1.0 / run.rate_hz, 4e-3))
         sensor = None if run.sensors.ideal else Sensor(run.sensors, rng)
         actuate = None
         if run.torque_noise > 0.0:
