@@ -77,6 +77,7 @@ underact2r_controller:
     gain: 1.0                      # time scale of the Stage-1a law
     margin: 0.01                   # c, N m
     deadband: 0.01                 # epsilon, rad/s
+    stop_stiction: 0.0             # 0: coast inside the dead band (the paper); >= 1: brake to rest, stiction-proof
     effort_limit: 10.0             # N m
     q2_tolerance: 0.0001           # Stage-1a exit, rad
     dq2_tolerance: 0.001           # Stage-1a exit, rad/s

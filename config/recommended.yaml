@@ -14,3 +14,4 @@ underact2r_controller:
     feedforward: sampled_exact
     stage2_tracking: feedback
     tracking_reserve: 0.3          # feedback only: 30% of the coupling bound kept for corrections
+    stop_stiction: 1.5             # brake to rest, not coast: link 2 stays held if joint 1's friction rises 1.5x

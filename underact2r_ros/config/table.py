@@ -230,6 +230,9 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
               lo=0.0, hi=100.0, lo_open=True),
     ParamSpec("margin", "double", 0.01, "c: friction margin kept below F2 in Stages 1b and 2, N m; < F2", lo=0.0),
     ParamSpec("deadband", "double", 0.01, "epsilon: Stage-1b dead band on |dq1|, rad/s", lo=0.0),
+    ParamSpec("stop_stiction", "double", 0.0, "inside the dead band: 0 coasts (the paper); a ratio >= 1 brakes to "
+              "rest keeping link 2 held while joint 1's friction rises up to this x F1 as it stops", lo=0.0,
+              hi=10.0),
     ParamSpec("effort_limit", "double", 10.0, "largest |torque| commanded, N m", lo=0.0, hi=MAX_EFFORT,
               lo_open=True),
     ParamSpec("q2_tolerance", "double", 1e-4, "Stage-1a exit: |q2 - q2d|, rad", lo=0.0, lo_open=True),

@@ -23,6 +23,7 @@ from collections.abc import Sequence
 
 from underact2r_ros.control import laws, profiles
 from underact2r_ros.control.estimation import Estimate, make_estimator
+from underact2r_ros.control.gravity_profile import Unholdable, stage2_on_tilt
 from underact2r_ros.control.legs import Legs, stage2_distance
 from underact2r_ros.control.lifecycle import MoveLifecycle, Stage
 from underact2r_ros.control.settings import ControllerSettings
@@ -163,7 +164,7 @@ class TwoStageController(MoveLifecycle):
                 return self._fault(t, FaultKind.STAGE1A_TIMEOUT,
                                    f"stage 1a did not converge within stage1a_timeout={s.stage1a_timeout} s")
             else:
-                return laws.pfl_torque(m, q2, dq1, dq2, self._law(e, dq2, self._h))[0]
+                return laws.pfl_torque(m, q2, dq1, dq2, self._law(e, dq2, self._h), q1=q1)[0]
 
         if self.stage is Stage.RECOVER:
             return self._recover_torque(t, q1, q2, dq1, dq2)
@@ -182,10 +183,9 @@ class TwoStageController(MoveLifecycle):
 
     def _stage1b_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
         s, m, q2_hold = self.settings, self.belief, self._slip.q2_hold
-        # Both links at rest: link 2 may still coast on what Stage 1a left it (<= dq2_tolerance).
-        # Link 1 must not creep against the coming move either: Stage 2's feed-forward assumes its
-        # Coulomb friction opposes the move, and a creep the other way would get 2 F1 too much
-        # torque for a moment, enough to drag link 2. Inside the dead band it stops on its own.
+        # Both links at rest (link 2 may still coast on what Stage 1a left it, <= dq2_tolerance), and link 1 not
+        # creeping against the coming move: Stage 2's feed-forward takes its friction as opposing the move, and a
+        # creep the other way would get 2 F1 too much torque for a moment, enough to drag link 2.
         creeping_back = dq1 * self._stage2_distance(q1) < 0.0
         if self._at_rest(dq1, dq2) and not creeping_back:
             if self._place_only and self.leg == self._legs.count - 1:  # place_only: done where link 1 stopped
@@ -201,13 +201,10 @@ class TwoStageController(MoveLifecycle):
                 return self._stage_torque(t, q1, q2, dq1, dq2)
             self._begin_stage2(t, q1, q2)
             return self._stage2_torque(t, q1, q2, dq1, dq2) if self.stage is Stage.STAGE2 else 0.0
-        if not laws.brake_feasible(m, q2_hold, dq1, s.margin):
-            reason = laws.brake_infeasible_reason(m, q2_hold, dq1, s.margin)
+        if not laws.brake_feasible(m, q2_hold, dq1, s.margin, q1=q1):
+            reason = laws.brake_infeasible_reason(m, q2_hold, dq1, s.margin, q1=q1)
             return self._fault(t, FaultKind.BRAKING_INFEASIBLE, reason)
-        if t - self._t_stage > s.stage1b_timeout:
-            return self._fault(t, FaultKind.STAGE1B_TIMEOUT,
-                               f"link 1 did not stop within stage1b_timeout={s.stage1b_timeout} s")
-        return laws.brake_torque(m, q2_hold, dq1, s.margin, s.deadband)
+        return self._brake(t, q1, q2_hold, dq1, FaultKind.STAGE1B_TIMEOUT, "link 1 did not stop")
 
     def _stage2_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
         tt = t - self._t_stage
@@ -222,7 +219,7 @@ class TwoStageController(MoveLifecycle):
         if self._at_rest(dq1, dq2):
             self._enter(Stage.STAGE1A, t)
             return self._stage_torque(t, q1, q2, dq1, dq2)
-        return self._brake(t, q2, dq1, FaultKind.RECOVERY_TIMEOUT, "recovery did not bring the arm to rest")
+        return self._brake(t, q1, q2, dq1, FaultKind.RECOVERY_TIMEOUT, "recovery did not bring the arm to rest")
 
     def _stop_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
         """Cancel: the Stage-1b brake at the current q2 (link 2 sliding, if it is, stops on its own
@@ -231,14 +228,14 @@ class TwoStageController(MoveLifecycle):
             self._enter(Stage.CANCELLED, t)
             self._rec.end(t, "cancelled", self._stop_reason, final_error=self._final_error(q1, q2))
             return 0.0
-        return self._brake(t, q2, dq1, FaultKind.STOP_TIMEOUT, f"{self._stop_reason}: the arm did not come to rest")
+        return self._brake(t, q1, q2, dq1, FaultKind.STOP_TIMEOUT, f"{self._stop_reason}: the arm did not come to rest")
 
-    def _brake(self, t: float, q2: float, dq1: float, kind: FaultKind, what: str) -> float:
+    def _brake(self, t: float, q1: float, q2: float, dq1: float, kind: FaultKind, what: str) -> float:
         """The Stage-1b brake at q2 (rad), or FAULT kind ("what within stage1b_timeout") once that is spent."""
-        s = self.settings
+        s, m = self.settings, self.belief
         if t - self._t_stage > s.stage1b_timeout:
             return self._fault(t, kind, f"{what} within stage1b_timeout={s.stage1b_timeout} s")
-        return laws.brake_torque(self.belief, q2, dq1, s.margin, s.deadband)
+        return laws.brake_torque(m, q2, dq1, s.margin, s.deadband, q1=q1, stop_friction=s.stop_friction(m))
 
     def _at_rest(self, dq1: float, dq2: float) -> bool:
         """Both links at rest: known stuck (the estimator's evidence), or slower than rest_velocity."""
@@ -256,7 +253,11 @@ class TwoStageController(MoveLifecycle):
         s, m = self.settings, self.belief
         q2d = q2  # where link 2 actually came to rest
         margin = self._tracker.planning_margin(m, s.margin)
-        prof = profiles.plan_stage2(m, self._stage2_distance(q1), q2d, margin, s.stage2_profile)
+        try:
+            prof = stage2_on_tilt(m, self._stage2_distance(q1), q2d, (margin, s.margin), q1, s.stage2_profile)
+        except Unholdable as exc:
+            self._fault(t, FaultKind.UNHOLDABLE, str(exc))
+            return
         alpha = prof.state(1e-9 * prof.T)[2] if prof.T > 0.0 else 0.0
         self._rec.stage2(q1, alpha, prof.T, prof.case or None)
         self.profile = prof

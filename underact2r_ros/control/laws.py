@@ -9,9 +9,19 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 
-from underact2r_ros.core.model import ArmParams, bias, centripetal, joint1_torque, mass_matrix
+from underact2r_ros.core.model import (
+    ArmParams,
+    bias,
+    centripetal,
+    gravity,
+    joint1_torque,
+    mass_matrix,
+    ripple,
+    sliding_friction,
+)
 
 LAWS = ("paper", "bhat_bernstein")
+STOP_PUSH = 0.8  # the stop torque pushes link 1 along its motion by at most this share of F1: it still decelerates
 
 
 def _sgn(x: float) -> float:
@@ -55,55 +65,100 @@ def finite_time_v2(law: str, e: float, de: float, a: float = 1.0 / 3.0, gain: fl
     raise ValueError(f"law must be one of {LAWS}, got {law!r}")
 
 
-def pfl_torque(p: ArmParams, q2: float, dq1: float, dq2: float, v2: float) -> tuple[float, float]:
+def pfl_torque(p: ArmParams, q2: float, dq1: float, dq2: float, v2: float, *,
+               q1: float | None = None) -> tuple[float, float]:
     """Partial feedback linearisation about the passive joint: q̈2 = v2.
 
     Returns (tau, ddq1): the motor torque and the link-1 acceleration it
     produces under the model. At zero velocity the Coulomb sign is that of
     the commanded motion (v2 for joint 2, the resulting q̈1 for joint 1).
+    Given q1 (rad), an arm with real-arm effects is linearised with its gravity, ripple and Stribeck friction.
     """
     _, m12, m22 = mass_matrix(p, q2)
     _, h2 = bias(p, q2, dq1, dq2)
     sg2 = _sgn(dq2) if dq2 != 0.0 else _sgn(v2)
-    n2 = h2 + sg2 * p.F2 + p.b2 * dq2
+    f2 = p.F2
+    if q1 is not None and not p.textbook:
+        f2 = sliding_friction(p, 0.0, dq2)[1]
+        h2 += gravity(p, q1, q2)[1]
+    n2 = h2 + sg2 * f2 + p.b2 * dq2
     ddq1 = -(m22 * v2 + n2) / m12
     sg1 = _sgn(dq1) if dq1 != 0.0 else _sgn(ddq1)
-    return joint1_torque(p, q2, dq1, dq2, ddq1, v2, sg1), ddq1
+    return joint1_torque(p, q2, dq1, dq2, ddq1, v2, sg1, q1=q1), ddq1
 
 
-def brake_torque(p: ArmParams, q2d: float, dq1: float, margin: float, deadband: float) -> float:
+def _held_push(p: ArmParams, q2d: float, dq1: float, q1: float | None) -> float:
+    """What acts on a held link 2 besides link 1's acceleration (N·m): c3 sin q2d q̇1² + G2(q1, q2d)."""
+    push = centripetal(p, q2d) * dq1 * dq1
+    if q1 is not None and not p.textbook:
+        push += gravity(p, q1, q2d)[1]
+    return push
+
+
+def brake_torque(p: ArmParams, q2d: float, dq1: float, margin: float, deadband: float, *,
+                 q1: float | None = None, stop_friction: float | None = None) -> float:
     """Stage 1b braking torque: stop link 1 with link 2 at rest at q2d.
 
-    Puts the coupling torque m12 q̈1 + c3 sin(q2d) q̇1² at −sign(q̇1)(F2 − margin);
-    zero inside the dead band |q̇1| <= deadband (rad/s).
+    Puts the coupling torque m12 q̈1 + c3 sin(q2d) q̇1² (+ G2 given q1) at −sign(q̇1)(F2 − margin).
+    Inside the dead band |q̇1| <= deadband (rad/s): zero (the paper's coast) unless stop_friction (N·m, >= F1)
+    is given, the most joint 1's friction may rise to as it stops (static friction above Coulomb). Then the
+    torque (:func:`stop_torque`) keeps the coupling inside the cone for any friction in [F1, stop_friction], still
+    decelerates link 1 at the least of them, and once it is still is held by the least of them.
     """
     m12 = mass_matrix(p, q2d)[1]
-    h2 = centripetal(p, q2d) * dq1 * dq1
+    h2 = _held_push(p, q2d, dq1, q1)
     lim = p.F2 - margin
     if dq1 > deadband:
-        return joint1_torque(p, q2d, dq1, 0.0, -(lim + h2) / m12, 0.0, 1.0)
+        return joint1_torque(p, q2d, dq1, 0.0, -(lim + h2) / m12, 0.0, 1.0, q1=q1)
     if dq1 < -deadband:
-        return joint1_torque(p, q2d, dq1, 0.0, (lim - h2) / m12, 0.0, -1.0)
-    return 0.0
+        return joint1_torque(p, q2d, dq1, 0.0, (lim - h2) / m12, 0.0, -1.0, q1=q1)
+    if stop_friction is None:
+        return 0.0
+    return stop_torque(p, q2d, dq1, lim, stop_friction, q1=q1)
 
 
-def brake_infeasible_reason(p: ArmParams, q2d: float, dq1: float, margin: float) -> str:
+def stop_torque(p: ArmParams, q2d: float, dq1: float, lim: float, stop_friction: float, *,
+                q1: float | None = None) -> float:
+    """The last of the brake (N·m): bring link 1 from a slow dq1 (rad/s) to rest and hold it there.
+
+    With link 2 held the net torque u = τ − G1 + ripple − b1 q̇1 moves link 1 against a friction F_f it does
+    not know, F1 <= F_f <= stop_friction, and puts (m12/m11)(u − σ F_f) + h2 + G2 on link 2 (σ = sign q̇1).
+    σu in [stop_friction − (m11/m12)(lim + σ(h2 + G2)), F1) keeps that within ±lim for every F_f, decelerates at
+    every F_f, and holds link 1 once it is still (|u| <= F1 <= its static level); the strongest such u is taken,
+    but never above 0.8 F1, so that link 1 still stops in reasonable time where gravity on link 2 leaves too little
+    room for the whole friction range. At rest (q̇1 = 0 exactly) the torque holds against gravity alone.
+    """
+    m11, m12, _ = mass_matrix(p, q2d)
+    hold = 0.0
+    if q1 is not None and not p.textbook:
+        hold = gravity(p, q1, q2d)[0] - ripple(p, q1)
+    if dq1 == 0.0:
+        return hold
+    sg = _sgn(dq1)
+    lowest = stop_friction - (m11 / m12) * (lim + sg * _held_push(p, q2d, dq1, q1))
+    su = max(-p.F1, min(lowest, STOP_PUSH * p.F1))
+    return hold + sg * su + p.b1 * dq1
+
+
+def brake_infeasible_reason(p: ArmParams, q2d: float, dq1: float, margin: float, *, q1: float | None = None) -> str:
     """Why the Stage-1b brake cannot stop link 1 at speed dq1 (rad/s) without dragging link 2 at q2d."""
     cent = abs(centripetal(p, q2d)) * dq1 * dq1
-    return (f"braking infeasible: centripetal push c3|sin q2d|dq1^2 = {cent:.4g} N·m "
-            f">= F2 - c = {p.F2 - margin:.4g} N·m at dq1 = {dq1:.4g} rad/s")
+    push = abs(_held_push(p, q2d, dq1, q1))
+    what = (f"centripetal push c3|sin q2d|dq1^2 = {cent:.4g} N·m" if push == cent else
+            f"centripetal push + gravity on link 2 = {push:.4g} N·m (centripetal {cent:.4g})")
+    return f"braking infeasible: {what} >= F2 - c = {p.F2 - margin:.4g} N·m at dq1 = {dq1:.4g} rad/s"
 
 
-def brake_feasible(p: ArmParams, q2d: float, dq1: float, margin: float) -> bool:
+def brake_feasible(p: ArmParams, q2d: float, dq1: float, margin: float, *, q1: float | None = None) -> bool:
     """Whether the Stage 1b law can decelerate link 1 at speed dq1 without dragging link 2.
 
-    It fails when sign(q̇1) sin(q2d) < 0 and c3 |sin q2d| q̇1² >= F2 − margin:
-    the centripetal push on link 2 alone already uses up static friction.
+    It fails when sign(q̇1)(c3 sin q2d q̇1² + G2) <= −(F2 − margin): what pushes on link 2 besides link 1's
+    acceleration (the centripetal term, and gravity given q1) already uses up static friction.
     """
-    k = centripetal(p, q2d)
-    if dq1 * k >= 0.0:
+    push = _held_push(p, q2d, dq1, q1)
+    if dq1 * push >= 0.0:
         return True
-    return abs(k) * dq1 * dq1 < p.F2 - margin
+    return abs(push) < p.F2 - margin
 
 
 @lru_cache(maxsize=32)

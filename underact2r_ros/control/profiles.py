@@ -14,7 +14,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from underact2r_ros.core.model import ArmParams, centripetal, joint1_torque, mass_matrix
+from underact2r_ros.core.model import (
+    ArmParams,
+    centripetal,
+    gravity,
+    joint1_torque,
+    mass_matrix,
+    ripple,
+    sliding_friction,
+)
 
 PROFILES = ("paper", "time_optimal")
 
@@ -47,29 +55,42 @@ class Profile:
     def _state(self, t: float) -> tuple[float, float, float]:
         raise NotImplementedError
 
-    def torque(self, p: ArmParams, t: float) -> float:
-        """Continuous feed-forward torque at t (link 2 fixed, so h1 = 0); 0 outside [0, T)."""
+    def torque(self, p: ArmParams, t: float, *, q10: float | None = None) -> float:
+        """Continuous feed-forward torque at t (link 2 fixed, so h1 = 0); 0 outside [0, T).
+        Given the start q10 (rad), an arm with real-arm effects adds its gravity and ripple along the path."""
         if self.T == 0.0 or t < 0.0 or t >= self.T:
             return 0.0
-        _, w, a = self._state(t if t > 0.0 else 1e-12 * self.T)  # at t = 0: the acceleration just after
-        return joint1_torque(p, self.q2d, w, 0.0, a, 0.0, math.copysign(1.0, self.s))
+        q, w, a = self._state(t if t > 0.0 else 1e-12 * self.T)  # at t = 0: the acceleration just after
+        return joint1_torque(p, self.q2d, w, 0.0, a, 0.0, math.copysign(1.0, self.s),
+                             q1=None if q10 is None else q10 + q)
 
-    def mean_torque(self, p: ArmParams, t0: float, t1: float) -> float:
+    def mean_torque(self, p: ArmParams, t0: float, t1: float, *, q10: float | None = None) -> float:
         """Exact mean of the feed-forward torque over [t0, t1] (s), zero outside [0, T].
 
         ∫τ dt = m11 Δq̇1 + F1 sign(s) Δt + b1 Δq over the part of [t0, t1] inside [0, T]
-        (the integral of model.joint1_torque with link 2 held).
+        (the integral of model.joint1_torque with link 2 held). With real-arm effects and q10 given, the
+        position- and speed-dependent part (gravity, ripple, Stribeck friction) is integrated by Simpson's rule.
         """
         if t1 <= t0:
-            return self.torque(p, t0)
+            return self.torque(p, t0, q10=q10)
         a, b = max(t0, 0.0), min(t1, self.T)
         if b <= a:
             return 0.0
         m11 = mass_matrix(p, self.q2d)[0]
         qa, wa, _ = self.state(a)
         qb, wb, _ = self.state(b)
-        integral = m11 * (wb - wa) + math.copysign(p.F1, self.s) * (b - a) + p.b1 * (qb - qa)
+        sg = math.copysign(1.0, self.s)
+        if q10 is None or p.textbook:
+            integral = m11 * (wb - wa) + sg * p.F1 * (b - a) + p.b1 * (qb - qa)
+        else:
+            qm, wm, _ = self.state(0.5 * (a + b))
+            ends = [self._loads(p, q10 + q, w, sg) for q, w in ((qa, wa), (qm, wm), (qb, wb))]
+            integral = m11 * (wb - wa) + p.b1 * (qb - qa) + (b - a) * (ends[0] + 4.0 * ends[1] + ends[2]) / 6.0
         return integral / (t1 - t0)
+
+    def _loads(self, p: ArmParams, q1: float, w: float, sg: float) -> float:
+        """Friction (Stribeck level) + gravity − ripple on link 1 at q1 (rad), speed w (rad/s), N·m."""
+        return sg * sliding_friction(p, w, 0.0)[0] + gravity(p, q1, self.q2d)[0] - ripple(p, q1)
 
     def peak_torque(self, p: ArmParams, samples: int = 400) -> float:
         """Largest |feed-forward torque| over the profile (N·m)."""
@@ -188,6 +209,17 @@ def plan_time_optimal(p: ArmParams, s: float, q2d: float, margin: float) -> Time
     t2 = _riccati_time(w_star, 0.0, k, lim, m12, -1.0)
     return TimeOptimalProfile(s=s, q2d=q2d, T=t1 + t2, case=stage2_case(s, q2d), k=k, m12=m12, lim=lim,
                               w_star=w_star, t_switch=t1)
+
+
+def path_gravity(p: ArmParams, q10: float, s: float, q2d: float) -> float:
+    """The largest |G2| (N·m) on link 2 held at q2d (rad) while link 1 goes from q10 by s (rad): Stage 2
+    keeps |m12 q̈1 + c3 sin q2d q̇1²| within F2 − c − this, so the cone holds with gravity anywhere on it."""
+    if p.g2 == 0.0:
+        return 0.0
+    a, b = sorted((q10 + q2d - p.gravity_phase, q10 + s + q2d - p.gravity_phase))
+    # |cos| peaks at the ends or at a multiple of π inside.
+    inner = math.floor(b / math.pi) * math.pi >= a
+    return abs(p.g2) * (1.0 if inner else max(abs(math.cos(a)), abs(math.cos(b))))
 
 
 def plan_stage2(p: ArmParams, s: float, q2d: float, margin: float, profile: str = "paper") -> Profile:

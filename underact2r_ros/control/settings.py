@@ -32,6 +32,10 @@ class ControllerSettings:
     a: Bhat–Bernstein exponent, 0 < a < 1. gain: time scale λ of the Stage-1a law.
     margin: c, friction margin kept in Stages 1b and 2 (N·m), 0 <= c < F2.
     deadband: ε, Stage-1b velocity dead band (rad/s).
+    stop_stiction: inside the dead band, 0 coasts at zero torque (the paper); a ratio >= 1 brakes to rest under
+        a torque that keeps link 2 held while joint 1's friction rises up to stop_stiction × F1 as it stops (or
+        to the belief's static level Fs1, if higher), and holds link 1 against gravity there
+        (:func:`~underact2r_ros.control.laws.stop_torque`).
     effort_limit: largest |τ| commanded (N·m).
     q2_tolerance, dq2_tolerance: Stage-1a exit, |q2 − q2d| (rad) and |q̇2| (rad/s).
     rest_velocity: |q̇1| (rad/s) under which link 1 counts as at rest.
@@ -66,6 +70,7 @@ class ControllerSettings:
     gain: float = 1.0
     margin: float = 0.01
     deadband: float = 0.01
+    stop_stiction: float = 0.0
     effort_limit: float = 10.0
     q2_tolerance: float = 1e-4
     dq2_tolerance: float = 1e-3
@@ -91,6 +96,12 @@ class ControllerSettings:
     velocity_source: str = "exact"
     estimator: str = "auto"
     estimator_accel_noise: float = 2.0
+
+    def stop_friction(self, model: ArmParams) -> float | None:
+        """The most joint 1's friction is taken to rise to as it stops (N·m), or None: coast."""
+        if not self.stop_stiction:
+            return None
+        return max(model.static1, self.stop_stiction * model.F1)
 
     def sensors(self) -> SensorModel:
         """The sensors as the controller believes them."""
@@ -118,6 +129,9 @@ class ControllerSettings:
             raise ConfigError("c2", why)
         if not 0.0 <= self.margin < model.F2:
             raise ConfigError("margin", f"must be in [0, F2={model.F2}) N m, got {self.margin!r}")
+        if self.stop_stiction != 0.0 and self.stop_stiction < 1.0:
+            raise ConfigError("stop_stiction", f"must be 0 (coast) or >= 1 (a ratio of static to Coulomb friction), "
+                                               f"got {self.stop_stiction!r}")
         if self.dq2_tolerance >= self.slip_velocity:
             raise ConfigError("dq2_tolerance", f"must be below slip_velocity={self.slip_velocity} rad/s, "
                                                f"got {self.dq2_tolerance!r}")
@@ -151,6 +165,8 @@ class ControllerSettings:
         text = (f"law={self.law} stage2_profile={self.stage2_profile} feedforward={self.feedforward} "
                 f"stage2_tracking={self.stage2_tracking} max_recoveries={self.max_recoveries}")
         sm = self.sensors()
+        if self.stop_stiction:
+            text += f" stop_stiction={self.stop_stiction:g}"
         if self.sampled_law:
             text += " sampled_law=true"
         if not sm.ideal:

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from underact2r_ros.control import laws, profiles
-from underact2r_ros.core.model import ArmParams, centripetal, joint1_torque, mass_matrix, wrap_angle
+from underact2r_ros.core.model import ArmParams, centripetal, gravity, joint1_torque, mass_matrix, ripple, wrap_angle
 
 
 # ---------------------------------------------------------------- Stage-1a laws
@@ -101,7 +101,8 @@ class OpenLoopTracker:
     def torque(self, m: ArmParams, tt: float, h: float, q1: float, dq1: float, at_rest: bool,
                stuck: bool = False) -> float:
         prof = self.profile
-        return prof.mean_torque(m, tt, tt + h) if self.exact and h > 0.0 else prof.torque(m, tt)
+        q10 = self.q10
+        return prof.mean_torque(m, tt, tt + h, q10=q10) if self.exact and h > 0.0 else prof.torque(m, tt, q10=q10)
 
 
 class FeedbackTracker(OpenLoopTracker):
@@ -161,6 +162,8 @@ class FeedbackTracker(OpenLoopTracker):
             a_cmd += wn ** 3 * self.integral
         m11, m12, _ = mass_matrix(m, self.q2_hold)
         cent = centripetal(m, self.q2_hold) * dq1 * dq1
+        if not m.textbook:  # what else pushes the held link 2: gravity at the measured attitude
+            cent += gravity(m, q1, self.q2_hold)[1]
         lim = m.F2 - self.margin
         a_cmd = max((-lim - cent) / m12, min((lim - cent) / m12, a_cmd))
         # A slow estimate's sign is in doubt where link 1 may reverse: as the reference slows to its
@@ -179,9 +182,10 @@ class FeedbackTracker(OpenLoopTracker):
         else:
             doubt = not self._from_rest
         if abs(dq1) < band and not stuck and doubt:
-            return self._robust_torque(m, m11, m12, cent, lim, dq1, a_cmd)
+            hold = 0.0 if m.textbook else gravity(m, q1, self.q2_hold)[0] - ripple(m, q1)
+            return hold + self._robust_torque(m, m11, m12, cent, lim, dq1, a_cmd)
         sg = math.copysign(1.0, dq1) if dq1 != 0.0 else (math.copysign(1.0, a_cmd) if a_cmd != 0.0 else 0.0)
-        return joint1_torque(m, self.q2_hold, dq1, 0.0, a_cmd, 0.0, sg)
+        return joint1_torque(m, self.q2_hold, dq1, 0.0, a_cmd, 0.0, sg, q1=q1)
 
     def _robust_torque(self, m: ArmParams, m11: float, m12: float, cent: float, lim: float, dq1: float,
                        a_cmd: float) -> float:

@@ -193,15 +193,22 @@ def kinetic_energy(p: ArmParams, q2: float, dq1: float, dq2: float) -> float:
 
 
 def joint1_torque(p: ArmParams, q2: float, dq1: float, dq2: float, ddq1: float, ddq2: float,
-                  sign1: float) -> float:
-    """Inverse dynamics of joint 1 (N·m): m11 q̈1 + m12 q̈2 + h1 + sign1 F1 + b1 q̇1.
+                  sign1: float, *, q1: float | None = None) -> float:
+    """Inverse dynamics of joint 1 (N·m): m11 q̈1 + m12 q̈2 + h1 + sign1 F1 + b1 q̇1 (+ G1 − ripple).
 
     sign1 is the Coulomb direction of joint 1 (±1 while it slides or is about to, 0 for none).
-    With link 2 held (q̇2 = q̈2 = 0) this is the torque that moves link 1 alone.
+    With link 2 held (q̇2 = q̈2 = 0) this is the torque that moves link 1 alone. Given q1 (rad), an arm with
+    real-arm effects adds its gravity G1(q1, q2), takes away its ripple, and uses its Stribeck friction level at
+    q̇1 (the breakaway level at rest).
     """
     m11, m12, _ = mass_matrix(p, q2)
     h1, _ = bias(p, q2, dq1, dq2)
-    return m11 * ddq1 + m12 * ddq2 + h1 + sign1 * p.F1 + p.b1 * dq1
+    f1 = p.F1
+    extra = 0.0
+    if q1 is not None and not p.textbook:
+        f1 = sliding_friction(p, dq1, 0.0)[0]
+        extra = gravity(p, q1, q2)[0] - ripple(p, q1)
+    return m11 * ddq1 + m12 * ddq2 + h1 + sign1 * f1 + p.b1 * dq1 + extra
 
 
 def centripetal(p: ArmParams, q2: float) -> float:

@@ -1,0 +1,100 @@
+"""The controller's belief holds the real-arm effects: gravity in the linearisation, the brake and Stage 2, and a
+brake that brings link 1 to rest without letting static friction's rise at the stop drag link 2 (checked against
+the model's own equations and the exact plant's breakaway count)."""
+
+import math
+
+import pytest
+
+from underact2r_ros.control import laws
+from underact2r_ros.control.gravity_profile import Unholdable, plan_with_gravity, stage2_on_tilt
+from underact2r_ros.control.profiles import plan_time_optimal
+from underact2r_ros.core.model import ArmParams, centripetal, gravity, joint1_torque, mass_matrix, mode_dynamics
+from underact2r_ros.core.plant import StickSlipPlant
+
+ARM = ArmParams()
+TILTED = ARM.with_tilt(math.radians(0.5), 0.7, 2.0, 1.05).replace(Fs1=0.3, ripple_amplitude=0.01)
+
+
+@pytest.mark.parametrize("x", [(0.4, 1.1, 0.8, -0.6), (-2.0, -0.3, -1.5, 0.9), (1.0, 2.7, 0.2, 0.05)])
+def test_the_linearisation_with_gravity_gives_the_commanded_elbow_acceleration(x):
+    v2 = -0.7
+    tau, ddq1 = laws.pfl_torque(TILTED, x[1], x[2], x[3], v2, q1=x[0])
+    mode = (1 if x[2] > 0 else -1, 1 if x[3] > 0 else -1)
+    a1, a2, _, _ = mode_dynamics(TILTED, x, tau, mode)
+    assert (a1, a2) == pytest.approx((ddq1, v2), abs=1e-12)
+    # Link 2 held: the inverse dynamics of joint 1 is the exact inverse of the model.
+    tau = joint1_torque(TILTED, x[1], x[2], 0.0, 0.9, 0.0, mode[0], q1=x[0])
+    assert mode_dynamics(TILTED, (x[0], x[1], x[2], 0.0), tau, (mode[0], 0))[0] == pytest.approx(0.9, abs=1e-12)
+
+
+@pytest.mark.parametrize("s, q2d, q10", [(1.3, 0.8, 0.2), (-2.0, -1.2, 1.0), (0.4, 2.8, -0.5), (3.0, 0.3, 0.0)])
+def test_stage2_against_gravity_keeps_link_2_in_its_cone_and_ends_at_rest_on_the_goal(s, q2d, q10):
+    margin = 0.02
+    prof = plan_with_gravity(TILTED, s, q2d, margin, q10)
+    m12, k, lim = mass_matrix(TILTED, q2d)[1], centripetal(TILTED, q2d), TILTED.F2 - margin
+    worst = 0.0
+    for i in range(3001):
+        q, w, a = prof.state(prof.T * i / 3000)
+        worst = max(worst, abs(m12 * a + k * w * w + gravity(TILTED, q10 + q, q2d)[1]))
+        assert w * s >= 0.0  # never backwards
+    assert worst <= lim * (1 + 1e-3) and worst >= lim * (1 - 1e-3)  # at the bound, not beyond it
+    q, w, _ = prof.state(prof.T * (1 - 1e-12))
+    assert q == pytest.approx(s, abs=1e-9) and w == pytest.approx(0.0, abs=1e-9)
+
+
+def test_without_gravity_the_phase_plane_move_is_the_textbook_time_optimal_one():
+    arm = ARM.replace(g2=1e-12)
+    for s, q2d in ((1.3, 0.8), (-2.0, -1.2), (0.5, 0.0)):
+        assert plan_with_gravity(arm, s, q2d, 0.02, 0.3).T == pytest.approx(plan_time_optimal(ARM, s, q2d, 0.02).T,
+                                                                             rel=1e-6)
+
+
+def test_a_stage2_gravity_cannot_allow_is_refused_with_where_and_why():
+    steep = ARM.with_tilt(math.radians(1.0), 0.0, 2.0, 1.05)  # g2 = 0.18 N m > F2
+    with pytest.raises(Unholdable, match="gravity on link 2 .* leaves no room"):
+        stage2_on_tilt(steep, 1.0, 0.0, (0.02,), -0.1, "time_optimal")
+
+
+@pytest.mark.parametrize("q1, q2", [(0.0, 0.0), (0.4, 0.6), (-1.0, -0.9)])
+def test_the_stop_does_not_let_static_friction_rising_at_the_stop_drag_link_2(q1, q2):
+    # Joint 1's friction rises from F1 to 1.5 F1 as it stops (Stribeck). Coasting at zero torque inside the dead
+    # band then decelerates link 1 by up to 1.5 F1/m11, which at these attitudes pulls link 2 past F2; the stop
+    # torque believes only the textbook arm (its stop_friction is the allowance), and link 2 must never let go.
+    plant_arm = ARM.replace(Fs1=1.5 * ARM.F1, stribeck_velocity=0.01)
+    results = {}
+    for name, stop in (("coast", None), ("stop", 1.5 * ARM.F1)):
+        plant = StickSlipPlant(plant_arm, (q1, q2), (0.05, 0.0))  # braked into the dead band
+        for _ in range(200):
+            x = plant.x
+            tau = laws.brake_torque(ARM, q2, x[2], 0.02, 0.01, q1=x[0], stop_friction=stop)
+            plant.step(tau, 4e-3)
+        results[name] = (plant.breakaways[1], plant.x[2], plant.stuck[0])
+    assert results["coast"][0] >= 1  # the mechanism is real on this plant
+    assert results["stop"][0] == 0 and results["stop"][1] == 0.0 and results["stop"][2]  # held; link 1 at rest
+
+
+def test_the_stop_holds_a_tilted_link_1_still():
+    arm = ARM.with_tilt(math.radians(0.5), 0.7, 2.0, 1.05)
+    plant = StickSlipPlant(arm, (0.3, 0.5), (-0.006, 0.0))
+    for _ in range(300):
+        x = plant.x
+        plant.step(laws.brake_torque(arm, 0.5, x[2], 0.02, 0.01, q1=x[0], stop_friction=0.39), 4e-3)
+    assert plant.stuck == (True, True) and plant.breakaways[1] == 0
+
+
+def test_a_controller_that_knows_the_tilt_reaches_a_goal_the_textbook_belief_loses():
+    from underact2r_ros.config.files import load_params_file
+    from underact2r_ros.planning.rollout import predict
+
+    _, cfg = load_params_file(["config/params.yaml", "config/recommended.yaml"])
+    tilted = cfg.arm.with_tilt(math.radians(0.5), 0.0, 2.0, 1.05)
+    start, goal = (0.2491, 1.6360), (1.6124, 1.4743)
+    outcomes = {}
+    for name, belief in (("textbook", cfg.arm), ("knows", tilted)):
+        p = predict(start, goal, belief, cfg.settings, 250.0, plant_arm=tilted)
+        x = p.trajectory.x[-1]
+        outcomes[name] = (p.outcome.outcome, max(abs(x[0] - goal[0]), abs(x[1] - goal[1])),
+                          p.outcome.plant_link2_slipped)
+    assert outcomes["knows"][0] == "success" and outcomes["knows"][1] <= 1e-2 and outcomes["knows"][2] is False
+    assert outcomes["textbook"][0] != "success" or outcomes["textbook"][1] > 1e-2
