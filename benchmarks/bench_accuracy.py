@@ -8,7 +8,7 @@ import numpy as np
 from common import ARM, PAPER_GOAL, PAPER_START, ROOT, STRATEGIES, pool_map, table
 
 from underact2r_ros.control.settings import ControllerSettings
-from underact2r_ros.core.plant import simulate_torques
+from underact2r_ros.core.drive import simulate_torques
 from underact2r_ros.planning.rollout import predict
 
 RATES = (100.0, 250.0, 500.0, 1000.0)

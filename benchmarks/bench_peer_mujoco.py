@@ -16,7 +16,8 @@ from common import ARM, PAPER_GOAL, PAPER_START, ROOT, table
 
 from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.control.settings import ControllerSettings
-from underact2r_ros.core.plant import StickSlipPlant, simulate_torques
+from underact2r_ros.core.drive import simulate_torques
+from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.planning.rollout import rollout
 
 L1, R1, R2, M1 = 0.3, 0.15, 0.15, 1.0

@@ -77,6 +77,8 @@ underact2r_controller:
     gain: 1.0                      # time scale of the Stage-1a law
     margin: 0.01                   # c, N m
     deadband: 0.01                 # epsilon, rad/s
+    disturbance_adapt: false       # true: estimate the unmodelled torque (a tilt's gravity) and adopt it
+    disturbance_limit: 0.0         # N m on link 2: fault "unmodelled torque ... identify the arm" above it; 0 = never
     stop_stiction: 0.0             # 0: coast inside the dead band (the paper); >= 1: brake to rest, stiction-proof
     effort_limit: 10.0             # N m
     q2_tolerance: 0.0001           # Stage-1a exit, rad

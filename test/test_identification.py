@@ -17,7 +17,8 @@ from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import Sensor, SensorModel
 from underact2r_ros.errors import ConfigError
 from underact2r_ros.identification.excitation import Excitation, experiment, held_out
-from underact2r_ros.identification.fit import NAMES, Recording, controller_yaml, fit, regressors, rows, validate
+from underact2r_ros.identification.fit import NAMES, controller_yaml, fit, regressors, rows, validate
+from underact2r_ros.identification.recording import Recording
 from underact2r_ros.identification.settings import ExcitationSettings, FitSettings
 
 ENCODERS = SensorModel(encoder_counts=(2 ** 14, 2 ** 14), velocity_source="difference")
@@ -231,3 +232,43 @@ def test_a_recording_that_cannot_identify_the_arm_is_refused_in_one_line(tmp_pat
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
     assert re.search(words, r.stderr), r.stderr
     assert not out.exists()  # refused: nothing written
+
+
+def test_the_real_arm_effects_are_found_and_the_found_arm_predicts_a_held_out_excitation():
+    # A tilted arm with static friction above Coulomb behind a delayed, lagged drive, ideal encoders: gravity is
+    # linear in the regressor, the drive is a search over (delay, lag), Fs1 comes from the segments' breakaways.
+    from underact2r_ros.core.drive import make_arm
+
+    truth = ArmParams().with_tilt(math.radians(0.5), 0.8, 2.0, 1.05).replace(Fs1=0.39)
+    runs = [experiment(make_arm(truth, (0.3, 0.5), delay=0.004, lag=0.005), Excitation(s, BELIEF), 250.0)
+            for s in (ExcitationSettings(), held_out(ExcitationSettings()))]
+    ident = fit(runs[0], BELIEF)
+    fx = ident.effects
+    assert fx is not None and fx.gravity_significant
+    assert fx.g1 == pytest.approx(truth.g1, rel=0.02) and fx.g2 == pytest.approx(truth.g2, rel=0.02)
+    assert abs(fx.gravity_phase - 0.8) < math.radians(1.0)
+    assert fx.Fs1 == pytest.approx(0.39, rel=0.03) and fx.static_above_coulomb
+    assert fx.drive.delay == pytest.approx(0.004, abs=5e-4) and fx.drive.lag == pytest.approx(0.005, abs=5e-4)
+    assert ident.arm.g2 == fx.g2 and ident.arm.static1 == fx.Fs1  # the found arm carries them
+    for n in NAMES:
+        assert getattr(ident.arm, n) == pytest.approx(getattr(truth, n), rel=TOLERANCE[n]), n
+    before = validate(BELIEF, runs[1])
+    after = validate(ident.arm, runs[1], delay=fx.drive.delay, lag=fx.drive.lag)
+    assert max(after.rms_error) * 5.0 < min(before.rms_error)
+    # The written section adopts them (and says what the controller cannot take yet: the drive).
+    section = read_sections_text(controller_yaml(ident))
+    assert section["g2"] == fx.g2 and section["Fs1"] == fx.Fs1 and section["tilt"] == 0.0
+    assert controller_config(section).arm.g2 == pytest.approx(truth.g2, rel=0.02)
+
+
+def test_a_level_arm_identifies_no_gravity_no_stiction_and_no_drive(paper_run):
+    fx = fit(paper_run, BELIEF, FitSettings(resolution=2 * math.pi / 2 ** 14)).effects
+    assert fx is not None and not fx.gravity_significant and not fx.static_above_coulomb
+    assert fx.drive.delay <= 1e-3 and fx.drive.lag <= 2e-3
+    assert fx.arm_changes() == {}
+
+
+def read_sections_text(text: str) -> dict:
+    import yaml
+
+    return yaml.safe_load(text)["underact2r_controller"]["ros__parameters"]

@@ -6,8 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from underact2r_ros.core.drive import simulate_torques
 from underact2r_ros.core.model import ArmParams, kinetic_energy, mass_matrix
-from underact2r_ros.core.plant import StickSlipPlant, simulate_torques
+from underact2r_ros.core.plant import StickSlipPlant
 
 DATA = Path(__file__).parent / "data"
 

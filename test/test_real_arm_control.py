@@ -98,3 +98,37 @@ def test_a_controller_that_knows_the_tilt_reaches_a_goal_the_textbook_belief_los
                           p.outcome.plant_link2_slipped)
     assert outcomes["knows"][0] == "success" and outcomes["knows"][1] <= 1e-2 and outcomes["knows"][2] is False
     assert outcomes["textbook"][0] != "success" or outcomes["textbook"][1] > 1e-2
+
+
+def test_the_disturbance_observer_sees_nothing_on_the_believed_arm_and_a_tilts_gravity_on_a_tilted_one():
+    from underact2r_ros.config.files import load_params_file
+    from underact2r_ros.control.disturbance import DisturbanceObserver
+    from underact2r_ros.planning.rollout import predict
+
+    _, cfg = load_params_file(["config/params.yaml", "config/recommended.yaml"])
+    start, goal = (0.2491, 1.6360), (1.6124, 1.4743)
+    for tilt in (0.0, 0.25):
+        arm = cfg.arm.with_tilt(math.radians(tilt), 0.3, 2.0, 1.05)
+        traj = predict(start, goal, cfg.arm, cfg.settings, 250.0, plant_arm=arm).trajectory
+        ob = DisturbanceObserver(cfg.arm)
+        for k in range(len(traj.t)):  # through Stage 1a, where link 2 slides: what Stage 2 is planned with
+            ob.update(traj.t[k], traj.x[k], traj.tau[k - 1] if k else 0.0)
+            if traj.stage[k] != "STAGE1A":
+                break
+        g1, g2, phi = ob.gravity()
+        if tilt == 0.0:
+            assert max(abs(v) for v in ob.d) < 1e-9 and max(g1, g2) < 1e-9  # the exact model explains it all
+        else:
+            assert (g1, g2) == pytest.approx((arm.g1, arm.g2), rel=0.03) and abs(phi - 0.3) < 0.05
+
+
+def test_a_tilt_beyond_what_the_method_absorbs_faults_early_with_the_reason():
+    from underact2r_ros.config.files import load_params_file
+    from underact2r_ros.core.outcome import FaultKind
+    from underact2r_ros.planning.rollout import predict
+
+    _, cfg = load_params_file(["config/params.yaml", "config/recommended.yaml"])
+    steep = cfg.arm.with_tilt(math.radians(1.5), 0.3, 2.0, 1.05)  # g2 = 0.27 N m: 2.3 F2
+    o = predict((0.2491, 1.6360), (1.6124, 1.4743), cfg.arm, cfg.settings, 250.0, plant_arm=steep).outcome
+    assert o.fault_kind is FaultKind.UNMODELLED_TORQUE and "identify the arm" in o.reason
+    assert o.maneuver_time < 3.0  # early: not after a timeout

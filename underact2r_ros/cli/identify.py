@@ -18,16 +18,18 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 
 import numpy as np
 
 from underact2r_ros.cli.simulate import MAX_RATE_HZ, check_outputs
 from underact2r_ros.config.files import load_params_file
-from underact2r_ros.core.plant import StickSlipPlant
+from underact2r_ros.core.drive import make_arm
 from underact2r_ros.core.sensors import Sensor
 from underact2r_ros.errors import ConfigError
 from underact2r_ros.identification.excitation import Excitation, experiment, held_out
-from underact2r_ros.identification.fit import NAMES, Recording, controller_yaml, fit, validate
+from underact2r_ros.identification.fit import NAMES, controller_yaml, fit, validate
+from underact2r_ros.identification.recording import Recording
 from underact2r_ros.version import package_version
 
 EXIT_FAILED, EXIT_BAD_ARGUMENT = 1, 2
@@ -96,7 +98,8 @@ def main(argv: list[str] | None = None) -> int:
     if truth is not None:
         runs = []
         for k, settings in enumerate((ctrl_cfg.excitation, held_out(ctrl_cfg.excitation))):
-            plant = StickSlipPlant(truth, plant_cfg.initial_positions, max_substep=plant_cfg.max_substep)
+            plant = make_arm(truth, plant_cfg.initial_positions, delay=plant_cfg.drive_delay, lag=plant_cfg.drive_lag,
+                             max_substep=plant_cfg.max_substep)
             sensor = None if plant_cfg.sensors.ideal else Sensor(plant_cfg.sensors, plant_cfg.sensor_seed + k)
             runs.append(experiment(plant, Excitation(settings, belief), rate_hz, sensor))
         rec, held = runs
@@ -107,14 +110,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f"failed: the excitation stopped: {rec.fault}", file=sys.stderr)
         return EXIT_FAILED
     try:
-        ident = fit(rec, belief, ctrl_cfg.fit)
+        # A simulated excitation is measured by the plant section's sensors: its breakaways are dated to their count.
+        fs = ctrl_cfg.fit if truth is None else replace(ctrl_cfg.fit, resolution=plant_cfg.sensors.resolution(0))
+        ident = fit(rec, belief, fs)
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # ConfigError included
         # The data do not identify the arm: refused with the reason, nothing written.
         print(f"error: the recording cannot be fitted: {' '.join(str(exc).split())[:500]}", file=sys.stderr)
         return EXIT_BAD_ARGUMENT
     print(ident.table(truth))
     if held is not None:
-        checks = [("belief before", validate(belief, held)), ("identified", validate(ident.arm, held))]
+        drive = ident.effects.drive if ident.effects is not None else None
+        found = {"delay": drive.delay, "lag": drive.lag} if drive is not None else {}
+        checks = [("belief before", validate(belief, held)), ("identified", validate(ident.arm, held, **found))]
         print("validation on a held-out excitation (open loop from rest):")
         for label, v in checks:
             print("  " + v.line(label))

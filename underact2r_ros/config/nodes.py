@@ -192,7 +192,8 @@ def controller_config(values: dict[str, Any] | None = None) -> ControllerConfig:
         plan_rollouts=v["plan_rollouts"],
         plan_budget=v["plan_budget"],
         excitation=excitation,
-        fit=FitSettings(cutoff=v["identify_cutoff"]),
+        # The breakaways of the excitation are dated to the encoder count the controller believes in.
+        fit=FitSettings(cutoff=v["identify_cutoff"], resolution=settings.sensors().resolution(0)),
         identify_adopt=v["identify_adopt"],
         identify_output=v["identify_output"],
     )

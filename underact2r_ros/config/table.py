@@ -230,6 +230,10 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
               lo=0.0, hi=100.0, lo_open=True),
     ParamSpec("margin", "double", 0.01, "c: friction margin kept below F2 in Stages 1b and 2, N m; < F2", lo=0.0),
     ParamSpec("deadband", "double", 0.01, "epsilon: Stage-1b dead band on |dq1|, rad/s", lo=0.0),
+    ParamSpec("disturbance_adapt", "bool", False, "estimate the torque the belief misses (as a tilted base's "
+              "gravity) while the joints slide, and take it into the belief"),
+    ParamSpec("disturbance_limit", "double", 0.0, "fault when the missed torque exceeds this on link 2 (x F1/F2 on "
+              "link 1), N m: 'unmodelled torque ... identify the arm'; 0 = never", lo=0.0, hi=100.0),
     ParamSpec("stop_stiction", "double", 0.0, "inside the dead band: 0 coasts (the paper); a ratio >= 1 brakes to "
               "rest keeping link 2 held while joint 1's friction rises up to this x F1 as it stops", lo=0.0,
               hi=10.0),

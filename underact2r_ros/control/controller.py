@@ -22,6 +22,7 @@ import math
 from collections.abc import Sequence
 
 from underact2r_ros.control import laws, profiles
+from underact2r_ros.control.disturbance import Adaptation
 from underact2r_ros.control.estimation import Estimate, make_estimator
 from underact2r_ros.control.gravity_profile import Unholdable, stage2_on_tilt
 from underact2r_ros.control.legs import Legs, stage2_distance
@@ -58,6 +59,7 @@ class TwoStageController(MoveLifecycle):
         self._estimator = make_estimator(s.estimator, model, sensors, s.estimator_accel_noise)
         self._est = Estimate((0.0, 0.0, 0.0, 0.0))
         self._tau = 0.0
+        self._adapt = Adaptation.for_sensors(model, s, sensors.ideal)
         tol = s.in_sensor_terms()  # thresholds in the sensor's terms
         self._q2_tolerance = tol.q2_tolerance
         self._tracker = make_tracker(s, tol.settle_tolerance)
@@ -99,12 +101,13 @@ class TwoStageController(MoveLifecycle):
                                  self.settings.tolerances())
         self._tau = 0.0
         self._est = self._estimator.start(t, x)
+        self._adapt.start()
         self._enter(Stage.STAGE1A, t)
         self._rec.leg(0, t, self._leg_q2)
         return self._rec.outcome
 
     def _set_law(self) -> None:
-        s = self.settings
+        s = self.settings  # the leg's gain factor times the law's own
         self._law = make_law(s.law, s.a, s.gain * self._legs.gains[self.leg], s.sampled_law)
 
     @property
@@ -132,21 +135,20 @@ class TwoStageController(MoveLifecycle):
         # Velocities may be absent (NaN) when an estimator, not the sensor, supplies them.
         needed = y if self._estimator.name == "none" else y[:2]
         if not all(math.isfinite(v) for v in needed):
-            self._fault(t, FaultKind.NOT_FINITE, "measured state is not finite")
-            return 0.0
+            return self._fault(t, FaultKind.NOT_FINITE, "measured state is not finite")
         self._est = est = self._estimator.update(t, y, self._tau)
+        self.belief, why = self._adapt.update(t, est.x, self._tau, self.belief)  # the torque it misses, adopted
         q1, q2, dq1, dq2 = est.x
         self._just_slipped = False
-        tau = self._stage_torque(t, q1, q2, dq1, dq2)
+        tau = self._fault(t, FaultKind.UNMODELLED_TORQUE, why) if why else self._stage_torque(t, q1, q2, dq1, dq2)
         if not self.busy:
             self._tau = 0.0
             return 0.0
         lim = self.settings.effort_limit
-        tau = max(-lim, min(lim, tau))
-        self._tau = tau
-        # The coupling ratio counts while link 2 is meant to be held, not on the sample a slip was seen.
-        held = self.stage in (Stage.STAGE1B, Stage.STAGE2) and not self._just_slipped
+        self._tau = tau = max(-lim, min(lim, tau))
+        # The coupling ratio counts while link 2 is meant to be held, not on the sample a slip was seen;
         # |coupling| / F2 (of the model as configured) predicted for tau with link 2 still.
+        held = self.stage in (Stage.STAGE1B, Stage.STAGE2) and not self._just_slipped
         ratio = abs(held_link2_coupling(self.belief, q2, dq1, tau)) / self.model.F2 if held else None
         self._rec.torque(tau, ratio)
         return tau
@@ -222,8 +224,8 @@ class TwoStageController(MoveLifecycle):
         return self._brake(t, q1, q2, dq1, FaultKind.RECOVERY_TIMEOUT, "recovery did not bring the arm to rest")
 
     def _stop_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
-        """Cancel: the Stage-1b brake at the current q2 (link 2 sliding, if it is, stops on its own
-        friction, since the coupling stays below F2 - c), then CANCELLED once both links rest."""
+        """Cancel: the Stage-1b brake at the current q2 (a sliding link 2 stops on its own friction, the coupling
+        staying below F2 - c), then CANCELLED once both links rest."""
         if self._at_rest(dq1, dq2):
             self._enter(Stage.CANCELLED, t)
             self._rec.end(t, "cancelled", self._stop_reason, final_error=self._final_error(q1, q2))
@@ -251,10 +253,9 @@ class TwoStageController(MoveLifecycle):
 
     def _begin_stage2(self, t: float, q1: float, q2: float) -> None:
         s, m = self.settings, self.belief
-        q2d = q2  # where link 2 actually came to rest
         margin = self._tracker.planning_margin(m, s.margin)
-        try:
-            prof = stage2_on_tilt(m, self._stage2_distance(q1), q2d, (margin, s.margin), q1, s.stage2_profile)
+        try:  # planned at q2, where link 2 actually came to rest
+            prof = stage2_on_tilt(m, self._stage2_distance(q1), q2, (margin, s.margin), q1, s.stage2_profile)
         except Unholdable as exc:
             self._fault(t, FaultKind.UNHOLDABLE, str(exc))
             return

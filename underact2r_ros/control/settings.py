@@ -63,6 +63,10 @@ class ControllerSettings:
     estimator: ``auto`` (none for ideal sensors, else model), ``none``, ``model`` or ``lsq``
         (:mod:`underact2r_ros.control.estimation`).
     estimator_accel_noise: the model's acceleration uncertainty the ``model`` estimator allows, rad/s².
+    disturbance_adapt: estimate the torque the belief misses while the joints slide, as a tilted base's gravity, and
+        take it into the belief (:mod:`underact2r_ros.control.disturbance`).
+    disturbance_limit: fault once the missed torque exceeds this on link 2 (N·m; this × F1/F2 on link 1), with the
+        reason "unmodelled torque ... identify the arm"; 0 = never.
     """
 
     law: str = "paper"
@@ -96,6 +100,8 @@ class ControllerSettings:
     velocity_source: str = "exact"
     estimator: str = "auto"
     estimator_accel_noise: float = 2.0
+    disturbance_adapt: bool = False
+    disturbance_limit: float = 0.0
 
     def stop_friction(self, model: ArmParams) -> float | None:
         """The most joint 1's friction is taken to rise to as it stops (N·m), or None: coast."""
@@ -167,6 +173,8 @@ class ControllerSettings:
         sm = self.sensors()
         if self.stop_stiction:
             text += f" stop_stiction={self.stop_stiction:g}"
+        if self.disturbance_adapt or self.disturbance_limit:
+            text += f" disturbance_adapt={str(self.disturbance_adapt).lower()} limit={self.disturbance_limit:g}"
         if self.sampled_law:
             text += " sampled_law=true"
         if not sm.ideal:

@@ -13,6 +13,8 @@ from __future__ import annotations
 import math
 from collections import deque
 
+import numpy as np
+
 from underact2r_ros.core.interfaces import Plant
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.plant import StickSlipPlant
@@ -99,3 +101,42 @@ class DelayedPlant:
             self.plant.step(self._held, t_end - t)
         self.plant.t = t_end
         return self.plant.x
+
+
+def simulate_torques(
+    params: ArmParams,
+    q0: tuple[float, float],
+    times: np.ndarray,
+    taus: np.ndarray,
+    dq0: tuple[float, float] = (0.0, 0.0),
+    max_substep: float = 5e-4,
+    *,
+    delay: float = 0.0,
+    lag: float = 0.0,
+) -> np.ndarray:
+    """Open-loop run: tau[k] is held from times[k] to times[k+1] (and reaches the joint through a drive of this
+    delay and lag, s: core/drive.py).
+
+    Returns an array of shape (len(times), 4): the state [q1, q2, dq1, dq2] at
+    each times[k] (the first row is the initial state).
+    """
+    times = np.asarray(times, dtype=float)
+    taus = np.asarray(taus, dtype=float)
+    if times.ndim != 1 or taus.shape != times.shape:
+        raise ValueError("times and taus must be 1-D arrays of the same length")
+    if len(times) > 1 and not np.all(np.diff(times) > 0.0):
+        raise ValueError("times must be strictly increasing")
+    t0 = float(times[0]) if len(times) else 0.0
+    plant: Plant
+    if delay or lag:
+        if dq0 != (0.0, 0.0):
+            raise ValueError("a run through a drive starts at rest")
+        plant = make_arm(params, q0, delay=delay, lag=lag, max_substep=max_substep, t0=t0)
+    else:
+        plant = StickSlipPlant(params, q0, dq0, max_substep=max_substep, t0=t0)
+    out = np.empty((len(times), 4))
+    for k in range(len(times)):
+        out[k] = plant.x
+        if k + 1 < len(times):
+            plant.step(taus[k], times[k + 1] - times[k])
+    return out

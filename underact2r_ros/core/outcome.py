@@ -20,6 +20,7 @@ class FaultKind(str, Enum):
     STAGE1B_TIMEOUT = "stage1b_timeout"          # link 1 did not stop in time
     EFFORT_LIMIT = "effort_limit"                # Stage 2 would need more torque than allowed
     UNHOLDABLE = "unholdable"                    # gravity on link 2 (tilted base) beyond what its friction holds
+    UNMODELLED_TORQUE = "unmodelled_torque"      # the arm pulls with a torque the belief lacks: identify it
     LINK2_SLIPPED = "link2_slipped"              # and no recovery left
     RECOVERY_TIMEOUT = "recovery_timeout"        # the recovery did not bring the arm to rest
     STOP_TIMEOUT = "stop_timeout"                # a cancel's controlled stop did not

@@ -21,8 +21,6 @@ from collections import deque
 from dataclasses import dataclass
 from functools import partial
 
-import numpy as np
-
 from underact2r_ros.core.events import dip_inside, locate
 from underact2r_ros.core.model import ArmParams, Mode, State, consistent_mode, mode_dynamics, sliding_friction
 
@@ -304,31 +302,3 @@ def accuracy_pieces(k4: Deriv, k5: Deriv, h: float, pos_tol: float, vel_tol: flo
         return 1
     pieces: int = min(1000, math.ceil(1.2 * ratio ** 0.25))
     return pieces
-
-
-def simulate_torques(
-    params: ArmParams,
-    q0: tuple[float, float],
-    times: np.ndarray,
-    taus: np.ndarray,
-    dq0: tuple[float, float] = (0.0, 0.0),
-    max_substep: float = 5e-4,
-) -> np.ndarray:
-    """Open-loop run: tau[k] is held from times[k] to times[k+1].
-
-    Returns an array of shape (len(times), 4): the state [q1, q2, dq1, dq2] at
-    each times[k] (the first row is the initial state).
-    """
-    times = np.asarray(times, dtype=float)
-    taus = np.asarray(taus, dtype=float)
-    if times.ndim != 1 or taus.shape != times.shape:
-        raise ValueError("times and taus must be 1-D arrays of the same length")
-    if len(times) > 1 and not np.all(np.diff(times) > 0.0):
-        raise ValueError("times must be strictly increasing")
-    plant = StickSlipPlant(params, q0, dq0, max_substep=max_substep, t0=float(times[0]) if len(times) else 0.0)
-    out = np.empty((len(times), 4))
-    for k in range(len(times)):
-        out[k] = plant.x
-        if k + 1 < len(times):
-            plant.step(taus[k], times[k + 1] - times[k])
-    return out

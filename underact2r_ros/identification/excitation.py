@@ -23,7 +23,7 @@ import numpy as np
 
 from underact2r_ros.core.model import ArmParams, mass_matrix
 from underact2r_ros.errors import ConfigError
-from underact2r_ros.identification.fit import Recording
+from underact2r_ros.identification.recording import Recording
 from underact2r_ros.identification.settings import ExcitationSettings
 
 # Segment kinds in turn (the first is always a multisine).

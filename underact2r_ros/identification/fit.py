@@ -19,97 +19,34 @@ Times in s, angles in rad, torques in N·m.
 
 from __future__ import annotations
 
-import csv
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import yaml
 
+from underact2r_ros.core.drive import simulate_torques
 from underact2r_ros.core.model import ArmParams
-from underact2r_ros.core.plant import simulate_torques
 from underact2r_ros.errors import ConfigError
+from underact2r_ros.identification.effects import (
+    DELAYS,
+    LAGS,
+    DriveFit,
+    search_drive,
+    shaped_torque,
+    static_friction_1,
+)
+from underact2r_ros.identification.recording import Recording
 from underact2r_ros.identification.settings import FitSettings
 
 NAMES = ("c1", "c2", "c3", "F1", "F2", "b1", "b2")
-MIN_SAMPLES = 200       # the zero-phase filter and the derivatives need a few hundred samples
-MAX_TORQUE = 1e6        # N m: beyond any drive; torques scaled by 1e300 broke the least squares
-MAX_ANGLE = 1e6         # rad
+# A tilted base, linear: G1 = a cos q1 + b sin q1 + c cos(q1 + q2) + d sin(q1 + q2), G2 = c cos(q1 + q2) + d sin(..),
+# (a, b) = g1 (cos φ, sin φ), (c, d) = g2 (cos φ, sin φ).
+GRAVITY = ("g1_cos", "g1_sin", "g2_cos", "g2_sin")
+DRIVE_CUTOFF = 10.0      # Hz: the drive search's low-pass corner
+COARSE_COUNT = 1e-5      # rad: an encoder count above this dates a breakaway too late to give Fs1
 MAX_CONDITION = 1e8     # of the column-scaled regressor: above it the data do not separate the parameters
 UNITS = ("kg m^2", "kg m^2", "kg m^2", "N m", "N m", "N m s/rad", "N m s/rad")
-
-
-@dataclass
-class Recording:
-    """A recorded experiment. t (N,) s; tau (N,) N·m commanded at t[k] and held to t[k+1];
-    q (N, 2) measured angles, rad (unwrapped: a multi-turn reading). x (N, 4) the true state when known
-    (simulation), else None."""
-
-    t: np.ndarray
-    tau: np.ndarray
-    q: np.ndarray
-    x: np.ndarray | None = None
-    fault: str = ""
-
-    def __post_init__(self) -> None:
-        self.t = np.asarray(self.t, dtype=float)
-        self.tau = np.asarray(self.tau, dtype=float)
-        self.q = np.asarray(self.q, dtype=float).reshape(-1, 2)
-        n = len(self.t)
-        if self.tau.shape != (n,) or len(self.q) != n:
-            raise ConfigError("recording", f"t, tau and q must have the same length (got {n}, {len(self.tau)}, "
-                                           f"{len(self.q)})")
-        if n < MIN_SAMPLES:
-            raise ConfigError("recording", f"needs at least {MIN_SAMPLES} samples, got {n}")
-        if not (np.all(np.isfinite(self.t)) and np.all(np.isfinite(self.tau)) and np.all(np.isfinite(self.q))):
-            raise ConfigError("recording", "t, tau, q1, q2 must all be finite")
-        if np.max(np.abs(self.tau)) > MAX_TORQUE or np.max(np.abs(self.q)) > MAX_ANGLE:
-            raise ConfigError("recording", f"|tau| must be at most {MAX_TORQUE:g} N m and |q| at most {MAX_ANGLE:g} "
-                                           f"rad (got {np.max(np.abs(self.tau)):.3g} N m, {np.max(np.abs(self.q)):.3g} "
-                                           "rad): not a recording of this arm")
-        dt = np.diff(self.t)
-        if not np.all(dt > 0.0):
-            raise ConfigError("t", "sample times must be strictly increasing")
-        # The fit resamples onto the median period: a gap, or a near-duplicate stamp, must not blow the grid up.
-        h = float(np.median(dt))
-        grid = (self.t[-1] - self.t[0]) / h
-        if grid > 4.0 * n:
-            raise ConfigError("t", f"sampling too uneven to resample: the median step is {h:.3g} s but the "
-                                   f"recording spans {self.t[-1] - self.t[0]:.3g} s (largest gap {dt.max():.3g} s); "
-                                   "record at a steady rate")
-        if h < 1e-6:
-            raise ConfigError("t", f"the median sample step is {h:.3g} s: at most a MHz recording is fitted")
-
-    def write_csv(self, path: str) -> None:
-        with open(path, "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(["t", "tau", "q1", "q2"])
-            for k in range(len(self.t)):
-                w.writerow([repr(float(self.t[k])), repr(float(self.tau[k])), repr(float(self.q[k, 0])),
-                            repr(float(self.q[k, 1]))])
-
-    @classmethod
-    def read_csv(cls, path: str) -> Recording:
-        """A CSV with a header naming at least t, tau, q1, q2 (s, N·m, rad)."""
-        with open(path, newline="") as f:
-            rows = list(csv.reader(f))
-        if not rows:
-            raise ConfigError("csv", f"{path} is empty")
-        head = [h.strip() for h in rows[0]]
-        missing = [c for c in ("t", "tau", "q1", "q2") if c not in head]
-        if missing:
-            raise ConfigError("csv", f"{path}: header must name t, tau, q1, q2; missing {', '.join(missing)}")
-        cols = [head.index(c) for c in ("t", "tau", "q1", "q2")]
-        data = []
-        for i, r in enumerate(rows[1:], start=2):
-            if not r:
-                continue
-            try:
-                data.append([float(r[c]) for c in cols])
-            except (ValueError, IndexError):
-                raise ConfigError("csv", f"{path} line {i}: t, tau, q1, q2 must be numbers, got {r!r}") from None
-        a = np.array(data, dtype=float).reshape(-1, 4)
-        return cls(a[:, 0], a[:, 1], a[:, 2:4])
 
 
 @dataclass
@@ -124,6 +61,7 @@ class Identified:
     residual_rms: tuple[float, float]
     condition: float
     q2_coverage: float
+    effects: Effects | None = None
 
     def table(self, truth: ArmParams | None = None) -> str:
         lines = ["param        value      std err" + ("      truth   error" if truth else "")]
@@ -138,6 +76,11 @@ class Identified:
                      f"{self.residual_rms[0]:.3g} N m, joint 2 {self.residual_rms[1]:.3g} N m")
         lines.append(f"condition number (column-scaled regressor) {self.condition:.3g}; q2 circle covered "
                      f"while link 2 slides {100.0 * self.q2_coverage:.0f}%")
+        if self.effects is not None:
+            lines += self.effects.lines()
+            if truth is not None and not truth.textbook:
+                lines.append(f"  truth: g1 {truth.g1:.4g}, g2 {truth.g2:.4g} N m, phase {truth.gravity_phase:.4f} "
+                             f"rad, Fs1 {truth.static1:.4g} N m")
         return "\n".join(lines)
 
 
@@ -160,9 +103,11 @@ def _dilate(bad: np.ndarray, k: int) -> np.ndarray:
     return c > 0.5
 
 
-def regressors(rec: Recording, fs: FitSettings = FitSettings()):
+def regressors(rec: Recording, fs: FitSettings = FitSettings(), *, delay: float = 0.0, lag: float = 0.0,
+               tilt: bool = False):
     """(A1, y1, A2, states): joint 1's rows and torque, joint 2's rows (right side 0), and the filtered
-    (q, dq, ddq) arrays with the sliding masks, all on the uniform grid."""
+    (q, dq, ddq) arrays with the sliding masks, all on the uniform grid. The torque is the command through a drive
+    of this delay and lag (s); tilt adds the gravity columns (GRAVITY)."""
     h, t, q, tau = _uniform(rec)
     nyq = 0.5 / h
     if not (0.0 < fs.cutoff < 0.8 * nyq):
@@ -174,9 +119,8 @@ def regressors(rec: Recording, fs: FitSettings = FitSettings()):
     dq = np.gradient(qf, h, axis=0)
     ddq = np.gradient(dq, h, axis=0)
     # The torque held over [t_k, t_k+1) as a signal at the sample points: the mean over the half periods
-    # either side, so that it is centred where the derivatives are.
-    tau_c = 0.5 * (tau + np.concatenate([[tau[0]], tau[:-1]]))
-    tf = filtfilt(b, a, tau_c, method="gust")
+    # either side, so that it is centred where the derivatives are (and delayed and lagged as the drive does).
+    tf = filtfilt(b, a, shaped_torque(tau, h, delay, lag), method="gust")
     g = int(math.ceil(fs.guard / h))
     edge = np.zeros(len(t), dtype=bool)
     edge[: 3 * g] = True
@@ -185,19 +129,24 @@ def regressors(rec: Recording, fs: FitSettings = FitSettings()):
     for i in (0, 1):
         slow = np.abs(dq[:, i]) <= fs.slide_speed
         slide.append(~_dilate(slow, g) & ~edge)
-    A1, A2 = rows(qf[:, 1], dq, ddq)
+    A1, A2 = rows(qf[:, 1], dq, ddq, q1=qf[:, 0] if tilt else None)
     return A1[slide[0]], tf[slide[0]], A2[slide[1]], (t, qf, dq, ddq, slide, h)
 
 
-def rows(q2: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def rows(q2: np.ndarray, dq: np.ndarray, ddq: np.ndarray, *, q1: np.ndarray | None = None,
+         ) -> tuple[np.ndarray, np.ndarray]:
     """The regressor rows of both joints at states (q2 (N,), dq (N, 2), ddq (N, 2)) of sliding joints:
-    A1 θ = τ and A2 θ = 0, both (N, 7), columns in NAMES order."""
+    A1 θ = τ and A2 θ = 0, both (N, 7), columns in NAMES order; given q1 (N,), four more (GRAVITY)."""
     c, s = np.cos(q2), np.sin(q2)
     d1, d2 = dq[:, 0], dq[:, 1]
     a1, a2 = ddq[:, 0], ddq[:, 1]
     z = np.zeros(len(q2))
     A1 = np.column_stack([a1, a1 + a2, (2 * a1 + a2) * c - (2 * d1 * d2 + d2 * d2) * s, np.sign(d1), z, d1, z])
     A2 = np.column_stack([z, a1 + a2, a1 * c + d1 * d1 * s, z, np.sign(d2), z, d2])
+    if q1 is not None:
+        q12 = q1 + q2
+        A1 = np.column_stack([A1, np.cos(q1), np.sin(q1), np.cos(q12), np.sin(q12)])
+        A2 = np.column_stack([A2, z, z, np.cos(q12), np.sin(q12)])
     return A1, A2
 
 
@@ -208,32 +157,79 @@ def _coverage(q2: np.ndarray, mask: np.ndarray, bins: int = 12) -> float:
     return len(np.unique(k)) / bins
 
 
-def fit(rec: Recording, prior: ArmParams | None = None, fs: FitSettings = FitSettings()) -> Identified:
-    """Identify θ from a recording. prior: its link lengths are kept (kinematics are not identified)."""
+def _solve(A1: np.ndarray, y1: np.ndarray, A2: np.ndarray, lb: np.ndarray):
+    """Weighted bounded least squares (each joint's rows by its residual spread): θ, residuals, weights."""
     from scipy import optimize  # loaded by a fit, not by every importer of this module
 
-    A1, y1, A2, (t, qf, dq, ddq, slide, h) = regressors(rec, fs)
-    n1, n2 = len(y1), len(A2)
-    if n1 < 20:
-        raise ConfigError("recording", f"joint 1 slides in only {n1} usable samples; the excitation must move it")
-    if n2 < 20:
-        raise ConfigError("recording", f"joint 2 slides in only {n2} usable samples; the excitation must make "
-                                       "link 2 slide (larger or faster joint-1 motion)")
-    y2 = np.zeros(n2)
-    lb = np.array([1e-9, 1e-9, 1e-9, 0.0, 0.0, 0.0, 0.0])
+    y2 = np.zeros(len(A2))
     w1 = w2 = 1.0
     for _ in range(3):
         A = np.vstack([w1 * A1, w2 * A2])
         y = np.concatenate([w1 * y1, w2 * y2])
         scale = np.linalg.norm(A, axis=0)
         scale[scale == 0.0] = 1.0
-        sol = optimize.lsq_linear(A / scale, y, bounds=(lb * scale, np.full(7, np.inf)), method="bvls")
+        sol = optimize.lsq_linear(A / scale, y, bounds=(lb * scale, np.full(len(lb), np.inf)), method="bvls")
         theta = sol.x / scale
         r1 = A1 @ theta - y1
         r2 = A2 @ theta - y2
         s1 = float(np.sqrt(np.mean(r1 * r1)))
         s2 = float(np.sqrt(np.mean(r2 * r2)))
         w1, w2 = 1.0 / max(s1, 1e-12), 1.0 / max(s2, 1e-12)
+    return theta, (r1, r2), (s1, s2), (w1, w2)
+
+
+def _drive(rec: Recording, fs: FitSettings) -> DriveFit:
+    """The drive's delay and lag: the linear fit's residual over a grid of both (identification/effects.py)."""
+    from scipy.signal import butter, filtfilt
+
+    # Delay and lag differ only above a few Hz (below, a lag is a delay): the search looks up to 10 Hz.
+    h = float(np.median(np.diff(rec.t)))
+    fs = replace(fs, cutoff=min(max(fs.cutoff, DRIVE_CUTOFF), 0.4 / h))
+    A1, y1, A2, (t, qf, dq, ddq, slide, h) = regressors(rec, fs, tilt=True)
+    _check_rows(len(y1), len(A2))
+    _, _, _, (w1, w2) = _solve(A1, y1, A2, _bounds(A1.shape[1]))
+    A = np.vstack([w1 * A1, w2 * A2])
+    Q, _ = np.linalg.qr(A / np.linalg.norm(A, axis=0))
+    b, a = butter(fs.order, fs.cutoff / (0.5 / h))
+    # Filtering and the drive are both linear and time-invariant, so they commute: filter the command once.
+    tau = filtfilt(b, a, _uniform(rec)[3], method="gust")
+    dof = max(1, len(A) - A.shape[1])
+    corr = max(1.0, 0.5 / (h * fs.cutoff))
+    zeros = np.zeros(len(A2))
+
+    def residual(delay: float, lag: float) -> float:
+        y = np.concatenate([w1 * shaped_torque(tau, h, delay, lag)[slide[0]], zeros])
+        return float(y @ y - np.sum((Q.T @ y) ** 2))
+
+    raw = {(d, g): residual(d, g) for d in DELAYS for g in LAGS}
+    best = max(min(raw.values()), 1e-300)
+    # chi² per independent sample: one unit of cost is one standard error's worth.
+    return search_drive(lambda d, g: raw[(d, g)] * dof / (best * corr))
+
+
+def _check_rows(n1: int, n2: int) -> None:
+    if n1 < 20:
+        raise ConfigError("recording", f"joint 1 slides in only {n1} usable samples; the excitation must move it")
+    if n2 < 20:
+        raise ConfigError("recording", f"joint 2 slides in only {n2} usable samples; the excitation must make "
+                                       "link 2 slide (larger or faster joint-1 motion)")
+
+
+def _bounds(columns: int) -> np.ndarray:
+    """c > 0, F, b >= 0; the gravity columns are free."""
+    return np.array([1e-9, 1e-9, 1e-9, 0.0, 0.0, 0.0, 0.0] + [-np.inf] * (columns - 7))
+
+
+def fit(rec: Recording, prior: ArmParams | None = None, fs: FitSettings = FitSettings()) -> Identified:
+    """Identify θ from a recording, and with fs.effects the real-arm effects (gravity, static friction of joint
+    1, the drive's delay and lag). prior: its link lengths are kept (kinematics are not identified)."""
+    drive = _drive(rec, fs) if fs.effects else None
+    delay, lag = (drive.delay, drive.lag) if drive is not None else (0.0, 0.0)
+    A1, y1, A2, (t, qf, dq, ddq, slide, h) = regressors(rec, fs, delay=delay, lag=lag, tilt=fs.effects)
+    n1, n2 = len(y1), len(A2)
+    _check_rows(n1, n2)
+    ncol = A1.shape[1]
+    theta, (r1, r2), (s1, s2), (w1, w2) = _solve(A1, y1, A2, _bounds(ncol))
     A = np.vstack([w1 * A1, w2 * A2])
     r = np.concatenate([w1 * r1, w2 * r2])
     scale = np.linalg.norm(A, axis=0)
@@ -243,17 +239,101 @@ def fit(rec: Recording, prior: ArmParams | None = None, fs: FitSettings = FitSet
         raise ConfigError("recording", f"does not identify the arm: the regressor's condition number is {cond:.3g} "
                                        f"(at most {MAX_CONDITION:g}); the excitation must move both joints in both "
                                        "directions at several speeds")
-    dof = max(1, len(r) - 7)
+    dof = max(1, len(r) - ncol)
     # Filtered samples are not independent: about 2·cutoff/fs of them carry new information.
     corr = max(1.0, 0.5 / (h * fs.cutoff))
     cov = (float(r @ r) / dof) * corr * np.linalg.inv(As.T @ As) / np.outer(scale, scale)
     se = np.sqrt(np.maximum(np.diag(cov), 0.0))
     base = prior if prior is not None else ArmParams()
+    changes = {n: float(v) for n, v in zip(NAMES, theta[:7], strict=True)}
+    effects = None
+    if fs.effects:
+        assert drive is not None
+        effects = _effects(rec, theta, cov, drive, fs, changes)
+        changes.update(effects.arm_changes())
     try:
-        arm = base.replace(**{n: float(v) for n, v in zip(NAMES, theta, strict=True)})
+        arm = base.replace(**changes)
     except ConfigError as e:
         raise ConfigError("fit", f"the identified parameters are not a physical arm: {e}") from None
-    return Identified(arm, theta, se, (n1, n2), (s1, s2), cond, _coverage(qf[:, 1], slide[1]))
+    return Identified(arm, theta[:7], se[:7], (n1, n2), (s1, s2), cond, _coverage(qf[:, 1], slide[1]), effects)
+
+
+def _effects(rec: Recording, theta: np.ndarray, cov: np.ndarray, drive: DriveFit, fs: FitSettings,
+             seven: dict[str, float]) -> Effects:
+    """Gravity (g1, g2, φ) from the four linear columns, and joint 1's static friction from its breakaways."""
+    gc1, gs1, gc2, gs2 = (float(v) for v in theta[7:11])
+    phi = math.atan2(gs1 + gs2, gc1 + gc2)
+    u = np.array([math.cos(phi), math.sin(phi)])
+    # A tilt pulls both links the same way (positive mass moments): a negative projection is noise.
+    g1, g2 = max(0.0, float(u @ [gc1, gs1])), max(0.0, float(u @ [gc2, gs2]))
+    # Standard errors of the projections onto the common direction (and of φ across it).
+    c1, c2 = cov[7:9, 7:9], cov[9:11, 9:11]
+    g1_se, g2_se = float(np.sqrt(u @ c1 @ u)), float(np.sqrt(u @ c2 @ u))
+    n = np.array([-u[1], u[0]])
+    gsum = max(abs(g1 + g2), 1e-300)
+    phi_se = float(np.sqrt(n @ (c1 + c2 + cov[7:9, 9:11] + cov[9:11, 7:9]) @ n)) / gsum
+    significant = abs(g1) > 3.0 * g1_se or abs(g2) > 3.0 * g2_se
+    arm = ArmParams().replace(**seven, **({"g1": g1, "g2": g2, "gravity_phase": phi} if significant else {}))
+    tau = shaped_torque(rec.tau, float(np.median(np.diff(rec.t))), drive.delay, drive.lag)
+    grav1 = np.array([arm.g1 * math.cos(a - phi) + arm.g2 * math.cos(a + b - phi) for a, b in rec.q])
+    m11 = arm.c1 + arm.c2 + 2.0 * arm.c3 * np.cos(rec.q[:, 1])
+    count = fs.resolution if fs.resolution > 0.0 else 1e-6
+    # A count well above what the first cubic millisecond moves is reached after the Stribeck fall.
+    fs1, fs1_se, used = static_friction_1(rec.t, rec.q, tau, grav1, m11, count,
+                                          seven["F1"] if count > COARSE_COUNT else None)
+    return Effects(g1, g2, phi, g1_se, g2_se, phi_se, significant, fs1, fs1_se, used, seven["F1"], drive,
+                   coarse=count > COARSE_COUNT)
+
+
+@dataclass(frozen=True)
+class Effects:
+    """The real-arm effects found: gravity g1, g2 (N·m), φ (rad) with standard errors and whether they are
+    significant (3 standard errors); joint 1's breakaway level Fs1 (N·m, NaN if no breakaway was usable), its
+    standard error and how many breakaways gave it; the drive (delay, lag)."""
+
+    g1: float
+    g2: float
+    gravity_phase: float
+    g1_se: float
+    g2_se: float
+    phase_se: float
+    gravity_significant: bool
+    Fs1: float
+    Fs1_se: float
+    breakaways: int
+    F1: float
+    drive: DriveFit
+    coarse: bool = False  # the encoders' count is too coarse to date a breakaway (measured: Fs1 off by 10-40%)
+
+    @property
+    def static_above_coulomb(self) -> bool:
+        """Fs1 is taken only when it is known to 5% from at least two breakaways dated by fine encoders, and above
+        F1 beyond doubt."""
+        se = self.Fs1_se
+        return (not self.coarse and math.isfinite(self.Fs1) and math.isfinite(se) and self.breakaways >= 2
+                and se <= 0.05 * self.Fs1
+                and self.Fs1 > self.F1 + max(2.0 * se, 0.02 * self.F1))
+
+    def arm_changes(self) -> dict[str, float]:
+        """What the identified arm takes from these: the significant ones."""
+        out: dict[str, float] = {}
+        if self.gravity_significant:
+            out.update(g1=self.g1, g2=self.g2, gravity_phase=self.gravity_phase)
+        if self.static_above_coulomb:
+            out["Fs1"] = self.Fs1
+        return out
+
+    def lines(self) -> list[str]:
+        d = self.drive
+        g = (f"gravity g1 {self.g1:.4g} ± {self.g1_se:.2g} N m, g2 {self.g2:.4g} ± {self.g2_se:.2g} N m, phase "
+             f"{self.gravity_phase:.4f} ± {self.phase_se:.2g} rad" + ("" if self.gravity_significant else
+                                                                       " (not significant: left out)"))
+        s = (f"static friction Fs1 {self.Fs1:.4g} ± {self.Fs1_se:.2g} N m from {self.breakaways} breakaways"
+             + ("" if self.static_above_coulomb else " (left out: " + (
+                 "the encoders are too coarse to date a breakaway)" if self.coarse else
+                 "not above F1 beyond doubt, or not known to 5%)")))
+        return [g, s, f"drive delay {1e3 * d.delay:.2f} ± {1e3 * d.delay_se:.2f} ms, lag {1e3 * d.lag:.2f} ± "
+                      f"{1e3 * d.lag_se:.2f} ms"]
 
 
 @dataclass
@@ -272,9 +352,10 @@ class Validation:
                 f"{self.rms_error[0]:.3g} / {self.rms_error[1]:.3g} rad (q1 / q2) over {self.t[-1] - self.t[0]:.1f} s")
 
 
-def validate(arm: ArmParams, rec: Recording) -> Validation:
-    """Predict rec (which must start at rest, as an excitation does) with arm, open loop."""
-    x = simulate_torques(arm, (float(rec.q[0, 0]), float(rec.q[0, 1])), rec.t, rec.tau)
+def validate(arm: ArmParams, rec: Recording, *, delay: float = 0.0, lag: float = 0.0) -> Validation:
+    """Predict rec (which must start at rest, as an excitation does) with arm behind a drive of this delay and
+    lag (s), open loop."""
+    x = simulate_torques(arm, (float(rec.q[0, 0]), float(rec.q[0, 1])), rec.t, rec.tau, delay=delay, lag=lag)
     e = x[:, :2] - rec.q
     peak, rms = np.max(np.abs(e), axis=0), np.sqrt(np.mean(e * e, axis=0))
     return Validation(rec.t, rec.q, x[:, :2], (float(peak[0]), float(peak[1])), (float(rms[0]), float(rms[1])))
@@ -284,7 +365,15 @@ def controller_yaml(ident: Identified, header: str = "") -> str:
     """The controller section of a params file holding the identified arm, for --params-file (stack it
     after a strategy file: later files win). The standard errors go in the comment above."""
     values = {"inertia_source": "constants", **{n: float(v) for n, v in zip(NAMES, ident.theta, strict=True)}}
-    doc = {"underact2r_controller": {"ros__parameters": values}}
     notes = header.splitlines() + ["standard errors: " + ", ".join(
         f"{n} {float(se):.2g} {u}" for n, se, u in zip(NAMES, ident.std_error, UNITS, strict=True))]
+    fx = ident.effects
+    if fx is not None:
+        # Every effect is written, found or not, so that adopting this fit replaces an older belief whole.
+        a = ident.arm
+        values.update(g1=a.g1, g2=a.g2, gravity_phase=a.gravity_phase, tilt=0.0, Fs1=a.Fs1)
+        d = fx.drive
+        notes += fx.lines() + [f"the drive's delay and lag are not in the controller's belief yet; a simulation of "
+                               f"this arm takes them as the plant's drive_delay: {d.delay:.4g}, drive_lag: {d.lag:.4g}"]
+    doc = {"underact2r_controller": {"ros__parameters": values}}
     return "".join(f"# {h}\n" for h in notes) + yaml.safe_dump(doc, sort_keys=False)

@@ -46,9 +46,14 @@ class ExcitationSettings:
 class FitSettings:
     """cutoff: low-pass corner (Hz); order: Butterworth order (zero-phase, so twice in effect);
     guard: samples within this long (s) of a stop or reversal of a joint leave that joint's rows;
-    slide_speed: |q̇| (rad/s, filtered) above which a joint counts as sliding."""
+    slide_speed: |q̇| (rad/s, filtered) above which a joint counts as sliding;
+    effects: also identify the real-arm effects (a tilted base, the drive's delay and lag, joint 1's static
+    friction), or only the seven textbook parameters;
+    resolution: the encoders' count (rad), for dating joint 1's breakaways (0: ideal positions)."""
 
     cutoff: float = 6.0
     order: int = 4
     guard: float = 0.15
     slide_speed: float = 0.05
+    effects: bool = True
+    resolution: float = 0.0

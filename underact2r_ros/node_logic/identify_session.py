@@ -13,7 +13,8 @@ import numpy as np
 from underact2r_ros.config.nodes import ControllerConfig
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.identification.excitation import Excitation
-from underact2r_ros.identification.fit import NAMES, Identified, Recording, controller_yaml
+from underact2r_ros.identification.fit import NAMES, Identified, controller_yaml
+from underact2r_ros.identification.recording import Recording
 from underact2r_ros.node_logic.vetting import FitJob
 
 

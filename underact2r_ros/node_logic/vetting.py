@@ -12,7 +12,8 @@ from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.trajectory import Prediction
 from underact2r_ros.errors import GoalRefused
-from underact2r_ros.identification.fit import Identified, Recording, fit
+from underact2r_ros.identification.fit import Identified, fit
+from underact2r_ros.identification.recording import Recording
 from underact2r_ros.identification.settings import FitSettings
 from underact2r_ros.planning.planner import Plan, PlanRequest, plan_joint_goal, plan_point_goal
 

@@ -105,6 +105,8 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
     maneuver only).
     """
     start, model, settings, rate_hz = request.start, request.model, request.settings, request.rate_hz
+    # Rolled out on the belief itself, the disturbance observer finds nothing to adopt: spare its cost.
+    settings = replace(settings, disturbance_adapt=False, disturbance_limit=0.0)
     start_velocity, max_legs, budget = request.start_velocity, request.max_legs, request.budget
     t0 = time.perf_counter()
     # Legs are searched with a wider friction margin than they run with: a leg found so has slack for model error.

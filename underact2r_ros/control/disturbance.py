@@ -1,0 +1,191 @@
+"""An estimate of the torque the belief does not explain, on each joint (ROS-free).
+
+A tilted base nobody identified, a heavier payload, a cable: each adds a slowly varying torque d = (d1, d2) the
+controller's model lacks, M q̈ + h + G + f = (τ, 0) + d. Over a control period in which a joint slides the same way
+throughout, the model (its exact stick–slip plant) predicts the speed the period ends at under the torque held; the
+speed it missed, per period, times the inertia, is the torque it missed.
+A stuck joint tells nothing (its static friction absorbs whatever acts on it), so each joint's estimate moves
+only while it slides, low-passed over ``time_constant``. Link 2 slides in Stage 1a: that is where a tilt shows.
+
+A tilted base is the common cause, and its torque has a known shape: G1 = a cos q1 + b sin q1 + c cos(q1 + q2) +
+d sin(q1 + q2), G2 = c cos(q1 + q2) + d sin(q1 + q2), linear in (a, b, c, d). So the missed torques also feed a
+recursive least-squares estimate of those four (forgetting over ``memory`` s, a prior of zero), which the controller
+may adopt as its belief's gravity (``disturbance_adapt``): a slightly tilted arm nobody identified then still works.
+
+The controller compares the estimate with what the method can absorb (``disturbance_limit``, N·m on link 2,
+scaled by F1/F2 on link 1) and faults early with the reason, instead of a misleading timeout later.
+Units: rad, rad/s, rad/s², N·m, s.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from underact2r_ros.core.model import ArmParams, State, mass_matrix
+from underact2r_ros.core.plant import StickSlipPlant
+
+SLIDING = 1e-3  # rad/s: a joint slower than this at either end of a period may have stuck inside it
+
+
+def _sign(v0: float, v1: float) -> int:
+    """The direction a joint slid over a whole period, or 0 if it may have stopped in it."""
+    if v0 > SLIDING and v1 > SLIDING:
+        return 1
+    if v0 < -SLIDING and v1 < -SLIDING:
+        return -1
+    return 0
+
+
+class DisturbanceObserver:
+    """d̂ = (d̂1, d̂2), N·m: call :meth:`update` once per control period with the state and the torque just held."""
+
+    def __init__(self, model: ArmParams, time_constant: float = 0.3, memory: float = 5.0,
+                 prior: float = 0.1) -> None:
+        self.model = model
+        self.time_constant = time_constant
+        self.memory = memory
+        self.prior = prior  # N m: the prior spread of each gravity coefficient
+        self._plant = StickSlipPlant(model)
+        self.reset()
+
+    def reset(self) -> None:
+        self.d = [0.0, 0.0]
+        self.seen = [0.0, 0.0]  # s each joint has been observed sliding
+        self._last: tuple[float, tuple[float, ...]] | None = None
+        self.theta = np.zeros(4)  # missed gravity coefficients (a, b, c, d), N m
+        self._P = np.eye(4) * self.prior ** 2
+        self.noise = 0.01  # N m: the spread of one period's missed torque, learnt as it goes
+
+    def gravity(self) -> tuple[float, float, float]:
+        """The belief's gravity with the missed part added: (g1, g2, φ) of ArmParams (N·m, N·m, rad)."""
+        p = self.model
+        a, b, c, d = (float(v) for v in self.theta)
+        a += p.g1 * math.cos(p.gravity_phase)
+        b += p.g1 * math.sin(p.gravity_phase)
+        c += p.g2 * math.cos(p.gravity_phase)
+        d += p.g2 * math.sin(p.gravity_phase)
+        phi = math.atan2(b + d, a + c)
+        return (max(0.0, a * math.cos(phi) + b * math.sin(phi)), max(0.0, c * math.cos(phi) + d * math.sin(phi)),
+                phi)
+
+    def _learn(self, rows: list[tuple[np.ndarray, float]], h: float) -> None:
+        """One RLS step per observed joint equation (regressor row, missed torque), forgetting over memory s."""
+        lam = math.exp(-h / self.memory)
+        self._P /= lam
+        for phi, y in rows:
+            r = self.noise ** 2
+            pp = self._P @ phi
+            gain = pp / (r + phi @ pp)
+            err = float(y - phi @ self.theta)
+            self.theta = self.theta + gain * err
+            self._P = self._P - np.outer(gain, pp)
+            self.noise += 0.01 * (min(abs(err), 10.0 * self.noise) - self.noise)
+
+    def update(self, t: float, x: State, tau_held: float) -> tuple[float, float]:
+        """Take the state x at t (s) reached under tau_held (N·m) since the last call; returns d̂."""
+        last, self._last = self._last, (t, tuple(x))
+        if last is None or not all(math.isfinite(v) for v in x):
+            return self.d[0], self.d[1]
+        t0, x0 = last
+        h = t - t0
+        if not h > 0.0:
+            return self.d[0], self.d[1]
+        mode = (_sign(x0[2], x[2]), _sign(x0[3], x[3]))
+        if mode == (0, 0):
+            return self.d[0], self.d[1]
+        plant = self._plant
+        plant.max_substep = h
+        plant.set_state((x0[0], x0[1]), (x0[2], x0[3]))
+        events = sum(plant.transitions)
+        pred = plant.step(tau_held, h)
+        agree = all(_sign(x0[i], pred[i]) == mode[i - 2] for i in (2, 3))
+        if sum(plant.transitions) != events or not agree:
+            # The model has a joint stick or break away inside the period, or the arm did and the model not: a
+            # miss there is the timing of an event, not a torque.
+            return self.d[0], self.d[1]
+        e1 = (x[2] - pred[2]) / h if mode[0] else 0.0
+        e2 = (x[3] - pred[3]) / h if mode[1] else 0.0
+        m11, m12, m22 = mass_matrix(self.model, 0.5 * (x0[1] + x[1]))
+        # The missed torque makes the missed acceleration: d = M e on the joints that slide.
+        if mode[0] and mode[1]:
+            miss = (m11 * e1 + m12 * e2, m12 * e1 + m22 * e2)
+        elif mode[0]:
+            miss = (m11 * e1, 0.0)
+        else:
+            miss = (0.0, m22 * e2)
+        k = 1.0 - math.exp(-h / self.time_constant)
+        for i in (0, 1):
+            if mode[i]:
+                self.d[i] += k * (miss[i] - self.d[i])
+                self.seen[i] += h
+        q1, q12 = 0.5 * (x0[0] + x[0]), 0.5 * (x0[0] + x0[1] + x[0] + x[1])
+        c1, s1, c12, s12 = math.cos(q1), math.sin(q1), math.cos(q12), math.sin(q12)
+        rows = []  # gravity missed on the left side is a torque missed on the right: G = −d
+        if mode[0]:
+            rows.append((np.array([c1, s1, c12, s12]), -miss[0]))
+        if mode[1]:
+            rows.append((np.array([0.0, 0.0, c12, s12]), -miss[1]))
+        self._learn(rows, h)
+        return self.d[0], self.d[1]
+
+    def gravity_spread(self) -> float:
+        """The standard deviation of the estimated link-2 gravity amplitude (N·m), from the RLS covariance."""
+        return float(math.sqrt(max(self._P[2, 2], self._P[3, 3])))
+
+    def excess(self, limit2: float, link1: bool = True) -> str:
+        """Why the unexplained torque is beyond what the method absorbs (limit2 N·m on link 2, limit2·F1/F2 on
+        link 1 unless not link1: the motor takes link 1's once the belief has adopted it), once each joint has been
+        watched for a time constant, or ""."""
+        p = self.model
+        for i, (d, lim) in enumerate(((self.d[0], limit2 * p.F1 / p.F2 if link1 else math.inf), (self.d[1], limit2))):
+            if self.seen[i] >= self.time_constant and abs(d) > lim:
+                return (f"unmodelled torque {d:+.3g} N·m on link {i + 1} (above {lim:.3g} N·m; a tilted base, a "
+                        "payload or a cable?): identify the arm (identify, or the ~/identify service) and adopt it")
+        return ""
+
+
+class Adaptation:
+    """What the controller does with the observer (settings ``disturbance_adapt``, ``disturbance_limit``): after
+    ``settle`` s of evidence, its belief takes the estimated gravity (adapt), and an unexplained torque beyond the
+    limit is a reason to fault (limit > 0)."""
+
+    def __init__(self, model: ArmParams, adapt: bool, limit: float, settle: float = 0.3) -> None:
+        self.observer = DisturbanceObserver(model)
+        self.adapt, self.limit, self.settle = adapt, limit, settle
+        self._adopted = (model.g1, model.g2, model.gravity_phase)
+
+    @classmethod
+    def for_sensors(cls, model: ArmParams, settings: Any, exact: bool) -> Adaptation:
+        """As the settings ask, for sensors believed exact; off otherwise: per-period accelerations from quantised
+        or noisy positions are far too noisy to tell a tilt (docs/real_arm.md), and such an arm is identified."""
+        return cls(model, settings.disturbance_adapt and exact, settings.disturbance_limit if exact else 0.0)
+
+    def start(self) -> None:
+        self.observer.reset()
+        p = self.observer.model
+        self._adopted = (p.g1, p.g2, p.gravity_phase)
+
+    def update(self, t: float, x: State, tau_held: float, belief: ArmParams) -> tuple[ArmParams, str]:
+        """The belief to use from now on, and why the move must fault ("" if it need not)."""
+        if not (self.adapt or self.limit > 0.0):
+            return belief, ""
+        ob = self.observer
+        ob.update(t, x, tau_held)
+        if max(ob.seen) < self.settle:
+            return belief, ""
+        reason = ob.excess(self.limit, link1=not self.adapt) if self.limit > 0.0 else ""
+        if self.limit > 0.0 and self.adapt and not reason:
+            g2 = ob.gravity()[1] - ob.model.g2
+            if g2 > self.limit and ob.gravity_spread() < 0.3 * self.limit:
+                reason = (f"unmodelled gravity on link 2: {g2:.3g} N·m (above {self.limit:.3g} N·m; a tilted base?): "
+                          "identify the arm (identify, or the ~/identify service) and adopt it")
+        if self.adapt and not reason:
+            g = ob.gravity()
+            old = self._adopted
+            if abs(g[0] - old[0]) + abs(g[1] - old[1]) > 2e-3 * belief.F2 or abs(g[2] - old[2]) > 0.02:
+                self._adopted = g
+                belief = belief.replace(g1=g[0], g2=g[1], gravity_phase=g[2])
+        return belief, reason
