@@ -429,3 +429,33 @@ def test_plant_status_is_published_per_change_not_per_refused_command():
             time.sleep(0.002)
         wait_until(lambda: h.plant_status().get("rejected_commands") == "100", 5, "100 refusals")
         assert len(seen) - n <= 4  # one on the change, and the 2 Hz timer
+
+
+# ---------------------------------------------------------------- 8. a tilted arm
+def test_a_tilted_arm_faults_with_the_reason_and_after_identify_the_same_goal_succeeds(tmp_path):
+    # The plant's base tilted by 0.25 degrees; the controller believes a level arm and allows 0.03 N m of
+    # unexplained torque on link 2. The first move must fault early, naming the cause, with zero torque after;
+    # ~/identify finds the tilt, adopts it, and the same goal is then reached.
+    recommended = ["config/params.yaml", "config/recommended.yaml"]
+    from underact2r_ros.config.files import read_stack
+
+    ctrl = dict(read_stack([str(ROOT / p) for p in recommended])["underact2r_controller"])
+    ctrl.update(disturbance_limit=0.03, identify_duration=25.0, identify_segments=4, identify_adopt=True,
+                identify_output=str(tmp_path / "identified.yaml"))
+    plant = {"tilt": math.radians(0.25), "mass_moments": [2.0, 1.05], "gravity_phase": 0.3}
+    with harness(plant=plant, controller=ctrl) as h:
+        r = h.move_to_joints(*PAPER_GOAL)
+        assert r.accepted, r.reason
+        o = r.outcome
+        assert o["outcome"] == "fault" and o["fault_kind"] == "unmodelled_torque", o["reason"]
+        assert "identify the arm" in o["reason"] and o["maneuver_time"] < 3.0
+        wait_until(lambda: h.last_state()[5] == 0.0, 5, "zero torque after the fault")
+        resp, st = h.identify()
+        assert st["phase"] == "DONE", st.get("_message")
+        fx = json.loads(st["identified_json"])["effects"]
+        assert fx["gravity_significant"] and fx["g2"] == pytest.approx(1.05 * 9.81 * math.sin(math.radians(0.25)),
+                                                                      rel=0.1)
+        r = h.move_to_joints(*PAPER_GOAL)
+        assert r.accepted, r.reason
+        assert r.outcome["outcome"] == "success", r.outcome["reason"]
+        assert not r.outcome["plant_link2_slipped"]

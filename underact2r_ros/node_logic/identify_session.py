@@ -123,6 +123,9 @@ class IdentifySession:
                 notes.append("adopted")
         self.note = "; ".join(notes)
         text = ", ".join(f"{n} {v:.4g}" for n, v in zip(NAMES, result.theta, strict=True))
+        a = result.arm
+        if not a.textbook:
+            text += f"; g1 {a.g1:.4g}, g2 {a.g2:.4g}, phase {a.gravity_phase:.4g}, Fs1 {a.static1:.4g}"
         return f"identified {text}" + (f" ({self.note})" if notes else "")
 
     def progress(self, t: float) -> Progress | None:
@@ -140,4 +143,14 @@ class IdentifySession:
         return {"value": dict(zip(NAMES, map(float, r.theta), strict=True)),
                 "std_error": dict(zip(NAMES, map(float, r.std_error), strict=True)),
                 "residual_rms": list(r.residual_rms), "condition": r.condition, "rows": list(r.rows),
-                "adopted": self.adopted == r.arm, "note": self.note}
+                "adopted": self.adopted == r.arm, "note": self.note, "effects": _effects_summary(r)}
+
+
+def _effects_summary(r: Identified) -> dict | None:
+    """The real-arm effects found, as plain values (and what the arm took of them)."""
+    fx = r.effects
+    if fx is None:
+        return None
+    return {"g1": fx.g1, "g2": fx.g2, "gravity_phase": fx.gravity_phase, "g1_se": fx.g1_se, "g2_se": fx.g2_se,
+            "gravity_significant": fx.gravity_significant, "Fs1": fx.Fs1, "Fs1_se": fx.Fs1_se,
+            "Fs1_adopted": fx.static_above_coulomb, "drive_delay": fx.drive.delay, "drive_lag": fx.drive.lag}
