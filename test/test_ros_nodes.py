@@ -355,7 +355,8 @@ def test_real_arm_sensors_through_ros_match_the_offline_rollout():
     sensors = {"encoder_counts": counts, "velocity_source": "none"}
     ctrl = {k: v for k, v in ctrl_cfg.settings.__dict__.items()
             if k in ("law", "gain", "margin", "settle_timeout", "max_recoveries", "stage2_profile", "feedforward",
-                     "stage2_tracking", "tracking_reserve", "sampled_law", "estimator")}
+                     "stage2_tracking", "tracking_reserve", "sampled_law", "estimator", "stop_stiction",
+                     "disturbance_adapt", "disturbance_limit")}
     with harness(plant={**sensors, "max_substep": 5e-4}, controller={**ctrl, **sensors}) as h:
         r = h.move_to_joints(*PAPER_GOAL)
         assert r.accepted, r.reason

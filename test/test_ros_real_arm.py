@@ -455,6 +455,8 @@ def test_a_tilted_arm_faults_with_the_reason_and_after_identify_the_same_goal_su
         fx = json.loads(st["identified_json"])["effects"]
         assert fx["gravity_significant"] and fx["g2"] == pytest.approx(1.05 * 9.81 * math.sin(math.radians(0.25)),
                                                                       rel=0.1)
+        # The excitation's last coast may still be settling: a goal is vetted on an arm at rest.
+        wait_until(lambda: h.last_state()[3:5] == (0.0, 0.0), 20, "the arm at rest after the excitation")
         r = h.move_to_joints(*PAPER_GOAL)
         assert r.accepted, r.reason
         assert r.outcome["outcome"] == "success", r.outcome["reason"]

@@ -191,7 +191,7 @@ def summarise(rows: list[dict], order: tuple[list[str], list[str]] = ([], [])) -
     (conditions, strategies), others after them as first seen."""
     conds, strats = list(order[0]), list(order[1])
     cells: defaultdict[tuple[str, str], dict[str, Any]] = defaultdict(
-        lambda: {"n": 0, "ok": 0, "ok3": 0, "T": [], "e": [], "why": Counter()})
+        lambda: {"n": 0, "ok": 0, "ok3": 0, "T": [], "e": [], "why": Counter(), "refused": 0, "held": 0})
     for r in sorted(rows, key=lambda r: (r["goal_index"], r["run_id"])):
         if r["condition"] not in conds:
             conds.append(r["condition"])
@@ -201,6 +201,8 @@ def summarise(rows: list[dict], order: tuple[list[str], list[str]] = ([], [])) -
         a["n"] += 1
         a["ok"] += r["success"]
         a["ok3"] += r["strict_success"]
+        a["refused"] += r["outcome"] == "refused"
+        a["held"] += bool(r.get("plant_link2_slipped"))  # the plant's own count: link 2 broke away while held
         if r["move_time"] is not None:
             a["T"].append(r["move_time"])
         if r["error_q1"] is not None:
@@ -229,13 +231,14 @@ def render(rows: list[dict], title: str = "", order: tuple[list[str], list[str]]
             if not a["n"]:
                 continue
             why = ", ".join(f"{w} ({m})" for w, m in a["why"].most_common(3)) or "–"
-            body.append([c, s, a["n"], _pct(a["ok"] / a["n"]), _pct(a["ok3"] / a["n"]),
+            body.append([c, s, a["n"], _pct(a["ok"] / a["n"]), _pct(a["ok3"] / a["n"]), a["refused"], a["held"],
                          percentile(a["T"], 50), percentile(a["T"], 95), percentile(a["e"], 50),
                          percentile(a["e"], 95), why])
     parts = [f"## {title}\n" if title else "",
              table(["strategy", "runs", "success"], total), "",
-             table(["condition", "strategy", "runs", "success", "success (strict)", "median move s", "p95 move s",
-                     "median error rad", "p95 error rad", "fault kinds (count)"], body)]
+             table(["condition", "strategy", "runs", "success", "success (strict)", "refused",
+                    "held link 2 broke away (truth)", "median move s", "p95 move s", "median error rad",
+                    "p95 error rad", "fault kinds (count)"], body)]
     return "\n".join(parts)
 
 

@@ -334,7 +334,9 @@ def execute(run: Run) -> dict[str, Any]:
         x = plant.x
         e1 = abs(wrap_angle(x[0] - run.goal[0]) if run.settings.wrap_joint1 else x[0] - run.goal[0])
         e2 = abs(wrap_angle(x[1] - run.goal[1]))
-        ok = o.outcome == "success" and max(e1, e2) <= run.final_tolerance and not o.link2_slipped
+        # Judged by the truth: the plant's final state, and link 2 never broke away while held (the plant's count).
+        ok = (o.outcome == "success" and max(e1, e2) <= run.final_tolerance and not o.link2_slipped
+              and not o.plant_link2_slipped)
         row.update(outcome=o.outcome, fault_kind=o.fault_kind.value if o.fault_kind else None, reason=o.reason,
                    error_q1=e1, error_q2=e2, success=int(ok),
                    strict_success=int(ok and max(e1, e2) <= run.strict_tolerance),

@@ -1,0 +1,104 @@
+"""Identification of the real-arm effects (issue 20): how well the fit finds gravity, joint 1's static friction and
+the drive's delay and lag, beside the seven parameters.
+
+20 random arms: the seven parameters within ±30% of the paper's, a tilt up to 1° towards a uniform direction (mass
+moments [2.0, 1.05] kg m, each ±30%), Fs1 1.0–1.5 F1, a delay of 0–8 ms and a lag of 0–10 ms; each identified from a
+60 s excitation at 250 Hz through 2^14-count encoders, and again through ideal position sensors. Targets (issue 20):
+the seven within 3%; g1, g2 within 5% (or 2e-3 N m if smaller); φ within 3° where g2 > 0.1 F2; Fs1 within 5%;
+delay within 1 ms; lag within 2 ms; the identified arm predicts a held-out excitation >= 5x better (RMS) than the
+nominal belief.
+
+    python benchmarks/bench_identification_effects.py [--quick]
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+from common import pool_map, table
+
+from underact2r_ros.core.drive import make_arm
+from underact2r_ros.core.model import ArmParams
+from underact2r_ros.core.sensors import Sensor, SensorModel
+from underact2r_ros.errors import ConfigError
+from underact2r_ros.identification.excitation import Excitation, experiment, held_out
+from underact2r_ros.identification.fit import NAMES, fit, validate
+from underact2r_ros.identification.settings import ExcitationSettings, FitSettings
+
+RATE = 250.0
+ENCODERS = SensorModel(encoder_counts=(2 ** 14, 2 ** 14), velocity_source="difference")
+EXCITATION = ExcitationSettings(duration=60.0)
+
+
+def random_case(k: int) -> tuple[ArmParams, float, float]:
+    rng = np.random.default_rng(1000 + k)
+    base = ArmParams()
+    while True:
+        try:
+            arm = ArmParams(*(np.array([getattr(base, n) for n in NAMES]) * rng.uniform(0.7, 1.3, 7)))
+            break
+        except ConfigError:
+            continue
+    tilt = math.radians(rng.uniform(0.0, 1.0))
+    moments = np.array([2.0, 1.05]) * rng.uniform(0.7, 1.3, 2)
+    arm = arm.with_tilt(tilt, rng.uniform(-math.pi, math.pi), *moments)
+    arm = arm.replace(Fs1=arm.F1 * rng.uniform(1.0, 1.5))
+    return arm, float(rng.uniform(0.0, 0.008)), float(rng.uniform(0.0, 0.010))
+
+
+def one(args: tuple[int, bool]) -> dict:
+    k, encoders = args
+    truth, delay, lag = random_case(k)
+    sensors = ENCODERS if encoders else None
+    recs = []
+    for j, settings in enumerate((EXCITATION, held_out(EXCITATION))):
+        sensor = Sensor(sensors, k * 2 + j) if sensors else None
+        recs.append(experiment(make_arm(truth, (0.3, 0.5), delay=delay, lag=lag), Excitation(settings, ArmParams()),
+                               RATE, sensor))
+    t0 = time.perf_counter()
+    ident = fit(recs[0], ArmParams(), FitSettings(resolution=ENCODERS.resolution(0) if encoders else 0.0))
+    wall = time.perf_counter() - t0
+    fx = ident.effects
+    assert fx is not None
+    seven = max(abs(getattr(ident.arm, n) / getattr(truth, n) - 1.0) for n in NAMES)
+    g_err = max(abs(fx.g1 - truth.g1) / max(truth.g1, 2e-3 / 0.05), abs(fx.g2 - truth.g2) / max(truth.g2, 2e-3 / 0.05))
+    dphi = abs(math.remainder(fx.gravity_phase - truth.gravity_phase, 2 * math.pi))
+    phi_due = truth.g2 > 0.1 * truth.F2
+    before = validate(ArmParams(), recs[1])
+    after = validate(ident.arm, recs[1], delay=fx.drive.delay, lag=fx.drive.lag)
+    ratio = max(before.rms_error) / max(max(after.rms_error), 1e-12)
+    return {"k": k, "encoders": encoders, "seven": seven, "g": g_err, "phi": math.degrees(dphi) if phi_due else None,
+            "Fs1": abs(fx.Fs1 / truth.static1 - 1.0) if math.isfinite(fx.Fs1) else math.inf,
+            "Fs1_adopted": fx.static_above_coulomb, "delay": abs(fx.drive.delay - delay) * 1e3,
+            "lag": abs(fx.drive.lag - lag) * 1e3, "sum": abs(fx.drive.delay + fx.drive.lag - delay - lag) * 1e3,
+            "ratio": ratio, "fit_s": wall}
+
+
+def main() -> int:
+    quick = "--quick" in sys.argv
+    n = 4 if quick else 20
+    rows = pool_map(one, [(k, enc) for enc in (True, False) for k in range(n)])
+    body = []
+    for enc in (True, False):
+        rs = [r for r in rows if r["encoders"] == enc]
+        phis = [r["phi"] for r in rs if r["phi"] is not None]
+
+        def share(key: str, tol: float, values: list | None = None) -> str:
+            v = values if values is not None else [r[key] for r in rs]
+            return f"{sum(x <= tol for x in v)}/{len(v)} (max {max(v):.3g})" if v else "–"
+
+        body.append(["2^14 encoders" if enc else "ideal positions", share("seven", 0.03), share("g", 0.05),
+                     share("phi", 3.0, phis), share("Fs1", 0.05), share("delay", 1.0), share("lag", 2.0),
+                     share("sum", 1.0), f"{sum(r['ratio'] >= 5 for r in rs)}/{len(rs)} (min {min(r['ratio'] for r in rs):.3g})",
+                     f"{np.median([r['fit_s'] for r in rs]):.2f}"])
+    print(table(["sensors", "seven within 3%", "g1, g2 within 5%", "phase within 3 deg", "Fs1 within 5%",
+                 "delay within 1 ms", "lag within 2 ms", "delay + lag within 1 ms", "held-out >= 5x better",
+                 "fit s (median)"], body))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
