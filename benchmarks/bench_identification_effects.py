@@ -82,17 +82,18 @@ def main() -> int:
     n = 4 if quick else 20
     rows = pool_map(one, [(k, enc) for enc in (True, False) for k in range(n)])
     body = []
+
+    def share(v: list, tol: float) -> str:
+        return f"{sum(x <= tol for x in v)}/{len(v)} (max {max(v):.3g})" if v else "–"
+
     for enc in (True, False):
         rs = [r for r in rows if r["encoders"] == enc]
+        col = {key: [r[key] for r in rs] for key in ("seven", "g", "Fs1", "delay", "lag", "sum")}
         phis = [r["phi"] for r in rs if r["phi"] is not None]
-
-        def share(key: str, tol: float, values: list | None = None) -> str:
-            v = values if values is not None else [r[key] for r in rs]
-            return f"{sum(x <= tol for x in v)}/{len(v)} (max {max(v):.3g})" if v else "–"
-
-        body.append(["2^14 encoders" if enc else "ideal positions", share("seven", 0.03), share("g", 0.05),
-                     share("phi", 3.0, phis), share("Fs1", 0.05), share("delay", 1.0), share("lag", 2.0),
-                     share("sum", 1.0), f"{sum(r['ratio'] >= 5 for r in rs)}/{len(rs)} (min {min(r['ratio'] for r in rs):.3g})",
+        ratios = [r["ratio"] for r in rs]
+        body.append(["2^14 encoders" if enc else "ideal positions", share(col["seven"], 0.03), share(col["g"], 0.05),
+                     share(phis, 3.0), share(col["Fs1"], 0.05), share(col["delay"], 1.0), share(col["lag"], 2.0),
+                     share(col["sum"], 1.0), f"{sum(x >= 5 for x in ratios)}/{len(ratios)} (min {min(ratios):.3g})",
                      f"{np.median([r['fit_s'] for r in rs]):.2f}"])
     print(table(["sensors", "seven within 3%", "g1, g2 within 5%", "phase within 3 deg", "Fs1 within 5%",
                  "delay within 1 ms", "lag within 2 ms", "delay + lag within 1 ms", "held-out >= 5x better",
