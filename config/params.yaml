@@ -77,6 +77,8 @@ underact2r_controller:
     gain: 1.0                      # time scale of the Stage-1a law
     margin: 0.01                   # c, N m
     deadband: 0.01                 # epsilon, rad/s
+    drive_delay: 0.0               # s, the drive's delay as believed: torques decided on the predicted state
+    drive_lag: 0.0                 # s, the drive's lag as believed: commands shaped for the lagged mean
     disturbance_adapt: false       # true: estimate the unmodelled torque (a tilt's gravity) and adopt it
     disturbance_limit: 0.0         # N m on link 2: fault "unmodelled torque ... identify the arm" above it; 0 = never
     stop_stiction: 0.0             # 0: coast inside the dead band (the paper); >= 1: brake to rest, stiction-proof

@@ -258,6 +258,7 @@ def test_the_real_arm_effects_are_found_and_the_found_arm_predicts_a_held_out_ex
     # The written section adopts them (and says what the controller cannot take yet: the drive).
     section = read_sections_text(controller_yaml(ident))
     assert section["g2"] == fx.g2 and section["Fs1"] == fx.Fs1 and section["tilt"] == 0.0
+    assert (section["drive_delay"], section["drive_lag"]) == (fx.drive.delay, fx.drive.lag)
     assert controller_config(section).arm.g2 == pytest.approx(truth.g2, rel=0.02)
 
 

@@ -83,20 +83,25 @@ def test_the_stop_holds_a_tilted_link_1_still():
     assert plant.stuck == (True, True) and plant.breakaways[1] == 0
 
 
-def test_a_controller_that_knows_the_tilt_reaches_a_goal_the_textbook_belief_loses():
+def test_a_controller_that_knows_the_tilt_or_learns_it_reaches_a_goal_the_textbook_belief_loses():
+    from dataclasses import replace
+
     from underact2r_ros.config.files import load_params_file
     from underact2r_ros.planning.rollout import predict
 
     _, cfg = load_params_file(["config/params.yaml", "config/recommended.yaml"])
     tilted = cfg.arm.with_tilt(math.radians(0.5), 0.0, 2.0, 1.05)
     start, goal = (0.2491, 1.6360), (1.6124, 1.4743)
+    fixed = replace(cfg.settings, disturbance_adapt=False, disturbance_limit=0.0)
     outcomes = {}
-    for name, belief in (("textbook", cfg.arm), ("knows", tilted)):
-        p = predict(start, goal, belief, cfg.settings, 250.0, plant_arm=tilted)
+    for name, belief, settings in (("textbook", cfg.arm, fixed), ("knows", tilted, fixed),
+                                   ("learns", cfg.arm, cfg.settings)):
+        p = predict(start, goal, belief, settings, 250.0, plant_arm=tilted)
         x = p.trajectory.x[-1]
         outcomes[name] = (p.outcome.outcome, max(abs(x[0] - goal[0]), abs(x[1] - goal[1])),
                           p.outcome.plant_link2_slipped)
-    assert outcomes["knows"][0] == "success" and outcomes["knows"][1] <= 1e-2 and outcomes["knows"][2] is False
+    for name in ("knows", "learns"):
+        assert outcomes[name][0] == "success" and outcomes[name][1] <= 1e-2 and outcomes[name][2] is False, name
     assert outcomes["textbook"][0] != "success" or outcomes["textbook"][1] > 1e-2
 
 

@@ -230,6 +230,10 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
               lo=0.0, hi=100.0, lo_open=True),
     ParamSpec("margin", "double", 0.01, "c: friction margin kept below F2 in Stages 1b and 2, N m; < F2", lo=0.0),
     ParamSpec("deadband", "double", 0.01, "epsilon: Stage-1b dead band on |dq1|, rad/s", lo=0.0),
+    ParamSpec("drive_delay", "double", 0.0, "the drive's transport delay as the controller believes it, s: torques are "
+              "decided on the state predicted for when they arrive", lo=0.0, hi=0.1),
+    ParamSpec("drive_lag", "double", 0.0, "the drive's first-order torque lag as the controller believes it, s: "
+              "the predicted state follows the lagged torque", lo=0.0, hi=0.1),
     ParamSpec("disturbance_adapt", "bool", False, "estimate the torque the belief misses (as a tilted base's "
               "gravity) while the joints slide, and take it into the belief"),
     ParamSpec("disturbance_limit", "double", 0.0, "fault when the missed torque exceeds this on link 2 (x F1/F2 on "

@@ -23,6 +23,7 @@ from collections.abc import Sequence
 
 from underact2r_ros.control import laws, profiles
 from underact2r_ros.control.disturbance import Adaptation
+from underact2r_ros.control.drive_predictor import DrivePredictor
 from underact2r_ros.control.estimation import Estimate, make_estimator
 from underact2r_ros.control.gravity_profile import Unholdable, stage2_on_tilt
 from underact2r_ros.control.legs import Legs, stage2_distance
@@ -60,6 +61,7 @@ class TwoStageController(MoveLifecycle):
         self._est = Estimate((0.0, 0.0, 0.0, 0.0))
         self._tau = 0.0
         self._adapt = Adaptation.for_sensors(model, s, sensors.ideal)
+        self._drive = DrivePredictor(model, s.drive_delay, s.drive_lag)
         tol = s.in_sensor_terms()  # thresholds in the sensor's terms
         self._q2_tolerance = tol.q2_tolerance
         self._tracker = make_tracker(s, tol.settle_tolerance)
@@ -78,12 +80,7 @@ class TwoStageController(MoveLifecycle):
         """Begin a move from measured state x = [q1, q2, dq1, dq2] at time t (s) to goal (q1d, q2d) rad.
 
         ee_tolerance (m), when given, is also required of the final end-effector error for success.
-        waypoints: elbow angles q2 (rad) to place link 2 at first, one leg each: Stage 1a to the
-        waypoint, Stage 1b brakes link 1 wherever it is, then the next leg; the last leg is the
-        two-stage move to the goal (see planner.py). place_only: the last leg too ends after Stage 1b,
-        link 1 wherever it stopped (the goal's q1 is then ignored; the planner predicts legs so).
-        leg_gains: per leg, a factor on the Stage-1a law's gain (default 1 for every leg): a quicker
-        Stage 1a builds up less link-1 speed against link 2's friction near the fold.
+        waypoints, place_only, leg_gains: a planned move's legs (:meth:`~underact2r_ros.control.legs.Legs.of`).
         """
         q1d, q2d = float(goal[0]), float(goal[1])
         if not (math.isfinite(q1d) and math.isfinite(q2d)):
@@ -102,6 +99,7 @@ class TwoStageController(MoveLifecycle):
         self._tau = 0.0
         self._est = self._estimator.start(t, x)
         self._adapt.start()
+        self._drive.reset(t)
         self._enter(Stage.STAGE1A, t)
         self._rec.leg(0, t, self._leg_q2)
         return self._rec.outcome
@@ -137,15 +135,17 @@ class TwoStageController(MoveLifecycle):
         if not all(math.isfinite(v) for v in needed):
             return self._fault(t, FaultKind.NOT_FINITE, "measured state is not finite")
         self._est = est = self._estimator.update(t, y, self._tau)
-        self.belief, why = self._adapt.update(t, est.x, self._tau, self.belief)  # the torque it misses, adopted
-        q1, q2, dq1, dq2 = est.x
+        held = self._drive.applied(t, self._tau)  # the mean torque the joint felt over the last period
+        self.belief, why = self._adapt.update(t, est.x, held, self.belief)  # the torque the belief misses, adopted
+        # Decided on the state the arm will be in when the command arrives (the estimate itself with no delay).
+        (q1, q2, dq1, dq2), then = self._drive.predict(t, est.x)
         self._just_slipped = False
         tau = self._fault(t, FaultKind.UNMODELLED_TORQUE, why) if why else self._stage_torque(t, q1, q2, dq1, dq2)
-        if not self.busy:
-            self._tau = 0.0
-            return 0.0
         lim = self.settings.effort_limit
-        self._tau = tau = max(-lim, min(lim, tau))
+        self._tau = tau = max(-lim, min(lim, self._drive.command(t, tau, self._h, then))) if self.busy else 0.0
+        self._drive.sent(t, tau)
+        if not self.busy:
+            return 0.0
         # The coupling ratio counts while link 2 is meant to be held, not on the sample a slip was seen;
         # |coupling| / F2 (of the model as configured) predicted for tau with link 2 still.
         held = self.stage in (Stage.STAGE1B, Stage.STAGE2) and not self._just_slipped

@@ -28,6 +28,7 @@ from underact2r_ros.core.model import ArmParams, State, mass_matrix
 from underact2r_ros.core.plant import StickSlipPlant
 
 SLIDING = 1e-3  # rad/s: a joint slower than this at either end of a period may have stuck inside it
+CONSISTENT = 0.15  # the misses' spread about the fitted tilt, below this share of the limit (or the tilt): a tilt
 
 
 def _sign(v0: float, v1: float) -> int:
@@ -57,7 +58,7 @@ class DisturbanceObserver:
         self._last: tuple[float, tuple[float, ...]] | None = None
         self.theta = np.zeros(4)  # missed gravity coefficients (a, b, c, d), N m
         self._P = np.eye(4) * self.prior ** 2
-        self.noise = 0.01  # N m: the spread of one period's missed torque, learnt as it goes
+        self.noise = 1.0  # N m: the spread of one period's missed torque, learnt as it goes (from doubt)
 
     def gravity(self) -> tuple[float, float, float]:
         """The belief's gravity with the missed part added: (g1, g2, φ) of ArmParams (N·m, N·m, rad)."""
@@ -82,7 +83,7 @@ class DisturbanceObserver:
             err = float(y - phi @ self.theta)
             self.theta = self.theta + gain * err
             self._P = self._P - np.outer(gain, pp)
-            self.noise += 0.01 * (min(abs(err), 10.0 * self.noise) - self.noise)
+            self.noise += 0.05 * (min(abs(err), 10.0 * self.noise) - self.noise)
 
     def update(self, t: float, x: State, tau_held: float) -> tuple[float, float]:
         """Take the state x at t (s) reached under tau_held (N·m) since the last call; returns d̂."""
@@ -176,13 +177,16 @@ class Adaptation:
         ob.update(t, x, tau_held)
         if max(ob.seen) < self.settle:
             return belief, ""
-        reason = ob.excess(self.limit, link1=not self.adapt) if self.limit > 0.0 else ""
-        if self.limit > 0.0 and self.adapt and not reason:
+        # Misses the shape of a tilt explains (small RLS residual) count; scattered ones (an unknown drive delay, say)
+        # are not a torque the belief could adopt, nor a reason to fault.
+        consistent = ob.noise < CONSISTENT * max(self.limit, ob.gravity()[1], 1e-3)
+        reason = ob.excess(self.limit, link1=not self.adapt) if self.limit > 0.0 and consistent else ""
+        if self.limit > 0.0 and self.adapt and consistent and not reason:
             g2 = ob.gravity()[1] - ob.model.g2
             if g2 > self.limit and ob.gravity_spread() < 0.3 * self.limit:
                 reason = (f"unmodelled gravity on link 2: {g2:.3g} N·m (above {self.limit:.3g} N·m; a tilted base?): "
                           "identify the arm (identify, or the ~/identify service) and adopt it")
-        if self.adapt and not reason:
+        if self.adapt and consistent and not reason:
             g = ob.gravity()
             old = self._adopted
             if abs(g[0] - old[0]) + abs(g[1] - old[1]) > 2e-3 * belief.F2 or abs(g[2] - old[2]) > 0.02:

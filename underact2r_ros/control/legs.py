@@ -27,7 +27,14 @@ class Legs:
 
     @classmethod
     def of(cls, waypoints: Sequence[float], leg_gains: Sequence[float], place_only: bool) -> Legs:
-        """Checked legs (ValueError naming the argument): finite waypoints, one gain > 0 per leg (default 1)."""
+        """Checked legs (ValueError naming the argument): finite waypoints, one gain > 0 per leg (default 1).
+
+        waypoints: elbow angles q2 (rad) to place link 2 at first, one leg each: Stage 1a to the waypoint, Stage 1b
+        brakes link 1 wherever it is, then the next leg; the last leg is the two-stage move to the goal (see
+        planner.py). place_only: the last leg too ends after Stage 1b, link 1 wherever it stopped (the goal's q1 is
+        then ignored; the planner predicts legs so). leg_gains: per leg, a factor on the Stage-1a law's gain: a
+        quicker Stage 1a builds up less link-1 speed against link 2's friction near the fold.
+        """
         wps = tuple(float(w) for w in waypoints)
         if not all(math.isfinite(w) for w in wps):
             raise ValueError(f"waypoints must be finite, got {waypoints!r}")

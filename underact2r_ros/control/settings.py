@@ -67,6 +67,9 @@ class ControllerSettings:
         take it into the belief (:mod:`underact2r_ros.control.disturbance`).
     disturbance_limit: fault once the missed torque exceeds this on link 2 (N·m; this × F1/F2 on link 1), with the
         reason "unmodelled torque ... identify the arm"; 0 = never.
+    drive_delay, drive_lag: the drive as the controller believes it (s): each torque is decided on the state the
+        arm will be in when it arrives, predicted through the model and the lagged torques in flight
+        (:mod:`underact2r_ros.control.drive_predictor`).
     """
 
     law: str = "paper"
@@ -102,6 +105,8 @@ class ControllerSettings:
     estimator_accel_noise: float = 2.0
     disturbance_adapt: bool = False
     disturbance_limit: float = 0.0
+    drive_delay: float = 0.0
+    drive_lag: float = 0.0
 
     def stop_friction(self, model: ArmParams) -> float | None:
         """The most joint 1's friction is taken to rise to as it stops (N·m), or None: coast."""
@@ -173,6 +178,8 @@ class ControllerSettings:
         sm = self.sensors()
         if self.stop_stiction:
             text += f" stop_stiction={self.stop_stiction:g}"
+        if self.drive_delay or self.drive_lag:
+            text += f" drive_delay={self.drive_delay:g} drive_lag={self.drive_lag:g}"
         if self.disturbance_adapt or self.disturbance_limit:
             text += f" disturbance_adapt={str(self.disturbance_adapt).lower()} limit={self.disturbance_limit:g}"
         if self.sampled_law:

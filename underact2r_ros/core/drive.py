@@ -40,6 +40,10 @@ class LaggedPlant(StickSlipPlant):
         """The torque on joint 1 now (N·m), which approaches the command with the lag."""
         return self._x[6]
 
+    @applied_torque.setter
+    def applied_torque(self, value: float) -> None:
+        self._x[6] = float(value)
+
 
 def make_arm(params: ArmParams, q: tuple[float, float], *, delay: float = 0.0, lag: float = 0.0,
              max_substep: float = 5e-4, t0: float = 0.0) -> Plant:

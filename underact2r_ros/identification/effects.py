@@ -84,7 +84,7 @@ def search_drive(residual, delays: tuple[float, ...] = DELAYS, lags: tuple[float
     bi, bj = (int(v) for v in np.unravel_index(int(np.argmin(grid)), grid.shape))
     delay, dse = _refine(delays, list(grid[:, bj]), bi)
     lag, lse = _refine(lags, list(grid[bi, :]), bj)
-    return DriveFit(max(0.0, delay), max(0.0, lag), dse, lse, tuple(table))
+    return DriveFit(max(0.0, float(delay)), max(0.0, float(lag)), float(dse), float(lse), tuple(table))
 
 
 def breakaway_starts(q: np.ndarray, t: np.ndarray, tau: np.ndarray, count: float, *, rest: float = 0.5,

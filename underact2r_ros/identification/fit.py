@@ -371,9 +371,9 @@ def controller_yaml(ident: Identified, header: str = "") -> str:
     if fx is not None:
         # Every effect is written, found or not, so that adopting this fit replaces an older belief whole.
         a = ident.arm
-        values.update(g1=a.g1, g2=a.g2, gravity_phase=a.gravity_phase, tilt=0.0, Fs1=a.Fs1)
         d = fx.drive
-        notes += fx.lines() + [f"the drive's delay and lag are not in the controller's belief yet; a simulation of "
-                               f"this arm takes them as the plant's drive_delay: {d.delay:.4g}, drive_lag: {d.lag:.4g}"]
+        values.update(g1=a.g1, g2=a.g2, gravity_phase=a.gravity_phase, tilt=0.0, Fs1=a.Fs1, drive_delay=float(d.delay),
+                      drive_lag=float(d.lag))
+        notes += fx.lines()
     doc = {"underact2r_controller": {"ros__parameters": values}}
     return "".join(f"# {h}\n" for h in notes) + yaml.safe_dump(doc, sort_keys=False)
