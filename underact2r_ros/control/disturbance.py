@@ -28,6 +28,8 @@ from underact2r_ros.core.model import ArmParams, State, mass_matrix
 from underact2r_ros.core.plant import StickSlipPlant
 
 SLIDING = 1e-3  # rad/s: a joint slower than this at either end of a period may have stuck inside it
+NOISE_FLOOR = 1e-4  # N m: an exact model's misses are round-off; the RLS weights no period above this
+SIGNIFICANT = 0.02  # of F2: a pull smaller than this is not adopted (the paper's arm: 2.3e-3 N m)
 CONSISTENT = 0.15  # the misses' spread about the fitted tilt, below this share of the limit (or the tilt): a tilt
 
 
@@ -77,12 +79,13 @@ class DisturbanceObserver:
         lam = math.exp(-h / self.memory)
         self._P /= lam
         for phi, y in rows:
-            r = self.noise ** 2
+            r = max(self.noise, NOISE_FLOOR) ** 2
             pp = self._P @ phi
             gain = pp / (r + phi @ pp)
             err = float(y - phi @ self.theta)
             self.theta = self.theta + gain * err
             self._P = self._P - np.outer(gain, pp)
+            self._P = 0.5 * (self._P + self._P.T)  # round-off must not break its symmetry
             self.noise += 0.05 * (min(abs(err), 10.0 * self.noise) - self.noise)
 
     def update(self, t: float, x: State, tau_held: float) -> tuple[float, float]:
@@ -134,7 +137,7 @@ class DisturbanceObserver:
 
     def gravity_spread(self) -> float:
         """The standard deviation of the estimated link-2 gravity amplitude (N·m), from the RLS covariance."""
-        return float(math.sqrt(max(self._P[2, 2], self._P[3, 3])))
+        return float(math.sqrt(max(self._P[2, 2], self._P[3, 3], 0.0)))
 
     def excess(self, limit2: float, link1: bool = True) -> str:
         """Why the unexplained torque is beyond what the method absorbs (limit2 N·m on link 2, limit2·F1/F2 on
@@ -189,7 +192,10 @@ class Adaptation:
         if self.adapt and consistent and not reason:
             g = ob.gravity()
             old = self._adopted
-            if abs(g[0] - old[0]) + abs(g[1] - old[1]) > 2e-3 * belief.F2 or abs(g[2] - old[2]) > 0.02:
+            # A tilt the evidence shows (its direction means nothing while the pull is nil), changed enough to matter.
+            shown = max(g[0], g[1]) > max(SIGNIFICANT * belief.F2, 3.0 * ob.gravity_spread())
+            moved = abs(g[0] - old[0]) + abs(g[1] - old[1]) > 2e-3 * belief.F2 or abs(g[2] - old[2]) > 0.02
+            if shown and moved:
                 self._adopted = g
                 belief = belief.replace(g1=g[0], g2=g[1], gravity_phase=g[2])
         return belief, reason
