@@ -1,5 +1,6 @@
 # The real-arm physics sweep after the robust-control work (issue 21's targets table, on this project's plant):
-# the recommended strategy with the planner, 250 Hz, 100 seeded pairs (the same as real_arm.study.yaml). Each
+# the recommended strategy with config/unknown_tilt.yaml stacked on it (the disturbance observer) and the planner,
+# 250 Hz, 100 seeded pairs (the same as real_arm.study.yaml). Each
 # condition puts real-arm effects on the plant; "known" rows give the controller the same effects in its belief (as
 # after identify), the others leave it believing the level, textbook arm. Run from benchmarks/:
 #   underact2r_study run real_arm_after.study.yaml --db real_arm_after.sqlite --workers 2
@@ -11,7 +12,7 @@ study:
   plan: true
   success: {final_tolerance: 1.0e-2, strict_tolerance: 1.0e-3}
   strategies:
-    recommended: {params: [../config/recommended.yaml]}
+    recommended + unknown tilt: {params: [../config/recommended.yaml, ../config/unknown_tilt.yaml]}
   conditions:
     none: {}
     J1 static 1.5x: {effects: {Fs1: 0.39}}

@@ -15,5 +15,3 @@ underact2r_controller:
     stage2_tracking: feedback
     tracking_reserve: 0.3          # feedback only: 30% of the coupling bound kept for corrections
     stop_stiction: 1.5             # brake to rest, not coast: link 2 stays held if joint 1's friction rises 1.5x
-    disturbance_adapt: true        # a tilt nobody identified: its gravity is estimated while the joints slide
-    disturbance_limit: 0.12        # N m on link 2 (~F2: the elbow then cannot be held everywhere): beyond it, fault

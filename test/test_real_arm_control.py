@@ -89,7 +89,7 @@ def test_a_controller_that_knows_the_tilt_or_learns_it_reaches_a_goal_the_textbo
     from underact2r_ros.config.files import load_params_file
     from underact2r_ros.planning.rollout import predict
 
-    _, cfg = load_params_file(["config/params.yaml", "config/recommended.yaml"])
+    _, cfg = load_params_file(["config/params.yaml", "config/recommended.yaml", "config/unknown_tilt.yaml"])
     tilted = cfg.arm.with_tilt(math.radians(0.5), 0.0, 2.0, 1.05)
     start, goal = (0.2491, 1.6360), (1.6124, 1.4743)
     fixed = replace(cfg.settings, disturbance_adapt=False, disturbance_limit=0.0)
@@ -110,7 +110,7 @@ def test_the_disturbance_observer_sees_nothing_on_the_believed_arm_and_a_tilts_g
     from underact2r_ros.control.disturbance import DisturbanceObserver
     from underact2r_ros.planning.rollout import predict
 
-    _, cfg = load_params_file(["config/params.yaml", "config/recommended.yaml"])
+    _, cfg = load_params_file(["config/params.yaml", "config/recommended.yaml", "config/unknown_tilt.yaml"])
     start, goal = (0.2491, 1.6360), (1.6124, 1.4743)
     for tilt in (0.0, 0.25):
         arm = cfg.arm.with_tilt(math.radians(tilt), 0.3, 2.0, 1.05)
@@ -132,7 +132,7 @@ def test_a_tilt_beyond_what_the_method_absorbs_faults_early_with_the_reason():
     from underact2r_ros.core.outcome import FaultKind
     from underact2r_ros.planning.rollout import predict
 
-    _, cfg = load_params_file(["config/params.yaml", "config/recommended.yaml"])
+    _, cfg = load_params_file(["config/params.yaml", "config/recommended.yaml", "config/unknown_tilt.yaml"])
     steep = cfg.arm.with_tilt(math.radians(1.5), 0.3, 2.0, 1.05)  # g2 = 0.27 N m: 2.3 F2
     o = predict((0.2491, 1.6360), (1.6124, 1.4743), cfg.arm, cfg.settings, 250.0, plant_arm=steep).outcome
     assert o.fault_kind is FaultKind.UNMODELLED_TORQUE and "identify the arm" in o.reason

@@ -436,7 +436,7 @@ def test_a_tilted_arm_faults_with_the_reason_and_after_identify_the_same_goal_su
     # The plant's base tilted by 0.25 degrees; the controller believes a level arm and allows 0.03 N m of
     # unexplained torque on link 2. The first move must fault early, naming the cause, with zero torque after;
     # ~/identify finds the tilt, adopts it, and the same goal is then reached.
-    recommended = ["config/params.yaml", "config/recommended.yaml"]
+    recommended = ["config/params.yaml", "config/recommended.yaml", "config/unknown_tilt.yaml"]
     from underact2r_ros.config.files import read_stack
 
     ctrl = dict(read_stack([str(ROOT / p) for p in recommended])["underact2r_controller"])
