@@ -109,13 +109,14 @@ def _breakaway_time(t: np.ndarray, need: np.ndarray, k0: int, kb: int, dq: float
                     stribeck: float) -> float:
     """When joint 1 broke away (s): from t_b on it slides under |need(t)| against a friction that falls from
     |need(t_b)| (its static level) to F1 on the Stribeck curve of speed scale stribeck (rad/s), and has moved dq by
-    t[kb] (integrated in 0.2 ms steps). Coarse encoders see the first count only after that fall."""
+    t[kb] (integrated in 0.5 ms steps, t_b to 1e-6 s of the sample interval). Coarse encoders see the first count
+    only after that fall."""
     sign = 1.0 if need[kb] > 0.0 else -1.0
     lo, hi = float(t[k0]), float(t[kb])
-    for _ in range(40):
+    for _ in range(25):
         tb = 0.5 * (lo + hi)
         fs = abs(float(np.interp(tb, t, need)))
-        n = max(2, int((t[kb] - tb) / 2e-4))
+        n = max(2, int((t[kb] - tb) / 5e-4))
         dt = (t[kb] - tb) / n
         v = x = 0.0
         for i in range(n):
