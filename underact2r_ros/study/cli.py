@@ -212,6 +212,8 @@ def summarise(rows: list[dict], order: tuple[list[str], list[str]] = ([], [])) -
                 why = r["fault_kind"]
             elif r["link2_slipped"]:
                 why = f"slipped, recovered ({r['recoveries']}x)" if r["outcome"] == "success" else "slipped"
+            elif r.get("plant_link2_slipped"):
+                why = "held link 2 broke away (truth)"
             else:
                 why = "true final error > tolerance"
             a["why"][why] += 1
