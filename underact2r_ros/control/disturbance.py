@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from underact2r_ros.core.model import ArmParams, State, mass_matrix
+from underact2r_ros.core.model import ArmParams, State, mass_matrix, tilt_of
 from underact2r_ros.core.plant import StickSlipPlant
 
 SLIDING = 1e-3  # rad/s: a joint slower than this at either end of a period may have stuck inside it
@@ -70,9 +70,7 @@ class DisturbanceObserver:
         b += p.g1 * math.sin(p.gravity_phase)
         c += p.g2 * math.cos(p.gravity_phase)
         d += p.g2 * math.sin(p.gravity_phase)
-        phi = math.atan2(b + d, a + c)
-        return (max(0.0, a * math.cos(phi) + b * math.sin(phi)), max(0.0, c * math.cos(phi) + d * math.sin(phi)),
-                phi)
+        return tilt_of(a, b, c, d)
 
     def _learn(self, rows: list[tuple[np.ndarray, float]], h: float) -> None:
         """One RLS step per observed joint equation (regressor row, missed torque), forgetting over memory s."""

@@ -16,9 +16,8 @@ from __future__ import annotations
 import math
 from collections import deque
 
-from underact2r_ros.core.drive import LaggedPlant
+from underact2r_ros.core.drive import LaggedPlant, lagged_arm
 from underact2r_ros.core.model import ArmParams, State
-from underact2r_ros.core.plant import StickSlipPlant
 
 
 class DrivePredictor:
@@ -76,16 +75,14 @@ class DrivePredictor:
 
     def predict(self, t: float, x: State) -> tuple[tuple[float, float, float, float], float]:
         """(the state at t + delay, the torque on the joint then), from the state x at t (s)."""
+        if not self.active:  # no drive believed: the state now, and nothing in flight to track
+            return (x[0], x[1], x[2], x[3]), 0.0
         self._advance(t)
         if self.delay == 0.0:
             return (x[0], x[1], x[2], x[3]), self._torque
-        q, dq = (x[0], x[1]), (x[2], x[3])
-        plant: StickSlipPlant
-        if self.lag > 0.0:
-            plant = LaggedPlant(self.model, q, dq, lag=self.lag, t0=t, max_substep=self.delay)
+        plant = lagged_arm(self.model, (x[0], x[1]), (x[2], x[3]), lag=self.lag, t0=t, max_substep=self.delay)
+        if isinstance(plant, LaggedPlant):
             plant.applied_torque = self._torque  # the lag's state: the torque on the joint now
-        else:
-            plant = StickSlipPlant(self.model, q, dq, t0=t, max_substep=self.delay)
         held, now, end = self._held, t, t + self.delay
         for t_on, u in list(self._sent) + [(end, 0.0)]:
             if t_on > now:
@@ -107,4 +104,5 @@ class DrivePredictor:
 
     def sent(self, t: float, u: float) -> None:
         """Command u (N·m) was sent at t (s): it acts from t + delay."""
-        self._sent.append((t + self.delay, float(u)))
+        if self.active:
+            self._sent.append((t + self.delay, float(u)))

@@ -84,6 +84,18 @@ def _rk4(f: Accel, u: float, w: float, h: float, g: float) -> tuple[float, float
     return u + h / 6.0 * (k1u + 2 * k2u + 2 * k3u + k4u), w + h / 6.0 * (k1w + 2 * k2w + 2 * k3w + k4w)
 
 
+def _crossing(f: Accel, u: float, w: float, dt: float, g: float, crossed: Callable[[float, float], bool]) -> float:
+    """The step h in (0, dt] (s, to round-off: 60 halvings) at which one RK4 step from (u, w) first has crossed."""
+    lo, hi = 0.0, dt
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if crossed(*_rk4(f, u, w, mid, g)):
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
 def _trace(f: Accel, u0: float, g: float, dt: float, stop: Callable[[float, float], bool]) -> list[list[float]]:
     """Knots [x, u, w] from (u0, 0) until stop(u, w), or while the speed stays positive."""
     knots = [[0.0, u0, 0.0]]
@@ -157,27 +169,14 @@ def plan_with_gravity(p: ArmParams, s: float, q2d: float, margin: float, q10: fl
         if len(rise) > MAX_KNOTS:
             raise Unholdable(f"{where}: the move does not end (too slow to plan)")
     # Bisection on the last step for the switch: the accelerating curve meets the braking one.
-    lo, hi = 0.0, dt
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        um, wm = _rk4(up, u, w, mid, 1.0)
-        if gap(um, wm) >= 0.0 or um >= d:
-            hi = mid
-        else:
-            lo = mid
+    hi = _crossing(up, u, w, dt, 1.0, lambda um, wm: gap(um, wm) >= 0.0 or um >= d)
     us, ws = _rk4(up, u, w, hi, 1.0)
     t1 = x + hi
     rise.append([t1, us, ws])
     # The braking curve from the goal back to the switch point: the same bisection in its own time.
     fall_knots = [k for k in fall if k[1] > us]
     last = fall_knots[-1]
-    lo, hi = 0.0, dt
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if _rk4(down, last[1], last[2], mid, -1.0)[0] <= us:
-            hi = mid
-        else:
-            lo = mid
+    hi = _crossing(down, last[1], last[2], dt, -1.0, lambda ub, _w: ub <= us)
     ub, wb = _rk4(down, last[1], last[2], hi, -1.0)
     fall_knots.append([last[0] + hi, ub, wb])
     t2 = last[0] + hi

@@ -14,9 +14,9 @@ from underact2r_ros.core.model import (
     bias,
     centripetal,
     gravity,
+    joint1_load,
     joint1_torque,
     mass_matrix,
-    ripple,
     sliding_friction,
 )
 
@@ -87,7 +87,7 @@ def pfl_torque(p: ArmParams, q2: float, dq1: float, dq2: float, v2: float, *,
     return joint1_torque(p, q2, dq1, dq2, ddq1, v2, sg1, q1=q1), ddq1
 
 
-def _held_push(p: ArmParams, q2d: float, dq1: float, q1: float | None) -> float:
+def held_push(p: ArmParams, q2d: float, dq1: float, q1: float | None) -> float:
     """What acts on a held link 2 besides link 1's acceleration (N·m): c3 sin q2d q̇1² + G2(q1, q2d)."""
     push = centripetal(p, q2d) * dq1 * dq1
     if q1 is not None and not p.textbook:
@@ -106,7 +106,7 @@ def brake_torque(p: ArmParams, q2d: float, dq1: float, margin: float, deadband: 
     decelerates link 1 at the least of them, and once it is still is held by the least of them.
     """
     m12 = mass_matrix(p, q2d)[1]
-    h2 = _held_push(p, q2d, dq1, q1)
+    h2 = held_push(p, q2d, dq1, q1)
     lim = p.F2 - margin
     if dq1 > deadband:
         return joint1_torque(p, q2d, dq1, 0.0, -(lim + h2) / m12, 0.0, 1.0, q1=q1)
@@ -131,11 +131,11 @@ def stop_torque(p: ArmParams, q2d: float, dq1: float, lim: float, stop_friction:
     m11, m12, _ = mass_matrix(p, q2d)
     hold = 0.0
     if q1 is not None and not p.textbook:
-        hold = gravity(p, q1, q2d)[0] - ripple(p, q1)
+        hold = joint1_load(p, q1, q2d)
     if dq1 == 0.0:
         return hold
     sg = _sgn(dq1)
-    lowest = stop_friction - (m11 / m12) * (lim + sg * _held_push(p, q2d, dq1, q1))
+    lowest = stop_friction - (m11 / m12) * (lim + sg * held_push(p, q2d, dq1, q1))
     su = max(-p.F1, min(lowest, STOP_PUSH * p.F1))
     return hold + sg * su + p.b1 * dq1
 
@@ -143,7 +143,7 @@ def stop_torque(p: ArmParams, q2d: float, dq1: float, lim: float, stop_friction:
 def brake_infeasible_reason(p: ArmParams, q2d: float, dq1: float, margin: float, *, q1: float | None = None) -> str:
     """Why the Stage-1b brake cannot stop link 1 at speed dq1 (rad/s) without dragging link 2 at q2d."""
     cent = abs(centripetal(p, q2d)) * dq1 * dq1
-    push = abs(_held_push(p, q2d, dq1, q1))
+    push = abs(held_push(p, q2d, dq1, q1))
     what = (f"centripetal push c3|sin q2d|dq1^2 = {cent:.4g} N·m" if push == cent else
             f"centripetal push + gravity on link 2 = {push:.4g} N·m (centripetal {cent:.4g})")
     return f"braking infeasible: {what} >= F2 - c = {p.F2 - margin:.4g} N·m at dq1 = {dq1:.4g} rad/s"
@@ -155,7 +155,7 @@ def brake_feasible(p: ArmParams, q2d: float, dq1: float, margin: float, *, q1: f
     It fails when sign(q̇1)(c3 sin q2d q̇1² + G2) <= −(F2 − margin): what pushes on link 2 besides link 1's
     acceleration (the centripetal term, and gravity given q1) already uses up static friction.
     """
-    push = _held_push(p, q2d, dq1, q1)
+    push = held_push(p, q2d, dq1, q1)
     if dq1 * push >= 0.0:
         return True
     return abs(push) < p.F2 - margin

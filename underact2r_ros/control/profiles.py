@@ -14,15 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from underact2r_ros.core.model import (
-    ArmParams,
-    centripetal,
-    gravity,
-    joint1_torque,
-    mass_matrix,
-    ripple,
-    sliding_friction,
-)
+from underact2r_ros.core.model import ArmParams, centripetal, joint1_load, joint1_torque, mass_matrix, sliding_friction
 
 PROFILES = ("paper", "time_optimal")
 
@@ -90,7 +82,7 @@ class Profile:
 
     def _loads(self, p: ArmParams, q1: float, w: float, sg: float) -> float:
         """Friction (Stribeck level) + gravity − ripple on link 1 at q1 (rad), speed w (rad/s), N·m."""
-        return sg * sliding_friction(p, w, 0.0)[0] + gravity(p, q1, self.q2d)[0] - ripple(p, q1)
+        return sg * sliding_friction(p, w, 0.0)[0] + joint1_load(p, q1, self.q2d)
 
     def peak_torque(self, p: ArmParams, samples: int = 400) -> float:
         """Largest |feed-forward torque| over the profile (N·m)."""

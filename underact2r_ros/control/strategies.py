@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from underact2r_ros.control import laws, profiles
-from underact2r_ros.core.model import ArmParams, centripetal, gravity, joint1_torque, mass_matrix, ripple, wrap_angle
+from underact2r_ros.core.model import ArmParams, joint1_load, joint1_torque, mass_matrix, wrap_angle
 
 
 # ---------------------------------------------------------------- Stage-1a laws
@@ -161,9 +161,7 @@ class FeedbackTracker(OpenLoopTracker):
                 self.integral += e * h
             a_cmd += wn ** 3 * self.integral
         m11, m12, _ = mass_matrix(m, self.q2_hold)
-        cent = centripetal(m, self.q2_hold) * dq1 * dq1
-        if not m.textbook:  # what else pushes the held link 2: gravity at the measured attitude
-            cent += gravity(m, q1, self.q2_hold)[1]
+        cent = laws.held_push(m, self.q2_hold, dq1, q1)  # centripetal, and gravity at the measured attitude
         lim = m.F2 - self.margin
         a_cmd = max((-lim - cent) / m12, min((lim - cent) / m12, a_cmd))
         # A slow estimate's sign is in doubt where link 1 may reverse: as the reference slows to its
@@ -182,7 +180,7 @@ class FeedbackTracker(OpenLoopTracker):
         else:
             doubt = not self._from_rest
         if abs(dq1) < band and not stuck and doubt:
-            hold = 0.0 if m.textbook else gravity(m, q1, self.q2_hold)[0] - ripple(m, q1)
+            hold = 0.0 if m.textbook else joint1_load(m, q1, self.q2_hold)
             return hold + self._robust_torque(m, m11, m12, cent, lim, dq1, a_cmd)
         sg = math.copysign(1.0, dq1) if dq1 != 0.0 else (math.copysign(1.0, a_cmd) if a_cmd != 0.0 else 0.0)
         return joint1_torque(m, self.q2_hold, dq1, 0.0, a_cmd, 0.0, sg, q1=q1)

@@ -45,12 +45,16 @@ class LaggedPlant(StickSlipPlant):
         self._x[6] = float(value)
 
 
+def lagged_arm(params: ArmParams, q: tuple[float, float], dq: tuple[float, float] = (0.0, 0.0), *,
+               lag: float = 0.0, **options: float) -> StickSlipPlant:
+    """The stick–slip arm, a LaggedPlant when lag > 0 (s); options as StickSlipPlant's (max_substep, t0, ...)."""
+    return LaggedPlant(params, q, dq, lag=lag, **options) if lag > 0.0 else StickSlipPlant(params, q, dq, **options)
+
+
 def make_arm(params: ArmParams, q: tuple[float, float], *, delay: float = 0.0, lag: float = 0.0,
              max_substep: float = 5e-4, t0: float = 0.0) -> Plant:
-    """The simulated arm with its drive: a StickSlipPlant, a LaggedPlant when lag > 0 (s), behind a
-    DelayedPlant when delay > 0 (s)."""
-    arm: StickSlipPlant = (LaggedPlant(params, q, lag=lag, max_substep=max_substep, t0=t0) if lag > 0.0
-                           else StickSlipPlant(params, q, max_substep=max_substep, t0=t0))
+    """The simulated arm with its drive: :func:`lagged_arm`, behind a DelayedPlant when delay > 0 (s)."""
+    arm = lagged_arm(params, q, lag=lag, max_substep=max_substep, t0=t0)
     return DelayedPlant(arm, delay) if delay > 0.0 else arm
 
 

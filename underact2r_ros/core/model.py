@@ -207,7 +207,7 @@ def joint1_torque(p: ArmParams, q2: float, dq1: float, dq2: float, ddq1: float, 
     extra = 0.0
     if q1 is not None and not p.textbook:
         f1 = sliding_friction(p, dq1, 0.0)[0]
-        extra = gravity(p, q1, q2)[0] - ripple(p, q1)
+        extra = joint1_load(p, q1, q2)
     return m11 * ddq1 + m12 * ddq2 + h1 + sign1 * f1 + p.b1 * dq1 + extra
 
 
@@ -272,6 +272,22 @@ def gravity(p: ArmParams, q1: float, q2: float) -> tuple[float, float]:
     """The gravity torques (G1, G2) of a tilted base at (q1, q2) rad (N·m); M q̈ + h + G = τ − f."""
     g2 = p.g2 * math.cos(q1 + q2 - p.gravity_phase)
     return p.g1 * math.cos(q1 - p.gravity_phase) + g2, g2
+
+
+def tilt_of(a: float, b: float, c: float, d: float) -> tuple[float, float, float]:
+    """The tilt (g1, g2 in N·m, φ in rad) whose gravity is G1 = a cos q1 + b sin q1 + c cos(q1 + q2) + d sin(q1 + q2),
+    G2 = c cos(q1 + q2) + d sin(q1 + q2), fitted coefficients that need not share one direction: φ is that of the
+    sum, g1 and g2 the projections on it; a tilt pulls both links the same way (positive mass moments), so a
+    negative projection is noise and counts as 0."""
+    phi = math.atan2(b + d, a + c)
+    cp, sp = math.cos(phi), math.sin(phi)
+    return max(0.0, a * cp + b * sp), max(0.0, c * cp + d * sp), phi
+
+
+def joint1_load(p: ArmParams, q1: float, q2: float) -> float:
+    """What the motor must give joint 1 at (q1, q2) rad beyond motion and friction (N·m): its gravity minus the
+    ripple, G1(q1, q2) − A sin(n q1 + ψ); 0 on a textbook arm."""
+    return gravity(p, q1, q2)[0] - ripple(p, q1)
 
 
 def ripple(p: ArmParams, q1: float) -> float:

@@ -26,7 +26,7 @@ import numpy as np
 import yaml
 
 from underact2r_ros.core.drive import simulate_torques
-from underact2r_ros.core.model import ArmParams
+from underact2r_ros.core.model import ArmParams, tilt_of
 from underact2r_ros.errors import ConfigError
 from underact2r_ros.identification.effects import (
     DELAYS,
@@ -261,11 +261,8 @@ def fit(rec: Recording, prior: ArmParams | None = None, fs: FitSettings = FitSet
 def _effects(rec: Recording, theta: np.ndarray, cov: np.ndarray, drive: DriveFit, fs: FitSettings,
              seven: dict[str, float]) -> Effects:
     """Gravity (g1, g2, φ) from the four linear columns, and joint 1's static friction from its breakaways."""
-    gc1, gs1, gc2, gs2 = (float(v) for v in theta[7:11])
-    phi = math.atan2(gs1 + gs2, gc1 + gc2)
+    g1, g2, phi = tilt_of(*(float(v) for v in theta[7:11]))
     u = np.array([math.cos(phi), math.sin(phi)])
-    # A tilt pulls both links the same way (positive mass moments): a negative projection is noise.
-    g1, g2 = max(0.0, float(u @ [gc1, gs1])), max(0.0, float(u @ [gc2, gs2]))
     # Standard errors of the projections onto the common direction (and of φ across it).
     c1, c2 = cov[7:9, 7:9], cov[9:11, 9:11]
     g1_se, g2_se = float(np.sqrt(u @ c1 @ u)), float(np.sqrt(u @ c2 @ u))
@@ -275,7 +272,8 @@ def _effects(rec: Recording, theta: np.ndarray, cov: np.ndarray, drive: DriveFit
     significant = abs(g1) > 3.0 * g1_se or abs(g2) > 3.0 * g2_se
     arm = ArmParams().replace(**seven, **({"g1": g1, "g2": g2, "gravity_phase": phi} if significant else {}))
     tau = shaped_torque(rec.tau, float(np.median(np.diff(rec.t))), drive.delay, drive.lag)
-    grav1 = np.array([arm.g1 * math.cos(a - phi) + arm.g2 * math.cos(a + b - phi) for a, b in rec.q])
+    q1, q12 = rec.q[:, 0], rec.q[:, 0] + rec.q[:, 1]
+    grav1 = arm.g1 * np.cos(q1 - phi) + arm.g2 * np.cos(q12 - phi)
     m11 = arm.c1 + arm.c2 + 2.0 * arm.c3 * np.cos(rec.q[:, 1])
     count = fs.resolution if fs.resolution > 0.0 else 1e-6
     # A count well above what the first cubic millisecond moves is reached after the Stribeck fall.

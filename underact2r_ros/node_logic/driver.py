@@ -11,8 +11,7 @@ from dataclasses import dataclass
 
 from underact2r_ros.config.nodes import PlantConfig
 from underact2r_ros.control.monitors import LockstepGate
-from underact2r_ros.core.drive import DelayedPlant, LaggedPlant
-from underact2r_ros.core.plant import StickSlipPlant
+from underact2r_ros.core.drive import DelayedPlant, lagged_arm
 from underact2r_ros.core.sensors import Sensor
 
 
@@ -40,9 +39,7 @@ class PlantDriver:
 
     def __init__(self, cfg: PlantConfig, stamp_offset_ns: int = 0) -> None:
         self.cfg = cfg
-        self.arm = (LaggedPlant(cfg.arm, cfg.initial_positions, lag=cfg.drive_lag, max_substep=cfg.max_substep)
-                    if cfg.drive_lag > 0.0 else StickSlipPlant(cfg.arm, cfg.initial_positions,
-                                                               max_substep=cfg.max_substep))
+        self.arm = lagged_arm(cfg.arm, cfg.initial_positions, lag=cfg.drive_lag, max_substep=cfg.max_substep)
         self.plant = DelayedPlant(self.arm, cfg.drive_delay)  # the drive in front of the arm (no delay: a pass)
         self.sensor = Sensor(cfg.sensors, cfg.sensor_seed)
         self.counters = DriverCounters()
