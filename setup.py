@@ -30,7 +30,10 @@ setup(
     python_requires=">=3.10",
     install_requires=["numpy", "scipy", "pyyaml"],
     extras_require={
-        "test": ["pytest", "dask[distributed]"],
+        # rosbags writes and reads rosbag2 (MCAP, sqlite3) without a ROS install; mcap + mcap-ros2-support is an
+        # independent reader the tests check simulate --bag's files with.
+        "test": ["pytest", "dask[distributed]", "rosbags>=0.10", "mcap>=1.1", "mcap-ros2-support>=0.5"],
+        "bag": ["rosbags>=0.10"],
         "plot": ["matplotlib"],
         "ros": ROS_WHEELS,
         "bench": ["matplotlib", "mujoco"],

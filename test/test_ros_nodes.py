@@ -414,6 +414,31 @@ def test_identify_through_ros_finds_the_arm_adopts_it_and_then_moves(tmp_path):
         assert not r.outcome["link2_slipped"] and not r.outcome["plant_link2_slipped"]
 
 
+def test_a_bag_recorded_from_the_nodes_during_identify_fits_as_its_csv_and_as_the_node(tmp_path, capsys):
+    # What a user does on a real arm: record the topics while ~/identify runs, then identify --bag offline.
+    import json
+
+    from underact2r_ros.cli.identify import main as identify_main
+    from underact2r_ros.config.files import read_sections
+
+    bag = tmp_path / "identify_bag"
+    ctrl = {"identify_duration": 25.0, "identify_segments": 4}
+    with harness(plant={"c1": 0.8, "F2": 0.1}, controller=ctrl, bag=str(bag)) as h:
+        resp, st = h.identify()
+        assert resp.success and st["phase"] == "DONE", st.get("_message")
+        node = json.loads(st["identified_json"])["value"]
+    from_bag, from_csv, csv = tmp_path / "bag.yaml", tmp_path / "csv.yaml", tmp_path / "rec.csv"
+    assert identify_main(["--bag", str(bag), "--out", str(from_bag), "--record-csv", str(csv)]) == 0
+    out = capsys.readouterr().out
+    assert "paired by the states they answer" in out and "4 excitation segments" in out
+    assert identify_main(["--csv", str(csv), "--out", str(from_csv)]) == 0
+    assert read_sections(str(from_bag)) == read_sections(str(from_csv))
+    got = read_sections(str(from_bag))["underact2r_controller"]
+    for name in ("c1", "c2", "c3", "F1", "F2", "b1", "b2"):
+        assert got[name] == pytest.approx(node[name], rel=0.01), name
+    assert got["c1"] == pytest.approx(0.8, rel=0.05) and got["F2"] == pytest.approx(0.1, rel=0.05)
+
+
 def test_identify_cancel_leaves_zero_torque():
     with harness(controller={"identify_duration": 25.0, "identify_segments": 4}) as h:
         resp, _ = h.identify(wait=False)

@@ -10,6 +10,7 @@ from underact2r_ros.config.nodes import controller_config, plant_config
 from underact2r_ros.control.lifecycle import Stage
 from underact2r_ros.control.monitors import EffortMonitor, LockstepGate, SourceMonitor, state_jump
 from underact2r_ros.core.model import ArmParams
+from underact2r_ros.core.urdf import arm_urdf
 from underact2r_ros.errors import ConfigError, GoalRefused
 from underact2r_ros.node_logic.driver import PlantDriver
 from underact2r_ros.node_logic.status import Phase, format_status
@@ -17,7 +18,6 @@ from underact2r_ros.node_logic.supervisor import MoveSupervisor
 from underact2r_ros.node_logic.vetting import vet
 from underact2r_ros.planning.rollout import predict
 from underact2r_ros.ros.args import check_ros_args, parse_ros_args
-from underact2r_ros.ros.urdf import arm_urdf
 
 REST = (*PAPER_START, 0.0, 0.0)
 
@@ -288,6 +288,44 @@ def test_urdf_marks_the_passive_joint():
     hw = {j.get("name"): j for j in root.find("ros2_control").findall("joint")}
     assert hw["joint1"].find("command_interface").get("name") == "effort"
     assert hw["joint2"].find("command_interface") is None  # passive
+
+
+def _urdf_inertials(text):
+    root = ET.fromstring(text)
+    out = {}
+    for link in root.findall("link"):
+        i = link.find("inertial")
+        if i is not None:
+            out[link.get("name")] = (float(i.find("mass").get("value")),
+                                     float(i.find("origin").get("xyz").split()[0]),
+                                     float(i.find("inertia").get("izz")))
+    return out
+
+
+@pytest.mark.parametrize("arm", [ArmParams(), ArmParams(c1=0.2, c2=0.05, c3=0.09, l1=0.4, l2=0.25),
+                                 ArmParams(c1=2.0, c2=0.5, c3=0.1, l1=0.5, l2=0.6)])
+def test_urdf_inertials_give_the_arms_own_inertia_terms(arm):
+    # A physics simulator builds M(q) from the links: c1 = m1 r1^2 + I1 + m2 l1^2, c2 = m2 r2^2 + I2,
+    # c3 = m2 l1 r2 must come out as the arm's own.
+    got = _urdf_inertials(arm_urdf(arm, ("joint1", "joint2")))
+    (m1, r1, i1), (m2, r2, i2) = got["link1"], got["link2"]
+    assert min(m1, m2) > 0.0 and min(i1, i2) > 0.0 and 0.0 < r2 <= arm.l2 and 0.0 < r1 <= arm.l1
+    assert m2 * arm.l1 * r2 == pytest.approx(arm.c3, rel=1e-12)
+    assert m2 * r2 ** 2 + i2 == pytest.approx(arm.c2, rel=1e-12)
+    assert m1 * r1 ** 2 + i1 + m2 * arm.l1 ** 2 == pytest.approx(arm.c1, rel=1e-12)
+    assert "assumed" in arm_urdf(arm, ("joint1", "joint2"))
+
+
+def test_urdf_inertials_are_the_physical_ones_when_given():
+    from underact2r_ros.config.nodes import plant_config
+
+    phys = {"m1": 1.5, "r1": 0.12, "I1": 0.01, "m2": 0.8, "r2": 0.14, "I2": 0.004}
+    cfg = plant_config({"inertia_source": "physical", **phys})
+    text = arm_urdf(cfg.arm, cfg.joint_names, physical=cfg.physical)
+    got = _urdf_inertials(text)
+    assert got["link1"] == (phys["m1"], phys["r1"], phys["I1"]) and got["link2"] == (phys["m2"], phys["r2"], phys["I2"])
+    assert "assumed" not in text
+    assert phys["m2"] * cfg.arm.l1 * phys["r2"] == pytest.approx(cfg.arm.c3, rel=1e-12)
 
 
 def test_two_publishers_in_the_graph_fault_a_move_and_block_goals_until_one_is_left():

@@ -4,6 +4,7 @@ controller section of a params file.
     identify --out identified.yaml                     # excite the simulated plant (plant section), fit
     identify --params-file config/real_arm.yaml --out identified.yaml --plot validation.png
     identify --csv recorded.csv --validate-csv held_out.csv --out identified.yaml   # a recorded arm
+    identify --bag my_bag --out identified.yaml    # ros2 bag record -o my_bag /joint_states /effort_controller/commands
 
 Offline, the true arm and its sensors are the ``underact2r_plant`` section; the excitation's settings
 (identify_*) and the starting belief are the ``underact2r_controller`` section. A second, shorter
@@ -43,9 +44,17 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", metavar="PATH", help="fit this recording (columns t, tau, q1, q2: s, N m, rad) "
                                                  "instead of exciting the simulated plant")
     p.add_argument("--validate-csv", metavar="PATH", help="with --csv: a held-out recording (starting at rest)")
+    p.add_argument("--bag", metavar="PATH", help="fit this rosbag2 recording (MCAP or sqlite3; the folder with its "
+                                                 "metadata.yaml): joint states and effort commands")
+    p.add_argument("--validate-bag", metavar="PATH", help="with --bag: a held-out recording (starting at rest)")
+    p.add_argument("--states-topic", metavar="TOPIC", help="with --bag: the JointState topic (default: the one "
+                                                           "ending in joint_states)")
+    p.add_argument("--commands-topic", metavar="TOPIC", help="with --bag: the Float64MultiArray effort commands "
+                                                             "(default: the one ending in commands, same namespace)")
     p.add_argument("--rate", type=float, help="offline excitation rate, Hz (default: expected_rate)")
     p.add_argument("--out", metavar="PATH", help="write the identified controller section here (else stdout)")
-    p.add_argument("--record-csv", metavar="PATH", help="offline: write the excitation's recording (t, tau, q1, q2)")
+    p.add_argument("--record-csv", metavar="PATH", help="write the recording fitted (t, tau, q1, q2): the offline "
+                                                        "excitation's, or the one read from --bag")
     p.add_argument("--plot", metavar="PATH", help="write a PNG of the validation")
     return p
 
@@ -54,6 +63,11 @@ def _check_arguments(args) -> None:
     check_outputs(args, ("out", "record_csv", "plot"), ("plot",))
     if args.validate_csv and not args.csv:
         raise ConfigError("--validate-csv", "goes with --csv")
+    if args.csv and args.bag:
+        raise ConfigError("--bag", "give one recording: --csv or --bag")
+    for flag in ("validate_bag", "states_topic", "commands_topic"):
+        if getattr(args, flag) and not args.bag:
+            raise ConfigError("--" + flag.replace("_", "-"), "goes with --bag")
     if args.rate is not None and not (np.isfinite(args.rate) and 0.0 < args.rate <= MAX_RATE_HZ):
         raise ConfigError("--rate", f"must be in (0, {MAX_RATE_HZ:g}] Hz, got {args.rate!r}")
 
@@ -63,6 +77,16 @@ def _read(path: str, flag: str) -> Recording:
         return Recording.read_csv(path)
     except OSError as exc:
         raise ConfigError(flag, f"cannot read {path!r}: {exc.strerror}") from exc
+
+
+def _read_bags(args, joint_names) -> tuple[Recording, Recording | None]:
+    from underact2r_ros.cli.bag_read import read_bag
+
+    topics = {"states_topic": args.states_topic, "commands_topic": args.commands_topic}
+    found = read_bag(args.bag, joint_names, **topics)
+    print(found.line())
+    held = read_bag(args.validate_bag, joint_names, **topics).recording if args.validate_bag else None
+    return found.recording, held
 
 
 def motion_lines(rec: Recording) -> list[str]:
@@ -86,6 +110,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.csv:
             rec = _read(args.csv, "--csv")
             held = _read(args.validate_csv, "--validate-csv") if args.validate_csv else None
+        elif args.bag:
+            rec, held = _read_bags(args, ctrl_cfg.joint_names)
         else:
             rate_hz = args.rate or ctrl_cfg.expected_rate
             if ctrl_cfg.fit.cutoff >= 0.4 * rate_hz:
@@ -103,8 +129,8 @@ def main(argv: list[str] | None = None) -> int:
             sensor = None if plant_cfg.sensors.ideal else Sensor(plant_cfg.sensors, plant_cfg.sensor_seed + k)
             runs.append(experiment(plant, Excitation(settings, belief), rate_hz, sensor))
         rec, held = runs
-        if args.record_csv:
-            rec.write_csv(args.record_csv)
+    if args.record_csv:
+        rec.write_csv(args.record_csv)
     print("\n".join(motion_lines(rec)))
     if rec.fault:
         print(f"failed: the excitation stopped: {rec.fault}", file=sys.stderr)
@@ -129,7 +155,8 @@ def main(argv: list[str] | None = None) -> int:
             from underact2r_ros.cli.plot import plot_validation
 
             plot_validation(checks, args.plot, "held-out excitation: measured and predicted")
-    source = args.csv or "the simulated plant (" + ", ".join(f"{n} {getattr(truth, n):g}" for n in NAMES) + ")"
+    source = args.csv or args.bag or ("the simulated plant ("
+                                      + ", ".join(f"{n} {getattr(truth, n):g}" for n in NAMES) + ")")
     text = controller_yaml(ident, f"identified by underact2r_ros identify from {source}")
     if args.out:
         with open(args.out, "w", encoding="utf-8") as f:

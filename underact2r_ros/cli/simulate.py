@@ -24,6 +24,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from underact2r_ros.cli.bag_write import check_bag_output
 from underact2r_ros.config.files import load_params_file, read_sections
 from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.core.drive import make_arm
@@ -66,6 +67,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", metavar="PATH", help="write the trajectory: t, tau, q1, q2, dq1, dq2, stage")
     p.add_argument("--plot", metavar="PATH", help="write a PNG like the paper's Fig. 3")
     p.add_argument("--animate", metavar="PATH", help="write a GIF of the arm moving (the elbow: stuck or sliding)")
+    p.add_argument("--bag", metavar="PATH", help="write the run as a rosbag2 recording (MCAP, a new folder) with the "
+                                               "nodes' ROS 2 message types, for Foxglove, PlotJuggler, ros2 bag play")
     p.add_argument("--torque-csv", metavar="PATH",
                    help="open loop: apply this file's (t, tau) rows, each held until the next row's t")
     return p
@@ -154,6 +157,7 @@ def run_open_loop(args, plant_cfg) -> int:
              f"stick/slip: joint 1 {plant.transitions[0]}, joint 2 {plant.transitions[1]}")
     _outputs(args, traj, summary, title, plant_cfg.arm, events=list(plant.events),
              picture=picture if dense else None)
+    _bag(args, traj, plant_cfg, None, summary)
     return 0
 
 
@@ -214,6 +218,21 @@ def _outputs(args, traj: Trajectory, doc: dict, title: str, arm, goal=None, marg
         animate_arm(picture, arm, args.animate, goal)
 
 
+def _bag(args, traj: Trajectory, plant_cfg, goal, doc: dict) -> None:
+    if not args.bag:
+        return
+    from underact2r_ros.cli.bag_write import write_run_bag
+    from underact2r_ros.core.urdf import arm_urdf
+
+    shifted = Trajectory(traj.t - traj.t[0], traj.tau, traj.x, traj.stage)
+    outcome = doc if goal is not None else {"outcome": "success", "reason": "", **doc}  # open loop: no goal
+    n = write_run_bag(args.bag, shifted, arm=plant_cfg.arm, joint_names=plant_cfg.joint_names,
+                      frame_id=plant_cfg.frame_id, goal=goal,
+                      urdf=arm_urdf(plant_cfg.arm, plant_cfg.joint_names, plant_cfg.frame_id,
+                                    physical=plant_cfg.physical), outcome=outcome)
+    print(f"wrote {args.bag} ({n} messages, MCAP)")
+
+
 def summary_lines(o, settings) -> list[str]:
     """A short human summary of an Outcome."""
     lines = [
@@ -262,6 +281,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.force and args.goal_point:
             raise ConfigError("--force", "applies to --goal only: a --goal-point is always planned (both elbows)")
         check_outputs(args)
+        check_bag_output(args.bag)
         plant_cfg, ctrl_cfg = load_params_file(args.params_file)
         for f in args.params_file:
             if not any(read_sections(f).values()):
@@ -312,7 +332,11 @@ def main(argv: list[str] | None = None) -> int:
     title = (f"law {o.law}, {o.control_rate_hz:g} Hz: ({o.start[0]:.3f}, {o.start[1]:.3f}) -> "
              f"({goal[0]:.3f}, {goal[1]:.3f}) rad, {o.outcome}"
              + (f", stage-2 case {o.stage2_case}" if o.stage2_case else ""))
-    _outputs(args, pred.trajectory, o.to_dict(), title, ctrl_cfg.arm, goal, settings.margin)
+    doc = o.to_dict()
+    last = pred.trajectory.x[-1]
+    doc["final_state"] = {"q1": float(last[0]), "q2": float(last[1]), "dq1": float(last[2]), "dq2": float(last[3])}
+    _outputs(args, pred.trajectory, doc, title, ctrl_cfg.arm, goal, settings.margin)
+    _bag(args, pred.trajectory, plant_cfg, goal, doc)
     return 0 if o.succeeded else EXIT_FAULT
 
 

@@ -37,6 +37,8 @@ class PlantConfig:
     sensors: SensorModel = field(default_factory=SensorModel)
     sample_jitter: float = 0.0
     sensor_seed: int = 0
+    # (m1 r1 I1 m2 r2 I2: kg, m, kg m^2) with inertia_source physical, for the URDF's inertials; else None.
+    physical: tuple[float, float, float, float, float, float] | None = None
 
     @property
     def physics_per_publish(self) -> int:
@@ -147,6 +149,8 @@ def plant_config(values: dict[str, Any] | None = None) -> PlantConfig:
         sensors=_sensors(v, 1.0 / v["publish_rate"]),
         sample_jitter=v["sample_jitter"],
         sensor_seed=v["sensor_seed"],
+        physical=(tuple(float(v[k]) for k in ("m1", "r1", "I1", "m2", "r2", "I2"))  # type: ignore[arg-type]
+                  if v["inertia_source"] == "physical" else None),
     )
 
 

@@ -125,6 +125,27 @@ class LockstepGate:
     """
 
     UNSOLICITED = "unsolicited"
+    _ANSWERS = "answers "
+
+    @classmethod
+    def label(cls, answers: int | None) -> str:
+        """The command's label: ``"answers <ns>"`` (the stamp of the state it answers) or ``UNSOLICITED`` (None:
+        a zero on a fault or at exit)."""
+        return cls.UNSOLICITED if answers is None else f"{cls._ANSWERS}{int(answers)}"
+
+    @classmethod
+    def answers_of(cls, labels: Sequence[str]) -> int | str | None:
+        """What a command with these layout labels answers: a stamp (ns), ``UNSOLICITED``, or None (not ours)."""
+        if len(labels) != 1:
+            return None
+        if labels[0] == cls.UNSOLICITED:
+            return cls.UNSOLICITED
+        if labels[0].startswith(cls._ANSWERS):
+            try:
+                return int(labels[0][len(cls._ANSWERS):])
+            except ValueError:
+                return None
+        return None
 
     def __init__(self) -> None:
         self.latest: int | None = None

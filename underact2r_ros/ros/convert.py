@@ -25,6 +25,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from underact2r_ros.config.table import ParamSpec
 from underact2r_ros.control.monitors import LockstepGate
 from underact2r_ros.core.model import ArmParams, forward_kinematics
+from underact2r_ros.core.scene import NAMESPACE, MarkerSpec, arm_scene
 from underact2r_ros.core.trajectory import Trajectory
 from underact2r_ros.errors import ConfigError
 from underact2r_ros.node_logic.status import StatusSnapshot, format_status
@@ -107,35 +108,20 @@ def state_from_joint_state(msg: JointState, names: Sequence[str], epoch_sec: int
     return from_stamp(msg.header.stamp, epoch_sec), x, effort
 
 
-_ANSWERS = "answers "
-
-
 def effort_command(tau: float, answers: int | None = None) -> Float64MultiArray:
     """The JointGroupEffortController command: one element, τ for joint 1 (N·m).
 
-    Its one layout dimension is labelled with the stamp (ns) of the joint state it answers,
-    ``"answers <ns>"``, or ``"unsolicited"`` (None: a zero on a fault or at exit), so that a
-    lockstep plant advances once per state. ros2_control reads only ``data``.
+    Its one layout dimension is labelled with the stamp (ns) of the joint state it answers
+    (``LockstepGate.label``), so that a lockstep plant advances once per state. ros2_control reads only ``data``.
     """
-    label = LockstepGate.UNSOLICITED if answers is None else f"{_ANSWERS}{int(answers)}"
     msg = Float64MultiArray(data=[float(tau)])
-    msg.layout.dim = [MultiArrayDimension(label=label, size=1, stride=1)]
+    msg.layout.dim = [MultiArrayDimension(label=LockstepGate.label(answers), size=1, stride=1)]
     return msg
 
 
 def command_answers(msg: Float64MultiArray) -> int | str | None:
     """What a command answers: a state stamp (ns), ``LockstepGate.UNSOLICITED``, or None (unlabelled)."""
-    if len(msg.layout.dim) != 1:
-        return None
-    label = msg.layout.dim[0].label
-    if label == LockstepGate.UNSOLICITED:
-        return label
-    if label.startswith(_ANSWERS):
-        try:
-            return int(label[len(_ANSWERS):])
-        except ValueError:
-            return None
-    return None
+    return LockstepGate.answers_of([d.label for d in msg.layout.dim])
 
 
 def end_effector_point(ns: int, arm: ArmParams, x: Sequence[float], frame_id: str) -> PointStamped:
@@ -191,31 +177,24 @@ def diagnostic_array(ns: int, statuses: Sequence[DiagnosticStatus]) -> Diagnosti
 
 
 def arm_markers(ns: int, arm: ArmParams, x: Sequence[float], stuck2: bool, frame_id: str) -> MarkerArray:
-    """The arm for RViz: the two links as a line strip, joint 1 grey, joint 2 green while stuck
-    and red while sliding, and the end effector."""
-    ex, ey = arm.l1 * math.cos(x[0]), arm.l1 * math.sin(x[0])
-    tx, ty = forward_kinematics(arm, x[0], x[1])
+    """The arm for RViz (core.scene's description): the two links, joint 1, joint 2 green while stuck and red
+    while sliding, and the end effector."""
     stamp = stamp_from_ns(ns)
+    kinds = {"line_strip": Marker.LINE_STRIP, "sphere": Marker.SPHERE}
 
-    def marker(mid: int, kind: int, scale: float, rgba: tuple[float, float, float, float], pts) -> Marker:
-        m = Marker(ns="underact2r_arm", id=mid, type=kind, action=Marker.ADD)
+    def marker(spec: MarkerSpec) -> Marker:
+        m = Marker(ns=NAMESPACE, id=spec.id, type=kinds[spec.kind], action=Marker.ADD)
         m.header.stamp, m.header.frame_id = stamp, frame_id
         m.pose.orientation.w = 1.0
-        m.scale.x = m.scale.y = m.scale.z = scale
-        m.color = ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
-        if kind == Marker.LINE_STRIP:
-            m.points = [Point(x=float(px), y=float(py)) for px, py in pts]
+        m.scale.x = m.scale.y = m.scale.z = spec.scale
+        m.color = ColorRGBA(r=spec.rgba[0], g=spec.rgba[1], b=spec.rgba[2], a=spec.rgba[3])
+        if spec.kind == "line_strip":
+            m.points = [Point(x=float(px), y=float(py)) for px, py in spec.points]
         else:
-            m.pose.position.x, m.pose.position.y = float(pts[0][0]), float(pts[0][1])
+            m.pose.position.x, m.pose.position.y = float(spec.points[0][0]), float(spec.points[0][1])
         return m
 
-    joint2 = (0.1, 0.8, 0.2, 1.0) if stuck2 else (0.9, 0.1, 0.1, 1.0)
-    return MarkerArray(markers=[
-        marker(0, Marker.LINE_STRIP, 0.02, (0.2, 0.4, 0.8, 1.0), [(0.0, 0.0), (ex, ey), (tx, ty)]),
-        marker(1, Marker.SPHERE, 0.05, (0.5, 0.5, 0.5, 1.0), [(0.0, 0.0)]),
-        marker(2, Marker.SPHERE, 0.045, joint2, [(ex, ey)]),
-        marker(3, Marker.SPHERE, 0.03, (0.9, 0.6, 0.1, 1.0), [(tx, ty)]),
-    ])
+    return MarkerArray(markers=[marker(spec) for spec in arm_scene(arm, x, stuck2)])
 
 
 def diagnostic_values(msg: DiagnosticStatus) -> dict[str, str]:

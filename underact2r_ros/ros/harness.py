@@ -37,6 +37,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from underact2r_ros.ros import convert as rc
+from underact2r_ros.ros.bag_recorder import BagRecorder
 from underact2r_ros.ros.controller_node import ControllerNode
 from underact2r_ros.ros.plant_node import PlantNode
 from underact2r_ros.ros.runtime import make_executor
@@ -69,6 +70,8 @@ class Harness:
             from the process id). The environment is restored on exit.
         record: keep every joint state seen, as (t, q1, q2, dq1, dq2, effort1).
         namespace: e.g. "/arm1": both nodes and every name of theirs go under it.
+        bag: write the arm's topics (joint states, commands, status, markers, robot_description) as they
+            crossed DDS to this rosbag2 folder (MCAP) on exit, as ``ros2 bag record`` would; needs rosbags.
     """
 
     def __init__(
@@ -80,8 +83,11 @@ class Harness:
         domain_id: int | None = None,
         record: bool = True,
         namespace: str = "",
+        bag: str | None = None,
     ) -> None:
         self.params_file = params_file
+        self.bag = bag
+        self._recorder: BagRecorder | None = None
         self.plant_overrides = dict(plant or {})
         self.plant_overrides.setdefault("step_mode", step_mode)
         self.controller_overrides = dict(controller or {})
@@ -123,6 +129,7 @@ class Harness:
             self._restore_env()
             raise
         c, n = self.client, self.name
+        self._recorder = BagRecorder(c, self.namespace) if self.bag else None
         c.create_subscription(JointState, n("joint_states"), self._on_state, 50)
         c.create_subscription(DiagnosticStatus, n("underact2r_controller/status"), self._on_status, 50)
         c.create_subscription(DiagnosticStatus, n("underact2r_plant/status"), self._on_plant_status, 10)
@@ -152,6 +159,8 @@ class Harness:
         # Stop spinning before anything it waits on is destroyed.
         self.executor.shutdown(timeout_sec=5.0)
         self._thread.join(timeout=5.0)
+        if self._recorder is not None and self.bag:
+            self._recorder.write(self.bag)
         for n in (self.client, self.controller, self.plant):
             n.destroy_node()
         rclpy.try_shutdown(context=self.context)

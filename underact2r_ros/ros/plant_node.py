@@ -22,11 +22,11 @@ from visualization_msgs.msg import MarkerArray
 
 from underact2r_ros.config.nodes import plant_config
 from underact2r_ros.config.table import CONTROLLER_SPECS, PLANT_NODE, PLANT_SPECS
+from underact2r_ros.core.urdf import arm_urdf
 from underact2r_ros.errors import ConfigError
 from underact2r_ros.node_logic.driver import PlantDriver
 from underact2r_ros.ros import convert as rc
 from underact2r_ros.ros.runtime import SafeNode, run_nodes
-from underact2r_ros.ros.urdf import arm_urdf
 
 # In lockstep, re-send the latest state after this long (wall s) without its answer, so that a
 # controller that joins late (or missed it) gets the loop going. A re-send keeps its stamp.
@@ -60,7 +60,8 @@ class PlantNode(SafeNode):
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._clock_pub = self.create_publisher(Clock, "/clock", 10) if self.sim_stamps else None
         self._urdf_pub = self.create_publisher(String, "robot_description", latched)
-        self._urdf_pub.publish(String(data=arm_urdf(self.cfg.arm, self.cfg.joint_names, self.cfg.frame_id)))
+        self._urdf_pub.publish(String(data=arm_urdf(self.cfg.arm, self.cfg.joint_names, self.cfg.frame_id,
+                                                       physical=self.cfg.physical)))
         self.create_subscription(Float64MultiArray, "effort_controller/commands", self._on_command, 10)
         self.create_service(Trigger, "~/reset", self._on_reset)
 
