@@ -11,7 +11,7 @@ import pytest
 
 KEYS = {"law", "control_rate_hz", "start", "goal", "stages", "stage2_case", "q10", "alpha", "maneuver_time",
         "final_error", "peak_torque", "max_coupling_ratio", "link2_slipped", "plant_link2_slipped", "outcome",
-        "reason", "fault_kind", "legs"}
+        "reason", "fault_kind", "legs", "t_origin", "final_state"}
 
 
 def run(*args):
@@ -33,6 +33,9 @@ def test_json_and_csv_of_the_papers_scenario(tmp_path):
     assert list(rows[0]) == ["t", "tau", "q1", "q2", "dq1", "dq2", "stage"]
     assert float(rows[1]["t"]) == pytest.approx(0.002)
     assert rows[-1]["stage"] == "DONE"
+    assert doc["t_origin"] == 0.0 and doc["stages"][0]["t_start"] == 0.0
+    assert [doc["final_state"][k] for k in ("q1", "q2", "dq1", "dq2")] == [float(rows[-1][k]) for k in
+                                                                           ("q1", "q2", "dq1", "dq2")]
 
 
 @pytest.mark.slow

@@ -31,7 +31,7 @@ def test_paper_scenario_through_ros_matches_offline_run():
         assert o["outcome"] == "success", o["reason"]
         assert not o["link2_slipped"] and o["stage2_case"] == 2
         assert o["control_rate_hz"] == pytest.approx(250.0)
-        t_end = o["stages"][-1]["t_end"]  # lockstep: stamps are simulation time
+        t_end = o["t_origin"] + o["stages"][-1]["t_end"]  # lockstep: stamps are simulation time
         wait_until(lambda: h.last_state()[0] > t_end + 0.5, 10, "states after DONE")
         final = h.last_state()
     # The offline simulator at the same control rate (250 Hz), same plant substep (0.5 ms).
@@ -363,7 +363,7 @@ def test_real_arm_sensors_through_ros_match_the_offline_rollout():
         o = r.outcome
         assert o["outcome"] == "success", o["reason"]
         assert not o["link2_slipped"]
-        t_end = o["stages"][-1]["t_end"]
+        t_end = o["t_origin"] + o["stages"][-1]["t_end"]
         wait_until(lambda: h.last_state()[0] > t_end + 0.2, 10, "states after DONE")
         states = np.array(h.states)
     res = 2 * math.pi / counts[0]

@@ -100,7 +100,7 @@ def test_lockstep_stays_one_state_per_command_after_resets_cancels_and_kicks(cpu
         wait_until(lambda: h.status().get("has_state") == "true", 5, "the loop again")
         r = h.move_to_joints(*PAPER_GOAL)
         assert r.accepted and r.outcome["outcome"] == "success", r
-        t_end = r.outcome["stages"][-1]["t_end"]  # lockstep: stamps are simulation time
+        t_end = r.outcome["t_origin"] + r.outcome["stages"][-1]["t_end"]  # lockstep: stamps are simulation time
         wait_until(lambda: h.last_state()[0] > t_end + 0.5, 10, "states after the move")
         final = h.last_state()
         stale = int(h.plant_status()["stale_commands"])

@@ -69,6 +69,12 @@ def test_goal_lifecycle_vetting_accepted_running_done_against_the_plant():
     assert any("succeeded" in text and lv == "info" for lv, text in logs)
     level, msg, values = format_status(sup.snapshot())
     assert level == 0 and msg == "DONE" and values["phase"] == "DONE"
+    # outcome_json's times count from the move's start, as simulate --json's; t_origin is that start's stamp.
+    import json
+
+    o, off_doc = json.loads(values["outcome_json"]), off.outcome.to_dict()
+    assert o["t_origin"] == h and o["stages"][0]["t_start"] == 0.0 and off_doc["t_origin"] == 0.0
+    assert [s["t_end"] for s in o["stages"]] == pytest.approx([s["t_end"] for s in off_doc["stages"]], abs=1e-9)
     assert float(values["elapsed"]) == pytest.approx(sup.ctrl.outcome.maneuver_time, abs=2 * h)
     # elapsed stops at the move's end
     sup.on_state(t + 5.0, plant.x)

@@ -90,15 +90,24 @@ class Outcome:
     def succeeded(self) -> bool:
         return self.outcome == "success"
 
-    def to_dict(self) -> dict[str, Any]:
-        """The offline ``--json`` document as a dict: exactly the keys the CLI promises."""
+    def to_dict(self, *, t_origin: float | None = None) -> dict[str, Any]:
+        """The offline ``--json`` document as a dict: exactly the keys the CLI promises.
+
+        Stage and leg times are s from the move's start (its first stage), as ``simulate --json`` has them;
+        ``t_origin`` is that start on the clock the move ran on (ROS: the joint states' stamps, s)."""
         fe = self.final_error
+        origin = t_origin if t_origin is not None else (self.stages[0].t_start if self.stages else 0.0)
+
+        def rel(t: float | None) -> float | None:
+            return None if t is None else t - origin
+
         return {
+            "t_origin": origin,
             "law": self.law,
             "control_rate_hz": self.control_rate_hz,
             "start": {"q1": self.start[0], "q2": self.start[1]},
             "goal": {"q1": self.goal[0], "q2": self.goal[1]},
-            "stages": [{"name": s.name, "t_start": s.t_start, "t_end": s.t_end} for s in self.stages],
+            "stages": [{"name": s.name, "t_start": rel(s.t_start), "t_end": rel(s.t_end)} for s in self.stages],
             "stage2_case": self.stage2_case,
             "q10": self.q10,
             "alpha": self.alpha,
@@ -115,7 +124,7 @@ class Outcome:
             "outcome": self.outcome,
             "reason": self.reason,
             "fault_kind": self.fault_kind.value if self.fault_kind is not None else None,
-            "legs": [{"index": g.index, "q2d": g.q2d, "t_start": g.t_start, "t_end": g.t_end,
+            "legs": [{"index": g.index, "q2d": g.q2d, "t_start": rel(g.t_start), "t_end": rel(g.t_end),
                       "stages": [s.name for s in self.stages if s.t_start >= g.t_start
                                  and (g.t_end is None or s.t_start < g.t_end)]} for g in self.legs],
         }
