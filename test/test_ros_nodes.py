@@ -59,8 +59,9 @@ def test_move_to_point_and_refusals():
         for bad, words in [((5.0, 0.0), "unreachable"), ((math.nan, 0.1), "not finite"), ((0.0, 0.0), "predicted")]:
             r = h.move_to_point(*bad)
             assert not r.accepted and not r.plan.poses
-            assert words in r.reason, r.reason
-            assert words in h.status()["refusal"]
+            # The caller reads the reason from the answer itself; ~/status says the same.
+            assert r.plan.header.frame_id.startswith("refused: ") and words in r.reason, r.plan.header.frame_id
+            wait_until(lambda: words in h.status().get("refusal", ""), 5, "the refusal on ~/status")
         r = h.move_to_joints(math.nan, 0.0)
         assert not r.accepted and "not finite" in r.reason
 

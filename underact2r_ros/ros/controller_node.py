@@ -146,16 +146,16 @@ class ControllerNode(SafeNode):
                      frame_id: str = "") -> GetPlan.Response:
         try:
             job = self.sup.begin(kind, a, b, tolerance, frame_id)
-        except GoalRefused:
+        except GoalRefused as exc:
             self._publish_status()
-            return response  # an empty plan means refused
+            return rc.refused_plan(response, str(exc))
         self._publish_status()
         result = await self._vet(job)
         try:
             acc = self.sup.complete(job, result)
-        except GoalRefused:
+        except GoalRefused as exc:
             self._publish_status()
-            return response
+            return rc.refused_plan(response, str(exc))
         t0 = acc.t_request + (self._epoch or 0)
         response.plan = rc.plan_path(acc.prediction.trajectory, self.cfg.arm, t0, self.cfg.frame_id,
                                      max_poses=self.cfg.plan_poses)

@@ -152,6 +152,24 @@ def plan_path(traj: Trajectory, arm: ArmParams, t0: float, frame_id: str, max_po
     return path
 
 
+REFUSED = "refused: "
+MAX_REASON = 1000  # characters of a refusal's reason in the response (the full reason is on ~/status and the log)
+
+
+def refused_plan(response: Any, reason: str) -> Any:
+    """A refused goal's answer: an empty path whose header.frame_id is ``"refused: <reason>"`` (GetPlan has no
+    field for it; an empty path is never drawn, so the frame is never looked up)."""
+    response.plan = Path()
+    response.plan.header.frame_id = REFUSED + " ".join(reason.split())[:MAX_REASON]
+    return response
+
+
+def refusal_of(plan: Path) -> str | None:
+    """The reason a move service gave for refusing (None: accepted)."""
+    fid = plan.header.frame_id
+    return fid[len(REFUSED):] if not plan.poses and fid.startswith(REFUSED) else None
+
+
 def diagnostic(name: str, level: int, message: str, values: dict[str, str], hardware_id: str = "") -> DiagnosticStatus:
     levels = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
     return DiagnosticStatus(

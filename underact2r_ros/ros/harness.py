@@ -253,9 +253,8 @@ class Harness:
         req.tolerance = float(tolerance)
         resp = self._call(client, req)
         if not resp.plan.poses:
-            n0 = int(before.get("refusals", "0"))
-            self.wait_for(lambda: int(self._status.get("refusals", "0")) > n0, 5.0, "the refusal on ~/status")
-            return MoveResult(False, self.status().get("refusal", ""), resp.plan)
+            # The reason is in the answer itself (the empty path's frame_id).
+            return MoveResult(False, rc.refusal_of(resp.plan) or "", resp.plan)
         result = MoveResult(True, "", resp.plan)
         if wait:
             mid = int(before.get("move_id", "0")) + 1
