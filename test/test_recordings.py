@@ -55,13 +55,13 @@ def test_simulate_bag_holds_the_run_with_the_nodes_message_types(tmp_path, capsy
     assert len(states) == len(commands) == len(rows)
     stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for _, m in states])
     assert stamps[0] == 0.0 and np.allclose(stamps, rows["t"] - rows["t"][0], atol=1e-9)
-    assert all(log == round(s * 1e9) for (log, _), s in zip(states, stamps))
+    assert all(log == round(s * 1e9) for (log, _), s in zip(states, stamps, strict=True))
     # The final state is --json's, to the bit; each command answers its state and is the CSV's torque.
     last = states[-1][1]
     fs = doc["final_state"]
     assert list(last.position) == [fs["q1"], fs["q2"]] and list(last.velocity) == [fs["dq1"], fs["dq2"]]
     assert list(last.name) == list(NAMES) and last.header.frame_id == "base_link"
-    for (log, c), (_, s) in zip(commands, states):
+    for (_, c), (_, s) in zip(commands, states, strict=True):
         stamp = s.header.stamp.sec * 1_000_000_000 + s.header.stamp.nanosec
         assert LockstepGate.answers_of([d.label for d in c.layout.dim]) == stamp
     assert [c.data[0] for _, c in commands] == list(rows["tau"])

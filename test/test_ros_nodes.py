@@ -61,7 +61,7 @@ def test_move_to_point_and_refusals():
             assert not r.accepted and not r.plan.poses
             # The caller reads the reason from the answer itself; ~/status says the same.
             assert r.plan.header.frame_id.startswith("refused: ") and words in r.reason, r.plan.header.frame_id
-            wait_until(lambda: words in h.status().get("refusal", ""), 5, "the refusal on ~/status")
+            wait_until(lambda w=words: w in h.status().get("refusal", ""), 5, "the refusal on ~/status")
         r = h.move_to_joints(math.nan, 0.0)
         assert not r.accepted and "not finite" in r.reason
 
@@ -438,6 +438,30 @@ def test_a_bag_recorded_from_the_nodes_during_identify_fits_as_its_csv_and_as_th
     for name in ("c1", "c2", "c3", "F1", "F2", "b1", "b2"):
         assert got[name] == pytest.approx(node[name], rel=0.01), name
     assert got["c1"] == pytest.approx(0.8, rel=0.05) and got["F2"] == pytest.approx(0.1, rel=0.05)
+
+
+def test_the_rviz_config_names_topics_the_nodes_publish_and_the_goal_is_latched():
+    import yaml
+    from geometry_msgs.msg import PointStamped
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+
+    from underact2r_ros.core.model import ArmParams, forward_kinematics
+
+    view = yaml.safe_load((ROOT / "config" / "underact2r.rviz").read_text())
+    displays = view["Visualization Manager"]["Displays"]
+    wanted = {d.get("Topic", d.get("Description Topic", {})).get("Value") for d in displays} - {None}
+    with harness() as h:
+        r = h.move_to_joints(*PAPER_GOAL, wait=False)
+        assert r.accepted, r.reason
+        got = []
+        late = h.client.create_subscription(PointStamped, "/underact2r_controller/goal", got.append,
+                                            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        wait_until(lambda: got, 10, "the latched goal")
+        topics = dict(h.client.get_topic_names_and_types())
+        h.client.destroy_subscription(late)
+    assert wanted <= set(topics), wanted - set(topics)
+    assert (got[0].point.x, got[0].point.y) == pytest.approx(forward_kinematics(ArmParams(), *PAPER_GOAL), abs=1e-12)
+    assert view["Visualization Manager"]["Global Options"]["Fixed Frame"] == got[0].header.frame_id == "base_link"
 
 
 def test_identify_cancel_leaves_zero_torque():

@@ -15,10 +15,11 @@ from __future__ import annotations
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PointStamped
 from nav_msgs.srv import GetPlan
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.duration import Duration
-from rclpy.qos import QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -57,6 +58,9 @@ class ControllerNode(SafeNode):
         self._cmd_pub = self.create_publisher(Float64MultiArray, "effort_controller/commands", 10)
         self._status_pub = self.create_publisher(DiagnosticStatus, "~/status", 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        # The accepted goal's end-effector point, latched, for RViz (config/underact2r.rviz).
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self._goal_pub = self.create_publisher(PointStamped, "~/goal", latched)
         # (msg, MessageInfo) callbacks are rclpy's since Iron; its annotation names the one-argument form only.
         self._js_sub = self.create_subscription(JointState, "joint_states", self._on_state, 10)  # type: ignore[arg-type]
         self.create_service(GetPlan, "move_to_point", self._on_move_to_point, qos_profile=services,
@@ -159,6 +163,7 @@ class ControllerNode(SafeNode):
         t0 = acc.t_request + (self._epoch or 0)
         response.plan = rc.plan_path(acc.prediction.trajectory, self.cfg.arm, t0, self.cfg.frame_id,
                                      max_poses=self.cfg.plan_poses)
+        self._goal_pub.publish(rc.end_effector_point(round(t0 * 1e9), self.cfg.arm, acc.goal, self.cfg.frame_id))
         self._publish_status()
         return response
 
