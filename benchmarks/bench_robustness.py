@@ -112,10 +112,9 @@ def run(quick: bool, pairs_n: int | None = None) -> tuple[str, dict]:
         if code != 0:
             raise RuntimeError(f"the study {f.name} ended with exit code {code}")
     conn = study_db.connect(str(db))
-    rows = study_db.rows(conn)
+    main_rows = study_db.study_rows(conn, f"robustness{suffix}")
+    held_rows = study_db.study_rows(conn, f"robustness_heldout{suffix}")
     conn.close()
-    main_rows = [r for r in rows if r["study"] == f"robustness{suffix}"]
-    held_rows = [r for r in rows if r["study"] == f"robustness_heldout{suffix}"]
     order = (list(conds), list(COMPARED))
     heat_path = HERE / ("robustness_heatmap_quick.png" if quick else "robustness_heatmap.png")
     heatmap(main_rows, str(heat_path), order)

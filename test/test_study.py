@@ -232,3 +232,145 @@ def test_conditions_set_real_arm_effects_and_a_textbook_arm_keeps_its_identity(t
     bad.write_text(STUDY.replace("    torque noise: {torque_noise: 0.01}\n", "    x: {effects: {Fs1: 0.1}}\n"))
     with pytest.raises(ConfigError, match=r"conditions.x.effects: not a physical arm: Fs1: must be >= F1"):
         load_study(str(bad))
+
+
+# ---------------------------------------------------------------- what a study is, and bad databases
+TWINS = f"""
+study:
+  name: twins
+  strategies:
+    recommended: {{params: [{ROOT / "config" / "recommended.yaml"}]}}
+  conditions:
+    nominal: {{}}
+    same as nominal: {{param: {{b1: 1.0}}}}
+  goals:
+    list:
+      - [0.6283, 0.7854, 3.1416, 0.5236]
+      - [0.0, 0.5, 1.0, 0.9]
+"""
+
+
+def _report(db, out):
+    assert study_main(["report", "--db", str(db), "--out", str(out)]) == 0
+    return (out / "report.md").read_text()
+
+
+def test_conditions_with_the_same_inputs_each_get_their_rows_and_the_counts_are_true(tmp_path, capsys):
+    f = tmp_path / "twins.yaml"
+    f.write_text(TWINS)
+    db = tmp_path / "r.sqlite"
+    assert study_main(["run", str(f), "--db", str(db), "--workers", "1", "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "4 runs (2 distinct), 0 already" in err and "2 to run" in err and "ran 2 distinct runs" in err
+    text = _report(db, tmp_path / "rep")
+    # Both conditions are in the report, each with its own two runs, and the same results.
+    lines = {ln.split("|")[1].strip(): ln for ln in text.splitlines() if ln.startswith("| ") and "recommended" in ln}
+    assert {"nominal", "same as nominal"} <= set(lines)
+    assert lines["nominal"].split("|")[3:] == lines["same as nominal"].split("|")[3:]
+    assert "study twins: 4 runs" in text
+    # Renamed, the study reuses every result and reports them under its own name.
+    f2 = tmp_path / "renamed.yaml"
+    f2.write_text(TWINS.replace("name: twins", "name: twins_renamed"))
+    assert study_main(["run", str(f2), "--db", str(db), "--quiet"]) == 0
+    assert "4 runs (2 distinct), 2 already" in capsys.readouterr().err
+    assert "study twins_renamed: 4 runs" in _report(db, tmp_path / "rep2")
+
+
+def test_a_different_study_under_a_taken_name_is_refused_unless_replaced(tmp_path, capsys):
+    f = tmp_path / "twins.yaml"
+    f.write_text(TWINS)
+    db = tmp_path / "r.sqlite"
+    conn = study_db.connect(str(db))
+    study_db.record_study(conn, "twins", "some other study text")
+    conn.close()
+    assert study_main(["run", str(f), "--db", str(db), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "another study named 'twins'" in err and "--replace" in err and len(err.strip().splitlines()) == 1
+    conn = study_db.connect(str(db))
+    assert study_db.stored_text(conn, "twins") == "some other study text"  # untouched
+    conn.close()
+
+
+def test_a_second_client_on_the_same_database_is_refused(tmp_path, capsys):
+    f = tmp_path / "twins.yaml"
+    f.write_text(TWINS)
+    db = tmp_path / "r.sqlite"
+    held = study_db.claim(str(db))
+    try:
+        assert study_main(["run", str(f), "--db", str(db), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert f"another underact2r_study run (pid {os.getpid()})" in err and len(err.strip().splitlines()) == 1
+    finally:
+        held.close()
+    # Released (as when that process ends, however it ends): the next run takes the lock.
+    study_db.claim(str(db)).close()
+
+
+def _corrupt_middle(path):
+    conn = study_db.connect(str(path))
+    conn.executemany("INSERT INTO studies VALUES (?, ?)", [(f"s{k}", "x" * 3000) for k in range(40)])
+    conn.commit()
+    conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    conn.close()
+    data = bytearray(path.read_bytes())
+    page = 4096
+    for start in range(2 * page, len(data), page):  # every b-tree page's header and cell pointers, from page 3 on
+        data[start: start + 24] = os.urandom(24)
+    path.write_bytes(bytes(data))
+
+
+@pytest.mark.parametrize("case", ["random", "mid-page", "folder", "missing folder", "dev null", "not sqlite"])
+def test_bad_databases_are_one_line_and_exit_2(tmp_path, capsys, case):
+    f = tmp_path / "twins.yaml"
+    f.write_text(TWINS)
+    db = tmp_path / "r.sqlite"
+    if case == "random":
+        db.write_bytes(os.urandom(8192))
+    elif case == "mid-page":
+        _corrupt_middle(db)
+    elif case == "folder":
+        db.mkdir()
+    elif case == "missing folder":
+        db = tmp_path / "nowhere" / "r.sqlite"
+    elif case == "dev null":
+        db = Path("/dev/null")
+    else:
+        db.write_text("hello, not a database\n" * 200)
+    for argv in (["run", str(f), "--db", str(db), "--quiet"], ["report", "--db", str(db), "--out", str(tmp_path)]):
+        assert study_main(argv) == 2, (case, argv[0])
+        err = capsys.readouterr().err
+        assert err.startswith("error: --db") and len(err.strip().splitlines()) == 1, err
+
+
+def test_a_report_reads_a_database_whose_folder_cannot_be_written(tmp_path, monkeypatch):
+    f = tmp_path / "twins.yaml"
+    f.write_text(TWINS)
+    db = tmp_path / "r.sqlite"
+    assert study_main(["run", str(f), "--db", str(db), "--workers", "1", "--quiet"]) == 0
+    before = sorted(p.name for p in tmp_path.iterdir())
+    real = os.access
+    monkeypatch.setattr(os, "access", lambda p, m: False if os.path.abspath(p) == str(tmp_path) else real(p, m))
+    out = tmp_path / "rep"
+    assert "study twins: 4 runs" in _report(db, out)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([*before, "rep"])  # nothing created beside it
+
+
+@pytest.mark.parametrize("goals, words", [("random: {count: 10000000, seed: 1}", "goals.random.count"),
+                                          ("random: {count: 10, seed: -7}", "goals.random.seed"),
+                                          ("random: {count: 60000, seed: 1}", "split it")])
+def test_oversized_or_bad_goal_sets_are_refused_at_once(tmp_path, capsys, goals, words):
+    f = tmp_path / "big.yaml"
+    f.write_text(TWINS.split("  goals:")[0] + f"  goals:\n    {goals}\n")
+    t0 = time.monotonic()
+    assert study_main(["run", str(f), "--db", str(tmp_path / "r.sqlite")]) == 2
+    err = capsys.readouterr().err
+    assert words in err and len(err.strip().splitlines()) == 1
+    assert time.monotonic() - t0 < 30.0  # refused before expanding anything, not after minutes
+
+
+def test_an_unreachable_scheduler_is_one_line(tmp_path, capsys):
+    f = tmp_path / "twins.yaml"
+    f.write_text(TWINS)
+    assert study_main(["run", str(f), "--db", str(tmp_path / "r.sqlite"), "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("error: --scheduler") and "Traceback" not in "\n".join(err)

@@ -32,6 +32,7 @@ from underact2r_ros.study.spec import execute, load_study
 from underact2r_ros.version import package_version
 
 EXIT_FAILED, EXIT_BAD_ARGUMENT, EXIT_INTERRUPTED = 1, 2, 130
+SCHEDULER_TIMEOUT_S = 10
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -45,6 +46,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                    help="LocalCluster worker processes (default: the CPU count)")
     r.add_argument("--quiet", action="store_true", help="no progress line")
+    r.add_argument("--replace", action="store_true",
+                   help="this file replaces a different study stored under the same name (its results are kept)")
     g = sub.add_parser("report", help="render tables and a heat map from a results database")
     g.add_argument("--db", required=True)
     g.add_argument("--out", required=True, help="folder for report.md and heatmap_<study>.png (with matplotlib)")
@@ -74,25 +77,37 @@ class Progress:
 
 
 def run_study(path: str, db: str, scheduler: str | None = None, workers: int = 1, quiet: bool = False,
-              stats: dict | None = None) -> int:
+              stats: dict | None = None, *, replace: bool = False) -> int:
     """The ``run`` command as a function: returns the exit code. stats (if given) gets ``runs`` (run now),
-    ``cluster_s`` (time to a ready cluster) and ``runs_s`` (from then until the last run was written)."""
+    ``cluster_s`` (time to a ready cluster) and ``runs_s`` (from then until the last run was written).
+    replace: the study file replaces a different study stored under the same name."""
     t_begin = time.monotonic()
     try:
         study = load_study(path)
         if workers < 1:
             raise ConfigError("--workers", f"must be >= 1, got {workers}")
+        conn = study_db.connect(db)
+        lock = study_db.claim(db)
+        stored = study_db.stored_text(conn, study.name)
+        if stored is not None and stored != study.text and not replace:
+            conn.close()
+            raise ConfigError("study", f"{db} holds another study named {study.name!r} (a different file): rename "
+                                       "this one, give another --db, or pass --replace to make this file that study")
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_ARGUMENT
-    conn = study_db.connect(db)
-    study_db.record_study(conn, study.name, study.text)
+    study_db.record_study(conn, study.name, study.text,
+                          [(r.strategy, r.condition, r.goal_index, r.run_id) for r in study.runs])
     done = study_db.done_ids(conn)
-    todo = [r for r in study.runs if r.run_id not in done]
+    distinct = {r.run_id: r for r in study.runs}  # same inputs, one execution (the report shows each name)
+    todo = [r for rid, r in distinct.items() if rid not in done]
     total = len(study.runs)
-    print(f"study {study.name}: {total} runs, {total - len(todo)} already in {db}, {len(todo)} to run",
-          file=sys.stderr)
+    shared = f" ({len(distinct)} distinct)" if len(distinct) < total else ""
+    print(f"study {study.name}: {total} runs{shared}, {len(distinct) - len(todo)} already in {db}, "
+          f"{len(todo)} to run", file=sys.stderr)
     if not todo:
+        conn.close()
+        lock.close()
         return 0
     try:
         from distributed import Client, LocalCluster, as_completed
@@ -102,10 +117,16 @@ def run_study(path: str, db: str, scheduler: str | None = None, workers: int = 1
         return EXIT_BAD_ARGUMENT
 
     cluster = None
+    client = None
     failed = 0
     try:
         if scheduler:
-            client = Client(scheduler)
+            try:
+                client = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
+            except (OSError, TimeoutError, ValueError, TypeError) as exc:
+                print(f"error: --scheduler: cannot reach {scheduler!r} within {SCHEDULER_TIMEOUT_S} s: "
+                      f"{' '.join(str(exc).split())[:300]}", file=sys.stderr)
+                return EXIT_BAD_ARGUMENT
         else:
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                                    dashboard_address=None)
@@ -114,7 +135,7 @@ def run_study(path: str, db: str, scheduler: str | None = None, workers: int = 1
         t_ready = time.monotonic()
         window = max(8, 4 * n_workers)  # runs in flight: enough to keep every worker busy, few to lose
         pending = iter(todo)
-        progress = Progress(total, total - len(todo), quiet)
+        progress = Progress(len(distinct), len(distinct) - len(todo), quiet)
 
         def submit(run):
             # The run's identity is its task key: a resubmitted run is the same task, not a second one.
@@ -140,8 +161,8 @@ def run_study(path: str, db: str, scheduler: str | None = None, workers: int = 1
         if not quiet:
             print(file=sys.stderr)
         t_end = time.monotonic()
-        print(f"ran {progress.done - progress.start_done} runs in {t_end - t_ready:.1f} s on {n_workers} workers "
-              f"(cluster ready after {t_ready - t_begin:.1f} s)", file=sys.stderr)
+        print(f"ran {progress.done - progress.start_done} distinct runs in {t_end - t_ready:.1f} s on {n_workers} "
+              f"workers (cluster ready after {t_ready - t_begin:.1f} s)", file=sys.stderr)
         if stats is not None:
             stats.update(runs=progress.done - progress.start_done, cluster_s=t_ready - t_begin,
                          runs_s=t_end - t_ready, workers=n_workers)
@@ -150,13 +171,15 @@ def run_study(path: str, db: str, scheduler: str | None = None, workers: int = 1
               file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
-        try:
-            client.close()
-        except Exception:  # noqa: BLE001 - closing on the way out
-            pass
+        if client is not None:
+            try:
+                client.close()
+            except Exception:  # noqa: BLE001 - closing on the way out
+                pass
         if cluster is not None:
             cluster.close()
         conn.close()
+        lock.close()
     return EXIT_FAILED if failed else 0
 
 
@@ -281,21 +304,27 @@ def study_order(text: str) -> tuple[list[str], list[str]]:
 
 
 def report(db: str, out: str, study: str | None = None) -> int:
-    if not os.path.exists(db):
-        print(f"error: --db: {db!r} does not exist", file=sys.stderr)
+    try:
+        conn = study_db.connect_read_only(db)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_ARGUMENT
-    os.makedirs(out, exist_ok=True)
-    conn = study_db.connect(db)
-    rows = study_db.rows(conn)
+    try:
+        os.makedirs(out, exist_ok=True)
+    except OSError as exc:
+        print(f"error: --out: cannot create {out!r}: {exc.strerror}", file=sys.stderr)
+        return EXIT_BAD_ARGUMENT
     texts = dict(conn.execute("SELECT name, text FROM studies"))
+    names = study_db.studies(conn) if study is None else [study]
+    found = {name: study_db.study_rows(conn, name) for name in names}
     conn.close()
-    studies = sorted({r["study"] for r in rows}) if study is None else [study]
     parts = []
-    for name in studies:
-        sub = [r for r in rows if r["study"] == name]
+    for name, sub in found.items():
         if not sub:
-            print(f"error: --study: no runs of {name!r} in {db}", file=sys.stderr)
-            return EXIT_BAD_ARGUMENT
+            if study is not None:
+                print(f"error: --study: no runs of {name!r} in {db}", file=sys.stderr)
+                return EXIT_BAD_ARGUMENT
+            continue
         order = study_order(texts.get(name, ""))
         png = f"heatmap_{name}.png"
         drawn = heatmap(sub, os.path.join(out, png), order)
@@ -313,7 +342,7 @@ def report(db: str, out: str, study: str | None = None) -> int:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "run":
-        return run_study(args.study, args.db, args.scheduler, args.workers, args.quiet)
+        return run_study(args.study, args.db, args.scheduler, args.workers, args.quiet, replace=args.replace)
     return report(args.db, args.out, args.study)
 
 

@@ -227,8 +227,10 @@ def _goals(spec: Any) -> list[tuple[tuple[float, float], tuple[float, float]]]:
     if "random" in spec:
         r = spec["random"]
         count, seed = _need(r, "count", "goals.random", int), _need(r, "seed", "goals.random", int)
-        if not 1 <= count <= 10_000_000:
-            raise ConfigError("goals.random.count", f"must be in [1, 10000000], got {count}")
+        if not 1 <= count <= MAX_RUNS:
+            raise ConfigError("goals.random.count", f"must be in [1, {MAX_RUNS}], got {count}")
+        if not 0 <= seed < 2**63:
+            raise ConfigError("goals.random.seed", f"must be in [0, 2^63), got {seed}")
         rng = np.random.default_rng(seed)
         return [random_pair(rng) for _ in range(count)]
     rows = spec["list"]
@@ -241,6 +243,9 @@ def _goals(spec: Any) -> list[tuple[tuple[float, float], tuple[float, float]]]:
         v = [_number(x, f"goals.list[{i}]", -100.0, 100.0) for x in row]
         out.append(((v[0], v[1]), (v[2], v[3])))
     return out
+
+
+MAX_RUNS = 100_000  # runs in one study: at ~0.1 s each, a day on 2 cores; its expansion stays within ~100 MB
 
 
 def run_id(inputs: dict) -> str:
@@ -274,6 +279,9 @@ def load_study(path: str) -> Study:
         raise ConfigError("study", "needs at least one strategy and one condition")
     folder = os.path.dirname(os.path.abspath(path))
     goals = _goals(s.get("goals"))
+    if len(strategies) * len(conditions) * len(goals) > MAX_RUNS:
+        raise ConfigError("study", f"{len(strategies)} strategies x {len(conditions)} conditions x {len(goals)} goals "
+                                   f"is more than {MAX_RUNS} runs: split it into several studies")
     study = Study(name, [], text)
     for sname, sspec in strategies.items():
         settings, model = _strategy(str(sname), sspec, folder)
