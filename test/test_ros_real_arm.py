@@ -205,6 +205,34 @@ def test_a_signal_mid_move_leaves_zero_torque_and_exits_0(sig, cpu_hog):
         probe.close()
 
 
+def test_a_killed_and_restarted_plant_is_usable_within_2_s(cpu_hog):
+    # DDS keeps the killed plant's publisher in the graph for 18-37 s; the states themselves say there is one.
+    params = str(ROOT / "config" / "params.yaml")
+    lockstep = ("--ros-args", "--params-file", params, "-p", "step_mode:=lockstep")
+    plant = _node_process("plant_node", *lockstep)
+    ctrl = _node_process("controller_node", "--ros-args", "--params-file", params, "-p", "law:=bhat_bernstein")
+    probe = Probe()
+    try:
+        wait_until(lambda: len(probe.states) > 10, 30, "the first plant's states")
+        plant.send_signal(signal.SIGKILL)
+        plant.communicate(timeout=10)
+        seen = len(probe.states)
+        plant = _node_process("plant_node", *lockstep)
+        wait_until(lambda: len(probe.states) > seen, 30, "the restarted plant's states")
+        t_first = time.monotonic()
+        resp = probe.move(1.2, 0.9)  # a near goal: a short move
+        assert resp.plan.poses, resp.plan.header.frame_id
+        assert time.monotonic() - t_first < 2.0
+        wait_until(lambda: probe.status.get("phase") in ("DONE", "FAULT"), 60, "the move's end")
+        assert probe.status["phase"] == "DONE", probe.status.get("end_reason")
+    finally:
+        for p in (ctrl, plant):
+            if p.poll() is None:
+                p.kill()
+                p.communicate()
+        probe.close()
+
+
 def test_an_exception_in_the_loop_faults_the_move_with_zero_torque():
     with harness() as h:
         cmds = record_commands(h)

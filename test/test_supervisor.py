@@ -347,6 +347,54 @@ def test_two_publishers_in_the_graph_fault_a_move_and_block_goals_until_one_is_l
     assert sup.begin("joints", *PAPER_GOAL).kind == "joints"
 
 
+def test_publisher_streams_tell_a_restart_from_a_second_source():
+    from underact2r_ros.control.monitors import PublisherStreams
+
+    # One publisher, then killed and restarted (numbering from 1 again): never two sources.
+    ps, now = PublisherStreams(expiry=1.0), 0.0
+    for seq in range(1, 200):
+        now += 0.004
+        assert not ps.update(seq, now)
+    now += 0.3  # restarted quicker than the expiry: the old stream is still counted, but never goes on
+    for seq in range(1, 200):
+        now += 0.004
+        assert not ps.update(seq, now)
+    assert ps.live() == 1  # the dead one expired
+    # Two live publishers, however their numbers interleave, and a slow second one (1 Hz): two sources.
+    for offset, every in ((0, 1), (5000, 250)):
+        ps, now, seen = PublisherStreams(expiry=1.5), 0.0, False
+        for k in range(1, 600):
+            now += 0.004
+            seen |= ps.update(1000 + k, now)
+            if k % every == 0:
+                seen |= ps.update(offset + k // every, now)
+        assert seen, (offset, every)
+
+
+def test_a_restarted_plant_still_in_the_graph_is_not_a_second_source():
+    sup, clock, logs = supervisor()
+    seq = 0
+    for k in range(100):
+        clock.now += 0.004
+        seq += 1
+        sup.on_state(k * 0.004, REST, seq=seq)
+    clock.now += 1.5  # killed; restarted: states numbered from 1, stamped from 0 again
+    for k in range(60):
+        clock.now += 0.004
+        sup.on_state(k * 0.004, REST, seq=k + 1)
+    sup.publishers(2, "/joint_states")  # the dead publisher is still in the graph
+    assert not sup.sources_reason
+    assert any(lv == "warning" and "not yet expired" in text for lv, text in logs)
+    job = sup.begin("joints", *PAPER_GOAL)  # usable at once
+    assert sup.complete(job, vet(job)).move_id == 1
+    # A second live publisher interleaving its own numbers is two sources, graph or not.
+    for k in range(60, 70):
+        clock.now += 0.004
+        sup.on_state(k * 0.004, REST, seq=k + 1)
+        sup.on_state(k * 0.004 + 0.001, REST, seq=k + 500)
+    assert "two sources" in sup.sources_reason
+
+
 # ---------------------------------------------------------------- identification (~/identify)
 def _excite(sup, clock, plant, h=1.0 / 250.0, until=None, steps=None):
     """Feed plant states at 1/h while the supervisor excites (or for steps states); returns the torques."""

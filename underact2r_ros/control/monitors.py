@@ -76,6 +76,38 @@ class SourceMonitor:
         return None
 
 
+class PublisherStreams:
+    """Which publishers' states are arriving, told apart by their publication sequence numbers.
+
+    Each publisher numbers its messages 1, 2, 3, ... A message continues the stream whose last number is the
+    largest below its own; one numbered at or below every stream's last starts a new stream (a restarted
+    publisher starts again at 1). A stream that has been silent for ``expiry`` s is gone. Two sources are two
+    streams that both go on: a message continuing a stream after a newer one began. A dead publisher the graph
+    still lists (until DDS expires it, 18 to 37 s) sends nothing, so it never counts.
+    """
+
+    def __init__(self, expiry: float = 1.0) -> None:
+        self.expiry = expiry
+        self._streams: list[list[float]] = []  # [last number, last arrival s, created order]
+        self._created = 0
+
+    def update(self, seq: int, now: float) -> bool:
+        """Take one message's number at arrival time now (s); True when a second stream goes on."""
+        self._streams = [s for s in self._streams if now - s[1] <= self.expiry]
+        below = [s for s in self._streams if s[0] < seq]
+        if not below:
+            self._created += 1
+            self._streams.append([float(seq), now, float(self._created)])
+            return False
+        head = max(below, key=lambda s: s[0])
+        head[0], head[1] = float(seq), now
+        return any(s[2] > head[2] for s in self._streams)
+
+    def live(self) -> int:
+        """Streams heard from within the expiry (as of the last update)."""
+        return len(self._streams)
+
+
 class EffortMonitor:
     """Compares the torque the arm reports applying with the torques commanded.
 

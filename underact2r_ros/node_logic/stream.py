@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from underact2r_ros.control.monitors import EffortMonitor, SourceMonitor, state_jump
+from underact2r_ros.control.monitors import EffortMonitor, PublisherStreams, SourceMonitor, state_jump
 
 State = tuple[float, tuple[float, float, float, float]]  # (stamp, [q1, q2, dq1, dq2])
 
@@ -25,6 +25,9 @@ class StateStream:
         self.rx_time: float | None = None
         self._from_stream = ""
         self._from_graph = ""
+        self._streams = PublisherStreams()
+        self._numbered = False  # the middleware numbers the messages: the streams, not the graph, tell
+        self._graph_noted = 0
         self.reconfigure(effort_tolerance, jump_tolerance)
 
     def reconfigure(self, effort_tolerance: float, jump_tolerance: float) -> None:
@@ -52,6 +55,10 @@ class StateStream:
             return prev, True
         self.state = (t, x)
         reason = self._monitor.update(t, seq)
+        if seq:
+            self._numbered = True
+            if self._streams.update(seq, self.rx_time) and not reason:
+                reason = "joint states from two sources: two publishers' numbered states interleave"
         if reason and not self._from_stream:
             self._from_stream = reason
             self._log("error", reason)
@@ -72,10 +79,24 @@ class StateStream:
         return self.sources or jump or self.effort.update(effort) or ""
 
     def publishers(self, count: int, topic: str) -> str:
-        """The graph's publisher count on the joint-state topic; returns the two-source reason ("" if one)."""
+        """The graph's publisher count on the joint-state topic; returns the two-source reason ("" if one).
+
+        With numbered messages the graph is not the judge: a killed and restarted plant stays in the graph until
+        DDS expires it, sending nothing. Then more publishers than live streams is noted once, and only two live
+        streams (receive) are two sources. Without numbers, the graph's count is all there is."""
         if count <= 1:
             self._from_graph = ""
+            self._graph_noted = 0
             return ""
+        if self._numbered and self.age() is not None and self.age() <= self._streams.expiry:
+            live = self._streams.live()
+            if live <= 1:
+                self._from_graph = ""
+                if self._graph_noted != count:
+                    self._graph_noted = count
+                    self._log("warning", f"{count} publishers on {topic} in the graph, states arrive from {live}: "
+                                         "a stopped or restarted publisher not yet expired by DDS; not a fault")
+                return ""
         reason = f"joint states from two sources: {count} publishers on {topic}"
         if not self._from_graph:
             self._log("error", reason)
