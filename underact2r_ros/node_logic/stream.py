@@ -88,7 +88,8 @@ class StateStream:
             self._from_graph = ""
             self._graph_noted = 0
             return ""
-        if self._numbered and self.age() is not None and self.age() <= self._streams.expiry:
+        age = self.age()
+        if self._numbered and age is not None and age <= self._streams.expiry:
             live = self._streams.live()
             if live <= 1:
                 self._from_graph = ""
