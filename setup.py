@@ -50,9 +50,9 @@ setup(
     entry_points={
         "console_scripts": [
             "simulate = underact2r_ros.cli.simulate:main",
-            "plant_sim = underact2r_ros.ros.plant_node:main",
-            "controller = underact2r_ros.ros.controller_node:main",
-            "bringup = underact2r_ros.ros.bringup:main",
+            "plant_sim = underact2r_ros.ros.entry:plant_sim",
+            "controller = underact2r_ros.ros.entry:controller",
+            "bringup = underact2r_ros.ros.entry:bringup",
             "identify = underact2r_ros.cli.identify:main",
             "underact2r_study = underact2r_ros.study.cli:main",
         ],

@@ -108,7 +108,7 @@ def run(quick: bool, pairs_n: int | None = None) -> tuple[str, dict]:
     write_study(held_file, f"robustness_heldout{suffix}", {c: conds[c] for c in _mismatch_10(conds)}, held_pairs)
     db = HERE / f"robustness{suffix}.sqlite"
     for f in (main_file, held_file):
-        code = run_study(str(f), str(db), workers=os.cpu_count() or 1, quiet=True)
+        code = run_study(str(f), str(db), workers=os.cpu_count() or 1, quiet=True, replace=True)  # its own file
         if code != 0:
             raise RuntimeError(f"the study {f.name} ended with exit code {code}")
     conn = study_db.connect(str(db))

@@ -39,6 +39,7 @@ underact2r_plant:
     drive_lag: 0.0                 # s, the drive's first-order torque lag (a real-arm effect; 0 = none)
     max_substep: 0.0005            # s, RK4 substep
     frame_id: base_link
+    nice: -10                      # CPU priority asked for at start (needs root or CAP_SYS_NICE; else a warning)
     # simulated sensors (ideal here; config/real_arm.yaml has a real arm's)
     encoder_counts: [0, 0]         # counts/rev per joint, 0 = ideal
     position_noise: [0.0, 0.0]     # Gaussian sigma on positions, rad
@@ -107,6 +108,7 @@ underact2r_controller:
     jump_tolerance: 0.05           # rad: position change the velocities cannot explain
     expected_rate: 250.0           # Hz of incoming joint states (for the move rollout)
     frame_id: base_link
+    nice: -10                      # CPU priority asked for at start (needs root or CAP_SYS_NICE; else a warning)
     sampled_law: false             # true: the Stage-1a law designed for the sample period (no chatter)
     # the sensors as the controller believes them: its thresholds widen to them
     encoder_counts: [0, 0]

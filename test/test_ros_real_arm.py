@@ -299,17 +299,45 @@ def test_help_prints_usage_and_starts_nothing():
     assert "controller:" not in err  # the node's start-up line never came
 
 
-def test_an_empty_params_file_warns_and_runs(tmp_path):
+class Lines:
+    """A process's stderr read as it comes (a thread), so that a test can wait for a line, not a guess."""
+
+    def __init__(self, proc: subprocess.Popen) -> None:
+        self.proc, self.lines = proc, []
+        self.thread = threading.Thread(target=lambda: self.lines.extend(iter(proc.stderr.readline, "")), daemon=True)
+        self.thread.start()
+
+    def wait_for(self, text: str, timeout: float) -> None:
+        wait_until(lambda: any(text in ln for ln in self.lines), timeout, repr(text))
+
+    def end(self, timeout: float = 20.0) -> str:
+        self.proc.wait(timeout)
+        self.thread.join(timeout)
+        return "".join(self.lines)
+
+
+def test_an_empty_params_file_warns_and_runs(tmp_path, cpu_hog):
     f = tmp_path / "empty.yaml"
     f.write_text("")
     p = _node_process("plant_node", "--ros-args", "--params-file", str(f))
-    time.sleep(3.0)
+    err = Lines(p)
+    err.wait_for("plant_sim: step_mode", 60)  # up and running: its start-up line (however loaded the machine)
     p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=20)
+    err = err.end()
     assert p.returncode == 0, err
     assert "warning:" in err and "sets no parameter" in err
     assert "plant_sim: step_mode realtime" in err  # the start-up line names the mode and the file
     assert str(f) in err
+
+
+@pytest.mark.parametrize("delay", [0.3, 0.8])
+def test_ctrl_c_during_start_up_is_one_line_and_exit_0(delay, cpu_hog):
+    # Importing rclpy and the messages takes a second or more beside a hog: a Ctrl-C then is no traceback.
+    p = _node_process("plant_node")
+    time.sleep(delay)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=30)
+    assert p.returncode == 0 and "Traceback" not in err and "KeyboardInterrupt" not in err, err
 
 
 # ---------------------------------------------------------------- 6. every request gets an answer

@@ -34,6 +34,7 @@ class PlantConfig:
     drive_lag: float = 0.0
     max_substep: float = 5e-4
     frame_id: str = "base_link"
+    nice: int = -10
     sensors: SensorModel = field(default_factory=SensorModel)
     sample_jitter: float = 0.0
     sensor_seed: int = 0
@@ -58,6 +59,7 @@ class ControllerConfig:
     jump_tolerance: float = 0.05
     expected_rate: float = 250.0
     frame_id: str = "base_link"
+    nice: int = -10
     plan_max_legs: int = 24
     plan_poses: int = 100
     plan_rollouts: int = 300
@@ -146,6 +148,7 @@ def plant_config(values: dict[str, Any] | None = None) -> PlantConfig:
         drive_lag=v["drive_lag"],
         max_substep=v["max_substep"],
         frame_id=v["frame_id"],
+        nice=v["nice"],
         sensors=_sensors(v, 1.0 / v["publish_rate"]),
         sample_jitter=v["sample_jitter"],
         sensor_seed=v["sensor_seed"],
@@ -191,6 +194,7 @@ def controller_config(values: dict[str, Any] | None = None) -> ControllerConfig:
         jump_tolerance=v["jump_tolerance"],
         expected_rate=v["expected_rate"],
         frame_id=v["frame_id"],
+        nice=v["nice"],
         plan_max_legs=v["plan_max_legs"],
         plan_poses=v["plan_poses"],
         plan_rollouts=v["plan_rollouts"],

@@ -213,6 +213,9 @@ PLANT_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("true plant") + [
               lo=0.0, hi=1.0, read_only=True),
     ParamSpec("frame_id", "string", "base_link", "frame of the joint states and the end-effector point",
               read_only=True),
+    ParamSpec("nice", "int", -10, "CPU priority the node's process asks for at start (a nice value: lower gets more "
+              "of a busy machine, as ros2_control's controller_manager raises its own); needs the permission "
+              "(root or CAP_SYS_NICE), else a warning and the priority it has", lo=-20, hi=19, read_only=True),
     *_sensor_specs("simulated sensors"),
     ParamSpec("sample_jitter", "double", 0.0,
               "each state is sampled up to +- this far from its nominal time (uniform), s; < half a publish "
@@ -287,6 +290,9 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
     ParamSpec("expected_rate", "double", 250.0, "rate of incoming joint states, Hz, used by the move rollout",
               lo=1.0, hi=100000.0),
     ParamSpec("frame_id", "string", "base_link", "frame of goals and plans", read_only=True),
+    ParamSpec("nice", "int", -10, "CPU priority the node's process asks for at start (a nice value: lower gets more "
+              "of a busy machine, as ros2_control's controller_manager raises its own); needs the permission "
+              "(root or CAP_SYS_NICE), else a warning and the priority it has", lo=-20, hi=19, read_only=True),
     ParamSpec("sampled_law", "bool", False,
               "Stage-1a law designed for the sample period (no chatter near the target); false = as printed"),
     *_sensor_specs("the sensors as the controller believes them"),

@@ -114,29 +114,49 @@ class EffortMonitor:
     A reported effort counts as matching when it is within ``tolerance`` (N·m)
     of any of the last ``history`` commands (the drive may apply a command one
     or more periods late). ``periods`` mismatches in a row give the reason.
+
+    A reported zero is the drive's command watchdog holding the safe state while commands were late: a host
+    stall of this class of machine (100-300 ms) trips a 0.1 s watchdog. For up to ``zero_grace`` s it is a known
+    disturbance, not an effort fault (the move's own checks judge its effect: slip, braking, settling); longer,
+    it ends the move with that reason. Times in s.
     """
 
-    def __init__(self, tolerance: float, history: int = 25, periods: int = 5) -> None:
+    def __init__(self, tolerance: float, history: int = 25, periods: int = 5, zero_grace: float = 0.0) -> None:
         self.tolerance = tolerance
         self.periods = periods
+        self.zero_grace = zero_grace
         self._sent: deque[float] = deque(maxlen=history)
         self._bad = 0
+        self._zero_since: float | None = None
+        self.zero_holds = 0  # watchdog intervals ridden through
 
     def reset(self) -> None:
         self._sent.clear()
         self._bad = 0
+        self._zero_since = None
 
     def commanded(self, tau: float) -> None:
         self._sent.append(float(tau))
 
-    def update(self, effort: float | None) -> str | None:
-        """Take the reported joint-1 effort (None: not reported); the reason on a persistent mismatch."""
+    def update(self, effort: float | None, t: float | None = None) -> str | None:
+        """Take the reported joint-1 effort (None: not reported) at stamp t (s); the reason on a persistent
+        mismatch."""
         if effort is None or self.tolerance <= 0.0 or not self._sent or not math.isfinite(effort):
             return None
         nearest = min(self._sent, key=lambda c: abs(c - effort))
         if abs(nearest - effort) <= self.tolerance:
             self._bad = 0
+            self._zero_since = None
             return None
+        if effort == 0.0 and t is not None and self.zero_grace > 0.0:
+            if self._zero_since is None:
+                self._zero_since, self._bad = t, 0
+                self.zero_holds += 1
+            held = t - self._zero_since
+            if held <= self.zero_grace:
+                return None
+            return (f"the drive held zero torque for {held:.3f} s (> {self.zero_grace:g} s, state_timeout) while "
+                    f"{nearest:.4g} N m was commanded: its command watchdog, commands arriving late")
         self._bad += 1
         if self._bad >= self.periods:
             return (f"applied torque differs from the commanded one: the arm reports {effort:.4g} N m, "

@@ -19,7 +19,7 @@ class StateStream:
     two sources ("" if not): from the states themselves (numbering, stamps) or from the graph's count."""
 
     def __init__(self, clock: Callable[[], float], log: Callable[[str, str], None], effort_tolerance: float,
-                 jump_tolerance: float) -> None:
+                 jump_tolerance: float, zero_grace: float = 0.0) -> None:
         self._clock, self._log = clock, log
         self.state: State | None = None
         self.rx_time: float | None = None
@@ -28,12 +28,13 @@ class StateStream:
         self._streams = PublisherStreams()
         self._numbered = False  # the middleware numbers the messages: the streams, not the graph, tell
         self._graph_noted = 0
-        self.reconfigure(effort_tolerance, jump_tolerance)
+        self.reconfigure(effort_tolerance, jump_tolerance, zero_grace)
 
-    def reconfigure(self, effort_tolerance: float, jump_tolerance: float) -> None:
-        """New tolerances: the monitors start afresh (the last state and the graph's verdict are kept)."""
+    def reconfigure(self, effort_tolerance: float, jump_tolerance: float, zero_grace: float = 0.0) -> None:
+        """New tolerances: the monitors start afresh (the last state and the graph's verdict are kept).
+        zero_grace: s a drive's watchdog zero is ridden through (the controller's state_timeout)."""
         self._monitor = SourceMonitor()
-        self.effort = EffortMonitor(effort_tolerance)
+        self.effort = EffortMonitor(effort_tolerance, zero_grace=zero_grace)
         self._jump_tolerance = jump_tolerance
 
     @property
@@ -76,7 +77,7 @@ class StateStream:
             self._from_stream = (f"joint states from two sources: {jump}, from a state numbered "
                                  f"or stamped before the previous one")
             self._log("error", self._from_stream)
-        return self.sources or jump or self.effort.update(effort) or ""
+        return self.sources or jump or self.effort.update(effort, t) or ""
 
     def publishers(self, count: int, topic: str) -> str:
         """The graph's publisher count on the joint-state topic; returns the two-source reason ("" if one).

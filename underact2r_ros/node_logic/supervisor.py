@@ -51,7 +51,7 @@ class MoveSupervisor:
         self.bad_states = 0
         self.identify = IdentifySession()
         self.cfg = cfg  # (nothing is adopted yet: _apply_config's work, done once)
-        self.stream = StateStream(clock, self._log, cfg.effort_tolerance, cfg.jump_tolerance)
+        self.stream = StateStream(clock, self._log, cfg.effort_tolerance, cfg.jump_tolerance, cfg.state_timeout)
         self.run = MoveRun(TwoStageController(cfg.arm, cfg.settings), self._log)
 
     @property
@@ -64,7 +64,7 @@ class MoveSupervisor:
             cfg = dataclasses.replace(cfg, arm=self.identify.adopted)
         self.cfg = cfg
         self.run.ctrl = TwoStageController(cfg.arm, cfg.settings)
-        self.stream.reconfigure(cfg.effort_tolerance, cfg.jump_tolerance)
+        self.stream.reconfigure(cfg.effort_tolerance, cfg.jump_tolerance, cfg.state_timeout)
 
     # --------------------------------------------------------------- the loop
     def on_state(self, t: float, x: tuple[float, float, float, float], effort: float | None = None,

@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
@@ -34,6 +35,20 @@ them, later ones win) and -p overrides; every name and value is checked before t
 node starts (exit 2 naming the parameter and its allowed range). The package's
 config/params.yaml documents every parameter; see README.md and docs/.
 """
+
+
+def _ask_priority(nice: int) -> None:
+    """Raise (never lower) this process's CPU priority to `nice`: a realtime loop on a shared machine.
+    Without the permission, one warning line and the priority it has."""
+    try:
+        now = os.getpriority(os.PRIO_PROCESS, 0)
+        if nice < now:
+            os.setpriority(os.PRIO_PROCESS, 0, nice)
+    except PermissionError:
+        print(f"warning: nice {nice} needs root or CAP_SYS_NICE; running at {now} (set nice: 0 to silence this)",
+              file=sys.stderr)
+    except (OSError, AttributeError):  # pragma: no cover - not POSIX
+        pass
 
 
 def make_executor(context=None) -> SingleThreadedExecutor:
@@ -122,6 +137,7 @@ def run_nodes(factories: Sequence[Callable[..., Node]], node_names: tuple[str, .
         except ConfigError as exc:
             print(f"error: invalid parameter {exc}", file=sys.stderr)
             return 2
+        _ask_priority(min(n.cfg.nice for n in nodes))  # type: ignore[attr-defined]
         executor = make_executor()
         for n in nodes:
             executor.add_node(n)

@@ -1,0 +1,121 @@
+"""Realtime moves beside a CPU hog: plant_sim and controller started as a user starts them (two processes,
+realtime stepping, config/params.yaml + config/recommended.yaml), one process burning a core beside them, and
+goals sent one after another from a client in this process.
+
+    python benchmarks/bench_realtime.py [--moves 30] [--hogs 1] [-p command_timeout:=0.1 ...]
+
+A move counts as a success when it ends DONE; a refused goal (the planner's verdict, as on an idle machine) is
+not a move and is replaced by the next. Prints a markdown table and every fault's reason.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import subprocess
+import sys
+import threading
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.setdefault("ROS_DOMAIN_ID", str(10 + os.getpid() % 90))
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _start(exe: str, files: list[str], extra: list[str]) -> subprocess.Popen:
+    path = Path(sys.executable).with_name(exe)
+    args = ["--ros-args"] + [a for f in files for a in ("--params-file", f)] + [a for e in extra for a in ("-p", e)]
+    return subprocess.Popen([str(path), *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--moves", type=int, default=30)
+    ap.add_argument("--hogs", type=int, default=1)
+    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("-p", action="append", default=[], metavar="NAME:=VALUE", help="a parameter for both nodes")
+    a = ap.parse_args(argv)
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from nav_msgs.srv import GetPlan
+    from rclpy.executors import SingleThreadedExecutor
+
+    from underact2r_ros.study.spec import random_pair
+
+    files = [str(ROOT / "config" / "params.yaml"), str(ROOT / "config" / "recommended.yaml")]
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(a.hogs)]
+    plant = _start("plant_sim", files, [e for e in a.p if not e.startswith("state_timeout")])
+    ctrl = _start("controller", files, [e for e in a.p if not e.startswith("command_timeout")])
+    rclpy.init()
+    node = rclpy.create_node("realtime_bench")
+    status: dict[str, str] = {}
+    lock = threading.Condition()
+
+    def on_status(m) -> None:
+        with lock:
+            status.clear()
+            status.update({kv.key: kv.value for kv in m.values})
+            lock.notify_all()
+
+    node.create_subscription(DiagnosticStatus, "/underact2r_controller/status", on_status, 50)
+    cli = node.create_client(GetPlan, "/move_to_joints")
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    threading.Thread(target=ex.spin, daemon=True).start()
+    rng = np.random.default_rng(a.seed)
+    ends: Counter[str] = Counter()
+    reasons: list[str] = []
+    times = []
+    refused = 0
+    try:
+        assert cli.wait_for_service(timeout_sec=30.0), "no move service"
+        with lock:
+            lock.wait_for(lambda: status.get("has_state") == "true", 30.0)
+        while sum(ends.values()) < a.moves:
+            goal = random_pair(rng)[1]
+            req = GetPlan.Request()
+            req.goal.pose.position.x, req.goal.pose.position.y = goal
+            with lock:
+                before = int(status.get("move_id", "0"))
+            fut = cli.call_async(req)
+            t0 = time.monotonic()
+            while not fut.done() and time.monotonic() - t0 < 60.0:
+                time.sleep(0.01)
+            resp = fut.result() if fut.done() else None
+            if resp is None or not resp.plan.poses:
+                refused += 1
+                continue
+            with lock:
+                lock.wait_for(lambda b=before: int(status.get("move_id", "0")) > b
+                              and status.get("phase") in ("DONE", "FAULT", "CANCELLED", "DROPPED"), 120.0)
+                phase, why = status.get("phase", "?"), status.get("end_reason", "")
+            ends[phase] += 1
+            times.append(time.monotonic() - t0)
+            if phase != "DONE":
+                reasons.append(f"{phase}: {why}")
+            print(f"move {sum(ends.values())}/{a.moves}: {phase} {why[:120]}", file=sys.stderr, flush=True)
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.shutdown()
+        for p in (ctrl, plant, *hogs):
+            p.terminate()
+        for p in (ctrl, plant, *hogs):
+            p.wait(20)
+    print(f"| setting | hogs | moves | DONE | FAULT | other | refused goals | median wall s per move |\n"
+          f"|---|---|---|---|---|---|---|---|\n"
+          f"| {' '.join(a.p) or 'defaults'} | {a.hogs} | {sum(ends.values())} | {ends['DONE']} | {ends['FAULT']} | "
+          f"{sum(ends.values()) - ends['DONE'] - ends['FAULT']} | {refused} | "
+          f"{np.median(times) if times else math.nan:.1f} |")
+    for r in reasons:
+        print(f"- {r}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
