@@ -107,6 +107,31 @@ def test_a_goal_is_refused_on_a_stale_state_and_dropped_if_states_stop_before_it
     assert any(lv == "error" and "dropped" in text for lv, text in logs)
 
 
+def test_a_host_stall_is_not_a_state_timeout_but_silence_after_it_is():
+    # The node checks at 20 Hz. A stalled process comes back to an old last state and a queue holding new ones:
+    # the late check waits for them; the next on-time check judges.
+    sup, clock, _ = supervisor(state_timeout=0.5)
+    sup.on_state(0.0, REST)
+    accept(sup)
+    t = 0.004
+    for _ in range(10):
+        clock.now += 0.004
+        sup.on_state(t, REST)
+        t += 0.004
+        assert sup.check_watchdog() is None
+    clock.now += 0.99  # the host stalled for 0.99 s
+    assert sup.check_watchdog() is None and sup.phase is Phase.RUNNING
+    sup.on_state(t, REST)  # the state that waited in the queue
+    clock.now += 0.05
+    assert sup.check_watchdog() is None and sup.phase is Phase.RUNNING
+    clock.now += 0.05
+    for _ in range(12):  # then silence, checked on time: a fault within state_timeout and a tick
+        clock.now += 0.05
+        if sup.check_watchdog():
+            break
+    assert sup.phase is Phase.FAULT and "no joint state" in sup.end_reason
+
+
 def test_cancel_while_vetting_refuses_the_goal_and_an_arm_that_moved_is_refused():
     sup, clock, _ = supervisor()
     sup.on_state(0.0, REST)

@@ -12,6 +12,8 @@ from collections.abc import Callable
 from underact2r_ros.control.monitors import EffortMonitor, PublisherStreams, SourceMonitor, state_jump
 
 State = tuple[float, tuple[float, float, float, float]]  # (stamp, [q1, q2, dq1, dq2])
+# s between two watchdog checks (the node checks at 20 Hz) beyond which the check itself was stalled.
+STALL_S = 0.2
 
 
 class StateStream:
@@ -28,6 +30,7 @@ class StateStream:
         self._streams = PublisherStreams()
         self._numbered = False  # the middleware numbers the messages: the streams, not the graph, tell
         self._graph_noted = 0
+        self._last_check: float | None = None
         self.reconfigure(effort_tolerance, jump_tolerance, zero_grace)
 
     def reconfigure(self, effort_tolerance: float, jump_tolerance: float, zero_grace: float = 0.0) -> None:
@@ -40,6 +43,15 @@ class StateStream:
     @property
     def sources(self) -> str:
         return self._from_graph or self._from_stream
+
+    def judged_age(self) -> float | None:
+        """The last state's age for the state watchdog (s); None before the first state, and when this check
+        itself comes late: the process was stalled (a busy host), its queue may hold states that arrived
+        meanwhile, and the next check, after they are taken, judges."""
+        now = self._clock()
+        late = self._last_check is not None and now - self._last_check > STALL_S
+        self._last_check = now
+        return None if late or self.rx_time is None else now - self.rx_time
 
     def age(self) -> float | None:
         """Seconds since the last state arrived (None before the first)."""

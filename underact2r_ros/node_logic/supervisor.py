@@ -240,7 +240,7 @@ class MoveSupervisor:
         return the reason (None while states arrive)."""
         timeout = self.cfg.state_timeout
         with self._lock:
-            age = self.stream.age()
+            age = self.stream.judged_age()
             if timeout <= 0.0 or age is None or age <= timeout:
                 return None
             reason = f"no joint state for {age:.3f} s (state_timeout={timeout} s): zero torque"
