@@ -359,6 +359,23 @@ def test_fifty_concurrent_calls_get_fifty_answers(cpu_hog):
         wait_until(lambda: int(h.status()["refusals"]) == 50 - accepted, 5, "every refusal counted")
 
 
+def test_a_thousand_calls_from_one_deep_client_are_all_answered(cpu_hog):
+    import math as m
+
+    from nav_msgs.srv import GetPlan
+    from rclpy.qos import QoSProfile
+
+    with harness() as h:
+        cli = h.client.create_client(GetPlan, h.name("move_to_joints"), qos_profile=QoSProfile(depth=1000))
+        assert cli.wait_for_service(timeout_sec=10.0)
+        req = GetPlan.Request()
+        req.goal.pose.position.x = m.nan  # refused at once: the burst measures the queues, not the vetting
+        futures = [cli.call_async(req) for _ in range(1000)]
+        wait_until(lambda: all(f.done() for f in futures), 120, "1000 answers")
+        assert all(f.result().plan.header.frame_id.startswith("refused: ") for f in futures)
+        wait_until(lambda: int(h.status()["refusals"]) == 1000, 10, "every refusal counted")
+
+
 # ---------------------------------------------------------------- 7. what a real setup does wrong
 def test_a_second_plant_on_the_topic_faults_the_move_quickly():
     from underact2r_ros.ros.plant_node import PlantNode

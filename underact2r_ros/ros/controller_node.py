@@ -36,7 +36,8 @@ from underact2r_ros.ros import convert as rc
 from underact2r_ros.ros.runtime import SafeNode, run_nodes
 
 # Every caller gets an answer: requests queue this deep (rmw's default is 10).
-SERVICE_QUEUE = 256
+# Requests the services hold while busy: 1,000 calls from one client at once are all answered (tested).
+SERVICE_QUEUE = 2000
 
 
 class ControllerNode(SafeNode):

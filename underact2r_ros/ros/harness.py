@@ -33,6 +33,7 @@ from nav_msgs.srv import GetPlan
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -41,6 +42,8 @@ from underact2r_ros.ros.bag_recorder import BagRecorder
 from underact2r_ros.ros.controller_node import ControllerNode
 from underact2r_ros.ros.plant_node import PlantNode
 from underact2r_ros.ros.runtime import make_executor
+
+CLIENT_DEPTH = 1000  # a service client's queue: answers of a burst of calls wait here
 
 
 @dataclass
@@ -133,11 +136,15 @@ class Harness:
         c.create_subscription(JointState, n("joint_states"), self._on_state, 50)
         c.create_subscription(DiagnosticStatus, n("underact2r_controller/status"), self._on_status, 50)
         c.create_subscription(DiagnosticStatus, n("underact2r_plant/status"), self._on_plant_status, 10)
-        self._cli_point = c.create_client(GetPlan, n("move_to_point"))
-        self._cli_joints = c.create_client(GetPlan, n("move_to_joints"))
-        self._cli_cancel = c.create_client(Trigger, n("underact2r_controller/cancel"))
-        self._cli_reset = c.create_client(Trigger, n("underact2r_plant/reset"))
-        self._cli_identify = c.create_client(Trigger, n("underact2r_controller/identify"))
+        # One client per service for the harness's life, deep enough for bursts: a client made just before
+        # its call can miss the answer (Fast DDS matches the server's response writer to a new client's reader
+        # after the graph shows the service), and the default depth of 10 drops answers of a burst.
+        burst = QoSProfile(depth=CLIENT_DEPTH)
+        self._cli_point = c.create_client(GetPlan, n("move_to_point"), qos_profile=burst)
+        self._cli_joints = c.create_client(GetPlan, n("move_to_joints"), qos_profile=burst)
+        self._cli_cancel = c.create_client(Trigger, n("underact2r_controller/cancel"), qos_profile=burst)
+        self._cli_reset = c.create_client(Trigger, n("underact2r_plant/reset"), qos_profile=burst)
+        self._cli_identify = c.create_client(Trigger, n("underact2r_controller/identify"), qos_profile=burst)
         self.executor = make_executor(self.context)
         for node in (self.plant, self.controller, self.client):
             self.executor.add_node(node)
