@@ -51,7 +51,7 @@ def plant_convergence(quick: bool) -> str:
     ref = np.column_stack([d["q1"], d["q2"], d["dq1"], d["dq2"]])
     q0 = (d["q1"][0], d["q2"][0])
     rows = []
-    for sub in (1e-3, 5e-4, 2.5e-4, 1e-4):
+    for sub in (1e-3, 5e-4) if quick else (1e-3, 5e-4, 2.5e-4, 1e-4):
         t0 = time.perf_counter()
         a = simulate_torques(ARM, q0, d["t"], d["tau"], max_substep=sub)
         wall = time.perf_counter() - t0

@@ -83,7 +83,7 @@ def _move(args):
 
 
 def run(quick: bool) -> str:
-    n_arms = 6 if quick else 20
+    n_arms = 3 if quick else 20
     res = pool_map(_accuracy, [(k, s) for s in (True, False) for k in range(n_arms)], label="identify arms")
     rows, summary = [], []
     for sensed in (True, False):
@@ -106,9 +106,9 @@ def run(quick: bool) -> str:
             table(["sensors", "arm", "c2 > c3", *NAMES, "condition", "q2 coverage", "verdict"], rows),
             "\n</details>\n"]
     # End to end on section 4's goal set.
-    import robustness
+    import bench_robustness as robustness
 
-    n_goals = 16 if quick else 200
+    n_goals = 4 if quick else 200
     pairs, _ = goal_set(n_goals, robustness.COMPARED)
     conds = []
     for name in ("F1", "b1", "F2", "b2", "c1", "c2", "c3"):

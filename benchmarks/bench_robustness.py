@@ -8,7 +8,7 @@ The goal set is screened here (section 4's pairs), written into the study files
 rendered from the database. Success (issue 4): outcome success, true final joint errors <= 1e-2 rad, link 2 never
 slipped; the strict column asks 1e-3 rad (issue 5's target for feedback).
 
-    python benchmarks/bench_robustness.py [--quick] [--pairs N]     # N start/goal pairs (default 200; quick 16)
+    python benchmarks/bench_robustness.py [--quick] [--pairs N]     # N start/goal pairs (default 200; quick 4)
 """
 
 from __future__ import annotations
@@ -97,10 +97,13 @@ def _summary(rows, conds) -> list:
 
 
 def run(quick: bool, pairs_n: int | None = None) -> tuple[str, dict]:
-    n = pairs_n or (16 if quick else 200)
+    n = pairs_n or (4 if quick else 200)
     pairs, stats = goal_set(n, COMPARED)
     held_pairs, held_stats = goal_set(n // 2, COMPARED, seed=HELD_OUT_SEED)
     conds, skipped = _valid(conditions())
+    if quick:  # one row of each kind and every ±10% mismatch (the summary's rows): minutes, not a quarter hour
+        keep = ("nominal", "encoder σ=0.0001 rad", "command delay 2 ms", "torque noise σ=0.01 N m")
+        conds = {k: v for k, v in conds.items() if k in keep or k in _mismatch_10(conds)}
     suffix = "_quick" if quick else ""
     main_file = HERE / f"robustness{suffix}.study.yaml"
     held_file = HERE / f"robustness_heldout{suffix}.study.yaml"

@@ -76,7 +76,7 @@ def _run(args):
 
 
 def run(quick: bool) -> str:
-    n = 16 if quick else 200
+    n = 4 if quick else 200
     pairs, stats = goal_set(n, {"recommended": RECOMMENDED})
     items = []
     for label, counts, sigma, rate in SENSING:

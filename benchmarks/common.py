@@ -107,7 +107,7 @@ def _goal_set(n: int, strategies: dict[str, ControllerSettings], seed: int = SEE
     """
     names = list(strategies)
     rng = np.random.default_rng(seed)
-    cand = [random_pair(rng) for _ in range(max(8 * n, 64))]
+    cand = [random_pair(rng) for _ in range(max(8 * n, 32))]
     results = pool_map(_nominal, [(s, g, strategies) for s, g in cand], label="nominal goal screen")
     refused = {k: 0 for k in names}
     by_case: dict[int, list] = {1: [], 2: [], 3: [], 4: []}
