@@ -178,9 +178,9 @@ def test_cancel_is_a_controlled_stop_and_reset_starts_afresh():
     with harness(controller={"law": "bhat_bernstein"}) as h:
         r = h.move_to_joints(*PAPER_GOAL, wait=False)
         assert r.accepted
-        # Cancel with link 1 moving (Stage 1a).
-        wait_until(lambda: h.status().get("stage") == "STAGE1A" and abs(h.last_state()[3]) > 0.1, 10,
-                   "link 1 moving")
+        # Cancel with link 1 moving. Synchronised on the states themselves (every lockstep state is recorded),
+        # not on a status poll: a lockstep move runs several times faster than real time.
+        wait_until(lambda: any(abs(row[3]) > 0.1 for row in h.states), 10, "link 1 moving")
         resp = h.cancel()
         assert resp.success and "braking" in resp.message
         st = h.wait_for_stage("CANCELLED", 10)
@@ -330,8 +330,12 @@ def test_clock_and_end_effector_topics():
 
 
 def test_harness_honours_the_exported_domain_and_restores_the_environment(monkeypatch):
-    domain = 10 + (os.getpid() + 45) % 90  # not this process's usual one
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    # The domain this test process runs on (the exported one when there is one: a shared machine's user picked
+    # it), and a harness that would pick another were it not to honour it.
+    from underact2r_ros.ros import harness as harness_module
+
+    domain = int(os.environ["ROS_DOMAIN_ID"])
+    monkeypatch.setattr(harness_module, "default_domain_id", lambda: (domain + 1) % 100)
     monkeypatch.delenv("ROS_AUTOMATIC_DISCOVERY_RANGE", raising=False)
     with harness() as h:
         assert h.domain_id == domain and h.context.get_domain_id() == domain

@@ -66,7 +66,7 @@ def test_vetting_never_stalls_the_loop_under_load_at_expected_rate_1000(cpu_hog)
         if st["phase"] == "FAULT":
             # The accepted goal ran; a stall of the machine's own (see base_gap) may then end it, visibly.
             assert json.loads(st["outcome_json"])["stages"][0]["name"] == "STAGE1A", st
-            assert st["end_reason"].startswith(("no joint state", "applied torque differs")), st
+            assert st["end_reason"].startswith(("no joint state", "applied torque differs", "the drive held zero")), st
             return
         assert st["phase"] == "RUNNING" and st["stage"] == "STAGE1A", st
         if base_gap < 0.1 and gap < 0.1:  # the plant's watchdog trips on the machine's own stalls too

@@ -37,12 +37,14 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from underact2r_ros.config.files import read_sections
 from underact2r_ros.ros import convert as rc
 from underact2r_ros.ros.bag_recorder import BagRecorder
 from underact2r_ros.ros.controller_node import ControllerNode
 from underact2r_ros.ros.plant_node import PlantNode
 from underact2r_ros.ros.runtime import make_executor
 
+LOCKSTEP_STATE_TIMEOUT = 5.0  # s: the controller's state watchdog in a lockstep harness, unless given
 CLIENT_DEPTH = 1000  # a service client's queue: answers of a burst of calls wait here
 
 
@@ -68,7 +70,8 @@ class Harness:
     Args:
         params_file: ROS params YAML (default: built-in defaults = the paper's values).
         plant, controller: parameter overrides, name -> value (they win over the file).
-        step_mode: "lockstep" (deterministic, as fast as possible) or "realtime".
+        step_mode: "lockstep" (deterministic, as fast as possible; the controller's state_timeout is then 5 s
+            unless given: a liveness check) or "realtime".
         domain_id: ROS_DOMAIN_ID to use (default: the exported ROS_DOMAIN_ID, else one derived
             from the process id). The environment is restored on exit.
         record: keep every joint state seen, as (t, q1, q2, dq1, dq2, effort1).
@@ -94,6 +97,11 @@ class Harness:
         self.plant_overrides = dict(plant or {})
         self.plant_overrides.setdefault("step_mode", step_mode)
         self.controller_overrides = dict(controller or {})
+        if step_mode == "lockstep" and "state_timeout" not in self.controller_overrides and not (
+                params_file and "state_timeout" in read_sections(params_file).get("underact2r_controller", {})):
+            # In lockstep the plant waits for each answer: a host stall only slows the run, so the wall-clock
+            # state watchdog is a liveness check, not a timing one.
+            self.controller_overrides["state_timeout"] = LOCKSTEP_STATE_TIMEOUT
         if domain_id is None:
             env = os.environ.get("ROS_DOMAIN_ID", "")
             domain_id = int(env) if env.isdigit() else default_domain_id()
