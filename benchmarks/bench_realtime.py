@@ -3,6 +3,7 @@ realtime stepping, config/params.yaml + config/recommended.yaml), one process bu
 goals sent one after another from a client in this process.
 
     python benchmarks/bench_realtime.py [--moves 30] [--hogs 1] [-p command_timeout:=0.1 ...]
+    python benchmarks/run.py --only realtime          # before/after side by side into RESULTS.md §4f
 
 A move counts as a success when it ends DONE; a refused goal (the planner's verdict, as on an idle machine) is
 not a move and is replaced by the next. Prints a markdown table and every fault's reason.
@@ -33,24 +34,20 @@ def _start(exe: str, files: list[str], extra: list[str]) -> subprocess.Popen:
     return subprocess.Popen([str(path), *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--moves", type=int, default=30)
-    ap.add_argument("--hogs", type=int, default=1)
-    ap.add_argument("--seed", type=int, default=7)
-    ap.add_argument("-p", action="append", default=[], metavar="NAME:=VALUE", help="a parameter for both nodes")
-    a = ap.parse_args(argv)
+def measure(moves: int, hogs: int, params: list[str], seed: int = 7) -> tuple[list, list[str]]:
+    """Run `moves` realtime moves with `hogs` CPU hogs beside; (table row, fault reasons)."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
     from nav_msgs.srv import GetPlan
     from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile
 
     from underact2r_ros.study.spec import random_pair
 
     files = [str(ROOT / "config" / "params.yaml"), str(ROOT / "config" / "recommended.yaml")]
-    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(a.hogs)]
-    plant = _start("plant_sim", files, [e for e in a.p if not e.startswith("state_timeout")])
-    ctrl = _start("controller", files, [e for e in a.p if not e.startswith("command_timeout")])
+    hog_procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(hogs)]
+    plant = _start("plant_sim", files, params)
+    ctrl = _start("controller", files, params)
     rclpy.init()
     node = rclpy.create_node("realtime_bench")
     status: dict[str, str] = {}
@@ -63,11 +60,11 @@ def main(argv: list[str] | None = None) -> int:
             lock.notify_all()
 
     node.create_subscription(DiagnosticStatus, "/underact2r_controller/status", on_status, 50)
-    cli = node.create_client(GetPlan, "/move_to_joints")
+    cli = node.create_client(GetPlan, "/move_to_joints", qos_profile=QoSProfile(depth=100))
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     threading.Thread(target=ex.spin, daemon=True).start()
-    rng = np.random.default_rng(a.seed)
+    rng = np.random.default_rng(seed)
     ends: Counter[str] = Counter()
     reasons: list[str] = []
     times = []
@@ -76,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
         assert cli.wait_for_service(timeout_sec=30.0), "no move service"
         with lock:
             lock.wait_for(lambda: status.get("has_state") == "true", 30.0)
-        while sum(ends.values()) < a.moves:
+        while sum(ends.values()) < moves:
             goal = random_pair(rng)[1]
             req = GetPlan.Request()
             req.goal.pose.position.x, req.goal.pose.position.y = goal
@@ -92,26 +89,61 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             with lock:
                 lock.wait_for(lambda b=before: int(status.get("move_id", "0")) > b
-                              and status.get("phase") in ("DONE", "FAULT", "CANCELLED", "DROPPED"), 120.0)
+                              and status.get("phase") in ("DONE", "FAULT", "CANCELLED", "DROPPED"), 180.0)
                 phase, why = status.get("phase", "?"), status.get("end_reason", "")
             ends[phase] += 1
             times.append(time.monotonic() - t0)
             if phase != "DONE":
                 reasons.append(f"{phase}: {why}")
-            print(f"move {sum(ends.values())}/{a.moves}: {phase} {why[:120]}", file=sys.stderr, flush=True)
+            print(f"  {' '.join(params) or 'defaults'}: move {sum(ends.values())}/{moves}: {phase} {why[:100]}",
+                  file=sys.stderr, flush=True)
     finally:
         ex.shutdown()
         node.destroy_node()
         rclpy.shutdown()
-        for p in (ctrl, plant, *hogs):
+        for p in (ctrl, plant, *hog_procs):
             p.terminate()
-        for p in (ctrl, plant, *hogs):
+        for p in (ctrl, plant, *hog_procs):
             p.wait(20)
-    print(f"| setting | hogs | moves | DONE | FAULT | other | refused goals | median wall s per move |\n"
-          f"|---|---|---|---|---|---|---|---|\n"
-          f"| {' '.join(a.p) or 'defaults'} | {a.hogs} | {sum(ends.values())} | {ends['DONE']} | {ends['FAULT']} | "
-          f"{sum(ends.values()) - ends['DONE'] - ends['FAULT']} | {refused} | "
-          f"{np.median(times) if times else math.nan:.1f} |")
+    n = sum(ends.values())
+    row = [" ".join(params) or "defaults", hogs, n, ends["DONE"], ends["FAULT"], n - ends["DONE"] - ends["FAULT"],
+           refused, float(np.median(times)) if times else math.nan]
+    return row, reasons
+
+
+HEAD = ["parameters", "CPU hogs", "moves", "DONE", "FAULT", "other", "refused goals (the planner's)",
+        "median wall s per move"]
+# The defaults before this round (a 0.1 s plant watchdog, no priority) against today's.
+BEFORE = ["command_timeout:=0.1", "nice:=0"]
+
+
+def run(quick: bool) -> str:
+    from common import table
+
+    moves = 4 if quick else 30
+    rows, notes = [], []
+    for params in (BEFORE, []):
+        row, reasons = measure(moves, 1, params)
+        rows.append(row)
+        notes += [f"- {row[0]}: {r}" for r in reasons]
+    return (f"{moves} realtime moves per row, plant_sim and controller as two processes (params.yaml + "
+            "recommended.yaml), one `while True: pass` beside them on this 2-core machine; goals seeded random, one "
+            "after another from wherever the arm stopped. `defaults` are today's (command_timeout 0.5 s, nice -10, "
+            "a watchdog zero ridden through for state_timeout, a late watchdog check waiting for the queue).\n\n"
+            + table(HEAD, rows) + ("\n\nEvery move that did not end DONE:\n\n" + "\n".join(notes) if notes else ""))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--moves", type=int, default=30)
+    ap.add_argument("--hogs", type=int, default=1)
+    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("-p", action="append", default=[], metavar="NAME:=VALUE", help="a parameter for both nodes")
+    a = ap.parse_args(argv)
+    from common import table
+
+    row, reasons = measure(a.moves, a.hogs, a.p, a.seed)
+    print(table(HEAD, [row]))
     for r in reasons:
         print(f"- {r}")
     return 0

@@ -21,6 +21,7 @@ import bench_accuracy as accuracy
 import bench_identification as identification
 import bench_peer_mujoco as peer_mujoco
 import bench_planner as planner
+import bench_realtime as realtime
 import bench_robustness as robustness
 import bench_sensing as sensing
 import bench_speed as speed
@@ -71,6 +72,7 @@ SECTIONS = [
     ("identification", "4c. Identify the arm: excitation, fit, and what it buys", identification.run),
     ("planner", "4d. Reaching every goal: multi-leg plans", planner.run),
     ("study", "4e. The study tool: Dask, SQLite, resume", study_bench.run),
+    ("realtime", "4f. Realtime beside a CPU hog", realtime.run),
     ("mujoco", "5. MuJoCo side by side", peer_mujoco.run),
     ("pictures", "6. Pictures", lambda quick: pictures()),
 ]

@@ -34,7 +34,7 @@ underact2r_plant:
     publish_clock: false           # lockstep always stamps simulation time and publishes /clock;
                                    # realtime stamps the ROS clock unless this is true
     effort_limit: 10.0             # N m
-    command_timeout: 0.1           # s; 0 disables the watchdog
+    command_timeout: 0.5           # s; 0 disables the watchdog (outlasts a busy host's 100-300 ms stalls)
     drive_delay: 0.0               # s, the drive's transport delay (a real-arm effect; 0 = none)
     drive_lag: 0.0                 # s, the drive's first-order torque lag (a real-arm effect; 0 = none)
     max_substep: 0.0005            # s, RK4 substep

@@ -29,7 +29,7 @@ class PlantConfig:
     step_mode: str = "realtime"
     publish_clock: bool = False
     effort_limit: float = 10.0
-    command_timeout: float = 0.1
+    command_timeout: float = 0.5
     drive_delay: float = 0.0
     drive_lag: float = 0.0
     max_substep: float = 5e-4
