@@ -111,7 +111,7 @@ def run(quick: bool) -> str:
     n_goals = 4 if quick else 200
     pairs, _ = goal_set(n_goals, robustness.COMPARED)
     conds = []
-    for name in ("F1", "b1", "F2", "b2", "c1", "c2", "c3"):
+    for name in ("F1", "b1") if quick else ("F1", "b1", "F2", "b2", "c1", "c2", "c3"):
         for pct in (25, -25):
             truth = ARM.replace(**{name: getattr(ARM, name) * (1 + pct / 100)})
             conds.append((f"{name} {pct:+d}%", truth))

@@ -62,7 +62,7 @@ def _mismatch(args):
 
 
 def run(quick: bool) -> str:
-    n = 40 if quick else 1600
+    n = 20 if quick else 1600
     rng = np.random.default_rng(SEED)
     pairs = [random_pair(rng) for _ in range(n)]
     res = pool_map(_plan, [(k, s, g) for k, (s, g) in enumerate(pairs)], label="plan goals")
@@ -97,7 +97,7 @@ def run(quick: bool) -> str:
     why = Counter(("budget" if "budget" in r[5] else "legs exhausted") for r in refused)
     lines.append(f"\nRefused: {len(refused)} ({dict(why)}).")
     # Mismatch on a seeded sample of the planned goals.
-    pick = np.random.default_rng(SEED + 7).permutation(len(planned))[: (10 if quick else 200)]
+    pick = np.random.default_rng(SEED + 7).permutation(len(planned))[: (5 if quick else 200)]
     items = []
     for i in pick:
         k, _, _, (_, _, _, wps, gains, _), _, _ = planned[i]

@@ -120,7 +120,7 @@ BEFORE = ["command_timeout:=0.1", "nice:=0"]
 def run(quick: bool) -> str:
     from common import table
 
-    moves = 4 if quick else 30
+    moves = 2 if quick else 30
     rows, notes = [], []
     for params in (BEFORE, []):
         row, reasons = measure(moves, 1, params)

@@ -44,7 +44,12 @@ def _count(db: str) -> int:
 
 def run(quick: bool = False) -> str:
     tmp = tempfile.mkdtemp(prefix="study_bench_")
-    runs = load_study(str(STUDY)).runs
+    study = STUDY
+    if quick:  # the same study with 5 goals a condition instead of 30 (paths in it are relative to benchmarks/)
+        study = HERE / ".study_quick.study.yaml"
+        study.write_text(STUDY.read_text().replace("count: 30,", "count: 5,").replace("name: study_bench",
+                                                                                     "name: study_bench_quick"))
+    runs = load_study(str(study)).runs
     # Direct calls and 1 worker, twice each, interleaved (this machine's speed drifts by more than 5%).
     direct, one = [], []
     for rep in range(2):
@@ -53,10 +58,10 @@ def run(quick: bool = False) -> str:
             execute(r)
         direct.append(time.perf_counter() - t0)
         st: dict = {}
-        assert run_study(str(STUDY), f"{tmp}/w1_{rep}.sqlite", workers=1, quiet=True, stats=st) == 0
+        assert run_study(str(study), f"{tmp}/w1_{rep}.sqlite", workers=1, quiet=True, stats=st) == 0
         one.append(st)
     stats = {1: min(one, key=lambda s: s["runs_s"]), 2: {}}
-    assert run_study(str(STUDY), f"{tmp}/w2.sqlite", workers=2, quiet=True, stats=stats[2]) == 0
+    assert run_study(str(study), f"{tmp}/w2.sqlite", workers=2, quiet=True, stats=stats[2]) == 0
     conn = sqlite3.connect(f"{tmp}/w1_{one.index(stats[1])}.sqlite")
     inside = conn.execute("SELECT SUM(wall_time) FROM runs").fetchone()[0]
     conn.close()
@@ -78,7 +83,7 @@ def run(quick: bool = False) -> str:
         with Client(f"tcp://127.0.0.1:{port}", timeout=60) as c:
             c.wait_for_workers(2, timeout=60)
         sep: dict = {}
-        assert run_study(str(STUDY), f"{tmp}/sep.sqlite", scheduler=f"tcp://127.0.0.1:{port}", quiet=True,
+        assert run_study(str(study), f"{tmp}/sep.sqlite", scheduler=f"tcp://127.0.0.1:{port}", quiet=True,
                          stats=sep) == 0
     finally:
         for p in procs:
@@ -87,7 +92,7 @@ def run(quick: bool = False) -> str:
     separate = _rows(f"{tmp}/sep.sqlite")
     # kill -9 halfway, then resume.
     db = f"{tmp}/killed.sqlite"
-    cmd = [sys.executable, "-m", "underact2r_ros.study.cli", "run", str(STUDY), "--db", db, "--workers", "2",
+    cmd = [sys.executable, "-m", "underact2r_ros.study.cli", "run", str(study), "--db", db, "--workers", "2",
            "--quiet"]
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     while p.poll() is None and _count(db) < len(runs) // 2:
@@ -118,7 +123,8 @@ def run(quick: bool = False) -> str:
          f"{1000 * between:.1f} ms, {100 * between * len(runs) / inside:.1f}% of a run "
          f"(the rest: the same runs executing in a worker process)", ""),
     ]
-    return (f"`benchmarks/{STUDY.name}`, {len(runs)} runs, this machine ({os.cpu_count()} cores).\n\n"
+    which = f"`benchmarks/{STUDY.name}`" + (" (5 goals a condition)" if quick else "")
+    return (f"{which}, {len(runs)} runs, this machine ({os.cpu_count()} cores).\n\n"
             + table(["measure", "result", "target"], rows))
 
 

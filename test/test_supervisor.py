@@ -233,6 +233,28 @@ def test_monitors_do_not_fire_on_a_clean_stream():
         assert eff.update(0.1 * (k - 3)) is None  # applied three periods late: still a match
 
 
+def test_a_drive_watchdog_zero_is_ridden_through_for_the_grace_then_named():
+    eff = EffortMonitor(0.01, zero_grace=0.5)
+    t = 0.0
+    for _ in range(20):
+        eff.commanded(0.4)
+        assert eff.update(0.4, t) is None
+        t += 0.004
+    for _ in range(75):  # a 0.3 s stall: the drive's watchdog held zero
+        assert eff.update(0.0, t) is None
+        t += 0.004
+    assert eff.update(0.4, t) is None and eff.zero_holds == 1  # commands again: matched
+    reason = None
+    for _ in range(200):
+        t += 0.004
+        reason = reason or eff.update(0.0, t)
+    assert reason and "held zero torque" in reason and "commands arriving late" in reason
+    # Not a zero: a clamped torque is still an effort fault within a few periods.
+    eff = EffortMonitor(0.01, zero_grace=0.5)
+    eff.commanded(0.4)
+    assert [eff.update(0.3, 0.004 * k) for k in range(5)][-1].startswith("applied torque differs")
+
+
 def test_lockstep_gate_one_answer_per_published_state():
     g = LockstepGate()
     g.published(10)
