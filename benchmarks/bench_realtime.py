@@ -28,14 +28,25 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(10 + os.getpid() % 90))
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _start(exe: str, files: list[str], extra: list[str]) -> subprocess.Popen:
-    path = Path(sys.executable).with_name(exe)
+MODULES = {"plant_sim": "plant_node", "controller": "controller_node"}
+
+
+def _start(exe: str, files: list[str], extra: list[str], code: str | None = None) -> subprocess.Popen:
+    """The node as a user starts it; with `code`, another checkout's package (a baseline: python -m, PYTHONPATH)."""
     args = ["--ros-args"] + [a for f in files for a in ("--params-file", f)] + [a for e in extra for a in ("-p", e)]
-    return subprocess.Popen([str(path), *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    env = dict(os.environ)
+    if code:
+        cmd = [sys.executable, "-m", f"underact2r_ros.ros.{MODULES[exe]}"]
+        env["PYTHONPATH"] = code
+    else:
+        cmd = [str(Path(sys.executable).with_name(exe))]
+    return subprocess.Popen([*cmd, *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
 
 
-def measure(moves: int, hogs: int, params: list[str], seed: int = 7) -> tuple[list, list[str]]:
-    """Run `moves` realtime moves with `hogs` CPU hogs beside; (table row, fault reasons)."""
+def measure(moves: int, hogs: int, params: list[str], seed: int = 7, code: str | None = None
+            ) -> tuple[list, list[str]]:
+    """Run `moves` realtime moves with `hogs` CPU hogs beside; (table row, fault reasons). code: a checkout
+    whose nodes to run instead of this one's."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
     from nav_msgs.srv import GetPlan
@@ -44,10 +55,17 @@ def measure(moves: int, hogs: int, params: list[str], seed: int = 7) -> tuple[li
 
     from underact2r_ros.study.spec import random_pair
 
-    files = [str(ROOT / "config" / "params.yaml"), str(ROOT / "config" / "recommended.yaml")]
+    base = Path(code) if code else ROOT  # a baseline checkout runs on its own files (and its defaults)
+    files = [str(base / "config" / "params.yaml"), str(base / "config" / "recommended.yaml")]
     hog_procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(hogs)]
-    plant = _start("plant_sim", files, params)
-    ctrl = _start("controller", files, params)
+    from underact2r_ros.config.table import CONTROLLER_SPECS, PLANT_SPECS
+
+    def own(specs) -> list[str]:  # -p names are checked per node: each gets its own
+        names = {sp.name for sp in specs}
+        return [e for e in params if e.split(":=")[0] in names]
+
+    plant = _start("plant_sim", files, own(PLANT_SPECS), code)
+    ctrl = _start("controller", files, own(CONTROLLER_SPECS), code)
     rclpy.init()
     node = rclpy.create_node("realtime_bench")
     status: dict[str, str] = {}
@@ -139,10 +157,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--hogs", type=int, default=1)
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("-p", action="append", default=[], metavar="NAME:=VALUE", help="a parameter for both nodes")
+    ap.add_argument("--code", metavar="DIR", help="run the nodes of this checkout (e.g. a git worktree of an older "
+                                                  "commit) instead of the installed ones")
     a = ap.parse_args(argv)
     from common import table
 
-    row, reasons = measure(a.moves, a.hogs, a.p, a.seed)
+    row, reasons = measure(a.moves, a.hogs, a.p, a.seed, a.code)
+    if a.code:
+        row[0] = f"{row[0]} (code of {a.code})"
     print(table(HEAD, [row]))
     for r in reasons:
         print(f"- {r}")

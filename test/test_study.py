@@ -289,6 +289,11 @@ def test_a_different_study_under_a_taken_name_is_refused_unless_replaced(tmp_pat
     conn = study_db.connect(str(db))
     assert study_db.stored_text(conn, "twins") == "some other study text"  # untouched
     conn.close()
+    # The refusal let go of the database: the same process may then replace the study.
+    assert study_main(["run", str(f), "--db", str(db), "--workers", "1", "--quiet", "--replace"]) == 0
+    conn = study_db.connect(str(db))
+    assert study_db.stored_text(conn, "twins") == f.read_text() and len(study_db.study_rows(conn, "twins")) == 4
+    conn.close()
 
 
 def test_a_second_client_on_the_same_database_is_refused(tmp_path, capsys):

@@ -82,20 +82,29 @@ def run_study(path: str, db: str, scheduler: str | None = None, workers: int = 1
     ``cluster_s`` (time to a ready cluster) and ``runs_s`` (from then until the last run was written).
     replace: the study file replaces a different study stored under the same name."""
     t_begin = time.monotonic()
+    held: list[Any] = []  # the database and its lock: closed on every way out of this function
     try:
-        study = load_study(path)
-        if workers < 1:
-            raise ConfigError("--workers", f"must be >= 1, got {workers}")
-        conn = study_db.connect(db)
-        lock = study_db.claim(db)
-        stored = study_db.stored_text(conn, study.name)
-        if stored is not None and stored != study.text and not replace:
-            conn.close()
-            raise ConfigError("study", f"{db} holds another study named {study.name!r} (a different file): rename "
-                                       "this one, give another --db, or pass --replace to make this file that study")
+        return _run(path, db, scheduler, workers, quiet, stats, replace, t_begin, held)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_ARGUMENT
+    finally:
+        for h in reversed(held):
+            h.close()
+
+
+def _run(path: str, db: str, scheduler: str | None, workers: int, quiet: bool, stats: dict | None, replace: bool,
+         t_begin: float, held: list[Any]) -> int:
+    study = load_study(path)
+    if workers < 1:
+        raise ConfigError("--workers", f"must be >= 1, got {workers}")
+    conn = study_db.connect(db)
+    held.append(conn)
+    held.append(study_db.claim(db))
+    stored = study_db.stored_text(conn, study.name)
+    if stored is not None and stored != study.text and not replace:
+        raise ConfigError("study", f"{db} holds another study named {study.name!r} (a different file): rename "
+                                   "this one, give another --db, or pass --replace to make this file that study")
     study_db.record_study(conn, study.name, study.text,
                           [(r.strategy, r.condition, r.goal_index, r.run_id) for r in study.runs])
     done = study_db.done_ids(conn)
@@ -106,8 +115,6 @@ def run_study(path: str, db: str, scheduler: str | None = None, workers: int = 1
     print(f"study {study.name}: {total} runs{shared}, {len(distinct) - len(todo)} already in {db}, "
           f"{len(todo)} to run", file=sys.stderr)
     if not todo:
-        conn.close()
-        lock.close()
         return 0
     try:
         from distributed import Client, LocalCluster, as_completed
@@ -178,8 +185,6 @@ def run_study(path: str, db: str, scheduler: str | None = None, workers: int = 1
                 pass
         if cluster is not None:
             cluster.close()
-        conn.close()
-        lock.close()
     return EXIT_FAILED if failed else 0
 
 
