@@ -131,24 +131,20 @@ def measure(moves: int, hogs: int, params: list[str], seed: int = 7, code: str |
 
 HEAD = ["parameters", "CPU hogs", "moves", "DONE", "FAULT", "other", "refused goals (the planner's)",
         "median wall s per move"]
-# The defaults before this round (a 0.1 s plant watchdog, no priority) against today's.
-BEFORE = ["command_timeout:=0.1", "nice:=0"]
 
 
 def run(quick: bool) -> str:
     from common import table
 
     moves = 2 if quick else 30
-    rows, notes = [], []
-    for params in (BEFORE, []):
-        row, reasons = measure(moves, 1, params)
-        rows.append(row)
-        notes += [f"- {row[0]}: {r}" for r in reasons]
-    return (f"{moves} realtime moves per row, plant_sim and controller as two processes (params.yaml + "
-            "recommended.yaml), one `while True: pass` beside them on this 2-core machine; goals seeded random, one "
-            "after another from wherever the arm stopped. `defaults` are today's (command_timeout 0.5 s, nice -10, "
-            "a watchdog zero ridden through for state_timeout, a late watchdog check waiting for the queue).\n\n"
-            + table(HEAD, rows) + ("\n\nEvery move that did not end DONE:\n\n" + "\n".join(notes) if notes else ""))
+    row, reasons = measure(moves, 1, [])
+    return (f"{moves} realtime moves, plant_sim and controller as two processes (params.yaml + recommended.yaml, "
+            "today's defaults: command_timeout 0.5 s, nice -10, a drive's watchdog zero ridden through for "
+            "state_timeout, a late state-watchdog check waiting for the queue), one `while True: pass` beside them "
+            "on this 2-core machine; seeded random goals one after another from wherever the arm stopped. A "
+            "baseline of another checkout's nodes: `python benchmarks/bench_realtime.py --code DIR`.\n\n"
+            + table(HEAD, [row]) + ("\n\nEvery move that did not end DONE:\n\n" + "\n".join(f"- {r}" for r in reasons)
+                                    if reasons else ""))
 
 
 def main(argv: list[str] | None = None) -> int:
