@@ -1,8 +1,9 @@
 """Run every benchmark and write benchmarks/RESULTS.md (and the PNGs beside it).
 
-    python benchmarks/run.py                      # every section: about an hour on 2 cores
+    python benchmarks/run.py                      # every section: over an hour on 2 cores
     python benchmarks/run.py --only planner       # one section, replaced in RESULTS.md
-    python benchmarks/run.py --quick              # fewer goals and repeats, into RESULTS_quick.md
+    python benchmarks/run.py --quick              # fewer goals and repeats, into RESULTS_quick.md: 5 minutes
+                                                  # (305 s measured on 2 cores, MuJoCo not installed)
 
 Each section prints markdown tables and is written to the results file as soon as it finishes, headed by the
 command, commit and machine that produced it. Needs the `bench` extra
