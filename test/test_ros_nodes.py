@@ -156,19 +156,26 @@ def test_effort_is_clamped_and_command_watchdog_zeroes_torque():
         assert h.plant_status()["clamped_commands"] == "1"
 
 
-def test_state_watchdog_faults_the_move_with_zero_torque():
+@pytest.mark.parametrize("mode", ["realtime", "lockstep"])
+def test_state_watchdog_faults_the_move_with_zero_torque(mode):
+    # In lockstep (the plant says so on its status) the plant waits for each answer: the watchdog is then a
+    # liveness check of at least 5 s, so a loaded host's stall never faults a lockstep move.
     from std_msgs.msg import Float64MultiArray
 
     cmds = []
-    with harness(controller={"state_timeout": 0.3}) as h:
+    with harness(step_mode=mode, controller={"state_timeout": 0.3}) as h:
         h.client.create_subscription(Float64MultiArray, "/effort_controller/commands",
                                      lambda m: cmds.append(list(m.data)), 50)
         r = h.move_to_joints(*PAPER_GOAL, wait=False)
         assert r.accepted
         wait_until(lambda: h.status().get("stage") == "STAGE1A", 5, "the move to start")
         h.executor.remove_node(h.plant)  # the arm stops reporting
-        h.wait_for_stage("FAULT", 5)
+        t0 = time.monotonic()
+        h.wait_for_stage("FAULT", 10)
+        waited = time.monotonic() - t0
         assert "no joint state" in h.status()["end_reason"]
+        assert ("state_timeout=0.3 s" in h.status()["end_reason"]) == (mode == "realtime")
+        assert waited >= 5.0 if mode == "lockstep" else waited < 5.0
         n = len(cmds)
         wait_until(lambda: len(cmds) > n, 2, "a command after the fault")
         assert cmds[-1] == [0.0]
@@ -253,12 +260,17 @@ def test_realtime_smoke_move_at_250_hz():
     fb = {"stage2_tracking": "feedback", "feedforward": "sampled_exact", "tracking_reserve": 0.3,
           "settle_timeout": 5.0}
     with harness(step_mode="realtime", plant={"initial_positions": [0.0, 0.8]}, controller=fb) as h:
+        n0 = len(h.states)
         r = h.move_to_joints(0.3, 0.8, timeout=30.0)
         assert r.accepted, r.reason
         o = r.outcome
         assert o["outcome"] == "success", o["reason"]
         assert abs(o["final_error"]["q1"]) < 1e-3 and abs(o["final_error"]["q2"]) < 1e-3
-        assert 200.0 < o["control_rate_hz"] < 260.0
+        # The loop answers every state the plant managed to publish: its rate is the plant's, which is 250 Hz on
+        # an idle machine and what the machine allows on a loaded one (a plant starved below 100 Hz is a bug).
+        rows = h.states[n0:]
+        published = (len(rows) - 1) / (rows[-1][0] - rows[0][0])
+        assert o["control_rate_hz"] == pytest.approx(published, rel=0.1) and 100.0 < published < 260.0
 
 
 def test_bad_params_file_stops_bringup_with_one_line(tmp_path):

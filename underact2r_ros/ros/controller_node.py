@@ -13,6 +13,7 @@ service callback awaits it, so the loop keeps answering states at rate.
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PointStamped
@@ -38,6 +39,8 @@ from underact2r_ros.ros.runtime import SafeNode, run_nodes
 # Every caller gets an answer: requests queue this deep (rmw's default is 10).
 # Requests the services hold while busy: 1,000 calls from one client at once are all answered (tested).
 SERVICE_QUEUE = 2000
+# s: the state watchdog while our simulated plant steps in lockstep (it waits for each answer).
+LOCKSTEP_STATE_TIMEOUT = 5.0
 
 
 class ControllerNode(SafeNode):
@@ -70,6 +73,7 @@ class ControllerNode(SafeNode):
                             callback_group=calls)
         self.create_service(Trigger, "~/cancel", self._on_cancel, qos_profile=services, callback_group=calls)
         self.create_service(Trigger, "~/identify", self._on_identify, qos_profile=services, callback_group=calls)
+        self.create_subscription(DiagnosticStatus, "underact2r_plant/status", self._on_plant_status, 10)
         self.create_timer(0.1, self._publish_status)
         self.create_timer(0.05, self._watchdog)
         self.create_timer(1.0, self._count_sources)
@@ -136,6 +140,19 @@ class ControllerNode(SafeNode):
             self._worker.submit(identify_fit, job, finished)
         except Exception as exc:  # shut down (exiting) or cannot start
             self.sup.complete_identify(job, RuntimeError(f"fit unavailable: {exc!r}"))
+
+    def _on_plant_status(self, msg: DiagnosticStatus) -> None:
+        # Our simulated plant says when it steps in lockstep: it then waits for each answer, so a host stall only
+        # slows the run, and every state-age check (the watchdog, a goal's "last state is old", "stopped while
+        # vetting") is a liveness check of at least LOCKSTEP_STATE_TIMEOUT. A real arm publishes no such status.
+        lockstep = any(kv.key == "step_mode" and kv.value == "lockstep" for kv in msg.values)
+        t = self.cfg.state_timeout
+        want = replace(self.cfg, state_timeout=max(t, LOCKSTEP_STATE_TIMEOUT)) if lockstep and t > 0.0 else self.cfg
+        if want.state_timeout != self.sup.cfg.state_timeout and not self.sup.busy:
+            try:
+                self.sup.reconfigure(want)
+            except RuntimeError:  # a goal came first: the next status tries again
+                pass
 
     def _watchdog(self) -> None:
         if self.sup.check_watchdog() is not None and not self._stopped:

@@ -22,6 +22,7 @@ import math
 import os
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -37,15 +38,14 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from underact2r_ros.config.files import read_sections
 from underact2r_ros.ros import convert as rc
 from underact2r_ros.ros.bag_recorder import BagRecorder
 from underact2r_ros.ros.controller_node import ControllerNode
 from underact2r_ros.ros.plant_node import PlantNode
 from underact2r_ros.ros.runtime import make_executor
 
-LOCKSTEP_STATE_TIMEOUT = 5.0  # s: the controller's state watchdog in a lockstep harness, unless given
 CLIENT_DEPTH = 1000  # a service client's queue: answers of a burst of calls wait here
+LOST_ANSWER_S = 3.0  # s after ~/status shows a move request served without its answer: the answer was lost
 
 
 @dataclass
@@ -64,14 +64,39 @@ def default_domain_id() -> int:
     return 10 + os.getpid() % 90
 
 
+def call_move(client, request, status: Callable[[], dict[str, str]], before: dict[str, str],
+              timeout: float = 120.0) -> tuple[Any, bool]:
+    """(answer, accepted). Fast DDS can lose a client's answer (the server answers before its response writer
+    has matched the client's reader); the request was still served, and ~/status says how. An answer that has
+    not come LOST_ANSWER_S after ~/status shows the request served (a refusal counted, or a new move) is taken
+    from ~/status: the refusal's reason, or accepted with the plan unknown (an empty path)."""
+    n0, m0 = int(before.get("refusals", "0")), int(before.get("move_id", "0"))
+    future = client.call_async(request)
+    deadline, served_at = time.monotonic() + timeout, None
+    while not future.done():
+        now = time.monotonic()
+        st = status()
+        refused, started = int(st.get("refusals", "0")) > n0, int(st.get("move_id", "0")) > m0
+        if served_at is None and (refused or started):
+            served_at = now
+        if served_at is not None and now - served_at > LOST_ANSWER_S:
+            resp = GetPlan.Response()
+            return (rc.refused_plan(resp, st.get("refusal", "")), False) if refused else (resp, True)
+        if now > deadline:
+            raise TimeoutError(f"service {client.srv_name} did not answer within {timeout} s")
+        time.sleep(0.002)
+    resp = future.result()
+    return resp, bool(resp.plan.poses)
+
+
 class Harness:
     """Context manager running PlantNode, ControllerNode and a client node.
 
     Args:
         params_file: ROS params YAML (default: built-in defaults = the paper's values).
         plant, controller: parameter overrides, name -> value (they win over the file).
-        step_mode: "lockstep" (deterministic, as fast as possible; the controller's state_timeout is then 5 s
-            unless given: a liveness check) or "realtime".
+        step_mode: "lockstep" (deterministic, as fast as possible; the controller then treats its state watchdog
+            as a liveness check, at least 5 s) or "realtime".
         domain_id: ROS_DOMAIN_ID to use (default: the exported ROS_DOMAIN_ID, else one derived
             from the process id). The environment is restored on exit.
         record: keep every joint state seen, as (t, q1, q2, dq1, dq2, effort1).
@@ -97,11 +122,6 @@ class Harness:
         self.plant_overrides = dict(plant or {})
         self.plant_overrides.setdefault("step_mode", step_mode)
         self.controller_overrides = dict(controller or {})
-        if step_mode == "lockstep" and "state_timeout" not in self.controller_overrides and not (
-                params_file and "state_timeout" in read_sections(params_file).get("underact2r_controller", {})):
-            # In lockstep the plant waits for each answer: a host stall only slows the run, so the wall-clock
-            # state watchdog is a liveness check, not a timing one.
-            self.controller_overrides["state_timeout"] = LOCKSTEP_STATE_TIMEOUT
         if domain_id is None:
             env = os.environ.get("ROS_DOMAIN_ID", "")
             domain_id = int(env) if env.isdigit() else default_domain_id()
@@ -266,8 +286,8 @@ class Harness:
         req.goal.header.frame_id = frame_id
         req.goal.pose.position.x, req.goal.pose.position.y = float(a), float(b)
         req.tolerance = float(tolerance)
-        resp = self._call(client, req)
-        if not resp.plan.poses:
+        resp, accepted = call_move(client, req, self.status, before)
+        if not accepted:
             # The reason is in the answer itself (the empty path's frame_id).
             return MoveResult(False, rc.refusal_of(resp.plan) or "", resp.plan)
         result = MoveResult(True, "", resp.plan)
