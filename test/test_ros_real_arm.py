@@ -51,7 +51,9 @@ def test_vetting_never_stalls_the_loop_under_load_at_expected_rate_1000(cpu_hog)
         # below tell a loop held by vetting (stalled for all of it) from one that keeps answering.
         b0 = time.monotonic()
         time.sleep(0.5)
-        base_gap, _ = worst_gap(b0, time.monotonic())
+        b1 = time.monotonic()
+        base_gap, base_n = worst_gap(b0, b1)
+        base_rate = base_n / (b1 - b0)  # the loop's own rate on this machine now (250 Hz when idle)
         trips = int(h.plant_status()["watchdog_trips"])
         t0 = time.monotonic()
         r = h.move_to_joints(*PAPER_GOAL, wait=False)
@@ -61,7 +63,7 @@ def test_vetting_never_stalls_the_loop_under_load_at_expected_rate_1000(cpu_hog)
         gap, n = worst_gap(t0, t1)
         # A loop held by vetting stalls for the whole of it; this one keeps answering at rate.
         assert gap < 0.5 * (t1 - t0), (gap, t1 - t0)
-        assert n > 0.5 * 250 * (t1 - t0)
+        assert n > 0.5 * min(250.0, base_rate) * (t1 - t0), (n, base_rate, t1 - t0)
         st = h.wait_for_stage(("STAGE1A", "FAULT", "DONE"), 5)
         if st["phase"] == "FAULT":
             # The accepted goal ran; a stall of the machine's own (see base_gap) may then end it, visibly.
