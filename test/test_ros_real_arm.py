@@ -183,6 +183,15 @@ class Probe:
         rclpy.try_shutdown(context=self.ctx)
 
 
+def _end(probe, *procs) -> None:
+    """Whatever a test left running: killed, and the probe closed."""
+    for p in procs:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+    probe.close()
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT])
 def test_a_signal_mid_move_leaves_zero_torque_and_exits_0(sig, cpu_hog):
     params = str(ROOT / "config" / "params.yaml")
@@ -204,14 +213,10 @@ def test_a_signal_mid_move_leaves_zero_torque_and_exits_0(sig, cpu_hog):
         assert plant.returncode == 0 and "Traceback" not in err, err
         assert probe.states[-1].effort[0] == 0.0  # the plant's own last state: zero torque
     finally:
-        for p in (ctrl, plant):
-            if p.poll() is None:
-                p.kill()
-                p.communicate()
-        probe.close()
+        _end(probe, ctrl, plant)
 
 
-def test_a_killed_and_restarted_plant_is_usable_within_2_s(cpu_hog):
+def test_a_killed_and_restarted_plant_is_usable_at_once(cpu_hog):
     # DDS keeps the killed plant's publisher in the graph for 18-37 s; the states themselves say there is one.
     params = str(ROOT / "config" / "params.yaml")
     lockstep = ("--ros-args", "--params-file", params, "-p", "step_mode:=lockstep")
@@ -238,11 +243,7 @@ def test_a_killed_and_restarted_plant_is_usable_within_2_s(cpu_hog):
             raise AssertionError(f"the move did not end within 60 s: {probe.status}") from None
         assert probe.status["phase"] == "DONE", probe.status.get("end_reason")
     finally:
-        for p in (ctrl, plant):
-            if p.poll() is None:
-                p.kill()
-                p.communicate()
-        probe.close()
+        _end(probe, ctrl, plant)
 
 
 def test_an_exception_in_the_loop_faults_the_move_with_zero_torque():
