@@ -204,7 +204,7 @@ PLANT_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("true plant") + [
     # Bounded to a drive's range: a 1e308 limit let a finite command overflow the dynamics.
     ParamSpec("effort_limit", "double", 10.0, "clamp on the applied joint-1 torque, N m", lo=0.0, hi=MAX_EFFORT,
               lo_open=True),
-    # 0.5 s outlasts the 100-300 ms stalls of a busy host (a 0.1 s watchdog tripped 7 of 30 realtime moves).
+    # 0.5 s outlasts the 100-300 ms stalls of a busy host (a 0.1 s watchdog trips on them: zero torque mid-move).
     ParamSpec("command_timeout", "double", 0.5,
               "apply zero torque when no command arrived for this long, s (sim time); 0 disables", lo=0.0),
     ParamSpec("max_substep", "double", 5e-4, "largest RK4 substep of the plant, s", lo=1e-6, hi=0.01),
