@@ -64,6 +64,20 @@ def default_domain_id() -> int:
     return 10 + os.getpid() % 90
 
 
+def answer(client, request, timeout: float, instead: Callable[[], Any] = lambda: None) -> Any:
+    """The service's answer to request, waited for up to timeout s; or what `instead` returns first (not None)."""
+    future = client.call_async(request)
+    deadline = time.monotonic() + timeout
+    while not future.done():
+        got = instead()
+        if got is not None:
+            return got
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"service {client.srv_name} did not answer within {timeout} s")
+        time.sleep(0.002)
+    return future.result()
+
+
 def call_move(client, request, status: Callable[[], dict[str, str]], before: dict[str, str],
               timeout: float = 120.0) -> tuple[Any, bool]:
     """(answer, accepted). Fast DDS can lose a client's answer (the server answers before its response writer
@@ -71,22 +85,20 @@ def call_move(client, request, status: Callable[[], dict[str, str]], before: dic
     not come LOST_ANSWER_S after ~/status shows the request served (a refusal counted, or a new move) is taken
     from ~/status: the refusal's reason, or accepted with the plan unknown (an empty path)."""
     n0, m0 = int(before.get("refusals", "0")), int(before.get("move_id", "0"))
-    future = client.call_async(request)
-    deadline, served_at = time.monotonic() + timeout, None
-    while not future.done():
-        now = time.monotonic()
+    served_at: list[float] = []
+
+    def from_status() -> tuple[Any, bool] | None:
         st = status()
         refused, started = int(st.get("refusals", "0")) > n0, int(st.get("move_id", "0")) > m0
-        if served_at is None and (refused or started):
-            served_at = now
-        if served_at is not None and now - served_at > LOST_ANSWER_S:
-            resp = GetPlan.Response()
-            return (rc.refused_plan(resp, st.get("refusal", "")), False) if refused else (resp, True)
-        if now > deadline:
-            raise TimeoutError(f"service {client.srv_name} did not answer within {timeout} s")
-        time.sleep(0.002)
-    resp = future.result()
-    return resp, bool(resp.plan.poses)
+        if not served_at and (refused or started):
+            served_at.append(time.monotonic())
+        if not served_at or time.monotonic() - served_at[0] <= LOST_ANSWER_S:
+            return None
+        resp = GetPlan.Response()
+        return (rc.refused_plan(resp, st.get("refusal", "")), False) if refused else (resp, True)
+
+    got = answer(client, request, timeout, from_status)
+    return got if isinstance(got, tuple) else (got, bool(got.plan.poses))
 
 
 class Harness:
@@ -259,15 +271,6 @@ class Harness:
         with self._lock:
             return self.states[-1] if self.states else None
 
-    def _call(self, client, request, timeout: float = 30.0):
-        future = client.call_async(request)
-        deadline = time.monotonic() + timeout
-        while not future.done():
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"service {client.srv_name} did not answer within {timeout} s")
-            time.sleep(0.002)
-        return future.result()
-
     # ------------------------------------------------------------ API
     def move_to_joints(self, q1: float, q2: float, timeout: float = 120.0, wait: bool = True) -> MoveResult:
         """Ask for joint goal (q1, q2) rad; with wait, return when the move has ended."""
@@ -301,11 +304,11 @@ class Harness:
         return result
 
     def cancel(self) -> Trigger.Response:
-        return self._call(self._cli_cancel, Trigger.Request())
+        return answer(self._cli_cancel, Trigger.Request(), 30.0)
 
     def identify(self, timeout: float = 300.0, wait: bool = True) -> tuple[Trigger.Response, dict[str, str]]:
         """Call ~/identify; with wait, return once it has ended (DONE, FAULT or CANCELLED) with the status."""
-        resp = self._call(self._cli_identify, Trigger.Request())
+        resp = answer(self._cli_identify, Trigger.Request(), 30.0)
         if resp.success and wait:
             self.wait_for(lambda: self._status.get("phase") == "IDENTIFYING", 10.0, "the excitation to start")
             self.wait_for(lambda: self._status.get("phase") in ("DONE", "FAULT", "CANCELLED"), timeout,
@@ -318,7 +321,7 @@ class Harness:
         q0 = tuple(self.plant.cfg.initial_positions)
         with self._lock:
             n0 = len(self.states)
-        resp = self._call(self._cli_reset, Trigger.Request())
+        resp = answer(self._cli_reset, Trigger.Request(), 30.0)
         if resp.success:
             def arrived():
                 rows = self.states[n0:]
