@@ -1,3 +1,5 @@
+import os
+import sys
 from glob import glob
 
 from setuptools import find_packages, setup
@@ -18,10 +20,37 @@ ROS_WHEELS = [
     "ros-jazzy-visualization-msgs",
 ]
 
+
+def compiled_extensions():
+    """The core, control and planning layers as mypyc C extensions, when UNDERACT2R_COMPILE=1 (docs/speed.md).
+
+    The same typed sources are compiled, so results are identical; without the variable (or without mypy and a C
+    compiler) the package is plain Python. underact2r_ros/compiled.py names the layers and reports what runs.
+    """
+    if os.environ.get("UNDERACT2R_COMPILE", "") != "1":
+        return []
+    from mypyc.build import mypycify  # needs mypy in the build environment: pip install --no-build-isolation
+
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "underact2r_ros"))
+    try:
+        import compiled  # the package's own list of what is compiled, as a plain module (no package import)
+    finally:
+        sys.path.pop(0)
+
+    sources = [os.path.join("underact2r_ros", rel) for rel in compiled.compiled_sources("underact2r_ros")]
+    # The stamp lets the package notice extensions built from other sources (compiled.py) and run the sources.
+    with open(os.path.join("underact2r_ros", compiled.SOURCES_STAMP), "w") as f:
+        f.write(compiled.sources_digest("underact2r_ros"))
+    return mypycify(["--config-file", "mypy.ini"] + sources, opt_level=os.environ.get("MYPYC_OPT_LEVEL", "3"),
+                    group_name="underact2r_ros.inner_loop")
+
+
 setup(
     name=package_name,
+    ext_modules=compiled_extensions(),
     version="0.1.0",
     packages=find_packages(exclude=["test", "benchmarks"]),
+    package_data={package_name: ["compiled_sources.sha256"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),

@@ -11,8 +11,9 @@ import pytest
 
 PKG = Path(__file__).resolve().parent.parent / "underact2r_ros"
 # A subpackage may import its own modules and those of a lower rank; never one of the same rank or higher.
-RANK = {"errors": 0, "version": 0, "core": 1, "control": 2, "identification": 3, "planning": 3, "config": 4,
-        "node_logic": 5, "cli": 5, "study": 5, "ros": 6}
+# compiled (which modules run as C extensions) looks the layers up by name, at run time, to report on them.
+RANK = {"errors": 0, "compiled": 0, "version": 1, "core": 1, "control": 2, "identification": 3, "planning": 3,
+        "config": 4, "node_logic": 5, "cli": 5, "study": 5, "ros": 6}
 MAX_MODULE_LINES = 400
 MAX_CLASS_LINES = 250
 

@@ -13,6 +13,10 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
+from underact2r_ros.compiled import use_sources_if_asked
+
+use_sources_if_asked()
+
 _HOME = {
     "ArmParams": "core.model",
     "forward_kinematics": "core.model",

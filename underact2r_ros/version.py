@@ -7,6 +7,9 @@ def package_version() -> str:
     try:
         from importlib.metadata import version
 
-        return version("underact2r_ros")
+        number = version("underact2r_ros")
     except Exception:  # run from a source tree that was never installed
-        return "unknown (not installed)"
+        number = "unknown (not installed)"
+    from underact2r_ros.compiled import implementation
+
+    return f"{number}, {implementation()}"

@@ -31,12 +31,14 @@ from underact2r_ros.control.lifecycle import MoveLifecycle, Stage
 from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.control.strategies import RecoveryPolicy, SlipMonitor, make_law, make_tracker
 from underact2r_ros.core.model import ArmParams, State, held_link2_coupling, wrap_angle
+from underact2r_ros.core.native import mypyc_attr
 from underact2r_ros.core.outcome import FaultKind, Outcome, Recorder
 
 # Multiple of the velocity estimate's spread under which its sign is not trusted (Stage-2 feedback).
 VELOCITY_BAND = 1.0
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)
 class TwoStageController(MoveLifecycle):
     """State machine of the Mahindrakar–Rao–Banavar method over a model of the arm.
 
@@ -148,8 +150,8 @@ class TwoStageController(MoveLifecycle):
             return 0.0
         # The coupling ratio counts while link 2 is meant to be held, not on the sample a slip was seen;
         # |coupling| / F2 (of the model as configured) predicted for tau with link 2 still.
-        held = self.stage in (Stage.STAGE1B, Stage.STAGE2) and not self._just_slipped
-        ratio = abs(held_link2_coupling(self.belief, q2, dq1, tau)) / self.model.F2 if held else None
+        holding = self.stage in (Stage.STAGE1B, Stage.STAGE2) and not self._just_slipped
+        ratio = abs(held_link2_coupling(self.belief, q2, dq1, tau)) / self.model.F2 if holding else None
         self._rec.torque(tau, ratio)
         return tau
 

@@ -24,6 +24,7 @@ from functools import lru_cache
 import numpy as np
 
 from underact2r_ros.core.model import ArmParams, State, mass_matrix, mode_dynamics
+from underact2r_ros.core.native import picklable
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import SensorModel
 
@@ -346,3 +347,6 @@ def make_estimator(name: str, model: ArmParams, sensors: SensorModel,
     if name == "lsq":
         return WindowedLsq(sensors)
     raise ValueError(f"estimator must be one of {ESTIMATORS}, got {name!r}")
+
+
+picklable(Estimate)

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 from underact2r_ros.control.profiles import Profile, path_gravity, plan_stage2, plan_time_optimal, stage2_case
 from underact2r_ros.core.model import ArmParams, centripetal, mass_matrix
+from underact2r_ros.core.native import picklable
 
 MAX_KNOTS = 20000
 Accel = Callable[[float, float], float]  # (u, w) -> ü
@@ -211,3 +212,6 @@ def stage2_on_tilt(p: ArmParams, s: float, q2d: float, margins: tuple[float, ...
         except Unholdable as exc:
             reason = str(exc)
     raise Unholdable(reason)
+
+
+picklable(Curve, PhaseProfile)

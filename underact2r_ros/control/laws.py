@@ -7,7 +7,8 @@ times in s.
 from __future__ import annotations
 
 import math
-from functools import lru_cache
+from collections.abc import Sequence
+from functools import lru_cache, partial
 
 from underact2r_ros.core.model import (
     ArmParams,
@@ -161,6 +162,11 @@ def brake_feasible(p: ArmParams, q2d: float, dq1: float, margin: float, *, q1: f
     return abs(push) < p.F2 - margin
 
 
+def _on_curve(a: float, _t: float, y: Sequence[float]) -> float:
+    """The curve φ = 0 of the Bhat–Bernstein law in (e, ė), as solve_ivp's event."""
+    return y[0] + _spow(y[1], 2.0 - a) / (2.0 - a)
+
+
 @lru_cache(maxsize=32)
 def unit_settling_time(a: float = 1.0 / 3.0) -> float:
     """Settling time (s) of ë = v(e, ė) under the Bhat–Bernstein law, gain 1, from e = 1, ė = 0.
@@ -173,13 +179,13 @@ def unit_settling_time(a: float = 1.0 / 3.0) -> float:
     """
     from scipy.integrate import solve_ivp
 
-    def rhs(_t: float, y: list[float]) -> list[float]:
+    def rhs(_t: float, y: Sequence[float]) -> list[float]:
         return [y[1], finite_time_v2("bhat_bernstein", y[0], y[1], a)]
 
-    def on_curve(_t: float, y: list[float]) -> float:
-        return y[0] + _spow(y[1], 2.0 - a) / (2.0 - a)
-
-    on_curve.terminal = True  # type: ignore[attr-defined]  # solve_ivp reads these attributes of an event
+    # A partial, not a nested function: solve_ivp reads attributes of the event, and a compiled
+    # function (docs/speed.md) takes none.
+    on_curve = partial(_on_curve, a)
+    on_curve.terminal = True  # type: ignore[attr-defined]
     on_curve.direction = -1.0  # type: ignore[attr-defined]
     sol = solve_ivp(rhs, (0.0, 100.0), [1.0, 0.0], method="DOP853", rtol=1e-11, atol=1e-13, events=on_curve)
     if not sol.t_events[0].size:  # pragma: no cover - the law always reaches the curve

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.model import ArmParams, forward_kinematics, wrap_angle
+from underact2r_ros.core.native import picklable
 from underact2r_ros.core.outcome import FaultKind
 
 
@@ -83,3 +84,6 @@ def judge_final(settings: ControllerSettings, err: tuple[float, float, float],
     if ee_tolerance is not None and ee > ee_tolerance:
         return FaultKind.END_EFFECTOR_ERROR, f"final end-effector error {ee:.3g} m exceeds {ee_tolerance} m"
     return None
+
+
+picklable(Legs)

@@ -11,6 +11,7 @@ from enum import Enum
 from underact2r_ros.control.legs import final_error, judge_final
 from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.model import ArmParams
+from underact2r_ros.core.native import mypyc_attr
 from underact2r_ros.core.outcome import FaultKind, Outcome, Recorder
 
 
@@ -30,6 +31,7 @@ ACTIVE = (Stage.STAGE1A, Stage.STAGE1B, Stage.STAGE2, Stage.RECOVER, Stage.STOPP
 ENDED = (Stage.DONE, Stage.FAULT, Stage.CANCELLED)
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)
 class MoveLifecycle:
     """The stage, the record and the end of a move; a controller sets ``goal`` and ``ee_tolerance`` at its
     start and decides the stages."""

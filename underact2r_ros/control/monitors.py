@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Sequence
+from typing import ClassVar
 
 
 def state_jump(t0: float, x0: Sequence[float], t1: float, x1: Sequence[float], tolerance: float) -> str | None:
@@ -176,8 +177,8 @@ class LockstepGate:
     extra messages on either side never leave a second exchange in flight.
     """
 
-    UNSOLICITED = "unsolicited"
-    _ANSWERS = "answers "
+    UNSOLICITED: ClassVar[str] = "unsolicited"
+    _ANSWERS: ClassVar[str] = "answers "
 
     @classmethod
     def label(cls, answers: int | None) -> str:

@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 
 from underact2r_ros.core.model import ArmParams, centripetal, joint1_load, joint1_torque, mass_matrix, sliding_friction
+from underact2r_ros.core.native import picklable
 
 PROFILES = ("paper", "time_optimal")
 
@@ -221,3 +222,6 @@ def plan_stage2(p: ArmParams, s: float, q2d: float, margin: float, profile: str 
     if profile == "time_optimal":
         return plan_time_optimal(p, s, q2d, margin)
     raise ValueError(f"stage2_profile must be one of {PROFILES}, got {profile!r}")
+
+
+picklable(Profile, PaperProfile, TimeOptimalProfile)

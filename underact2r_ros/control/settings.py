@@ -9,6 +9,7 @@ from underact2r_ros.control import laws, profiles
 from underact2r_ros.control.estimation import ESTIMATORS
 from underact2r_ros.control.strategies import FEEDFORWARDS, TRACKINGS
 from underact2r_ros.core.model import ArmParams
+from underact2r_ros.core.native import picklable
 from underact2r_ros.core.sensors import VELOCITY_SOURCES, SensorModel
 from underact2r_ros.errors import ConfigError
 
@@ -187,3 +188,6 @@ class ControllerSettings:
         if not sm.ideal:
             text += f" estimator={self.estimator} (sensors: {sm.describe()})"
         return text
+
+
+picklable(SensorTerms, ControllerSettings)

@@ -19,6 +19,7 @@ from typing import Any
 
 from underact2r_ros.control import laws, profiles
 from underact2r_ros.core.model import ArmParams, joint1_load, joint1_torque, mass_matrix, wrap_angle
+from underact2r_ros.core.native import picklable
 
 
 # ---------------------------------------------------------------- Stage-1a laws
@@ -249,3 +250,6 @@ class RecoveryPolicy:
         if done < self.max_recoveries and f2 > self.margin:
             return belief.replace(F2=f2)
         return None
+
+
+picklable(RecoveryPolicy)

@@ -25,12 +25,12 @@ class LaggedPlant(StickSlipPlant):
 
     _lagged = True
 
-    def __init__(self, params: ArmParams, q: tuple[float, float] = (0.0, 0.0),
-                 dq: tuple[float, float] = (0.0, 0.0), *, lag: float, **options: float) -> None:
+    def __init__(self, params: ArmParams, q: tuple[float, float], *, lag: float,
+                 dq: tuple[float, float] = (0.0, 0.0), max_substep: float = 5e-4, t0: float = 0.0) -> None:
         if not (lag > 0.0 and math.isfinite(lag)):
             raise ValueError(f"lag must be a finite number > 0 s, got {lag!r}")
         self.lag = float(lag)
-        super().__init__(params, q, dq, **options)
+        super().__init__(params, q, dq, max_substep=max_substep, t0=t0)
 
     def _applied(self, now: float, tau: float, h: float) -> float:
         return tau + (now - tau) * math.exp(-h / self.lag)
@@ -46,9 +46,11 @@ class LaggedPlant(StickSlipPlant):
 
 
 def lagged_arm(params: ArmParams, q: tuple[float, float], dq: tuple[float, float] = (0.0, 0.0), *,
-               lag: float = 0.0, **options: float) -> StickSlipPlant:
-    """The stick–slip arm, a LaggedPlant when lag > 0 (s); options as StickSlipPlant's (max_substep, t0, ...)."""
-    return LaggedPlant(params, q, dq, lag=lag, **options) if lag > 0.0 else StickSlipPlant(params, q, dq, **options)
+               lag: float = 0.0, max_substep: float = 5e-4, t0: float = 0.0) -> StickSlipPlant:
+    """The stick–slip arm, a LaggedPlant when lag > 0 (s); max_substep, t0 (s) as StickSlipPlant's."""
+    if lag > 0.0:
+        return LaggedPlant(params, q, lag=lag, dq=dq, max_substep=max_substep, t0=t0)
+    return StickSlipPlant(params, q, dq, max_substep=max_substep, t0=t0)
 
 
 def make_arm(params: ArmParams, q: tuple[float, float], *, delay: float = 0.0, lag: float = 0.0,

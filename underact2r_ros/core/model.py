@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
+from underact2r_ros.core.native import picklable
 from underact2r_ros.errors import ConfigError
 
 TWO_PI = 2.0 * math.pi
@@ -385,3 +386,6 @@ def inverse_kinematics(p: ArmParams, x: float, y: float) -> list[tuple[float, fl
         q1 = math.atan2(y, x) - math.atan2(p.l2 * math.sin(q2), p.l1 + p.l2 * math.cos(q2))
         solutions.append((wrap_angle(q1), wrap_angle(q2)))
     return solutions
+
+
+picklable(ArmParams)

@@ -23,6 +23,7 @@ from functools import partial
 
 from underact2r_ros.core.events import dip_inside, locate
 from underact2r_ros.core.model import ArmParams, Mode, State, consistent_mode, mode_dynamics, sliding_friction
+from underact2r_ros.core.native import mypyc_attr, picklable
 
 # d/dt of [q1, q2, dq1, dq2, work in, friction losses]
 Deriv = tuple[float, float, float, float, float, float]
@@ -45,6 +46,7 @@ class PlantState:
     dissipated: float
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)
 class StickSlipPlant:
     """Switch-model simulator of the arm with Coulomb + viscous friction on both joints.
 
@@ -302,3 +304,6 @@ def accuracy_pieces(k4: Deriv, k5: Deriv, h: float, pos_tol: float, vel_tol: flo
         return 1
     pieces: int = min(1000, math.ceil(1.2 * ratio ** 0.25))
     return pieces
+
+
+picklable(PlantState)

@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from underact2r_ros.core.model import ArmParams, forward_kinematics
+from underact2r_ros.core.native import picklable
 
 NAMESPACE = "underact2r_arm"
 STUCK, SLIDING = (0.1, 0.8, 0.2, 1.0), (0.9, 0.1, 0.1, 1.0)
@@ -38,3 +39,6 @@ def arm_scene(arm: ArmParams, x: Sequence[float], stuck2: bool) -> list[MarkerSp
         MarkerSpec(2, "sphere", 0.045, STUCK if stuck2 else SLIDING, (elbow,)),
         MarkerSpec(3, "sphere", 0.03, (0.9, 0.6, 0.1, 1.0), (tip,)),
     ]
+
+
+picklable(MarkerSpec)

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from underact2r_ros.core.model import TWO_PI, State
+from underact2r_ros.core.native import picklable
 from underact2r_ros.errors import ConfigError
 
 VELOCITY_SOURCES = ("exact", "difference", "none")
@@ -145,3 +146,6 @@ class Sensor:
             v = ((q[0] - p[1]) / dt, (q[1] - p[2]) / dt) if p is not None and dt > 0.0 else (0.0, 0.0)
         self._prev = (t, q[0], q[1])
         return (q[0], q[1], v[0], v[1])
+
+
+picklable(SensorModel)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
 from underact2r_ros.core.model import ArmParams
+from underact2r_ros.core.native import picklable
 
 _SECTION = 0.02  # m: the square section of the link boxes (visual, and the inertia across the link)
 
@@ -114,3 +115,6 @@ def arm_urdf(arm: ArmParams, joint_names: Sequence[str], base_frame: str = "base
         f'  </ros2_control>\n'
         f'</robot>\n'
     )
+
+
+picklable(LinkInertia)

@@ -34,6 +34,7 @@ from dataclasses import dataclass, replace
 from underact2r_ros.control import laws
 from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.model import ArmParams, inverse_kinematics, wrap_angle
+from underact2r_ros.core.native import picklable
 from underact2r_ros.core.outcome import FaultKind
 from underact2r_ros.core.trajectory import Prediction
 from underact2r_ros.errors import GoalRefused
@@ -247,3 +248,6 @@ def plan_point_goal(point: tuple[float, float], request: PlanRequest) -> Plan:
     best = min(plans, key=lambda p: p.prediction.outcome.maneuver_time)
     best.planning_time = time.perf_counter() - t0
     return best
+
+
+picklable(PlanRequest)

@@ -33,6 +33,11 @@ from underact2r_ros.version import package_version
 
 EXIT_FAILED, EXIT_BAD_ARGUMENT, EXIT_INTERRUPTED = 1, 2, 130
 SCHEDULER_TIMEOUT_S = 10
+# The nanny sets these in its workers' environment before they start (distributed.nanny.pre-spawn-environ).
+# MALLOC_TRIM_THRESHOLD_ fixes glibc's trim threshold and so turns off its dynamic mmap threshold: the runs'
+# many small short-lived arrays then cost 17-31% more in a worker than in a plain process (RESULTS §4e).
+# The thread counts stay (one BLAS thread per worker is what a plain single-threaded run uses anyway).
+WORKER_ENV_UNSET = ("MALLOC_TRIM_THRESHOLD_",)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -135,8 +140,13 @@ def _run(path: str, db: str, scheduler: str | None, workers: int, quiet: bool, s
                       f"{' '.join(str(exc).split())[:300]}", file=sys.stderr)
                 return EXIT_BAD_ARGUMENT
         else:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   dashboard_address=None)
+            import dask
+
+            # None unsets a variable of the nanny's (see WORKER_ENV_UNSET); a value the user exported still wins.
+            unset = {f"distributed.nanny.pre-spawn-environ.{k}": None for k in WORKER_ENV_UNSET}
+            with dask.config.set(unset):
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                       dashboard_address=None)
             client = Client(cluster)
         n_workers = max(1, len(client.scheduler_info().get("workers", {})) or workers)
         t_ready = time.monotonic()
