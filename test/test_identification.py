@@ -234,15 +234,34 @@ def test_a_recording_that_cannot_identify_the_arm_is_refused_in_one_line(tmp_pat
     assert not out.exists()  # refused: nothing written
 
 
+class ForeignArm:
+    """Another simulator behind the Plant protocol only (t, x, step): what identify_plant must work with."""
+
+    def __init__(self, inner):
+        self._inner = inner
+
+    @property
+    def t(self) -> float:
+        return self._inner.t
+
+    @property
+    def x(self):
+        return tuple(self._inner.x)
+
+    def step(self, tau: float, dt: float):
+        return self._inner.step(tau, dt)
+
+
 def test_the_real_arm_effects_are_found_and_the_found_arm_predicts_a_held_out_excitation():
     # A tilted arm with static friction above Coulomb behind a delayed, lagged drive, ideal encoders: gravity is
     # linear in the regressor, the drive is a search over (delay, lag), Fs1 comes from the segments' breakaways.
+    # The arm is reached only through the Plant protocol (identify_plant: excitation, rest, held-out run, fit).
     from underact2r_ros.core.drive import make_arm
+    from underact2r_ros.identification.from_plant import identify_plant
 
     truth = ArmParams().with_tilt(math.radians(0.5), 0.8, 2.0, 1.05).replace(Fs1=0.39)
-    runs = [experiment(make_arm(truth, (0.3, 0.5), delay=0.004, lag=0.005), Excitation(s, BELIEF), 250.0)
-            for s in (ExcitationSettings(), held_out(ExcitationSettings()))]
-    ident = fit(runs[0], BELIEF)
+    found = identify_plant(ForeignArm(make_arm(truth, (0.3, 0.5), delay=0.004, lag=0.005)), BELIEF)
+    ident = found.identified
     fx = ident.effects
     assert fx is not None and fx.gravity_significant
     assert fx.g1 == pytest.approx(truth.g1, rel=0.02) and fx.g2 == pytest.approx(truth.g2, rel=0.02)
@@ -252,9 +271,9 @@ def test_the_real_arm_effects_are_found_and_the_found_arm_predicts_a_held_out_ex
     assert ident.arm.g2 == fx.g2 and ident.arm.static1 == fx.Fs1  # the found arm carries them
     for n in NAMES:
         assert getattr(ident.arm, n) == pytest.approx(getattr(truth, n), rel=TOLERANCE[n]), n
-    before = validate(BELIEF, runs[1])
-    after = validate(ident.arm, runs[1], delay=fx.drive.delay, lag=fx.drive.lag)
-    assert max(after.rms_error) * 5.0 < min(before.rms_error)
+    # The held-out run started at rest where the first ended, and the found arm predicts it 5x better.
+    assert np.max(np.abs(found.held_out.x[0, 2:])) < 1e-6
+    assert max(found.after.rms_error) * 5.0 < min(found.before.rms_error)
     # The written section adopts them (and says what the controller cannot take yet: the drive).
     section = read_sections_text(controller_yaml(ident))
     assert section["g2"] == fx.g2 and section["Fs1"] == fx.Fs1 and section["tilt"] == 0.0

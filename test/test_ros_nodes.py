@@ -1,5 +1,6 @@
 """plant_sim and controller with real rclpy and DDS (on localhost), driven through the harness."""
 
+import dataclasses
 import math
 import os
 import signal
@@ -370,7 +371,8 @@ def test_real_arm_sensors_through_ros_match_the_offline_rollout():
     plant_cfg, ctrl_cfg = load_params_file(files)
     counts = list(plant_cfg.sensors.encoder_counts)
     sensors = {"encoder_counts": counts, "velocity_source": "none"}
-    ctrl = {k: v for k, v in ctrl_cfg.settings.__dict__.items()
+    fields = {f.name: getattr(ctrl_cfg.settings, f.name) for f in dataclasses.fields(ctrl_cfg.settings)}
+    ctrl = {k: v for k, v in fields.items()
             if k in ("law", "gain", "margin", "settle_timeout", "max_recoveries", "stage2_profile", "feedforward",
                      "stage2_tracking", "tracking_reserve", "sampled_law", "estimator", "stop_stiction",
                      "disturbance_adapt", "disturbance_limit")}
@@ -387,7 +389,7 @@ def test_real_arm_sensors_through_ros_match_the_offline_rollout():
     assert np.all(np.isnan(states[:, 3:5]))  # no velocity published
     assert np.allclose(np.round(states[:, 1:3] / res) * res, states[:, 1:3], atol=1e-12, rtol=0)
     # Offline: the same plant, sensors and controller, at the same rate (no noise: the readings are exact counts).
-    settings = ctrl_cfg.settings.__class__(**{**ctrl_cfg.settings.__dict__, "velocity_source": "none"})
+    settings = dataclasses.replace(ctrl_cfg.settings, velocity_source="none")
     plant = StickSlipPlant(plant_cfg.arm, PAPER_START, max_substep=5e-4)
     off = rollout(plant, TwoStageController(ctrl_cfg.arm, settings), PAPER_GOAL, 250.0,
                   sensor=Sensor(plant_cfg.sensors.__class__(tuple(counts), (0.0, 0.0), "none")))

@@ -252,10 +252,19 @@ def test_an_exception_in_the_loop_faults_the_move_with_zero_torque():
         assert h.move_to_joints(*PAPER_GOAL, wait=False).accepted
         wait_until(lambda: h.status().get("stage") == "STAGE1A", 5, "the move")
 
-        def broken(*a, **k):
-            raise RuntimeError("boom")
+        class Broken:
+            """The move's controller, whose update raises (a compiled controller takes no patched method)."""
 
-        h.controller.sup.ctrl.update = broken
+            def __init__(self, inner):
+                self._inner = inner
+
+            def __getattr__(self, name):
+                return getattr(self._inner, name)
+
+            def update(self, *a, **k):
+                raise RuntimeError("boom")
+
+        h.controller.sup.run.ctrl = Broken(h.controller.sup.run.ctrl)
         st = h.wait_for_stage("FAULT", 5)
         assert "internal error" in st["end_reason"] and "boom" in st["end_reason"]
         n = len(cmds)

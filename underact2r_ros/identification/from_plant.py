@@ -1,0 +1,76 @@
+"""Identify any arm you can step from Python: an object with the Plant protocol (``t``, ``x``, ``step(tau, dt)``).
+
+The same steps as ``identify`` (cli/identify.py) on a simulated arm and ``~/identify`` on a real one: the excitation,
+a rest, a held-out excitation with other phases, the fit, and the validation of the belief and of the found arm
+on the held-out run. Nothing here needs the project's own plant: a wrapper around another simulator, a hardware
+driver with a blocking ``step``, or a recording replayed as a plant all work.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from underact2r_ros.core.interfaces import Plant
+from underact2r_ros.core.model import ArmParams
+from underact2r_ros.core.sensors import Sensor
+from underact2r_ros.errors import ConfigError
+from underact2r_ros.identification.excitation import Excitation, experiment, held_out
+from underact2r_ros.identification.fit import Identified, Validation, fit, validate
+from underact2r_ros.identification.recording import Recording
+from underact2r_ros.identification.settings import ExcitationSettings, FitSettings
+
+REST_SPEED = 1e-6  # rad/s: both joints slower than this count as at rest before the held-out run
+
+
+@dataclass(frozen=True)
+class PlantIdentification:
+    """identified: the fit; recording, held_out: the two excitations as measured; before, after: the belief and
+    the found arm (behind the found drive) predicting the held-out run open loop."""
+
+    identified: Identified
+    recording: Recording
+    held_out: Recording
+    before: Validation
+    after: Validation
+
+
+def rest(plant: Plant, rate_hz: float, *, seconds: float) -> bool:
+    """Zero torque until both joints are still (|q̇| < REST_SPEED) or seconds (s) pass; True if they are still."""
+    h = 1.0 / rate_hz
+    for _ in range(int(math.ceil(seconds * rate_hz))):
+        x = plant.x
+        if abs(x[2]) < REST_SPEED and abs(x[3]) < REST_SPEED:
+            return True
+        plant.step(0.0, h)
+    x = plant.x
+    return abs(x[2]) < REST_SPEED and abs(x[3]) < REST_SPEED
+
+
+def identify_plant(plant: Plant, belief: ArmParams, *, rate_hz: float = 250.0,
+                   excitation: ExcitationSettings | None = None, fit_settings: FitSettings | None = None,
+                   sensor: Sensor | None = None, settle_s: float = 10.0) -> PlantIdentification:
+    """Excite plant (torque held per period at rate_hz), rest it, excite it again with the held-out settings, fit.
+
+    belief: the arm as believed (the excitation's tracking law and the fit's prior); sensor: measures both runs
+    (None: the plant's exact state); settle_s (s): the longest rest allowed between the runs. ConfigError when an
+    excitation stops on its speed limit or the arm does not come to rest; the fit's own errors when the data do not
+    identify the arm.
+    """
+    settings = excitation if excitation is not None else ExcitationSettings()
+    fs = fit_settings if fit_settings is not None else FitSettings()
+    if sensor is not None and fit_settings is None:
+        fs = FitSettings(resolution=sensor.model.resolution(0))  # breakaways dated to the encoder's count
+    runs = []
+    for k, s in enumerate((settings, held_out(settings))):
+        if k == 1 and not rest(plant, rate_hz, seconds=settle_s):
+            raise ConfigError("settle_s", f"the arm did not come to rest within {settle_s:g} s after the excitation")
+        rec = experiment(plant, Excitation(s, belief), rate_hz, sensor)
+        if rec.fault:
+            raise ConfigError("excitation", f"the excitation stopped: {rec.fault}")
+        runs.append(rec)
+    ident = fit(runs[0], belief, fs)
+    drive = ident.effects.drive if ident.effects is not None else None
+    found = {"delay": drive.delay, "lag": drive.lag} if drive is not None else {}
+    return PlantIdentification(ident, runs[0], runs[1], validate(belief, runs[1]),
+                               validate(ident.arm, runs[1], **found))
