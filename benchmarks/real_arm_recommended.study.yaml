@@ -10,7 +10,9 @@ study:
   strategies:
     recommended: {params: [../config/recommended.yaml]}
   conditions:
+    none: {}
     J1 static 1.5x: {effects: {Fs1: 0.39}}
+    J2 static 1.5x: {effects: {Fs2: 0.174}}
     both static 1.5x: {effects: {Fs1: 0.39, Fs2: 0.174}}
     tilt 0.5 deg known: {effects: {tilt: 0.0087266, mass_moments: [2.0, 1.05]}, controller_knows_effects: true}
   goals:

@@ -19,6 +19,7 @@ import sys
 import time
 
 import bench_accuracy as accuracy
+import bench_compiled as compiled
 import bench_identification as identification
 import bench_peer_mujoco as peer_mujoco
 import bench_planner as planner
@@ -66,6 +67,7 @@ def robustness_section(quick: bool) -> str:
 # (key, heading, function): `--only KEY` re-runs one section and replaces it in RESULTS.md.
 SECTIONS = [
     ("speed", "1. Speed", speed.run),
+    ("compiled", "1b. The compiled inner loop against the Python one", compiled.run),
     ("accuracy", "2. Accuracy", accuracy.run),
     ("strategies", "3. Beyond the paper, side by side", strategies.run),
     ("robustness", "4. Robustness sweep", robustness_section),

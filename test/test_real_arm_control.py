@@ -74,6 +74,37 @@ def test_the_stop_does_not_let_static_friction_rising_at_the_stop_drag_link_2(q1
     assert results["stop"][0] == 0 and results["stop"][1] == 0.0 and results["stop"][2]  # held; link 1 at rest
 
 
+@pytest.mark.parametrize("q1, q2", [(0.0, 0.0), (0.3, 0.5), (-1.0, -0.6)])
+def test_the_brake_hands_over_to_the_stop_before_the_stribeck_rise(q1, q2):
+    # From 0.2 rad/s the full brake puts the coupling on the cone's edge for Coulomb friction. Joint 1's friction
+    # rises over the Stribeck range (vs = 0.01 rad/s), so a full brake kept down to the dead band (0.01 rad/s) drags
+    # link 2 there; the brake hands over to the stop torque below STOP_BAND dead bands and link 2 never lets go.
+    plant_arm = ARM.replace(Fs1=1.5 * ARM.F1, stribeck_velocity=0.01)
+    margin, deadband, stop = 0.02, 0.01, 1.5 * ARM.F1
+
+    def full_to_the_dead_band(x):
+        if abs(x[2]) > deadband:
+            return laws.brake_torque(ARM, q2, x[2], margin, deadband, q1=x[0])
+        return laws.stop_torque(ARM, q2, x[2], ARM.F2 - margin, stop, q1=x[0])
+
+    def brake(x):
+        return laws.brake_torque(ARM, q2, x[2], margin, deadband, q1=x[0], stop_friction=stop)
+
+    # Where the last sample above the dead band falls decides whether the full brake drags link 2: start speeds
+    # 0.15-0.25 rad/s put it anywhere in a period.
+    dragged = 0
+    for dq1 in [0.15 + 0.005 * k for k in range(21)]:
+        for name, law in (("full", full_to_the_dead_band), ("brake", brake)):
+            plant = StickSlipPlant(plant_arm, (q1, q2), (dq1, 0.0))
+            for _ in range(500):
+                plant.step(law(plant.x), 4e-3)
+            if name == "full":
+                dragged += plant.breakaways[1]
+            else:  # held throughout; link 1 at rest and stuck
+                assert plant.breakaways[1] == 0 and plant.x[2] == 0.0 and plant.stuck[0], dq1
+    assert dragged >= 1  # the mechanism is real on this plant
+
+
 def test_the_stop_holds_a_tilted_link_1_still():
     arm = ARM.with_tilt(math.radians(0.5), 0.7, 2.0, 1.05)
     plant = StickSlipPlant(arm, (0.3, 0.5), (-0.006, 0.0))

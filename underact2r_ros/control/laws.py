@@ -22,6 +22,10 @@ from underact2r_ros.core.model import (
 )
 
 LAWS = ("paper", "bhat_bernstein")
+# Below this many dead bands the Stage-1b brake is the stop torque when static friction above Coulomb is allowed for:
+# joint 1's friction rises over a Stribeck velocity range (vs ~ 0.01 rad/s puts 0.4% of the rise at 2.3 vs), not
+# only at the stop, and the full brake, computed for Coulomb friction, sits on the cone's edge and drags link 2.
+STOP_BAND = 5.0
 STOP_PUSH = 0.8  # the stop torque pushes link 1 along its motion by at most this share of F1: it still decelerates
 
 
@@ -102,16 +106,18 @@ def brake_torque(p: ArmParams, q2d: float, dq1: float, margin: float, deadband: 
 
     Puts the coupling torque m12 q̈1 + c3 sin(q2d) q̇1² (+ G2 given q1) at −sign(q̇1)(F2 − margin).
     Inside the dead band |q̇1| <= deadband (rad/s): zero (the paper's coast) unless stop_friction (N·m, >= F1)
-    is given, the most joint 1's friction may rise to as it stops (static friction above Coulomb). Then the
-    torque (:func:`stop_torque`) keeps the coupling inside the cone for any friction in [F1, stop_friction], still
-    decelerates link 1 at the least of them, and once it is still is held by the least of them.
+    is given, the most joint 1's friction may rise to as it slows and stops (static friction above Coulomb). Then,
+    below STOP_BAND dead bands, the torque (:func:`stop_torque`) keeps the coupling inside the cone for any friction
+    in [F1, stop_friction], still decelerates link 1 at the least of them, and once it is still is held by the least
+    of them.
     """
     m12 = mass_matrix(p, q2d)[1]
     h2 = held_push(p, q2d, dq1, q1)
     lim = p.F2 - margin
-    if dq1 > deadband:
+    band = STOP_BAND * deadband if stop_friction is not None else deadband
+    if dq1 > band:
         return joint1_torque(p, q2d, dq1, 0.0, -(lim + h2) / m12, 0.0, 1.0, q1=q1)
-    if dq1 < -deadband:
+    if dq1 < -band:
         return joint1_torque(p, q2d, dq1, 0.0, (lim - h2) / m12, 0.0, -1.0, q1=q1)
     if stop_friction is None:
         return 0.0
