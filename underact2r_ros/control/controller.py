@@ -38,6 +38,14 @@ from underact2r_ros.core.outcome import FaultKind, Outcome, Recorder
 VELOCITY_BAND = 1.0
 
 
+def _finite(y: tuple[float, float, float, float], *, velocities: bool) -> bool:
+    """Whether the measured positions, and the velocities when no estimator supplies them (they may be NaN then),
+    are finite."""
+    if not (math.isfinite(y[0]) and math.isfinite(y[1])):
+        return False
+    return not velocities or (math.isfinite(y[2]) and math.isfinite(y[3]))
+
+
 @mypyc_attr(allow_interpreted_subclasses=True)
 class TwoStageController(MoveLifecycle):
     """State machine of the Mahindrakar–Rao–Banavar method over a model of the arm.
@@ -128,13 +136,11 @@ class TwoStageController(MoveLifecycle):
         """Torque (N·m) to hold from t until the next sample, given x = [q1, q2, dq1, dq2]."""
         if not self.busy:
             return 0.0
-        y = tuple(float(v) for v in x)
+        y = (float(x[0]), float(x[1]), float(x[2]), float(x[3]))  # a fixed tuple: unboxed when compiled
         if self._t_last is not None and t > self._t_last:
             self._h = t - self._t_last
         self._t_last = t
-        # Velocities may be absent (NaN) when an estimator, not the sensor, supplies them.
-        needed = y if self._estimator.name == "none" else y[:2]
-        if not all(math.isfinite(v) for v in needed):
+        if not _finite(y, velocities=self._estimator.name == "none"):
             return self._fault(t, FaultKind.NOT_FINITE, "measured state is not finite")
         self._est = est = self._estimator.update(t, y, self._tau)
         held = self._drive.applied(t, self._tau)  # the mean torque the joint felt over the last period

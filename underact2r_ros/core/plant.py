@@ -46,6 +46,23 @@ class PlantState:
     dissipated: float
 
 
+# Written out, not comprehensions over range(6): compiled (docs/speed.md), a tuple indexed by a constant stays
+# unboxed. The float operations are those of x[i] + a * k[i] and of RK4's weighted sum, in that order.
+def _advanced(x: list[float], a: float, k: Deriv) -> list[float]:
+    """x + a k over the six integrated components (the lag's torque, if any, is appended by the caller)."""
+    return [x[0] + a * k[0], x[1] + a * k[1], x[2] + a * k[2], x[3] + a * k[3], x[4] + a * k[4], x[5] + a * k[5]]
+
+
+def _rk4_end(x: list[float], h6: float, k1: Deriv, k2: Deriv, k3: Deriv, k4: Deriv) -> list[float]:
+    """RK4's end of step: x + (h/6)(k1 + 2 k2 + 2 k3 + k4), h6 = h/6."""
+    return [x[0] + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+            x[1] + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+            x[2] + h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+            x[3] + h6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+            x[4] + h6 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
+            x[5] + h6 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])]
+
+
 @mypyc_attr(allow_interpreted_subclasses=True)
 class StickSlipPlant:
     """Switch-model simulator of the arm with Coulomb + viscous friction on both joints.
@@ -159,22 +176,23 @@ class StickSlipPlant:
         fsal = self._fsal
         k1 = fsal[3] if fsal is not None and fsal[0] is x and fsal[1] == tau and fsal[2] == mode else d(x, tau, mode)
         lagged = self._lagged  # a drive lag's torque rides in x[6], in closed form at each stage's time
-        x2 = [x[i] + 0.5 * h * k1[i] for i in range(6)]
+        hh = 0.5 * h
+        x2 = _advanced(x, hh, k1)
         if lagged:
             x2.append(self._applied(x[6], tau, 0.5 * h))
         k2 = d(x2, tau, mode)
-        x3 = [x[i] + 0.5 * h * k2[i] for i in range(6)]
+        x3 = _advanced(x, hh, k2)
         if lagged:
             x3.append(x2[6])
         k3 = d(x3, tau, mode)
-        x4 = [x[i] + h * k3[i] for i in range(6)]
+        x4 = _advanced(x, h, k3)
         if lagged:
             x4.append(self._applied(x[6], tau, h))
         k4 = d(x4, tau, mode)
         if stages is not None:
             stages.append(k4)
         h6 = h / 6.0
-        out = [x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(6)]
+        out = _rk4_end(x, h6, k1, k2, k3, k4)
         if lagged:
             out.append(x4[6])
         # A stuck joint is exactly still, not merely still to round-off.
