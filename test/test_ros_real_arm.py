@@ -518,12 +518,14 @@ def test_plant_status_is_published_per_change_not_per_refused_command():
         h.client.create_subscription(DiagnosticStatus, h.name("underact2r_plant/status"), seen.append, 100)
         pub = h.client.create_publisher(Float64MultiArray, h.name("effort_controller/commands"), 100)
         time.sleep(0.3)
-        n = len(seen)
+        n, t0 = len(seen), time.monotonic()
         for _ in range(100):
             pub.publish(Float64MultiArray(data=[math.nan]))
             time.sleep(0.002)
         wait_until(lambda: h.plant_status().get("rejected_commands") == "100", 5, "100 refusals")
-        assert len(seen) - n <= 4  # one on the change, and the 2 Hz timer
+        # One on the change, and the 2 Hz timer over however long a busy machine took (not one per refusal).
+        timer = 2.0 * (time.monotonic() - t0) + 1.0
+        assert len(seen) - n <= 2 + timer < 100
 
 
 # ---------------------------------------------------------------- 8. a tilted arm
