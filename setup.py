@@ -27,15 +27,14 @@ def compiled_extensions():
     The same typed sources are compiled, so results are identical; without the variable (or without mypy and a C
     compiler) the package is plain Python. underact2r_ros/compiled.py names the layers and reports what runs.
     """
-    if os.environ.get("UNDERACT2R_COMPILE", "") != "1":
-        return []
-    from mypyc.build import mypycify  # needs mypy in the build environment: pip install --no-build-isolation
-
     sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "underact2r_ros"))
     try:
         import compiled  # the package's own list of what is compiled, as a plain module (no package import)
     finally:
         sys.path.pop(0)
+    if os.environ.get(compiled.COMPILE_ENV, "") != "1":
+        return []
+    from mypyc.build import mypycify  # needs mypy in the build environment: pip install --no-build-isolation
 
     sources = [os.path.join("underact2r_ros", rel) for rel in compiled.compiled_sources("underact2r_ros")]
     # The stamp lets the package notice extensions built from other sources (compiled.py) and run the sources.

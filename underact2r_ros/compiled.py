@@ -94,13 +94,8 @@ def use_sources_if_asked() -> None:
 
 
 def layer_modules() -> list[str]:
-    """The modules of the layers setup.py compiles, by name."""
-    names = []
-    for layer in COMPILED_LAYERS:
-        for folder in importlib.import_module(f"{_PACKAGE}.{layer}").__path__:
-            names += [f"{_PACKAGE}.{layer}.{n[:-3]}" for n in sorted(os.listdir(folder))
-                      if n.endswith(".py") and n not in NOT_COMPILED]
-    return names
+    """The modules of the layers setup.py compiles, by name (compiled_sources but errors.py)."""
+    return [f"{_PACKAGE}.{rel[:-3].replace('/', '.')}" for rel in compiled_sources() if "/" in rel]
 
 
 def compiled_modules() -> list[str]:

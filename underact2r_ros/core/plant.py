@@ -179,7 +179,7 @@ class StickSlipPlant:
         hh = 0.5 * h
         x2 = _advanced(x, hh, k1)
         if lagged:
-            x2.append(self._applied(x[6], tau, 0.5 * h))
+            x2.append(self._applied(x[6], tau, hh))
         k2 = d(x2, tau, mode)
         x3 = _advanced(x, hh, k2)
         if lagged:

@@ -37,14 +37,15 @@ class PlantIdentification:
 
 def rest(plant: Plant, rate_hz: float, *, seconds: float) -> bool:
     """Zero torque until both joints are still (|q̇| < REST_SPEED) or seconds (s) pass; True if they are still."""
-    h = 1.0 / rate_hz
-    for _ in range(int(math.ceil(seconds * rate_hz))):
+    def still() -> bool:
         x = plant.x
-        if abs(x[2]) < REST_SPEED and abs(x[3]) < REST_SPEED:
+        return abs(x[2]) < REST_SPEED and abs(x[3]) < REST_SPEED
+
+    for _ in range(int(math.ceil(seconds * rate_hz))):
+        if still():
             return True
-        plant.step(0.0, h)
-    x = plant.x
-    return abs(x[2]) < REST_SPEED and abs(x[3]) < REST_SPEED
+        plant.step(0.0, 1.0 / rate_hz)
+    return still()
 
 
 def identify_plant(plant: Plant, belief: ArmParams, *, rate_hz: float = 250.0,
@@ -58,9 +59,10 @@ def identify_plant(plant: Plant, belief: ArmParams, *, rate_hz: float = 250.0,
     identify the arm.
     """
     settings = excitation if excitation is not None else ExcitationSettings()
-    fs = fit_settings if fit_settings is not None else FitSettings()
-    if sensor is not None and fit_settings is None:
-        fs = FitSettings(resolution=sensor.model.resolution(0))  # breakaways dated to the encoder's count
+    if fit_settings is not None:
+        fs = fit_settings
+    else:  # through encoders, breakaways are dated to the encoder's count
+        fs = FitSettings(resolution=sensor.model.resolution(0)) if sensor is not None else FitSettings()
     runs = []
     for k, s in enumerate((settings, held_out(settings))):
         if k == 1 and not rest(plant, rate_hz, seconds=settle_s):

@@ -77,11 +77,7 @@ def plan_moves(pairs: Sequence[Pair], model: ArmParams, settings: ControllerSett
     shares = [pairs[k::n] for k in range(n)]
     with multiprocessing.get_context("spawn").Pool(n) as pool:
         done = pool.map(_plan_chunk, [(s, model, settings, rate_hz, max_legs, max_rollouts) for s in shares])
-    out: list[MoveResult | None] = [None] * len(pairs)
-    for k, share in enumerate(done):
-        for j, r in enumerate(share):
-            out[k + j * n] = r
-    return [r for r in out if r is not None]
+    return [done[i % n][i // n] for i in range(len(pairs))]
 
 
 picklable(MoveResult)

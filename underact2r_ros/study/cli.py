@@ -34,8 +34,8 @@ from underact2r_ros.version import package_version
 EXIT_FAILED, EXIT_BAD_ARGUMENT, EXIT_INTERRUPTED = 1, 2, 130
 SCHEDULER_TIMEOUT_S = 10
 # The nanny sets these in its workers' environment before they start (distributed.nanny.pre-spawn-environ).
-# MALLOC_TRIM_THRESHOLD_ fixes glibc's trim threshold and so turns off its dynamic mmap threshold: the runs'
-# many small short-lived arrays then cost 17-31% more in a worker than in a plain process (RESULTS §4e).
+# MALLOC_TRIM_THRESHOLD_ fixes glibc's trim threshold and so turns off its dynamic mmap threshold: with it set, the
+# runs' many small short-lived arrays cost 17% more even in a plain process (RESULTS §4e).
 # The thread counts stay (one BLAS thread per worker is what a plain single-threaded run uses anyway).
 WORKER_ENV_UNSET = ("MALLOC_TRIM_THRESHOLD_",)
 
