@@ -434,6 +434,11 @@ def test_a_restarted_plant_still_in_the_graph_is_not_a_second_source():
     assert any(lv == "warning" and "not yet expired" in text for lv, text in logs)
     job = sup.begin("joints", *PAPER_GOAL)  # usable at once
     assert sup.complete(job, vet(job)).move_id == 1
+    # A stalled host: no state for longer than the streams' expiry while the dead one is still listed. Silence is
+    # the state watchdog's to judge, not a second source (this faulted moves beside two CPU hogs).
+    clock.now += 1.5
+    sup.publishers(2, "/joint_states")
+    assert not sup.sources_reason
     # A second live publisher interleaving its own numbers is two sources, graph or not.
     for k in range(60, 70):
         clock.now += 0.004

@@ -104,9 +104,11 @@ class PublisherStreams:
         head[0], head[1] = float(seq), now
         return any(s[2] > head[2] for s in self._streams)
 
-    def live(self) -> int:
-        """Streams heard from within the expiry (as of the last update)."""
-        return len(self._streams)
+    def live(self, now: float | None = None) -> int:
+        """Streams heard from within the expiry of now (s; default: as of the last update)."""
+        if now is None:
+            return len(self._streams)
+        return sum(1 for s in self._streams if now - s[1] <= self.expiry)
 
 
 class EffortMonitor:

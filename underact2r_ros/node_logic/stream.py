@@ -96,14 +96,14 @@ class StateStream:
 
         With numbered messages the graph is not the judge: a killed and restarted plant stays in the graph until
         DDS expires it, sending nothing. Then more publishers than live streams is noted once, and only two live
-        streams (receive) are two sources. Without numbers, the graph's count is all there is."""
+        streams (receive) are two sources; a pause of every state (a stalled host) leaves none live, and silence is
+        the state watchdog's to judge. Without numbers, the graph's count is all there is."""
         if count <= 1:
             self._from_graph = ""
             self._graph_noted = 0
             return ""
-        age = self.age()
-        if self._numbered and age is not None and age <= self._streams.expiry:
-            live = self._streams.live()
+        if self._numbered and self.rx_time is not None:
+            live = self._streams.live(self._clock())
             if live <= 1:
                 self._from_graph = ""
                 if self._graph_noted != count:
