@@ -120,6 +120,8 @@ underact2r_controller:
     plan_poses: 100                # poses of the path a move service returns (a 1 kHz plan has ~20,000 states)
     plan_rollouts: 300             # the planning budget, in rollouts: the same plan or refusal under any load
     plan_budget: 30.0              # s: an outer wall-time safety limit on a goal's planning only
+    vet_uncertainty: 0.0           # robust vetting: plans must also hold on arms this fraction off (0 = off)
+    vet_policy: require            # no plan holds on every perturbed arm: require refuses, prefer keeps it
     # Identification (~/identify, and the identify command): the excitation on joint 1, then the fit.
     identify_duration: 50.0        # s
     identify_segments: 8           # each starts with a dwell at rest, so both joints stick and break away

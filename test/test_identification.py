@@ -176,6 +176,10 @@ def test_the_written_section_loads_as_the_identified_arm(tmp_path, paper_run):
     p.write_text(controller_yaml(ident, "a test"))
     cfg = controller_config(read_sections(str(p))["underact2r_controller"])
     assert _theta(cfg.arm).tolist() == pytest.approx(ident.theta.tolist(), rel=1e-15)
+    # Plans are then vetted on arms as far off as the fit may be: at least as far as it is off the truth.
+    truth = _theta(ArmParams())  # paper_run is the paper's arm through 14-bit encoders
+    assert 0.01 <= cfg.settings.vet_uncertainty <= 0.5
+    assert np.max(np.abs(ident.theta / truth - 1.0)) <= cfg.settings.vet_uncertainty
 
 
 @pytest.mark.slow

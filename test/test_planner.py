@@ -163,3 +163,20 @@ def test_a_goal_whose_elbow_gravity_cannot_hold_is_refused_with_that_reason():
     from underact2r_ros.planning.goals import holding_reason
 
     assert holding_reason(tilted, (0.0, math.pi / 3)) == ""
+
+
+def test_on_a_tilted_belief_the_legs_are_searched_with_the_margin_they_run_with():
+    # A 0.5 deg tilt (g2 = 0.09 N m of F2 = 0.116): with the search's extra friction margin the cone (F2 - c = 0.073
+    # N m) was less than gravity on link 2 at the goal's attitude (0.074 N m), so every path was refused with "gravity
+    # on link 2 leaves no room to start link 1". With gravity a leg's end depends on q1, so the legs are searched as
+    # they will run (the settings' margin); the goal is planned, and the plan holds link 2 on the tilted arm by the
+    # plant's own count.
+    tilted = ARM.with_tilt(0.0087266, 0.0, 2.0, 1.05)
+    start, goal = (1.17192677905343, -1.26748374547324), (1.4516874769581, 1.21136555826088)
+    plan = plan_joint_goal(goal, PlanRequest(start, tilted, RECOMMENDED, RATE, budget=BUDGET))
+    plant = StickSlipPlant(tilted, start, max_substep=min(1.0 / RATE, 4e-3))
+    o = rollout(plant, TwoStageController(tilted, RECOMMENDED), goal, RATE, waypoints=plan.waypoints,
+                leg_gains=plan.gains).outcome
+    assert o.succeeded and o.plant_link2_slipped is False, o.reason
+    x = plant.x
+    assert max(abs(wrap_angle(x[0] - goal[0])), abs(wrap_angle(x[1] - goal[1]))) <= RECOMMENDED.final_tolerance

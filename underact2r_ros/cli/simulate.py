@@ -34,7 +34,8 @@ from underact2r_ros.core.sensors import Sensor
 from underact2r_ros.core.trajectory import Trajectory
 from underact2r_ros.errors import ConfigError, GoalRefused
 from underact2r_ros.planning.goals import check_joint_goal, check_point_goal
-from underact2r_ros.planning.planner import PlanRequest, plan_joint_goal, plan_point_goal
+from underact2r_ros.planning.planner import Plan, PlanRequest, plan_joint_goal, plan_point_goal
+from underact2r_ros.planning.robust import SATURATION_WARNING, saturated_periods
 from underact2r_ros.planning.rollout import rollout, time_budget
 from underact2r_ros.version import package_version
 
@@ -300,6 +301,7 @@ def main(argv: list[str] | None = None) -> int:
                           max_rollouts=ctrl_cfg.plan_rollouts)
     waypoints: tuple[float, ...] = ()
     gains: tuple[float, ...] = ()
+    plan: Plan | None = None
     try:
         # The move services' own checks (finite, within 100 rad or 1000 m): the same goal, the same answer.
         if args.goal_point:
@@ -318,9 +320,19 @@ def main(argv: list[str] | None = None) -> int:
         hint = "" if args.goal_point or "out of range" in str(exc) else " (--force runs it anyway)"
         print(f"refused: {exc}{hint}", file=sys.stderr)
         return EXIT_REFUSED
-    if waypoints:
+    if waypoints and plan is not None:
         print(f"planned: {len(waypoints) + 1} legs, elbow waypoints "
               + ", ".join(f"{w:.4f}" for w in waypoints) + f" rad (planned in {plan.planning_time:.2f} s)")
+    if plan is not None and plan.vetted:
+        print(f"vetted: the plan also succeeds on {plan.vetted} perturbed arms (vet_uncertainty "
+              f"{settings.vet_uncertainty:g}; planned in {plan.planning_time:.2f} s)")
+    if plan is not None and plan.fragile:
+        print(f"warning: no plan holds on every perturbed arm (vet_policy prefer): {plan.fragile}", file=sys.stderr)
+    sat = saturated_periods(plan.prediction.trajectory.tau.tolist(), settings.effort_limit) if plan else 0
+    if plan is not None and not plan.vetted and sat > SATURATION_WARNING:
+        print(f"warning: the planned move rides the effort limit for {sat} control periods in a row: it has no "
+              f"torque left for an arm that differs from the belief (vet_uncertainty vets plans against that)",
+              file=sys.stderr)
     arm = make_arm(plant_cfg.arm, start, delay=plant_cfg.drive_delay, lag=plant_cfg.drive_lag,
                    max_substep=plant_cfg.max_substep)
     # The plant section's sensors measure the arm (ideal by default; config/real_arm.yaml has encoders).

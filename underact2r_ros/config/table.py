@@ -16,6 +16,7 @@ from typing import Any
 
 from underact2r_ros.control import laws, profiles
 from underact2r_ros.control.estimation import ESTIMATORS
+from underact2r_ros.control.settings import VET_POLICIES
 from underact2r_ros.control.strategies import FEEDFORWARDS, TRACKINGS
 from underact2r_ros.core.sensors import VELOCITY_SOURCES
 from underact2r_ros.errors import ConfigError
@@ -309,6 +310,12 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
               "1 = the single maneuver only (the paper's method)", lo=1, hi=64),
     ParamSpec("plan_poses", "int", 100, "most poses of the path a move service returns (the predicted end-effector "
               "path, thinned; the last pose is always included)", lo=2, hi=100000),
+    ParamSpec("vet_uncertainty", "double", 0.0, "robust vetting: a plan is kept only if it also succeeds on arms with "
+              "each parameter this fraction off the belief, the drive delay one period off and its lag doubled "
+              "(planning/robust.py); 0 = vetted on the belief only", lo=0.0, hi=0.5),
+    ParamSpec("vet_policy", "string", "require", "a goal no plan holds on every perturbed arm: 'require' refuses it "
+              "(naming the arm that broke the plan), 'prefer' keeps the plan that succeeds on the belief, marked "
+              "fragile", choices=VET_POLICIES),
     ParamSpec("plan_rollouts", "int", 300, "most rollouts a goal's planning may use (each predicted leg or plan "
               "is one): a deterministic budget, the same plan or refusal under any load", lo=1, hi=100000),
     ParamSpec("plan_budget", "double", 30.0, "outer wall-time limit of a goal's planning, s (a safety limit "

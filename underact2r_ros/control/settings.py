@@ -13,6 +13,9 @@ from underact2r_ros.core.native import picklable
 from underact2r_ros.core.sensors import VELOCITY_SOURCES, SensorModel
 from underact2r_ros.errors import ConfigError
 
+# What robust vetting does with a goal no plan holds on every perturbed arm (planning/robust.py).
+VET_POLICIES = ("require", "prefer")
+
 
 @dataclass(frozen=True)
 class SensorTerms:
@@ -71,6 +74,11 @@ class ControllerSettings:
     drive_delay, drive_lag: the drive as the controller believes it (s): each torque is decided on the state the
         arm will be in when it arrives, predicted through the model and the lagged torques in flight
         (:mod:`underact2r_ros.control.drive_predictor`).
+    vet_uncertainty: robust vetting (:mod:`underact2r_ros.planning.robust`): a plan is kept only if it also succeeds
+        on arms with each parameter this fraction off the belief, the drive delay one period off and its lag
+        doubled; 0 = on the belief only.
+    vet_policy: ``require`` (a goal with no plan that holds on every perturbed arm is refused, naming the arm that
+        broke it) or ``prefer`` (then the plan that succeeds on the belief is kept, marked fragile with that reason).
     """
 
     law: str = "paper"
@@ -108,6 +116,8 @@ class ControllerSettings:
     disturbance_limit: float = 0.0
     drive_delay: float = 0.0
     drive_lag: float = 0.0
+    vet_uncertainty: float = 0.0
+    vet_policy: str = "require"
 
     def stop_friction(self, model: ArmParams) -> float | None:
         """The most joint 1's friction is taken to rise to as it stops (N·m), or None: coast."""
@@ -149,7 +159,8 @@ class ControllerSettings:
                                                f"got {self.dq2_tolerance!r}")
         for name, allowed in (("law", laws.LAWS), ("stage2_profile", profiles.PROFILES),
                               ("feedforward", FEEDFORWARDS), ("stage2_tracking", TRACKINGS),
-                              ("estimator", ESTIMATORS), ("velocity_source", VELOCITY_SOURCES)):
+                              ("estimator", ESTIMATORS), ("velocity_source", VELOCITY_SOURCES),
+                              ("vet_policy", VET_POLICIES)):
             if getattr(self, name) not in allowed:
                 raise ConfigError(name, f"must be one of {', '.join(map(repr, allowed))}, "
                                         f"got {getattr(self, name)!r}")
@@ -181,6 +192,8 @@ class ControllerSettings:
             text += f" stop_stiction={self.stop_stiction:g}"
         if self.drive_delay or self.drive_lag:
             text += f" drive_delay={self.drive_delay:g} drive_lag={self.drive_lag:g}"
+        if self.vet_uncertainty:
+            text += f" vet_uncertainty={self.vet_uncertainty:g} vet_policy={self.vet_policy}"
         if self.disturbance_adapt or self.disturbance_limit:
             text += f" disturbance_adapt={str(self.disturbance_adapt).lower()} limit={self.disturbance_limit:g}"
         if self.sampled_law:

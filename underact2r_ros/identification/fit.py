@@ -47,6 +47,9 @@ DRIVE_CUTOFF = 10.0      # Hz: the drive search's low-pass corner
 COARSE_COUNT = 1e-5      # rad: an encoder count above this dates a breakaway too late to give Fs1
 MAX_CONDITION = 1e8     # of the column-scaled regressor: above it the data do not separate the parameters
 UNITS = ("kg m^2", "kg m^2", "kg m^2", "N m", "N m", "N m s/rad", "N m s/rad")
+# Robust vetting after a fit: at least this relative uncertainty (the seven were found within 0.5% through 14-bit
+# encoders on 20 random arms, RESULTS 4g; a standard error does not see a model's own error).
+VET_FLOOR = 0.01
 
 
 @dataclass
@@ -62,6 +65,13 @@ class Identified:
     condition: float
     q2_coverage: float
     effects: Effects | None = None
+
+    def uncertainty(self) -> float:
+        """The fit's relative uncertainty for robust vetting (planning/robust.py): three standard errors of its least
+        certain parameter, relative to the value, but at least VET_FLOOR (a standard error says nothing of a
+        model's own error) and at most the table's 0.5."""
+        rel = np.abs(self.std_error) / np.maximum(np.abs(self.theta), 1e-300)
+        return float(min(0.5, max(VET_FLOOR, 3.0 * float(np.max(rel)))))
 
     def table(self, truth: ArmParams | None = None) -> str:
         lines = ["param        value      std err" + ("      truth   error" if truth else "")]
@@ -362,9 +372,14 @@ def validate(arm: ArmParams, rec: Recording, *, delay: float = 0.0, lag: float =
 def controller_yaml(ident: Identified, header: str = "") -> str:
     """The controller section of a params file holding the identified arm, for --params-file (stack it
     after a strategy file: later files win). The standard errors go in the comment above."""
-    values = {"inertia_source": "constants", **{n: float(v) for n, v in zip(NAMES, ident.theta, strict=True)}}
+    values: dict[str, object] = {"inertia_source": "constants",
+                                 **{n: float(v) for n, v in zip(NAMES, ident.theta, strict=True)}}
+    # Plans are vetted on arms this far off the fit (planning/robust.py), not the 5% an unidentified belief needs.
+    values["vet_uncertainty"] = round(ident.uncertainty(), 4)
     notes = header.splitlines() + ["standard errors: " + ", ".join(
-        f"{n} {float(se):.2g} {u}" for n, se, u in zip(NAMES, ident.std_error, UNITS, strict=True))]
+        f"{n} {float(se):.2g} {u}" for n, se, u in zip(NAMES, ident.std_error, UNITS, strict=True)),
+        "vet_uncertainty: three standard errors of the least certain parameter, relative, at least "
+        f"{VET_FLOOR:g}: plans are vetted on arms that far off"]
     fx = ident.effects
     if fx is not None:
         # Every effect is written, found or not, so that adopting this fit replaces an older belief whole.

@@ -57,6 +57,9 @@ class MoveRun:
         legs = f", {plan.legs} legs (planned in {plan.planning_time:.2f} s)" if plan.legs > 1 else ""
         self._log("info", f"move {self.move_id} accepted: goal ({goal[0]:.4f}, {goal[1]:.4f}) rad, "
                           f"predicted {o.maneuver_time:.2f} s, stage-2 case {o.stage2_case}{legs}")
+        if plan.fragile:
+            self._log("warning", f"move {self.move_id}: no plan holds on every perturbed arm (vet_policy prefer): "
+                              f"{plan.fragile}")
         return self.accepted
 
     def start(self, t: float, x) -> None:

@@ -39,6 +39,7 @@ from underact2r_ros.core.outcome import FaultKind
 from underact2r_ros.core.trajectory import Prediction
 from underact2r_ros.errors import GoalRefused
 from underact2r_ros.planning.goals import holding_reason
+from underact2r_ros.planning.robust import breaking_reason, perturbations
 from underact2r_ros.planning.rollout import predict
 
 # Faults that a shorter elbow leg can cure.
@@ -85,7 +86,8 @@ class Plan:
     """waypoints: the elbow angles of the legs before the last (rad, along the path: unwrapped); gains:
     per leg, the factor on the Stage-1a law's gain (empty: 1 for every leg);
     prediction: the whole planned move against the controller's model; rollouts: predictions made;
-    planning_time: wall time spent (s)."""
+    planning_time: wall time spent (s); vetted: the perturbed arms it also succeeds on (robust.py; 0: vetted on the
+    belief only); fragile: why it is not robust ("" when it is: kept under vet_policy 'prefer' when no plan is)."""
 
     goal: tuple[float, float]
     waypoints: tuple[float, ...]
@@ -93,6 +95,8 @@ class Plan:
     rollouts: int
     planning_time: float
     gains: tuple[float, ...] = ()
+    vetted: int = 0
+    fragile: str = ""
 
     @property
     def legs(self) -> int:
@@ -103,15 +107,31 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
     """The quickest plan found to the joint goal (rad), or GoalRefused with the reasons.
 
     The returned prediction is one rollout of the whole plan (request.max_legs = 1: the direct
-    maneuver only).
+    maneuver only). With robust vetting (robust.py) the plan also holds on every perturbed arm; under vet_policy
+    'prefer', when none does, the first plan that succeeds on the belief is returned with its fragile reason.
     """
+    t0 = time.perf_counter()
+    fallback: list[Plan] = []
+    try:
+        return _plan_joint_goal(goal, request, fallback)
+    except GoalRefused as exc:
+        if not fallback:
+            raise
+        return replace(fallback[0], rollouts=exc.rollouts, planning_time=time.perf_counter() - t0)
+
+
+def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: list[Plan]) -> Plan:
+    """plan_joint_goal's search; fallback receives the plan 'prefer' would keep."""
     start, model, settings, rate_hz = request.start, request.model, request.settings, request.rate_hz
     # Rolled out on the belief itself, the disturbance observer finds nothing to adopt: spare its cost.
     settings = replace(settings, disturbance_adapt=False, disturbance_limit=0.0)
     start_velocity, max_legs, budget = request.start_velocity, request.max_legs, request.budget
     t0 = time.perf_counter()
     # Legs are searched with a wider friction margin than they run with: a leg found so has slack for model error.
-    margin = min(settings.margin + SEARCH_EXTRA_MARGIN * model.F2, 0.5 * model.F2)
+    # On a tilted base the legs are searched with the settings' own margin: a leg's end depends on q1 there (gravity),
+    # so only legs braked exactly as the plan will brake them end where the next leg was searched from.
+    margin = settings.margin if model.g2 or model.g1 else min(settings.margin + SEARCH_EXTRA_MARGIN * model.F2,
+                                                              0.5 * model.F2)
     search = replace(settings, stage1a_timeout=min(settings.stage1a_timeout, SEARCH_STAGE1A_TIMEOUT),
                      margin=max(settings.margin, margin))
     goal = (float(goal[0]), float(goal[1]))
@@ -146,12 +166,39 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
         wall_hit = wall_hit or time.perf_counter() - t0 > budget
         return wall_hit
 
+    # Robust vetting (robust.py): the plan, as the controller will run it, on arms a little off the belief.
+    vets = perturbations(model, request.settings, rate_hz)
+
+    def fragile(wps: tuple[float, ...], gains: tuple[float, ...]) -> str:
+        nonlocal count
+        for p in vets:
+            if spent():
+                return f"the budget of {request.max_rollouts} rollouts was spent while vetting it"
+            count += 1
+            why = breaking_reason(p, start, goal, model, request.settings, rate_hz, start_velocity=start_velocity,
+                                  waypoints=wps, leg_gains=gains)
+            if why:
+                return f"fails on an arm with {p.name}: {why}"
+        return ""
+
+    # Under vet_policy 'prefer', the first plan that succeeds on the belief, kept if no robust one is found.
+    prefer = request.settings.vet_policy == "prefer"
+
+
     direct = leg(start, start_velocity, goal, s=settings)  # exactly the single maneuver's verdict
-    if direct.outcome.succeeded or max_legs <= 1:
-        if not direct.outcome.succeeded:
-            raise GoalRefused(f"predicted to fail: {direct.outcome.reason}", rollouts=count)
-        return Plan(goal, (), direct, count, time.perf_counter() - t0)
-    notes = [f"direct: {direct.outcome.reason}"]
+    if direct.outcome.succeeded:
+        why = fragile((), ())
+        if not why:
+            return Plan(goal, (), direct, count, time.perf_counter() - t0, vetted=len(vets))
+        if prefer:
+            fallback.append(Plan(goal, (), direct, count, 0.0, fragile=f"the move {why}"))
+        if max_legs <= 1:
+            raise GoalRefused(f"the move succeeds on the belief but {why}", rollouts=count)
+        notes = [f"direct: succeeds on the belief but {why}"]
+    elif max_legs <= 1:
+        raise GoalRefused(f"predicted to fail: {direct.outcome.reason}", rollouts=count)
+    else:
+        notes = [f"direct: {direct.outcome.reason}"]
     q2s = float(start[1])
     short = wrap_angle(goal[1] - q2s)
     paths = [("short way", short)]
@@ -160,21 +207,12 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
     # The path that stays off the fold (q2 = ±π, where m12 is smallest) first.
     base = wrap_angle(q2s)
     paths.sort(key=lambda p: abs(base + p[1]) >= math.pi)
-    found: list[tuple[float, tuple[float, ...], tuple[float, ...]]] = []
-    for name, delta in paths:
-        cap = max_legs
-        if found:
-            if len(found[0][1]) <= 1:
-                break  # the first path needed at most two legs: the other will not be quicker
-            cap = len(found[0][1])  # the other path only if it needs fewer legs
-        if abs(delta) / MAX_LEG > cap:
-            notes.append(f"{name}: needs more than {cap} legs")
-            continue
-        n = max(1, math.ceil(abs(delta) / MAX_LEG - 1e-9))
+
+    def along(name: str, delta: float, n: int, cap: int) -> tuple[tuple[float, ...], tuple[float, ...], float] | None:
+        """Legs along the path, from n even legs, split where they fail: (waypoints, gains, time) or None."""
         points = [q2s + delta * k / n for k in range(n + 1)]  # p0 = q2s .. pn = the goal's q2, unwrapped
         gains: list[float] = [1.0] * n  # per leg, the factor on the Stage-1a gain
         legs: list[Prediction] = []  # predicted legs of the current points, a valid prefix
-        why = ""
         while True:
             while len(legs) < len(points) - 1 and (not legs or legs[-1].outcome.succeeded):
                 if spent():
@@ -184,38 +222,68 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
                 final = k == len(points) - 2
                 target = goal if final else (float(x[0]), points[k + 1])
                 legs.append(leg((float(x[0]), float(x[1])), (float(x[2]), float(x[3])), target,
-                                    place_only=not final, gains=(gains[k],)))
+                                place_only=not final, gains=(gains[k],)))
             if legs and len(legs) == len(points) - 1 and legs[-1].outcome.succeeded:
-                found.append((sum(p.outcome.maneuver_time for p in legs), tuple(points[1:-1]), tuple(gains)))
                 notes.append(f"{name}: {len(legs)} legs")
-                why = ""
-                break
+                return tuple(points[1:-1]), tuple(gains), sum(p.outcome.maneuver_time for p in legs)
             if spent() or not legs or legs[-1].outcome.succeeded:
-                why = (f"the planning wall-time limit of {budget:g} s was hit before the budget of "
-                       f"{request.max_rollouts} rollouts (the machine is slow or loaded)" if wall_hit else
-                       f"planning budget of {request.max_rollouts} rollouts spent")
-                break
+                notes.append(f"{name}: " + (
+                    f"the planning wall-time limit of {budget:g} s was hit before the budget of "
+                    f"{request.max_rollouts} rollouts (the machine is slow or loaded)" if wall_hit else
+                    f"planning budget of {request.max_rollouts} rollouts spent"))
+                return None
             k, o = len(legs) - 1, legs[-1].outcome
             why = f"{len(points) - 1} legs, leg {k + 1}: {o.reason}"
             if o.fault_kind not in SPLITTABLE:
-                break
+                notes.append(f"{name}: {why}")
+                return None
             if len(points) - 1 < cap:
                 points.insert(k + 1, 0.5 * (points[k] + points[k + 1]))
                 gains.insert(k + 1, gains[k])
             elif gains[k] < MAX_GAIN:
                 gains[k] *= 2.0  # no legs left: a quicker Stage 1a, less time for link 1 to gather speed
             else:
-                why += f" ({cap} legs, gain x{MAX_GAIN:g})"
-                break
+                notes.append(f"{name}: {why} ({cap} legs, gain x{MAX_GAIN:g})")
+                return None
             del legs[k:]
-        if why:
-            notes.append(f"{name}: {why}")
-    for _, wps, leg_gains in sorted(found):
-        # The plan as the controller will run it: one rollout of every leg, with the settings' own limits.
-        pred = leg(start, start_velocity, goal, wps, s=settings, gains=leg_gains)
-        if pred.outcome.succeeded:
-            return Plan(goal, wps, pred, count, time.perf_counter() - t0, leg_gains)
-        notes.append(f"{len(wps) + 1}-leg plan failed as one move: {pred.outcome.reason}")
+
+    # Per path, the fewest legs to start from: even legs no longer than MAX_LEG, and after a plan that is
+    # fragile (fails on a perturbed arm), twice its legs: shorter legs gather less speed and saturate less.
+    least = {name: max(1, math.ceil(abs(delta) / MAX_LEG - 1e-9)) for name, delta in paths}
+    if direct.outcome.succeeded and short != 0.0:
+        least["short way"] = max(least["short way"], 2)
+    while paths:
+        found: list[tuple[float, tuple[float, ...], tuple[float, ...], str]] = []
+        for name, delta in paths:
+            cap = max_legs
+            if found:
+                if len(found[0][1]) <= 1:
+                    break  # the first path needed at most two legs: the other will not be quicker
+                cap = len(found[0][1])  # the other path only if it needs fewer legs
+            if least[name] > cap:
+                notes.append(f"{name}: needs more than {cap} legs")
+                continue
+            hit = along(name, delta, least[name], cap)
+            if hit is not None:
+                found.append((hit[2], hit[0], hit[1], name))
+        retry = []
+        for _, wps, leg_gains, name in sorted(found):
+            # The plan as the controller will run it: one rollout of every leg, with the settings' own limits.
+            pred = leg(start, start_velocity, goal, wps, s=settings, gains=leg_gains)
+            if not pred.outcome.succeeded:
+                notes.append(f"{len(wps) + 1}-leg plan failed as one move: {pred.outcome.reason}")
+                continue
+            why = fragile(wps, leg_gains)
+            if not why:
+                return Plan(goal, wps, pred, count, time.perf_counter() - t0, leg_gains, len(vets))
+            notes.append(f"{len(wps) + 1}-leg plan {why}")
+            if prefer and not fallback:
+                fallback.append(Plan(goal, wps, pred, count, 0.0, leg_gains,
+                                     fragile=f"the {len(wps) + 1}-leg plan {why}"))
+            if short != 0.0:  # (an elbow that does not move has no path to split)
+                least[name] = 2 * (len(wps) + 1)
+                retry.append(name)
+        paths = [p for p in paths if p[0] in retry and least[p[0]] <= max_legs and not spent()]
     raise GoalRefused("no plan found: " + "; ".join(notes), rollouts=count)
 
 
@@ -241,11 +309,11 @@ def plan_point_goal(point: tuple[float, float], request: PlanRequest) -> Plan:
                 used += exc.rollouts
                 if legs == max_legs or max_legs == 1:
                     reasons.append(f"elbow q2={q[1]:.4f} rad: {exc}")
-        if plans:
+        if any(not p.fragile for p in plans):
             break
     if not plans:
         raise GoalRefused("no joint solution is predicted to succeed: " + "; ".join(reasons), rollouts=used)
-    best = min(plans, key=lambda p: p.prediction.outcome.maneuver_time)
+    best = min(plans, key=lambda p: (bool(p.fragile), p.prediction.outcome.maneuver_time))  # robust ones first
     best.planning_time = time.perf_counter() - t0
     return best
 

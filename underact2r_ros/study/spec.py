@@ -175,6 +175,19 @@ def arm_inputs(arm: ArmParams) -> dict[str, Any]:
     return d
 
 
+# Settings added after studies existed: left out of a run's identity at their defaults (old databases resume).
+LATER_SETTINGS = ("vet_uncertainty", "vet_policy")
+
+
+def settings_inputs(settings: ControllerSettings) -> dict[str, Any]:
+    """The settings as a run's identity sees them (see LATER_SETTINGS)."""
+    d = asdict(settings)
+    for f in fields(ControllerSettings):
+        if f.name in LATER_SETTINGS and d[f.name] == f.default:
+            del d[f.name]
+    return d
+
+
 def _condition(name: str, spec: Any, model: ArmParams) -> dict:
     where = f"conditions.{name}"
     spec = spec or {}
@@ -296,7 +309,8 @@ def load_study(path: str) -> Study:
                 run_settings = replace(settings, encoder_counts=sensors.encoder_counts,
                                        position_noise=sensors.position_noise, velocity_source=sensors.velocity_source)
             for k, (start, goal) in enumerate(goals):
-                inputs = {"settings": asdict(run_settings), "model": arm_inputs(belief), "plant": arm_inputs(plant),
+                inputs = {"settings": settings_inputs(run_settings), "model": arm_inputs(belief),
+                          "plant": arm_inputs(plant),
                           "sensors": asdict(sensors), "delay": c["delay"], "torque_noise": c["torque_noise"],
                           "start": list(start), "goal": list(goal), "rate": rate, "plan": plan,
                           "final_tolerance": final_tol, "strict_tolerance": strict_tol}
