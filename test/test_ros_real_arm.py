@@ -5,6 +5,7 @@ with a CPU-burning process beside them."""
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -558,3 +559,23 @@ def test_a_tilted_arm_faults_with_the_reason_and_after_identify_the_same_goal_su
         assert r.accepted, r.reason
         assert r.outcome["outcome"] == "success", r.outcome["reason"]
         assert not r.outcome["plant_link2_slipped"]
+
+
+def test_robust_vetting_through_the_move_service_names_the_arm_that_breaks_a_plan():
+    # A seeded pair whose single maneuver brakes for ~10 s, at its Stage-1b limit (test_robust_vetting.py): it
+    # succeeds on the belief but not on arms 5% off. With one leg allowed, 'require' refuses it naming the arm;
+    # 'prefer' accepts it (fragile) and the move runs.
+    from underact2r_ros.config.files import read_stack
+
+    start, goal = (1.291200129671351, 1.1092854481220913), (2.828962916799278, -0.4458978106090101)
+    stack = [str(ROOT / p) for p in ("config/params.yaml", "config/recommended.yaml", "config/robust.yaml")]
+    ctrl = dict(read_stack(stack)["underact2r_controller"])
+    ctrl.update(plan_max_legs=1, vet_policy="require")
+    with harness(plant={"initial_positions": list(start)}, controller=ctrl) as h:
+        r = h.move_to_joints(*goal, wait=False)
+        assert not r.accepted and re.search(r"fails on an arm with \S+ [+-]5%: ", r.reason), r.reason
+    ctrl.update(vet_policy="prefer")
+    with harness(plant={"initial_positions": list(start)}, controller=ctrl) as h:
+        r = h.move_to_joints(*goal)
+        assert r.accepted, r.reason
+        assert r.outcome["outcome"] == "success", r.outcome["reason"]
