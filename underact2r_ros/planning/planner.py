@@ -21,6 +21,11 @@ maneuver is always predicted first and kept when it succeeds, so a plan never sl
 maneuver handles. Refused (GoalRefused, with each path's last reason) when no plan is found within max_legs
 legs and the planning budget.
 
+Robust vetting (settings.vet_uncertainty > 0, robust.py): a plan that succeeds on the belief is also run on
+perturbed arms; a fragile one (it fails on one of them) is searched again along its path from twice its legs.
+With no robust plan, vet_policy 'require' refuses the goal naming the arm that broke the last plan, and 'prefer'
+keeps the first plan that succeeded on the belief, marked fragile.
+
 Angles in rad, times in s.
 """
 
@@ -183,7 +188,6 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
 
     # Under vet_policy 'prefer', the first plan that succeeds on the belief, kept if no robust one is found.
     prefer = request.settings.vet_policy == "prefer"
-
 
     direct = leg(start, start_velocity, goal, s=settings)  # exactly the single maneuver's verdict
     if direct.outcome.succeeded:
