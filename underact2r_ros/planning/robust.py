@@ -70,14 +70,15 @@ def perturbations(model: ArmParams, settings: ControllerSettings, rate_hz: float
             pass
 
     for sign in (-1.0, 1.0):
+        pct = f"{100.0 * sign * u:+.3g}%"
         for name in PARAMETERS:
-            add(f"{name} {sign * u:+.0%}", **{name: getattr(model, name) * (1.0 + sign * u)})
+            add(f"{name} {pct}", **{name: getattr(model, name) * (1.0 + sign * u)})
         for name, level, coulomb in (("Fs1", model.Fs1, "F1"), ("Fs2", model.Fs2, "F2")):
             if level > 0.0:
-                # Never below the perturbed Coulomb level: the arm would not be physical.
-                add(f"{name} {sign * u:+.0%}", **{name: max(level * (1.0 + sign * u), getattr(model, coulomb))})
+                # Never below the Coulomb level: the arm would not be physical.
+                add(f"{name} {pct}", **{name: max(level * (1.0 + sign * u), getattr(model, coulomb))})
         if model.g1 or model.g2:
-            add(f"tilt {sign * u:+.0%}", g1=model.g1 * (1.0 + sign * u), g2=model.g2 * (1.0 + sign * u))
+            add(f"tilt {pct}", g1=model.g1 * (1.0 + sign * u), g2=model.g2 * (1.0 + sign * u))
     out.append(Perturbation(f"drive delay {1e3 * (delay + period):.3g} ms (one period more)", model,
                             delay + period, lag))
     if delay >= period:
