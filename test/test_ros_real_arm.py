@@ -357,9 +357,14 @@ def test_an_empty_params_file_warns_and_runs(tmp_path, cpu_hog):
 def test_ctrl_c_during_start_up_is_one_line_and_exit_0(delay, cpu_hog):
     # Importing rclpy and the messages takes a second or more beside a hog: a Ctrl-C then is no traceback.
     p = _node_process("plant_node")
-    time.sleep(delay)
-    p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=30)
+    try:
+        time.sleep(delay)
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:  # a node that ignored the signal must not live on to publish into later tests
+            p.kill()
+            p.communicate()
     assert p.returncode == 0 and "Traceback" not in err and "KeyboardInterrupt" not in err, err
 
 
