@@ -328,11 +328,12 @@ def main(argv: list[str] | None = None) -> int:
               f"{settings.vet_uncertainty:g}; planned in {plan.planning_time:.2f} s)")
     if plan is not None and plan.fragile:
         print(f"warning: no plan holds on every perturbed arm (vet_policy prefer): {plan.fragile}", file=sys.stderr)
-    sat = saturated_periods(plan.prediction.trajectory.tau.tolist(), settings.effort_limit) if plan else 0
-    if plan is not None and not plan.vetted and sat > SATURATION_WARNING:
-        print(f"warning: the planned move rides the effort limit for {sat} control periods in a row: it has no "
-              f"torque left for an arm that differs from the belief (vet_uncertainty vets plans against that)",
-              file=sys.stderr)
+    if plan is not None and not plan.vetted:  # (a vetted plan was tried on arms that differ)
+        sat = saturated_periods(plan.prediction.trajectory.tau.tolist(), settings.effort_limit)
+        if sat > SATURATION_WARNING:
+            print(f"warning: the planned move rides the effort limit for {sat} control periods in a row: it has "
+                  f"no torque left for an arm that differs from the belief (vet_uncertainty vets plans against "
+                  f"that)", file=sys.stderr)
     arm = make_arm(plant_cfg.arm, start, delay=plant_cfg.drive_delay, lag=plant_cfg.drive_lag,
                    max_substep=plant_cfg.max_substep)
     # The plant section's sensors measure the arm (ideal by default; config/real_arm.yaml has encoders).

@@ -25,9 +25,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from underact2r_ros.control.controller import TwoStageController
+from underact2r_ros.control.legs import final_error
 from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.drive import lagged_arm
-from underact2r_ros.core.model import ArmParams, wrap_angle
+from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.native import picklable
 from underact2r_ros.core.sensors import Sensor
 from underact2r_ros.errors import ConfigError
@@ -107,8 +108,8 @@ def breaking_reason(p: Perturbation, start: tuple[float, float], goal: tuple[flo
     if o.plant_link2_slipped:
         return "link 2 broke away while held (the plant's truth; below what the sensors see)"
     x = plant.x
-    e1 = x[0] - goal[0]
-    error = max(abs(wrap_angle(e1) if settings.wrap_joint1 else e1), abs(wrap_angle(x[1] - goal[1])))
+    e1, e2, _ = final_error(model, settings, goal, x[0], x[1])  # as the move counts it, on the true state
+    error = max(abs(e1), abs(e2))
     if not error <= settings.final_tolerance:
         return f"true final joint error {error:.3g} rad above final_tolerance {settings.final_tolerance:g} rad"
     return ""

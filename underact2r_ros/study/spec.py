@@ -47,9 +47,10 @@ from underact2r_ros.config.files import read_stack
 from underact2r_ros.config.nodes import controller_config
 from underact2r_ros.config.table import CONTROLLER_NODE
 from underact2r_ros.control.controller import TwoStageController
+from underact2r_ros.control.legs import final_error
 from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.drive import make_arm
-from underact2r_ros.core.model import ArmParams, wrap_angle
+from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.sensors import Sensor, SensorModel
 from underact2r_ros.errors import ConfigError, GoalRefused
 from underact2r_ros.planning.rollout import rollout
@@ -165,27 +166,30 @@ def with_effects(arm: ArmParams, effects: dict[str, Any]) -> ArmParams:
     return arm
 
 
-def arm_inputs(arm: ArmParams) -> dict[str, Any]:
-    """The arm as a run's identity sees it: effects at their defaults are left out, so that a textbook arm keeps
-    the identity it had before the effects existed (old databases resume)."""
-    d = asdict(arm)
-    for f in fields(ArmParams):
-        if f.name in EFFECT_KEYS and d[f.name] == f.default:
+def _identity(obj: Any, later: tuple[str, ...]) -> dict[str, Any]:
+    """A dataclass as a run's identity sees it: the fields named in later, added after studies existed, are left
+    out at their defaults, so that runs keep the identity they had before those fields existed (old databases
+    resume)."""
+    d = asdict(obj)
+    for f in fields(obj):
+        if f.name in later and d[f.name] == f.default:
             del d[f.name]
     return d
 
 
-# Settings added after studies existed: left out of a run's identity at their defaults (old databases resume).
+def arm_inputs(arm: ArmParams) -> dict[str, Any]:
+    """The arm as a run's identity sees it: effects at their defaults are left out (a textbook arm keeps the
+    identity it had before the effects existed)."""
+    return _identity(arm, EFFECT_KEYS)
+
+
+# Settings added after studies existed: left out of a run's identity at their defaults.
 LATER_SETTINGS = ("vet_uncertainty", "vet_policy")
 
 
 def settings_inputs(settings: ControllerSettings) -> dict[str, Any]:
     """The settings as a run's identity sees them (see LATER_SETTINGS)."""
-    d = asdict(settings)
-    for f in fields(ControllerSettings):
-        if f.name in LATER_SETTINGS and d[f.name] == f.default:
-            del d[f.name]
-    return d
+    return _identity(settings, LATER_SETTINGS)
 
 
 def _condition(name: str, spec: Any, model: ArmParams) -> dict:
@@ -354,8 +358,8 @@ def execute(run: Run) -> dict[str, Any]:
         o = rollout(plant, TwoStageController(run.model, run.settings), run.goal, run.rate_hz, actuate=actuate,
                     record=False, delay=run.delay, sensor=sensor, waypoints=waypoints, leg_gains=gains).outcome
         x = plant.x
-        e1 = abs(wrap_angle(x[0] - run.goal[0]) if run.settings.wrap_joint1 else x[0] - run.goal[0])
-        e2 = abs(wrap_angle(x[1] - run.goal[1]))
+        err = final_error(run.model, run.settings, run.goal, x[0], x[1])  # as the move counts it, on the truth
+        e1, e2 = abs(err[0]), abs(err[1])
         # Judged by the truth: the plant's final state, and link 2 never broke away while held (the plant's count).
         ok = (o.outcome == "success" and max(e1, e2) <= run.final_tolerance and not o.link2_slipped
               and not o.plant_link2_slipped)
