@@ -3,14 +3,20 @@ brake that brings link 1 to rest without letting static friction's rise at the s
 the model's own equations and the exact plant's breakaway count)."""
 
 import math
+from dataclasses import replace
 
 import pytest
 
+from helpers import PAPER_GOAL, PAPER_START
+from underact2r_ros.config.files import load_params_file
 from underact2r_ros.control import laws
+from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.control.gravity_profile import Unholdable, plan_with_gravity, stage2_on_tilt
 from underact2r_ros.control.profiles import plan_time_optimal
+from underact2r_ros.core.drive import make_arm
 from underact2r_ros.core.model import ArmParams, centripetal, gravity, joint1_torque, mass_matrix, mode_dynamics
 from underact2r_ros.core.plant import StickSlipPlant
+from underact2r_ros.planning.rollout import predict, rollout
 
 ARM = ArmParams()
 TILTED = ARM.with_tilt(math.radians(0.5), 0.7, 2.0, 1.05).replace(Fs1=0.3, ripple_amplitude=0.01)
@@ -168,3 +174,27 @@ def test_a_tilt_beyond_what_the_method_absorbs_faults_early_with_the_reason():
     o = predict((0.2491, 1.6360), (1.6124, 1.4743), cfg.arm, cfg.settings, 250.0, plant_arm=steep).outcome
     assert o.fault_kind is FaultKind.UNMODELLED_TORQUE and "identify the arm" in o.reason
     assert o.maneuver_time < 3.0  # early: not after a timeout
+
+
+@pytest.mark.parametrize("delay, lag", [(0.004, 0.005), (0.006, 0.0), (0.0, 0.005)])
+def test_a_prediction_runs_the_believed_drive_so_it_is_the_move_on_an_arm_behind_that_drive(delay, lag):
+    # The planner accepts what predict says; a controller that predicts over its drive, run on a prediction with
+    # no drive, acts a delay early and the accepted move is another one.
+    arm = ArmParams()
+    s = replace(load_params_file("config/recommended.yaml")[1].settings, drive_delay=delay, drive_lag=lag)
+    pred = predict(PAPER_START, PAPER_GOAL, arm, s, 250.0)
+    plant = make_arm(arm, PAPER_START, lag=lag, max_substep=1.0 / 250.0)
+    real = rollout(plant, TwoStageController(arm, s), PAPER_GOAL, 250.0, delay=delay).outcome
+    assert pred.outcome.outcome == real.outcome == "success"
+    assert [st.t_end for st in pred.outcome.stages] == [st.t_end for st in real.stages]
+    assert tuple(pred.trajectory.x[-1]) == plant.x
+    # Nothing reaches the joint before the delay: the arm is exactly where it started until then.
+    tr = pred.trajectory
+    for t, x in zip(tr.t, tr.x, strict=True):
+        if t <= delay + 1e-12:
+            assert tuple(x) == (PAPER_START[0], PAPER_START[1], 0.0, 0.0)
+    # And once the first command has arrived, a lag only lets the torque rise: it moves less in its first period.
+    if lag > 0.0:
+        quick = predict(PAPER_START, PAPER_GOAL, arm, replace(s, drive_lag=0.0), 250.0).trajectory
+        k = next(i for i, t in enumerate(tr.t) if t > delay + 1e-9)
+        assert 0.0 < abs(tr.x[k][2]) < abs(quick.x[k][2])

@@ -44,12 +44,13 @@ from underact2r_ros.core.outcome import FaultKind
 from underact2r_ros.core.trajectory import Prediction
 from underact2r_ros.errors import GoalRefused
 from underact2r_ros.planning.goals import holding_reason
-from underact2r_ros.planning.robust import breaking_reason, perturbations
+from underact2r_ros.planning.robust import breaking_reason, perturbations, truth_reason
 from underact2r_ros.planning.rollout import predict
 
 # Faults that a shorter elbow leg can cure.
 SPLITTABLE = (FaultKind.BRAKING_INFEASIBLE, FaultKind.STAGE1A_TIMEOUT, FaultKind.STAGE1B_TIMEOUT,
               FaultKind.LINK2_SLIPPED, FaultKind.MOVE_TIMEOUT)
+HELD_BREAKAWAY = "link 2 broke away while held (the belief plant's count)"
 # Stage-1a time limit while searching (s; the settings' own if shorter): a leg that has not converged by
 # then is better split, and a search rollout that runs to a long timeout costs the budget. A plan that
 # succeeds under it succeeds identically under the settings' own limit (the limit only ends a move).
@@ -189,8 +190,14 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
     # Under vet_policy 'prefer', the first plan that succeeds on the belief, kept if no robust one is found.
     prefer = request.settings.vet_policy == "prefer"
 
+    def verdict(pred: Prediction) -> str:
+        """Why a whole move predicted on the belief fails by the belief plant's truth, or "": a plan whose link 2
+        breaks away unseen on the very arm it was planned for is no plan."""
+        return truth_reason(pred.outcome, pred.trajectory.x[-1], goal, model, request.settings)
+
     direct = leg(start, start_velocity, goal, s=settings)  # exactly the single maneuver's verdict
-    if direct.outcome.succeeded:
+    direct_why = verdict(direct)
+    if not direct_why:
         why = fragile((), ())
         if not why:
             return Plan(goal, (), direct, count, time.perf_counter() - t0, vetted=len(vets))
@@ -200,9 +207,9 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
             raise GoalRefused(f"the move succeeds on the belief but {why}", rollouts=count)
         notes = [f"direct: succeeds on the belief but {why}"]
     elif max_legs <= 1:
-        raise GoalRefused(f"predicted to fail: {direct.outcome.reason}", rollouts=count)
+        raise GoalRefused(f"predicted to fail: {direct_why}", rollouts=count)
     else:
-        notes = [f"direct: {direct.outcome.reason}"]
+        notes = [f"direct: {direct_why}"]
     q2s = float(start[1])
     short = wrap_angle(goal[1] - q2s)
     paths = [("short way", short)]
@@ -218,7 +225,7 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
         gains: list[float] = [1.0] * n  # per leg, the factor on the Stage-1a gain
         legs: list[Prediction] = []  # predicted legs of the current points, a valid prefix
         while True:
-            while len(legs) < len(points) - 1 and (not legs or legs[-1].outcome.succeeded):
+            while len(legs) < len(points) - 1 and (not legs or _held(legs[-1])):
                 if spent():
                     break
                 k = len(legs)
@@ -227,18 +234,18 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
                 target = goal if final else (float(x[0]), points[k + 1])
                 legs.append(leg((float(x[0]), float(x[1])), (float(x[2]), float(x[3])), target,
                                 place_only=not final, gains=(gains[k],)))
-            if legs and len(legs) == len(points) - 1 and legs[-1].outcome.succeeded:
+            if legs and len(legs) == len(points) - 1 and _held(legs[-1]):
                 notes.append(f"{name}: {len(legs)} legs")
                 return tuple(points[1:-1]), tuple(gains), sum(p.outcome.maneuver_time for p in legs)
-            if spent() or not legs or legs[-1].outcome.succeeded:
+            if spent() or not legs or _held(legs[-1]):
                 notes.append(f"{name}: " + (
                     f"the planning wall-time limit of {budget:g} s was hit before the budget of "
                     f"{request.max_rollouts} rollouts (the machine is slow or loaded)" if wall_hit else
                     f"planning budget of {request.max_rollouts} rollouts spent"))
                 return None
             k, o = len(legs) - 1, legs[-1].outcome
-            why = f"{len(points) - 1} legs, leg {k + 1}: {o.reason}"
-            if o.fault_kind not in SPLITTABLE:
+            why = f"{len(points) - 1} legs, leg {k + 1}: {o.reason or HELD_BREAKAWAY}"
+            if o.fault_kind not in SPLITTABLE and not o.succeeded:
                 notes.append(f"{name}: {why}")
                 return None
             if len(points) - 1 < cap:
@@ -254,7 +261,7 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
     # Per path, the fewest legs to start from: even legs no longer than MAX_LEG, and after a plan that is
     # fragile (fails on a perturbed arm), twice its legs: shorter legs gather less speed and saturate less.
     least = {name: max(1, math.ceil(abs(delta) / MAX_LEG - 1e-9)) for name, delta in paths}
-    if direct.outcome.succeeded and short != 0.0:
+    if not direct_why and short != 0.0:
         least["short way"] = max(least["short way"], 2)
     while paths:
         found: list[tuple[float, tuple[float, ...], tuple[float, ...], str]] = []
@@ -274,8 +281,9 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
         for _, wps, leg_gains, name in sorted(found):
             # The plan as the controller will run it: one rollout of every leg, with the settings' own limits.
             pred = leg(start, start_velocity, goal, wps, s=settings, gains=leg_gains)
-            if not pred.outcome.succeeded:
-                notes.append(f"{len(wps) + 1}-leg plan failed as one move: {pred.outcome.reason}")
+            failed = verdict(pred)
+            if failed:
+                notes.append(f"{len(wps) + 1}-leg plan failed as one move: {failed}")
                 continue
             why = fragile(wps, leg_gains)
             if not why:
@@ -289,6 +297,12 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
                 retry.append(name)
         paths = [p for p in paths if p[0] in retry and least[p[0]] <= max_legs and not spent()]
     raise GoalRefused("no plan found: " + "; ".join(notes), rollouts=count)
+
+
+def _held(pred: Prediction) -> bool:
+    """A searched leg that succeeded with link 2 held throughout (the belief plant's count): a leg whose link 2
+    broke away unseen is split like a failed one, since shorter legs brake from lower speeds."""
+    return pred.outcome.succeeded and not pred.outcome.plant_link2_slipped
 
 
 def plan_point_goal(point: tuple[float, float], request: PlanRequest) -> Plan:

@@ -28,8 +28,9 @@ from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.control.legs import final_error
 from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.drive import lagged_arm
-from underact2r_ros.core.model import ArmParams
+from underact2r_ros.core.model import ArmParams, State
 from underact2r_ros.core.native import picklable
+from underact2r_ros.core.outcome import Outcome
 from underact2r_ros.core.sensors import Sensor
 from underact2r_ros.errors import ConfigError
 from underact2r_ros.planning.rollout import rollout
@@ -101,13 +102,19 @@ def breaking_reason(p: Perturbation, start: tuple[float, float], goal: tuple[flo
     o = rollout(plant, TwoStageController(model, settings), goal, rate_hz, delay=p.delay, record=False,
                 sensor=None if sensors.ideal else Sensor(sensors, 0), waypoints=waypoints,
                 leg_gains=leg_gains).outcome
+    return truth_reason(o, plant.x, goal, model, settings)
+
+
+def truth_reason(o: Outcome, x: State, goal: tuple[float, float], model: ArmParams,
+                 settings: ControllerSettings) -> str:
+    """Why a simulated move failed by its plant's truth (x: the plant's true final state), or "" when it succeeded:
+    the outcome, a slip the controller saw, a held breakaway only the plant counted, the true final joint error."""
     if not o.succeeded:
         return o.reason
     if o.link2_slipped:
         return "link 2 slipped while held (recovered)"
     if o.plant_link2_slipped:
         return "link 2 broke away while held (the plant's truth; below what the sensors see)"
-    x = plant.x
     e1, e2, _ = final_error(model, settings, goal, x[0], x[1])  # as the move counts it, on the true state
     error = max(abs(e1), abs(e2))
     if not error <= settings.final_tolerance:

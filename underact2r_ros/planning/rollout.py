@@ -16,10 +16,10 @@ import numpy as np
 from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.control.lifecycle import Stage
 from underact2r_ros.control.settings import ControllerSettings
+from underact2r_ros.core.drive import lagged_arm
 from underact2r_ros.core.interfaces import Controller, Plant
 from underact2r_ros.core.model import ArmParams, State
 from underact2r_ros.core.outcome import FaultKind
-from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import Sensor, SensorModel
 from underact2r_ros.core.trajectory import Prediction, Trajectory
 
@@ -154,15 +154,19 @@ def predict(
     ``settings.sensors()``; ideal by default), their noise drawn from ``seed``.
 
     The controller uses ``model``; the simulated plant uses ``plant_arm``
-    (default: the same model, i.e. a prediction). max_substep (s) defaults to
+    (default: the same model, i.e. a prediction), behind the drive the settings believe (``drive_delay``,
+    ``drive_lag``; none by default). max_substep (s) defaults to
     one RK4 step per control period, at most 4 ms: stick/slip events are still
     located exactly, and on the paper's arm the result agrees with a 0.5 ms
     substep to about 1e-11 rad at a fifth of the cost.
     """
     if max_substep is None:
         max_substep = min(1.0 / rate_hz, 4e-3)
-    plant = StickSlipPlant(plant_arm or model, start, start_velocity, max_substep=max_substep, t0=t0)
+    # The arm as believed includes its drive: a controller that predicts over a delay must be run behind one, or
+    # it acts a delay early on a plant that has none and the prediction is of some other move.
+    plant = lagged_arm(plant_arm or model, start, start_velocity, lag=settings.drive_lag, max_substep=max_substep,
+                       t0=t0)
     sensors = settings.sensors() if sensors is None else sensors
     sensor = None if sensors.ideal else Sensor(sensors, seed)
     return rollout(plant, TwoStageController(model, settings), goal, rate_hz, sensor=sensor, waypoints=waypoints,
-                   place_only=place_only, leg_gains=leg_gains)
+                   place_only=place_only, leg_gains=leg_gains, delay=settings.drive_delay)
