@@ -4,6 +4,7 @@ waypoint), link 2 never dragged while it is held, and the single maneuver kept w
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -180,3 +181,18 @@ def test_on_a_tilted_belief_the_legs_are_searched_with_the_margin_they_run_with(
     assert o.succeeded and o.plant_link2_slipped is False, o.reason
     x = plant.x
     assert max(abs(wrap_angle(x[0] - goal[0])), abs(wrap_angle(x[1] - goal[1]))) <= RECOMMENDED.final_tolerance
+
+
+def test_a_plan_whose_link_2_breaks_away_unseen_on_its_own_belief_is_not_accepted():
+    # A seeded pair (study seed 20061, goal 52) on a known 0.5 deg tilt, joint-1 static friction 1.2x and a 4 + 5 ms
+    # drive. The single maneuver's Stage 1b stops link 1 where gravity loads link 2 to 85% of its cone, and the
+    # Stribeck rise at the stop drags it: the move "succeeds" with a breakaway the belief's own plant counts.
+    belief = ARM.with_tilt(math.radians(0.5), 0.0, 2.0, 1.05).replace(Fs1=0.312)
+    s = replace(RECOMMENDED, drive_delay=0.004, drive_lag=0.005)
+    start, goal = (-3.086334776085795, -1.835068070248338), (-1.2489938009182697, -1.1140783906369718)
+    direct = predict(start, goal, belief, s, RATE).outcome
+    assert direct.succeeded and direct.plant_link2_slipped  # the mechanism is real on this belief
+    plan = plan_joint_goal(goal, PlanRequest(start, belief, s, RATE, budget=BUDGET))
+    assert plan.waypoints  # not the single maneuver
+    o = plan.prediction.outcome
+    assert o.succeeded and not o.plant_link2_slipped and not o.link2_slipped
