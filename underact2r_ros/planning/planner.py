@@ -284,6 +284,10 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
             failed = verdict(pred)
             if failed:
                 notes.append(f"{len(wps) + 1}-leg plan failed as one move: {failed}")
+                if pred.outcome.succeeded and short != 0.0:
+                    # It only failed by the truth (link 2 broke away unseen): shorter legs, as for a fragile plan.
+                    least[name] = 2 * (len(wps) + 1)
+                    retry.append(name)
                 continue
             why = fragile(wps, leg_gains)
             if not why:
