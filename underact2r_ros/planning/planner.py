@@ -21,6 +21,11 @@ maneuver is always predicted first and kept when it succeeds, so a plan never sl
 maneuver handles. Refused (GoalRefused, with each path's last reason) when no plan is found within max_legs
 legs and the planning budget.
 
+Every whole move predicted on the belief, the direct maneuver and each plan, is judged by the belief plant's truth
+(robust.truth_reason): a held breakaway its plant counts below what the sensors see, a recovered slip, or a true
+final error beyond final_tolerance fails it. A searched leg whose link 2 broke away so is split, and a plan that
+failed only so is searched again from twice its legs.
+
 Robust vetting (settings.vet_uncertainty > 0, robust.py): a plan that succeeds on the belief is also run on
 perturbed arms; a fragile one (it fails on one of them) is searched again along its path from twice its legs.
 With no robust plan, vet_policy 'require' refuses the goal naming the arm that broke the last plan, and 'prefer'
