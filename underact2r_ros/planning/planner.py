@@ -289,19 +289,17 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
             failed = verdict(pred)
             if failed:
                 notes.append(f"{len(wps) + 1}-leg plan failed as one move: {failed}")
-                if pred.outcome.succeeded and short != 0.0:
-                    # It only failed by the truth (link 2 broke away unseen): shorter legs, as for a fragile plan.
-                    least[name] = 2 * (len(wps) + 1)
-                    retry.append(name)
-                continue
-            why = fragile(wps, leg_gains)
-            if not why:
-                return Plan(goal, wps, pred, count, time.perf_counter() - t0, leg_gains, len(vets))
-            notes.append(f"{len(wps) + 1}-leg plan {why}")
-            if prefer and not fallback:
-                fallback.append(Plan(goal, wps, pred, count, 0.0, leg_gains,
-                                     fragile=f"the {len(wps) + 1}-leg plan {why}"))
-            if short != 0.0:  # (an elbow that does not move has no path to split)
+            else:
+                why = fragile(wps, leg_gains)
+                if not why:
+                    return Plan(goal, wps, pred, count, time.perf_counter() - t0, leg_gains, len(vets))
+                notes.append(f"{len(wps) + 1}-leg plan {why}")
+                if prefer and not fallback:
+                    fallback.append(Plan(goal, wps, pred, count, 0.0, leg_gains,
+                                         fragile=f"the {len(wps) + 1}-leg plan {why}"))
+            # Fragile, or failed only by the truth (link 2 broke away unseen): again from shorter legs. An elbow
+            # that does not move has no path to split.
+            if pred.outcome.succeeded and short != 0.0:
                 least[name] = 2 * (len(wps) + 1)
                 retry.append(name)
         paths = [p for p in paths if p[0] in retry and least[p[0]] <= max_legs and not spent()]

@@ -106,19 +106,21 @@ def breaking_reason(p: Perturbation, start: tuple[float, float], goal: tuple[flo
 
 
 def truth_reason(o: Outcome, x: State, goal: tuple[float, float], model: ArmParams,
-                 settings: ControllerSettings) -> str:
+                 settings: ControllerSettings, *, tolerance: float | None = None) -> str:
     """Why a simulated move failed by its plant's truth (x: the plant's true final state), or "" when it succeeded:
-    the outcome, a slip the controller saw, a held breakaway only the plant counted, the true final joint error."""
+    the outcome, a slip the controller saw, a held breakaway only the plant counted, the true final joint error
+    (rad; within tolerance, default settings.final_tolerance)."""
+    tol = settings.final_tolerance if tolerance is None else tolerance
     if not o.succeeded:
-        return o.reason
+        return o.reason or f"the move ended {o.outcome}"  # never "" for a move that did not succeed
     if o.link2_slipped:
         return "link 2 slipped while held (recovered)"
     if o.plant_link2_slipped:
         return "link 2 broke away while held (the plant's truth; below what the sensors see)"
     e1, e2, _ = final_error(model, settings, goal, x[0], x[1])  # as the move counts it, on the true state
     error = max(abs(e1), abs(e2))
-    if not error <= settings.final_tolerance:
-        return f"true final joint error {error:.3g} rad above final_tolerance {settings.final_tolerance:g} rad"
+    if not error <= tol:
+        return f"true final joint error {error:.3g} rad above final_tolerance {tol:g} rad"
     return ""
 
 

@@ -53,6 +53,7 @@ from underact2r_ros.core.drive import make_arm
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.sensors import Sensor, SensorModel
 from underact2r_ros.errors import ConfigError, GoalRefused
+from underact2r_ros.planning.robust import truth_reason
 from underact2r_ros.planning.rollout import rollout
 
 CONDITION_KEYS = ("param", "sensors", "controller_knows_sensors", "delay", "lag", "torque_noise", "effects",
@@ -361,8 +362,7 @@ def execute(run: Run) -> dict[str, Any]:
         err = final_error(run.model, run.settings, run.goal, x[0], x[1])  # as the move counts it, on the truth
         e1, e2 = abs(err[0]), abs(err[1])
         # Judged by the truth: the plant's final state, and link 2 never broke away while held (the plant's count).
-        ok = (o.outcome == "success" and max(e1, e2) <= run.final_tolerance and not o.link2_slipped
-              and not o.plant_link2_slipped)
+        ok = not truth_reason(o, x, run.goal, run.model, run.settings, tolerance=run.final_tolerance)
         row.update(outcome=o.outcome, fault_kind=o.fault_kind.value if o.fault_kind else None, reason=o.reason,
                    error_q1=e1, error_q2=e2, success=int(ok),
                    strict_success=int(ok and max(e1, e2) <= run.strict_tolerance),
