@@ -209,6 +209,17 @@ def test_the_shipped_example_study_loads():
                                                                               "torque noise"}
 
 
+@pytest.mark.parametrize("name", sorted(p.name for p in (ROOT / "benchmarks").glob("*.study.yaml")))
+def test_every_shipped_study_file_loads_and_its_known_effects_reach_the_belief(name):
+    """RESULTS.md quotes these files: each must still validate, and a condition the controller is told it
+    knows must put its effects into the belief of every run, not only into the plant."""
+    study = load_study(str(ROOT / "benchmarks" / name))
+    assert study.runs, name
+    for r in study.runs:
+        if r.plant.Fs1 > 0.0 and "known" in r.condition:
+            assert r.model.static1 == r.plant.static1, (name, r.condition)
+
+
 def test_conditions_set_real_arm_effects_and_a_textbook_arm_keeps_its_identity(tmp_path):
     from underact2r_ros.core.model import ArmParams
     from underact2r_ros.study.spec import arm_inputs

@@ -188,7 +188,8 @@ class Harness:
         self.executor = make_executor(self.context)
         for node in (self.plant, self.controller, self.client):
             self.executor.add_node(node)
-        self._thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self._stop_spin = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
         try:
             for cli in (self._cli_point, self._cli_joints, self._cli_cancel, self._cli_reset, self._cli_identify):
@@ -203,9 +204,11 @@ class Harness:
     def __exit__(self, *exc) -> None:
         if self.context is None:
             return
-        # Stop spinning before anything it waits on is destroyed.
-        self.executor.shutdown(timeout_sec=5.0)
+        # Stop spinning before anything it waits on is destroyed, and join before the executor's shutdown:
+        # shutting it down under a thread still inside its wait raises there (ros2/rclpy#968).
+        self._stop_spin.set()
         self._thread.join(timeout=5.0)
+        self.executor.shutdown(timeout_sec=5.0)
         if self._recorder is not None and self.bag:
             self._recorder.write(self.bag)
         for n in (self.client, self.controller, self.plant):
@@ -213,6 +216,12 @@ class Harness:
         rclpy.try_shutdown(context=self.context)
         self.context = None
         self._restore_env()
+
+    def _spin(self) -> None:
+        # spin() as rclpy writes it, with a stop flag looked at every 50 ms.
+        context = self.context
+        while context is not None and context.ok() and not self._stop_spin.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
 
     def _restore_env(self) -> None:
         for k, v in self._saved_env.items():
