@@ -1,0 +1,69 @@
+"""Where a Dask worker's time goes (issue 19's overhead row): the same runs of benchmarks/study.study.yaml called
+directly in this process, one after another, and as one task each in a LocalCluster of one worker (with the study
+tool's worker environment). For the tasks it prints both the runs' own time, measured inside the worker, and the
+wall time from the first submit to the last result. The pairs run back to back, because this machine's speed drifts
+by more than the effect.
+
+    python benchmarks/bench_dask_worker.py [--pairs 4] [--runs 120]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from common import HERE, table
+
+from underact2r_ros.study.cli import WORKER_ENV_UNSET
+from underact2r_ros.study.spec import Run, execute, load_study
+
+
+def _timed(run: Run) -> float:
+    t0 = time.perf_counter()
+    execute(run)
+    return time.perf_counter() - t0
+
+
+def _direct(runs: list[Run]) -> float:
+    t0 = time.perf_counter()
+    for r in runs:
+        execute(r)
+    return time.perf_counter() - t0
+
+
+def _in_worker(runs: list[Run]) -> tuple[float, float]:
+    """(the runs' own time in the worker, wall time) for one task a run, one worker."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    unset = {f"distributed.nanny.pre-spawn-environ.{k}": None for k in WORKER_ENV_UNSET}
+    with dask.config.set(unset):
+        cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=None)
+    with cluster, Client(cluster) as client:
+        client.submit(_timed, runs[0], pure=False).result()  # the worker's imports, before the clock
+        t0 = time.perf_counter()
+        futures = [client.submit(_timed, r, pure=False) for r in runs]
+        inside = sum(f.result() for f in futures)
+        return inside, time.perf_counter() - t0
+
+
+def run(pairs: int = 4, n_runs: int = 120) -> str:
+    runs = load_study(str(HERE / "study.study.yaml")).runs[:n_runs]
+    execute(runs[0])  # this process's imports, before the clock
+    rows = []
+    for k in range(pairs):
+        direct = _direct(runs)
+        inside, wall = _in_worker(runs)
+        rows.append((k + 1, f"{direct:.2f}", f"{inside:.2f} ({100 * (inside / direct - 1):+.1f}%)",
+                     f"{wall:.2f} ({100 * (wall / direct - 1):+.1f}%)"))
+    return table(("pair", "directly (s)", f"{len(runs)} tasks: the runs' own time in the worker (s)",
+                  f"{len(runs)} tasks: wall (s)"), rows)
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--pairs", type=int, default=4)
+    ap.add_argument("--runs", type=int, default=120)
+    a = ap.parse_args()
+    print(run(a.pairs, a.runs))
