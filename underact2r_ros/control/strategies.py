@@ -75,6 +75,16 @@ def make_law(name: str, a: float, gain: float, sampled: bool = False) -> FiniteT
 # ---------------------------------------------------------------- Stage-2 trackers
 FEEDFORWARDS = ("zoh", "sampled_exact")
 TRACKINGS = ("open_loop", "feedback")
+# Link 1 stalled at the cone's bound (static friction above what the belief holds, where gravity on link 2 leaves
+# the cone little push): after STALL_TIME s the torque along the push is ramped at BREAKAWAY_RAMP N·m/s, up to a
+# share of the margin c over k = m12/m11. While link 1 is held that torque does not reach link 2; once it breaks
+# away the extra coupling is k times the ramp, so at most BREAKAWAY_SHARE·c beyond the cone's F2 − c.
+STALL_TIME = 0.2
+BREAKAWAY_RAMP = 0.1
+BREAKAWAY_SHARE = 0.75
+# Inside the velocity band, the push against link 1's known motion is kept below this share of the belief's
+# Coulomb level, which the real static level (≥ Coulomb) holds against: so the motion cannot reverse unseen.
+NO_REVERSAL = 0.9
 
 
 class OpenLoopTracker:
@@ -124,6 +134,9 @@ class FeedbackTracker(OpenLoopTracker):
         # |q̇1| (rad/s) under which the estimate cannot be trusted with its sign (0: exact velocities)
         self.velocity_band = 0.0
         self._from_rest = False
+        self._moving = 0.0  # the sign link 1 was last seen moving with, beyond the band (0: at rest, or unknown)
+        self._stall = 0.0  # s link 1 has stalled at the cone's bound
+        self._ramp = 0.0  # N·m added to the torque beyond the bound, signed along the push (see STALL_TIME)
 
     def planning_margin(self, model: ArmParams, margin: float) -> float:
         if self.reserve > 0.0:
@@ -134,6 +147,8 @@ class FeedbackTracker(OpenLoopTracker):
         super().begin(profile, q10, q2_hold)
         self.integral = 0.0
         self._from_rest = False
+        self._moving = 0.0
+        self._stall = self._ramp = 0.0
 
     def done(self, tt: float, q1: float, at_rest: bool) -> bool:
         prof = self.profile
@@ -164,6 +179,7 @@ class FeedbackTracker(OpenLoopTracker):
         m11, m12, _ = mass_matrix(m, self.q2_hold)
         cent = laws.held_push(m, self.q2_hold, dq1, q1)  # centripetal, and gravity at the measured attitude
         lim = m.F2 - self.margin
+        a_free = a_cmd
         a_cmd = max((-lim - cent) / m12, min((lim - cent) / m12, a_cmd))
         # A slow estimate's sign is in doubt where link 1 may reverse: as the reference slows to its
         # stop, and in the settling after it. Not while the reference drives it away from rest, nor
@@ -174,17 +190,63 @@ class FeedbackTracker(OpenLoopTracker):
             self._from_rest = True
         elif abs(dq1) >= band or a_cmd * dq1 < 0.0:
             self._from_rest = False
+        # Last seen moving beyond the band (its sign trusted), link 1 goes on that way or stops, as long as
+        # the torque cannot break it away backwards from rest: inside the band the push against the motion is
+        # kept under NO_REVERSAL of Coulomb, so the direction stays known until a confirmed stop.
+        if stuck:
+            self._moving = 0.0
+        elif abs(dq1) >= band and dq1 != 0.0:
+            self._moving = math.copysign(1.0, dq1)
+        moving = self._moving if abs(dq1) < band else 0.0
+        extra = self._breakaway(h, a_free, a_cmd, abs(dq1) <= band, abs(m11 / m12))
+        if self._stall > STALL_TIME:
+            # Pushed at the bound this long without moving, link 1 is held or moves the way it is pushed: a
+            # slide against the push would have stopped.
+            self._from_rest = True
         if tt < prof.T:
             # Pushed along the move, link 1 moves along it or stays: it cannot be going back.
             along = ar * prof.s
             doubt = along < 0.0 or (along == 0.0 and not self._from_rest)
         else:
             doubt = not self._from_rest
+        if moving and not stuck:
+            return self._known_direction_torque(m, q1, dq1, a_cmd, m11, moving) + extra
         if abs(dq1) < band and not stuck and doubt:
             hold = 0.0 if m.textbook else joint1_load(m, q1, self.q2_hold)
             return hold + self._robust_torque(m, m11, m12, cent, lim, dq1, a_cmd)
         sg = math.copysign(1.0, dq1) if dq1 != 0.0 else (math.copysign(1.0, a_cmd) if a_cmd != 0.0 else 0.0)
-        return joint1_torque(m, self.q2_hold, dq1, 0.0, a_cmd, 0.0, sg, q1=q1)
+        return joint1_torque(m, self.q2_hold, dq1, 0.0, a_cmd, 0.0, sg, q1=q1) + extra
+
+    def _known_direction_torque(self, m: ArmParams, q1: float, dq1: float, a_cmd: float, m11: float,
+                                moving: float) -> float:
+        """Inside the band, link 1 last seen moving with sign ``moving``: the torque that slides it along at
+        a_cmd (in the cone), with the push against the motion under NO_REVERSAL of Coulomb, so that it cannot
+        break away backwards from rest. Once the estimate is at rest the push along is kept under that share
+        too: the model then holds link 1 with friction left over, and can confirm the stop."""
+        base = joint1_torque(m, self.q2_hold, dq1, 0.0, 0.0, 0.0, 0.0, q1=q1)  # all but inertia and friction
+        f1 = joint1_torque(m, self.q2_hold, dq1, 0.0, 0.0, 0.0, 1.0, q1=q1) - base
+        push = moving * m11 * a_cmd + f1  # along the motion
+        cap = math.inf if dq1 != 0.0 else NO_REVERSAL * m.F1
+        return base + moving * max(-NO_REVERSAL * m.F1, min(cap, push))
+
+    def _breakaway(self, h: float, a_free: float, a_cmd: float, stalled: bool, inertia_ratio: float) -> float:
+        """The torque (N·m) to add along the push while link 1 stalls with the push at the cone's bound
+        (a_free, rad/s², asked beyond the bound a_cmd); inertia_ratio = m11/m12. See STALL_TIME. Once link 1
+        moves, the ramp decays at the rate it grew: just past the breakaway, the Stribeck friction is still
+        near its static level, and dropping the ramp at once would stop link 1 again within a count."""
+        if h <= 0.0:
+            return 0.0
+        if a_cmd * self._ramp < 0.0:  # the push turned: nothing more along the old one
+            self._ramp = 0.0
+        if not (stalled and a_cmd * a_free > 0.0 and abs(a_free) > abs(a_cmd)):
+            self._stall = 0.0
+            self._ramp = math.copysign(max(0.0, abs(self._ramp) - BREAKAWAY_RAMP * h), self._ramp)
+            return self._ramp
+        self._stall += h
+        if self._stall > STALL_TIME:
+            cap = BREAKAWAY_SHARE * self.margin * inertia_ratio
+            self._ramp = math.copysign(min(abs(self._ramp) + BREAKAWAY_RAMP * h, cap), a_cmd)
+        return self._ramp
 
     def _robust_torque(self, m: ArmParams, m11: float, m12: float, cent: float, lim: float, dq1: float,
                        a_cmd: float) -> float:
