@@ -154,8 +154,14 @@ class Probe:
         self.node.create_subscription(JointState, "/joint_states", self.states.append, 100)
         self.ex = make_executor(self.ctx)
         self.ex.add_node(self.node)
-        self.thread = threading.Thread(target=self.ex.spin, daemon=True)
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
+
+    def _spin(self):
+        # Joined before the executor's shutdown, which raises in a thread still inside its wait (rclpy#968).
+        while self.ctx.ok() and not self._stop.is_set():
+            self.ex.spin_once(timeout_sec=0.05)
 
     def move(self, q1, q2):
         from nav_msgs.srv import GetPlan
@@ -178,8 +184,9 @@ class Probe:
     def close(self):
         import rclpy
 
-        self.ex.shutdown(timeout_sec=5.0)
+        self._stop.set()
         self.thread.join(timeout=5.0)
+        self.ex.shutdown(timeout_sec=5.0)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.ctx)
 
