@@ -137,7 +137,7 @@ class Probe:
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray
 
-        from underact2r_ros.ros.runtime import make_executor
+        from underact2r_ros.ros.runtime import make_executor, spin_until
 
         self.ctx = Context()
         rclpy.init(context=self.ctx, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
@@ -155,13 +155,9 @@ class Probe:
         self.ex = make_executor(self.ctx)
         self.ex.add_node(self.node)
         self._stop = threading.Event()
-        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread = threading.Thread(target=spin_until, args=(self.ex, self._stop), daemon=True,
+                                       kwargs={"timeout_sec": 0.05, "context": self.ctx})
         self.thread.start()
-
-    def _spin(self):
-        # Joined before the executor's shutdown, which raises in a thread still inside its wait (rclpy#968).
-        while self.ctx.ok() and not self._stop.is_set():
-            self.ex.spin_once(timeout_sec=0.05)
 
     def move(self, q1, q2):
         from nav_msgs.srv import GetPlan

@@ -209,7 +209,7 @@ class FeedbackTracker(OpenLoopTracker):
             doubt = along < 0.0 or (along == 0.0 and not self._from_rest)
         else:
             doubt = not self._from_rest
-        if moving and not stuck:
+        if moving:  # (never while stuck: a confirmed stop clears the direction above)
             return self._known_direction_torque(m, q1, dq1, a_cmd, m11, moving) + extra
         if abs(dq1) < band and not stuck and doubt:
             hold = 0.0 if m.textbook else joint1_load(m, q1, self.q2_hold)

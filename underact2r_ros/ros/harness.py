@@ -42,7 +42,7 @@ from underact2r_ros.ros import convert as rc
 from underact2r_ros.ros.bag_recorder import BagRecorder
 from underact2r_ros.ros.controller_node import ControllerNode
 from underact2r_ros.ros.plant_node import PlantNode
-from underact2r_ros.ros.runtime import make_executor
+from underact2r_ros.ros.runtime import make_executor, spin_until
 
 CLIENT_DEPTH = 1000  # a service client's queue: answers of a burst of calls wait here
 LOST_ANSWER_S = 3.0  # s after ~/status shows a move request served without its answer: the answer was lost
@@ -189,7 +189,8 @@ class Harness:
         for node in (self.plant, self.controller, self.client):
             self.executor.add_node(node)
         self._stop_spin = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread = threading.Thread(target=spin_until, args=(self.executor, self._stop_spin), daemon=True,
+                                        kwargs={"timeout_sec": 0.05, "context": self.context})
         self._thread.start()
         try:
             for cli in (self._cli_point, self._cli_joints, self._cli_cancel, self._cli_reset, self._cli_identify):
@@ -204,8 +205,8 @@ class Harness:
     def __exit__(self, *exc) -> None:
         if self.context is None:
             return
-        # Stop spinning before anything it waits on is destroyed, and join before the executor's shutdown:
-        # shutting it down under a thread still inside its wait raises there (ros2/rclpy#968).
+        # Stop spinning before anything it waits on is destroyed, and join before the executor's shutdown
+        # (runtime.spin_until says why).
         self._stop_spin.set()
         self._thread.join(timeout=5.0)
         self.executor.shutdown(timeout_sec=5.0)
@@ -216,12 +217,6 @@ class Harness:
         rclpy.try_shutdown(context=self.context)
         self.context = None
         self._restore_env()
-
-    def _spin(self) -> None:
-        # spin() as rclpy writes it, with a stop flag looked at every 50 ms.
-        context = self.context
-        while context is not None and context.ok() and not self._stop_spin.is_set():
-            self.executor.spin_once(timeout_sec=0.05)
 
     def _restore_env(self) -> None:
         for k, v in self._saved_env.items():

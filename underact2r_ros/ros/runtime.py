@@ -63,6 +63,15 @@ def make_executor(context=None) -> SingleThreadedExecutor:
     return SingleThreadedExecutor(context=context)
 
 
+def spin_until(executor: SingleThreadedExecutor, stop: threading.Event, *, timeout_sec: float,
+               context=None) -> None:
+    """spin_once until ``stop`` is set (or ``context``, if given, shuts down). The flag is looked at between waits:
+    a Python signal handler runs only there, and a spinning thread stopped so and joined before the executor's
+    shutdown is never inside the wait that shutdown breaks (ros2/rclpy#968)."""
+    while not stop.is_set() and (context is None or context.ok()):
+        executor.spin_once(timeout_sec=timeout_sec)
+
+
 class SafeNode(Node):
     """A node with a safe state to put out before it goes (zero torque): ``safe_stop`` does it once,
     whichever comes first of a signal, an error and the node's destruction."""
@@ -142,9 +151,7 @@ def run_nodes(factories: Sequence[Callable[..., Node]], node_names: tuple[str, .
         for n in nodes:
             executor.add_node(n)
         try:
-            # spin_once with a timeout: a Python signal handler runs only between waits.
-            while not stop.is_set():
-                executor.spin_once(timeout_sec=0.1)
+            spin_until(executor, stop, timeout_sec=0.1)
         except ExternalShutdownException:
             pass
         except Exception:
