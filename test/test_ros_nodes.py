@@ -472,11 +472,13 @@ def test_the_rviz_config_names_topics_the_nodes_publish_and_the_goal_is_latched(
         r = h.move_to_joints(*PAPER_GOAL, wait=False)
         assert r.accepted, r.reason
         got = []
-        late = h.client.create_subscription(PointStamped, "/underact2r_controller/goal", got.append,
-                                            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        # A late subscriber. It goes with the client node at the harness's exit: destroying it here, under the
+        # spinning thread's wait set, raised there under load ("cannot use Destroyable because destruction was
+        # requested").
+        h.client.create_subscription(PointStamped, "/underact2r_controller/goal", got.append,
+                                     QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         wait_until(lambda: got, 10, "the latched goal")
         topics = dict(h.client.get_topic_names_and_types())
-        h.client.destroy_subscription(late)
     assert wanted <= set(topics), wanted - set(topics)
     assert (got[0].point.x, got[0].point.y) == pytest.approx(forward_kinematics(ArmParams(), *PAPER_GOAL), abs=1e-12)
     assert view["Visualization Manager"]["Global Options"]["Fixed Frame"] == got[0].header.frame_id == "base_link"
