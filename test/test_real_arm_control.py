@@ -198,3 +198,22 @@ def test_a_prediction_runs_the_believed_drive_so_it_is_the_move_on_an_arm_behind
         quick = predict(PAPER_START, PAPER_GOAL, arm, replace(s, drive_lag=0.0), 250.0).trajectory
         k = next(i for i, t in enumerate(tr.t) if t > delay + 1e-9)
         assert 0.0 < abs(tr.x[k][2]) < abs(quick.x[k][2])
+
+
+@pytest.mark.parametrize("q1, q2, creep", [(0.0, 0.0, 0.012), (0.4, 0.6, -0.015), (-1.0, -0.9, 0.02)])
+def test_an_estimated_rest_on_a_creeping_link_1_is_still_braked_as_that_motion(q1, q2, creep):
+    # Through encoders the estimate reads link 1 at rest (dq1 = 0) while it still creeps inside a count: its model
+    # sticks first when the arm's static friction is above what the belief holds. Holding against gravity alone
+    # there is a coast: the friction rising to 1.5 F1 as link 1 stops then drags link 2. Braked as the motion last
+    # seen (direction), link 2 stays held and link 1 stops and stays stopped.
+    plant_arm = ARM.replace(Fs1=1.5 * ARM.F1, stribeck_velocity=0.01)
+    results = {}
+    for name, direction in (("hold", 0.0), ("braked", math.copysign(1.0, creep))):
+        plant = StickSlipPlant(plant_arm, (q1, q2), (creep, 0.0))
+        for _ in range(200):
+            x = plant.x
+            plant.step(laws.brake_torque(ARM, q2, 0.0, 0.02, 0.01, q1=x[0], stop_friction=1.5 * ARM.F1,
+                                         direction=direction), 4e-3)
+        results[name] = (plant.breakaways[1], plant.x[2], plant.stuck[0])
+    assert results["hold"][0] >= 1  # the mechanism is real on this plant
+    assert results["braked"] == (0, 0.0, True)

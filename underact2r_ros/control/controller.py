@@ -29,7 +29,7 @@ from underact2r_ros.control.gravity_profile import Unholdable, stage2_on_tilt
 from underact2r_ros.control.legs import Legs, stage2_distance
 from underact2r_ros.control.lifecycle import MoveLifecycle, Stage
 from underact2r_ros.control.settings import ControllerSettings
-from underact2r_ros.control.strategies import RecoveryPolicy, SlipMonitor, make_law, make_tracker
+from underact2r_ros.control.strategies import LastMotion, RecoveryPolicy, SlipMonitor, make_law, make_tracker
 from underact2r_ros.core.model import ArmParams, State, held_link2_coupling, wrap_angle
 from underact2r_ros.core.native import mypyc_attr
 from underact2r_ros.core.outcome import FaultKind, Outcome, Recorder
@@ -68,6 +68,7 @@ class TwoStageController(MoveLifecycle):
         self._set_law()
         sensors = s.sensors()
         self._estimator = make_estimator(s.estimator, model, sensors, s.estimator_accel_noise)
+        self._motion = LastMotion(estimated=self._estimator.name != "none")  # ideal sensors read an exact rest
         self._est = Estimate((0.0, 0.0, 0.0, 0.0))
         self._tau = 0.0
         self._adapt = Adaptation.for_sensors(model, s, sensors.ideal)
@@ -245,7 +246,9 @@ class TwoStageController(MoveLifecycle):
         s, m = self.settings, self.belief
         if t - self._t_stage > s.stage1b_timeout:
             return self._fault(t, kind, f"{what} within stage1b_timeout={s.stage1b_timeout} s")
-        return laws.brake_torque(m, q2, dq1, s.margin, s.deadband, q1=q1, stop_friction=s.stop_friction(m))
+        sign = self._motion.direction(dq1, self._t_stage)  # an estimated rest may be a creep: brake it as one
+        return laws.brake_torque(m, q2, dq1, s.margin, s.deadband, q1=q1, stop_friction=s.stop_friction(m),
+                                 direction=sign)
 
     def _at_rest(self, dq1: float, dq2: float) -> bool:
         """Both links at rest: known stuck (the estimator's evidence), or slower than rest_velocity."""

@@ -101,7 +101,7 @@ def held_push(p: ArmParams, q2d: float, dq1: float, q1: float | None) -> float:
 
 
 def brake_torque(p: ArmParams, q2d: float, dq1: float, margin: float, deadband: float, *,
-                 q1: float | None = None, stop_friction: float | None = None) -> float:
+                 q1: float | None = None, stop_friction: float | None = None, direction: float = 0.0) -> float:
     """Stage 1b braking torque: stop link 1 with link 2 at rest at q2d.
 
     Puts the coupling torque m12 q̈1 + c3 sin(q2d) q̇1² (+ G2 given q1) at −sign(q̇1)(F2 − margin).
@@ -109,7 +109,8 @@ def brake_torque(p: ArmParams, q2d: float, dq1: float, margin: float, deadband: 
     is given, the most joint 1's friction may rise to as it slows and stops (static friction above Coulomb). Then,
     below STOP_BAND dead bands, the torque (:func:`stop_torque`) keeps the coupling inside the cone for any friction
     in [F1, stop_friction], still decelerates link 1 at the least of them, and once it is still is held by the least
-    of them.
+    of them. direction (±1, or 0): the sign of link 1's last motion seen, for an estimated rest
+    (:func:`stop_torque`).
     """
     m12 = mass_matrix(p, q2d)[1]
     h2 = held_push(p, q2d, dq1, q1)
@@ -121,11 +122,11 @@ def brake_torque(p: ArmParams, q2d: float, dq1: float, margin: float, deadband: 
         return joint1_torque(p, q2d, dq1, 0.0, (lim - h2) / m12, 0.0, -1.0, q1=q1)
     if stop_friction is None:
         return 0.0
-    return stop_torque(p, q2d, dq1, lim, stop_friction, q1=q1)
+    return stop_torque(p, q2d, dq1, lim, stop_friction, q1=q1, direction=direction)
 
 
 def stop_torque(p: ArmParams, q2d: float, dq1: float, lim: float, stop_friction: float, *,
-                q1: float | None = None) -> float:
+                q1: float | None = None, direction: float = 0.0) -> float:
     """The last of the brake (N·m): bring link 1 from a slow dq1 (rad/s) to rest and hold it there.
 
     With link 2 held the net torque u = τ − G1 + ripple − b1 q̇1 moves link 1 against a friction F_f it does
@@ -133,17 +134,23 @@ def stop_torque(p: ArmParams, q2d: float, dq1: float, lim: float, stop_friction:
     σu in [stop_friction − (m11/m12)(lim + σ(h2 + G2)), F1) keeps that within ±lim for every F_f, decelerates at
     every F_f, and holds link 1 once it is still (|u| <= F1 <= its static level); the strongest such u is taken,
     but never above 0.8 F1, so that link 1 still stops in reasonable time where gravity on link 2 leaves too little
-    room for the whole friction range. At rest (q̇1 = 0 exactly) the torque holds against gravity alone.
+    room for the whole friction range. At rest (q̇1 = 0 exactly) the torque holds against gravity alone, unless
+    direction (±1) gives the sign of the motion last seen: an estimated rest may still be a creep below one count,
+    so the torque is the least push along that motion the cone asks for (none where it asks none). It is safe
+    either way: a creep cannot reverse under it, and a link 1 truly at rest stays there (|u| <= 0.8 F1 < its
+    static level), so link 2 then bears G2 alone.
     """
     m11, m12, _ = mass_matrix(p, q2d)
     hold = 0.0
     if q1 is not None and not p.textbook:
         hold = joint1_load(p, q1, q2d)
-    if dq1 == 0.0:
+    if dq1 == 0.0 and direction == 0.0:
         return hold
-    sg = _sgn(dq1)
+    sg = _sgn(dq1) if dq1 != 0.0 else _sgn(direction)
     lowest = stop_friction - (m11 / m12) * (lim + sg * held_push(p, q2d, dq1, q1))
-    su = max(-p.F1, min(lowest, STOP_PUSH * p.F1))
+    # At an estimated rest no push back (the least that is safe: a push against a creep just stopped would
+    # start it the other way); where gravity on link 2 leaves room only for a push along, that push.
+    su = max(-p.F1 if dq1 != 0.0 else 0.0, min(lowest, STOP_PUSH * p.F1))
     return hold + sg * su + p.b1 * dq1
 
 

@@ -296,6 +296,26 @@ class SlipMonitor:
         return abs(self.drift(q2)) > self.slip_tolerance or abs(dq2) > max(self.slip_velocity, speed_floor)
 
 
+@dataclass
+class LastMotion:
+    """The sign of link 1's last motion seen (±1, 0: none yet) in the stage that began at t_stage (s), for the brake.
+    With estimated speeds (``estimated``) a rest right after it may still be that motion: a creep inside one count,
+    since the estimate's model sticks first when the arm's friction is above the belief's. Without, always 0."""
+
+    estimated: bool = True
+    sign: float = 0.0
+    t_stage: float = -math.inf
+
+    def direction(self, dq1: float, t_stage: float) -> float:
+        if not self.estimated:
+            return 0.0
+        if t_stage != self.t_stage:
+            self.sign, self.t_stage = 0.0, t_stage
+        if dq1 != 0.0:
+            self.sign = 1.0 if dq1 > 0.0 else -1.0
+        return self.sign
+
+
 @dataclass(frozen=True)
 class RecoveryPolicy:
     """After a slip: believe F2 = factor · (F2 − c), since the elbow let go under at most the coupling
@@ -315,3 +335,4 @@ class RecoveryPolicy:
 
 
 picklable(RecoveryPolicy)
+picklable(LastMotion)
