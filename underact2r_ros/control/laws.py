@@ -154,6 +154,14 @@ def stop_torque(p: ArmParams, q2d: float, dq1: float, lim: float, stop_friction:
     return hold + sg * su + p.b1 * dq1
 
 
+def stop_cover(p: ArmParams, q2d: float, dq1: float, lim: float, *, q1: float | None = None) -> float:
+    """The highest joint-1 friction (N·m) for which the stop torque at dq1 (rad/s, nonzero) keeps the coupling on a
+    link 2 held at q2d within ±lim (N·m): STOP_PUSH·F1 + (m11/m12)(lim + σ(h2 + G2)). Below the friction the stop
+    allows for (stop_friction), gravity on link 2 leaves the stop too little room (:func:`stop_torque`)."""
+    m11, m12, _ = mass_matrix(p, q2d)
+    return STOP_PUSH * p.F1 + (m11 / m12) * (lim + _sgn(dq1) * held_push(p, q2d, dq1, q1))
+
+
 def brake_infeasible_reason(p: ArmParams, q2d: float, dq1: float, margin: float, *, q1: float | None = None) -> str:
     """Why the Stage-1b brake cannot stop link 1 at speed dq1 (rad/s) without dragging link 2 at q2d."""
     cent = abs(centripetal(p, q2d)) * dq1 * dq1

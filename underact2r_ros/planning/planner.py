@@ -49,7 +49,7 @@ from underact2r_ros.core.outcome import FaultKind
 from underact2r_ros.core.trajectory import Prediction
 from underact2r_ros.errors import GoalRefused
 from underact2r_ros.planning.goals import holding_reason
-from underact2r_ros.planning.robust import breaking_reason, perturbations, truth_reason
+from underact2r_ros.planning.robust import breaking_reason, perturbations, stop_reason, truth_reason
 from underact2r_ros.planning.rollout import predict
 
 # Faults that a shorter elbow leg can cure.
@@ -180,8 +180,12 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
     # Robust vetting (robust.py): the plan, as the controller will run it, on arms a little off the belief.
     vets = perturbations(model, request.settings, rate_hz)
 
-    def fragile(wps: tuple[float, ...], gains: tuple[float, ...]) -> str:
+    def fragile(pred: Prediction, wps: tuple[float, ...], gains: tuple[float, ...]) -> str:
         nonlocal count
+        # The arm a little off the belief whose joint-1 friction rises at a stop as far as stop_stiction allows.
+        why = stop_reason(pred.trajectory, model, request.settings) if vets else ""
+        if why:
+            return why
         for p in vets:
             if spent():
                 return f"the budget of {request.max_rollouts} rollouts was spent while vetting it"
@@ -203,7 +207,7 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
     direct = leg(start, start_velocity, goal, s=settings)  # exactly the single maneuver's verdict
     direct_why = verdict(direct)
     if not direct_why:
-        why = fragile((), ())
+        why = fragile(direct, (), ())
         if not why:
             return Plan(goal, (), direct, count, time.perf_counter() - t0, vetted=len(vets))
         if prefer:
@@ -290,7 +294,7 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
             if failed:
                 notes.append(f"{len(wps) + 1}-leg plan failed as one move: {failed}")
             else:
-                why = fragile(wps, leg_gains)
+                why = fragile(pred, wps, leg_gains)
                 if not why:
                     return Plan(goal, wps, pred, count, time.perf_counter() - t0, leg_gains, len(vets))
                 notes.append(f"{len(wps) + 1}-leg plan {why}")

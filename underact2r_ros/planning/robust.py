@@ -24,6 +24,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from underact2r_ros.control import laws
 from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.control.legs import final_error
 from underact2r_ros.control.settings import ControllerSettings
@@ -32,6 +33,7 @@ from underact2r_ros.core.model import ArmParams, State
 from underact2r_ros.core.native import picklable
 from underact2r_ros.core.outcome import Outcome
 from underact2r_ros.core.sensors import Sensor
+from underact2r_ros.core.trajectory import Trajectory
 from underact2r_ros.errors import ConfigError
 from underact2r_ros.planning.rollout import rollout
 
@@ -121,6 +123,29 @@ def truth_reason(o: Outcome, x: State, goal: tuple[float, float], model: ArmPara
     error = max(abs(e1), abs(e2))
     if not error <= tol:
         return f"true final joint error {error:.3g} rad above final_tolerance {tol:g} rad"
+    return ""
+
+
+def stop_reason(traj: Trajectory, model: ArmParams, settings: ControllerSettings) -> str:
+    """Why a predicted move's Stage-1b stops would lose link 2 on an arm a little off the belief, or "": at some
+    sample of a stop (Stage 1b, 0 < |q̇1| within laws.STOP_BAND dead bands) gravity on link 2 leaves the stop room for
+    less joint-1 friction than settings.stop_friction before link 2 reaches F2 lowered by settings.vet_uncertainty.
+    The believed arm, whose friction is F1 exactly, still holds link 2 there, so the prediction succeeds; an arm
+    whose friction rises as it stops, as stop_stiction allows, loses link 2 unseen. On a level arm the room always
+    suffices (m11/m12 > 2.6)."""
+    need = settings.stop_friction(model)
+    if need is None:
+        return ""
+    band, lim = laws.STOP_BAND * settings.deadband, model.F2 * (1.0 - settings.vet_uncertainty)
+    for k, stage in enumerate(traj.stage):
+        dq1 = float(traj.x[k, 2])
+        if stage != "STAGE1B" or dq1 == 0.0 or abs(dq1) > band:
+            continue
+        q1, q2 = float(traj.x[k, 0]), float(traj.x[k, 1])
+        cover = laws.stop_cover(model, q2, dq1, lim, q1=q1)
+        if cover < need:
+            return (f"loses link 2 on an arm whose joint-1 friction rises to stop_friction {need:.4g} N·m at its "
+                    f"Stage-1b stop at q = ({q1:.4f}, {q2:.4f}) rad: gravity on link 2 leaves room for {cover:.4g} N·m")
     return ""
 
 
