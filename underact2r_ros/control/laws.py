@@ -140,14 +140,13 @@ def stop_torque(p: ArmParams, q2d: float, dq1: float, lim: float, stop_friction:
     either way: a creep cannot reverse under it, and a link 1 truly at rest stays there (|u| <= 0.8 F1 < its
     static level), so link 2 then bears G2 alone.
     """
-    m11, m12, _ = mass_matrix(p, q2d)
     hold = 0.0
     if q1 is not None and not p.textbook:
         hold = joint1_load(p, q1, q2d)
     if dq1 == 0.0 and direction == 0.0:
         return hold
     sg = _sgn(dq1) if dq1 != 0.0 else _sgn(direction)
-    lowest = stop_friction - (m11 / m12) * (lim + sg * held_push(p, q2d, dq1, q1))
+    lowest = stop_friction - _stop_room(p, q2d, dq1, sg, lim, q1)
     # At an estimated rest no push back (the least that is safe: a push against a creep just stopped would
     # start it the other way); where gravity on link 2 leaves room only for a push along, that push.
     su = max(-p.F1 if dq1 != 0.0 else 0.0, min(lowest, STOP_PUSH * p.F1))
@@ -158,8 +157,14 @@ def stop_cover(p: ArmParams, q2d: float, dq1: float, lim: float, *, q1: float | 
     """The highest joint-1 friction (N·m) for which the stop torque at dq1 (rad/s, nonzero) keeps the coupling on a
     link 2 held at q2d within ±lim (N·m): STOP_PUSH·F1 + (m11/m12)(lim + σ(h2 + G2)). Below the friction the stop
     allows for (stop_friction), gravity on link 2 leaves the stop too little room (:func:`stop_torque`)."""
+    return STOP_PUSH * p.F1 + _stop_room(p, q2d, dq1, _sgn(dq1), lim, q1)
+
+
+def _stop_room(p: ArmParams, q2d: float, dq1: float, sg: float, lim: float, q1: float | None) -> float:
+    """(m11/m12)(lim + sg(h2 + G2)), N·m: how far joint 1's friction may exceed the stop's push along motion sg
+    before the coupling on link 2 leaves ±lim. The one home of the stop's bound, for the torque and for its check."""
     m11, m12, _ = mass_matrix(p, q2d)
-    return STOP_PUSH * p.F1 + (m11 / m12) * (lim + _sgn(dq1) * held_push(p, q2d, dq1, q1))
+    return (m11 / m12) * (lim + sg * held_push(p, q2d, dq1, q1))
 
 
 def brake_infeasible_reason(p: ArmParams, q2d: float, dq1: float, margin: float, *, q1: float | None = None) -> str:
