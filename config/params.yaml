@@ -82,6 +82,7 @@ underact2r_controller:
     drive_lag: 0.0                 # s, the drive's lag as believed: commands shaped for the lagged mean
     disturbance_adapt: false       # true: estimate the unmodelled torque (a tilt's gravity) and adopt it
     disturbance_limit: 0.0         # N m on link 2: fault "unmodelled torque ... identify the arm" above it; 0 = never
+    disturbance_replan: false      # true: a planned move stops once a tilt is adopted in Stage 1 and plans again
     stop_stiction: 0.0             # 0: coast inside the dead band (the paper); >= 1: brake to rest, stiction-proof
     effort_limit: 10.0             # N m
     q2_tolerance: 0.0001           # Stage-1a exit, rad

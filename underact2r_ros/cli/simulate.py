@@ -34,7 +34,7 @@ from underact2r_ros.core.sensors import Sensor
 from underact2r_ros.core.trajectory import Trajectory
 from underact2r_ros.errors import ConfigError, GoalRefused
 from underact2r_ros.planning.goals import check_joint_goal, check_point_goal
-from underact2r_ros.planning.planner import Plan, PlanRequest, plan_joint_goal, plan_point_goal
+from underact2r_ros.planning.planner import Plan, PlanRequest, plan_joint_goal, plan_point_goal, replanner
 from underact2r_ros.planning.robust import SATURATION_WARNING, saturated_periods
 from underact2r_ros.planning.rollout import rollout, time_budget
 from underact2r_ros.version import package_version
@@ -259,6 +259,9 @@ def summary_lines(o, settings) -> list[str]:
     lines.append(f"peak |tau| {o.peak_torque:.4f} N m; max coupling {o.max_coupling_ratio:.4f} F2; "
                  f"link 2 slipped: {'yes' if o.link2_slipped else 'no'}{truth}"
                  + (f" (recovered {o.recoveries}x)" if o.recoveries else ""))
+    if o.replans:
+        lines.append(f"planned again {o.replans}x on the way, on a belief revised by what the arm did "
+                     "(disturbance_replan)")
     lines.append("strategy: " + settings.strategy())
     lines.append("tolerances: q2 {q2_tolerance:g} rad, dq2 {dq2_tolerance:g} rad/s, rest {rest_velocity:g} rad/s, "
                  "slip {slip_tolerance:g} rad, final {final_tolerance:g} rad, c {margin:g} N m, "
@@ -338,8 +341,10 @@ def main(argv: list[str] | None = None) -> int:
                    max_substep=plant_cfg.max_substep)
     # The plant section's sensors measure the arm (ideal by default; config/real_arm.yaml has encoders).
     sensor = None if plant_cfg.sensors.ideal else Sensor(plant_cfg.sensors, plant_cfg.sensor_seed)
+    # A planned move may plan its rest again on a belief revised on the way (disturbance_replan).
+    again = replanner(goal, request) if plan is not None and settings.disturbance_replan else None
     pred = rollout(arm, TwoStageController(ctrl_cfg.arm, settings), goal, args.rate, sensor=sensor,
-                   waypoints=waypoints, leg_gains=gains)
+                   waypoints=waypoints, leg_gains=gains, replan=again)
     o = pred.outcome
     print("\n".join(summary_lines(o, settings)))
     title = (f"law {o.law}, {o.control_rate_hz:g} Hz: ({o.start[0]:.3f}, {o.start[1]:.3f}) -> "

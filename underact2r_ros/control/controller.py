@@ -26,13 +26,16 @@ from underact2r_ros.control.disturbance import Adaptation
 from underact2r_ros.control.drive_predictor import DrivePredictor
 from underact2r_ros.control.estimation import Estimate, make_estimator
 from underact2r_ros.control.gravity_profile import Unholdable, stage2_on_tilt
-from underact2r_ros.control.legs import Legs, stage2_distance
+from underact2r_ros.control.legs import Legs
 from underact2r_ros.control.lifecycle import MoveLifecycle, Stage
+from underact2r_ros.control.revision import Revision
 from underact2r_ros.control.settings import ControllerSettings
-from underact2r_ros.control.strategies import LastMotion, RecoveryPolicy, SlipMonitor, make_law, make_tracker
+from underact2r_ros.control.strategies import LastMotion, RecoveryPolicy, SlipMonitor, make_tracker
+from underact2r_ros.core.interfaces import Replan
 from underact2r_ros.core.model import ArmParams, State, held_link2_coupling, wrap_angle
 from underact2r_ros.core.native import mypyc_attr
 from underact2r_ros.core.outcome import FaultKind, Outcome, Recorder
+from underact2r_ros.errors import GoalRefused
 
 # Multiple of the velocity estimate's spread under which its sign is not trusted (Stage-2 feedback).
 VELOCITY_BAND = 1.0
@@ -63,15 +66,13 @@ class TwoStageController(MoveLifecycle):
         s = settings or ControllerSettings()
         s.validate(model)
         super().__init__(model, s)
-        self.leg = 0                         # index of the leg under way (0 .. len(waypoints))
-        self._legs = Legs()
-        self._set_law()
         sensors = s.sensors()
         self._estimator = make_estimator(s.estimator, model, sensors, s.estimator_accel_noise)
         self._motion = LastMotion(estimated=self._estimator.name != "none")  # ideal sensors read an exact rest
         self._est = Estimate((0.0, 0.0, 0.0, 0.0))
         self._tau = 0.0
         self._adapt = Adaptation.for_sensors(model, s, sensors.ideal)
+        self._revision = Revision()
         self._drive = DrivePredictor(model, s.drive_delay, s.drive_lag)
         tol = s.in_sensor_terms()  # thresholds in the sensor's terms
         self._q2_tolerance = tol.q2_tolerance
@@ -87,11 +88,12 @@ class TwoStageController(MoveLifecycle):
     # ---------------------------------------------------------------- public
     def start(self, goal: tuple[float, float], t: float, x: State, ee_tolerance: float | None = None, *,
               waypoints: Sequence[float] = (), place_only: bool = False,
-              leg_gains: Sequence[float] = ()) -> Outcome:
+              leg_gains: Sequence[float] = (), replan: Replan | None = None) -> Outcome:
         """Begin a move from measured state x = [q1, q2, dq1, dq2] at time t (s) to goal (q1d, q2d) rad.
 
         ee_tolerance (m), when given, is also required of the final end-effector error for success.
         waypoints, place_only, leg_gains: a planned move's legs (:meth:`~underact2r_ros.control.legs.Legs.of`).
+        replan: plans the rest of the move again on a revised belief (settings ``disturbance_replan``; revision.py).
         """
         q1d, q2d = float(goal[0]), float(goal[1])
         if not (math.isfinite(q1d) and math.isfinite(q2d)):
@@ -100,8 +102,7 @@ class TwoStageController(MoveLifecycle):
         if self.busy:
             raise RuntimeError(f"controller is busy in {self.stage.value}")
         self.goal = (q1d, q2d)
-        self._legs, self.leg = legs, 0
-        self._set_law()
+        self._legs = legs
         self.ee_tolerance = ee_tolerance
         self.profile = None
         self.belief = self.model
@@ -110,28 +111,10 @@ class TwoStageController(MoveLifecycle):
         self._tau = 0.0
         self._est = self._estimator.start(t, x)
         self._adapt.start()
+        self._revision.start(replan, self.settings.disturbance_replan)
         self._drive.reset(t)
-        self._enter(Stage.STAGE1A, t)
-        self._rec.leg(0, t, self._leg_q2)
+        self._begin_leg(t, 0)
         return self._rec.outcome
-
-    def _set_law(self) -> None:
-        s = self.settings  # the leg's gain factor times the law's own
-        self._law = make_law(s.law, s.a, s.gain * self._legs.gains[self.leg], s.sampled_law)
-
-    @property
-    def legs(self) -> int:
-        """Legs of the move under way: the waypoints and the goal."""
-        return self._legs.count
-
-    @property
-    def _place_only(self) -> bool:
-        return self._legs.place_only(self.leg)
-
-    @property
-    def _leg_q2(self) -> float:
-        """The elbow angle the current leg places link 2 at (rad)."""
-        return self._legs.q2(self.leg, self._target[1])
 
     def update(self, t: float, x: State) -> float:
         """Torque (N·m) to hold from t until the next sample, given x = [q1, q2, dq1, dq2]."""
@@ -145,7 +128,12 @@ class TwoStageController(MoveLifecycle):
             return self._fault(t, FaultKind.NOT_FINITE, "measured state is not finite")
         self._est = est = self._estimator.update(t, y, self._tau)
         held = self._drive.applied(t, self._tau)  # the mean torque the joint felt over the last period
-        self.belief, why = self._adapt.update(t, est.x, held, self.belief)  # the torque the belief misses, adopted
+        # The torque the belief misses, adopted; not in a stop, whose brake at a sliding elbow the observer misreads.
+        self.belief, why = self._adapt.update(t, est.x, held, self.belief, self.stage is not Stage.STOPPING)
+        revise = "" if why else self._revision.due(self.stage in (Stage.STAGE1A, Stage.STAGE1B), self.model,
+                                                    self.belief, self._adapt.observer)
+        if revise:
+            self.cancel(t, revise)
         # Decided on the state the arm will be in when the command arrives (the estimate itself with no delay).
         (q1, q2, dq1, dq2), then = self._drive.predict(t, est.x)
         self._just_slipped = False
@@ -205,10 +193,7 @@ class TwoStageController(MoveLifecycle):
                 return 0.0
             if self._place_only:
                 # A waypoint leg ends at rest wherever link 1 stopped: the next leg's Stage 1a begins.
-                self.leg += 1
-                self._set_law()
-                self._enter(Stage.STAGE1A, t)
-                self._rec.leg(self.leg, t, self._leg_q2)
+                self._begin_leg(t, self.leg + 1)
                 return self._stage_torque(t, q1, q2, dq1, dq2)
             self._begin_stage2(t, q1, q2)
             return self._stage2_torque(t, q1, q2, dq1, dq2) if self.stage is Stage.STAGE2 else 0.0
@@ -235,11 +220,23 @@ class TwoStageController(MoveLifecycle):
     def _stop_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
         """Cancel: the Stage-1b brake at the current q2 (a sliding link 2 stops on its own friction, the coupling
         staying below F2 - c), then CANCELLED once both links rest."""
+        if self._at_rest(dq1, dq2) and self._revision.pending:
+            return self._plan_again(t, q1, q2, dq1, dq2)
         if self._at_rest(dq1, dq2):
             self._enter(Stage.CANCELLED, t)
             self._rec.end(t, "cancelled", self._stop_reason, final_error=self._final_error(q1, q2))
             return 0.0
         return self._brake(t, q1, q2, dq1, FaultKind.STOP_TIMEOUT, f"{self._stop_reason}: the arm did not come to rest")
+
+    def _plan_again(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
+        """At rest after a revision: the rest of the move, planned on the revised belief, from its first leg."""
+        try:
+            self._legs = self._revision.legs((q1, q2), self.belief, self._legs.place_all)
+        except GoalRefused as exc:
+            return self._fault(t, FaultKind.REPLAN_REFUSED, f"{self._stop_reason}; refused on it: {exc}")
+        self._rec.replan()
+        self._begin_leg(t, 0)
+        return self._stage_torque(t, q1, q2, dq1, dq2)
 
     def _brake(self, t: float, q1: float, q2: float, dq1: float, kind: FaultKind, what: str) -> float:
         """The Stage-1b brake at q2 (rad), or FAULT kind ("what within stage1b_timeout") once that is spent."""
@@ -257,10 +254,6 @@ class TwoStageController(MoveLifecycle):
             return self._est.stuck[0] and self._est.stuck[1]
         r = self.settings.rest_velocity
         return abs(dq1) <= r and abs(dq2) <= r
-
-    def _stage2_distance(self, q1: float) -> float:
-        """Signed Stage-2 distance from q1 to the goal (rad); 0 in a leg that has no Stage 2."""
-        return 0.0 if self._place_only else stage2_distance(self._target[0], q1, self.settings.wrap_joint1)
 
     def _begin_stage2(self, t: float, q1: float, q2: float) -> None:
         s, m = self.settings, self.belief

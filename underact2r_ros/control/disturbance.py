@@ -86,6 +86,11 @@ class DisturbanceObserver:
             self._P = 0.5 * (self._P + self._P.T)  # round-off must not break its symmetry
             self.noise += 0.05 * (min(abs(err), 10.0 * self.noise) - self.noise)
 
+    def skip(self, t: float, x: State) -> None:
+        """The state x at t (s) is no evidence (the next period is measured from it): the controller's stop, whose
+        brake at a sliding elbow the observer misreads."""
+        self._last = (t, tuple(x))
+
     def update(self, t: float, x: State, tau_held: float) -> tuple[float, float]:
         """Take the state x at t (s) reached under tau_held (N·m) since the last call; returns d̂."""
         last, self._last = self._last, (t, tuple(x))
@@ -170,11 +175,16 @@ class Adaptation:
         p = self.observer.model
         self._adopted = (p.g1, p.g2, p.gravity_phase)
 
-    def update(self, t: float, x: State, tau_held: float, belief: ArmParams) -> tuple[ArmParams, str]:
-        """The belief to use from now on, and why the move must fault ("" if it need not)."""
+    def update(self, t: float, x: State, tau_held: float, belief: ArmParams,
+               evidence: bool = True) -> tuple[ArmParams, str]:
+        """The belief to use from now on, and why the move must fault ("" if it need not); a sample that is no
+        evidence (not evidence) changes neither."""
         if not (self.adapt or self.limit > 0.0):
             return belief, ""
         ob = self.observer
+        if not evidence:
+            ob.skip(t, x)
+            return belief, ""
         ob.update(t, x, tau_held)
         if max(ob.seen) < self.settle:
             return belief, ""

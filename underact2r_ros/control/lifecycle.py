@@ -1,5 +1,6 @@
 """What every move of the controller shares, apart from its control law: the stage it is in, the Recorder
-that alone writes its Outcome, entering stages, faulting, aborting, and the final judgement.
+that alone writes its Outcome, entering stages, faulting, aborting, the legs of a planned move and the Stage-1a
+law each leg runs, and the final judgement.
 
 Times in s (the measurement stamps), angles rad, errors rad and m.
 """
@@ -8,8 +9,9 @@ from __future__ import annotations
 
 from enum import Enum
 
-from underact2r_ros.control.legs import final_error, judge_final
+from underact2r_ros.control.legs import Legs, final_error, judge_final, stage2_distance
 from underact2r_ros.control.settings import ControllerSettings
+from underact2r_ros.control.strategies import make_law
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.native import mypyc_attr
 from underact2r_ros.core.outcome import FaultKind, Outcome, Recorder
@@ -33,8 +35,8 @@ ENDED = (Stage.DONE, Stage.FAULT, Stage.CANCELLED)
 
 @mypyc_attr(allow_interpreted_subclasses=True)
 class MoveLifecycle:
-    """The stage, the record and the end of a move; a controller sets ``goal`` and ``ee_tolerance`` at its
-    start and decides the stages."""
+    """The stage, the record, the legs and the end of a move; a controller sets ``goal`` and ``ee_tolerance`` at
+    its start and decides the stages."""
 
     def __init__(self, model: ArmParams, settings: ControllerSettings) -> None:
         self.model = model
@@ -45,6 +47,9 @@ class MoveLifecycle:
         self.ee_tolerance: float | None = None
         self._t_stage = 0.0
         self._stop_reason = ""
+        self.leg = 0  # index of the leg under way (0 .. len(waypoints))
+        self._legs = Legs()
+        self._law = make_law(settings.law, settings.a, settings.gain, settings.sampled_law)
 
     @property
     def _rec(self) -> Recorder:
@@ -89,6 +94,32 @@ class MoveLifecycle:
         """End the move now: zero torque from now on, outcome "fault" with the reason."""
         if self.busy:
             self._fault(t, kind, reason)
+
+    @property
+    def legs(self) -> int:
+        """Legs of the move under way: the waypoints and the goal."""
+        return self._legs.count
+
+    @property
+    def _place_only(self) -> bool:
+        return self._legs.place_only(self.leg)
+
+    @property
+    def _leg_q2(self) -> float:
+        """The elbow angle the current leg places link 2 at (rad)."""
+        return self._legs.q2(self.leg, self._target[1])
+
+    def _stage2_distance(self, q1: float) -> float:
+        """Signed Stage-2 distance from q1 to the goal (rad); 0 in a leg that has no Stage 2."""
+        return 0.0 if self._place_only else stage2_distance(self._target[0], q1, self.settings.wrap_joint1)
+
+    def _begin_leg(self, t: float, leg: int) -> None:
+        """Leg ``leg`` of the legs in hand begins at t with Stage 1a, under its own law; the record gets a leg."""
+        s = self.settings
+        self.leg = leg
+        self._law = make_law(s.law, s.a, s.gain * self._legs.gains[leg], s.sampled_law)  # the leg's factor on it
+        self._enter(Stage.STAGE1A, t)
+        self._rec.leg(len(self._rec.outcome.legs), t, self._leg_q2)
 
     def _enter(self, stage: Stage, t: float) -> None:
         self.stage = stage

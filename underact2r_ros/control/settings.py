@@ -71,6 +71,9 @@ class ControllerSettings:
         take it into the belief (:mod:`underact2r_ros.control.disturbance`).
     disturbance_limit: fault once the missed torque exceeds this on link 2 (N·m; this × F1/F2 on link 1), with the
         reason "unmodelled torque ... identify the arm"; 0 = never.
+    disturbance_replan: with disturbance_adapt, in a move started with a replanner (planned moves offline): once
+        the belief adopts a tilt in Stage 1, link 1 is brought to rest and the rest of the move is planned again on
+        the revised belief (:mod:`underact2r_ros.control.revision`).
     drive_delay, drive_lag: the drive as the controller believes it (s): each torque is decided on the state the
         arm will be in when it arrives, predicted through the model and the lagged torques in flight
         (:mod:`underact2r_ros.control.drive_predictor`).
@@ -114,6 +117,7 @@ class ControllerSettings:
     estimator_accel_noise: float = 2.0
     disturbance_adapt: bool = False
     disturbance_limit: float = 0.0
+    disturbance_replan: bool = False
     drive_delay: float = 0.0
     drive_lag: float = 0.0
     vet_uncertainty: float = 0.0
@@ -196,6 +200,8 @@ class ControllerSettings:
             text += f" vet_uncertainty={self.vet_uncertainty:g} vet_policy={self.vet_policy}"
         if self.disturbance_adapt or self.disturbance_limit:
             text += f" disturbance_adapt={str(self.disturbance_adapt).lower()} limit={self.disturbance_limit:g}"
+        if self.disturbance_replan:
+            text += " disturbance_replan=true"
         if self.sampled_law:
             text += " sampled_law=true"
         if not sm.ideal:

@@ -7,11 +7,15 @@ inheriting anything. States are x = [q1, q2, dq1, dq2] (rad, rad/s), times s, to
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, Protocol, runtime_checkable
 
-from underact2r_ros.core.model import State
+from underact2r_ros.core.model import ArmParams, State
 from underact2r_ros.core.outcome import FaultKind, Outcome
+
+# What a planned move is given to plan its rest again on a revised belief (control/revision.py): (start (q1, q2) rad
+# at rest, revised belief) -> (waypoints rad, leg gains); GoalRefused with the reasons when there is no plan.
+Replan = Callable[[tuple[float, float], ArmParams], tuple[Sequence[float], Sequence[float]]]
 
 
 @runtime_checkable
@@ -53,9 +57,9 @@ class Controller(Protocol):
 
     def start(self, goal: tuple[float, float], t: float, x: State, ee_tolerance: float | None = None, *,
               waypoints: Sequence[float] = (), place_only: bool = False,
-              leg_gains: Sequence[float] = ()) -> Outcome:
+              leg_gains: Sequence[float] = (), replan: Replan | None = None) -> Outcome:
         """Begin a move at time t (s) from measured x; waypoints (rad), place_only and leg_gains describe a
-        planned multi-leg move (a controller without legs may ignore them)."""
+        planned multi-leg move, replan how to plan its rest again (a controller without legs may ignore them)."""
         ...
 
     def update(self, t: float, x: State) -> float: ...

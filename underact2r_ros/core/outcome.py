@@ -28,6 +28,7 @@ class FaultKind(str, Enum):
     END_EFFECTOR_ERROR = "end_effector_error"    # end-effector error above the request's tolerance
     ABORTED = "aborted"                          # ended from outside: watchdog, state jump, two sources, ...
     MOVE_TIMEOUT = "move_timeout"                # an offline rollout ran past its time budget
+    REPLAN_REFUSED = "replan_refused"            # the belief was revised mid-move, and the goal is refused on it
 
 
 @dataclass
@@ -85,6 +86,7 @@ class Outcome:
     fault_kind: FaultKind | None = None
     tolerances: dict[str, float] = field(default_factory=dict)
     legs: list[LegSpan] = field(default_factory=list)
+    replans: int = 0  # times the rest of the move was planned again on a revised belief (disturbance_replan)
 
     @property
     def succeeded(self) -> bool:
@@ -124,6 +126,7 @@ class Outcome:
             "outcome": self.outcome,
             "reason": self.reason,
             "fault_kind": self.fault_kind.value if self.fault_kind is not None else None,
+            "replans": self.replans,
             "legs": [{"index": g.index, "q2d": g.q2d, "t_start": rel(g.t_start), "t_end": rel(g.t_end),
                       "stages": [s.name for s in self.stages if s.t_start >= g.t_start
                                  and (g.t_end is None or s.t_start < g.t_end)]} for g in self.legs],
@@ -155,6 +158,10 @@ class Recorder:
         if legs and legs[-1].t_end is None:
             legs[-1].t_end = t
         legs.append(LegSpan(index, q2d, t))
+
+    def replan(self) -> None:
+        """The rest of the move was planned again (its next leg is recorded as a leg)."""
+        self.outcome.replans += 1
 
     def torque(self, tau: float, coupling_ratio: float | None = None) -> None:
         """A commanded torque, and the coupling ratio it is predicted to put on a held link 2."""

@@ -43,6 +43,7 @@ from dataclasses import dataclass, replace
 
 from underact2r_ros.control import laws
 from underact2r_ros.control.settings import ControllerSettings
+from underact2r_ros.core.interfaces import Replan
 from underact2r_ros.core.model import ArmParams, inverse_kinematics, wrap_angle
 from underact2r_ros.core.native import picklable
 from underact2r_ros.core.outcome import FaultKind
@@ -348,3 +349,15 @@ def plan_point_goal(point: tuple[float, float], request: PlanRequest) -> Plan:
 
 
 picklable(PlanRequest)
+
+
+def replanner(goal: tuple[float, float], request: PlanRequest) -> Replan:
+    """What a planned move to the joint goal (rad) is given to plan its rest again on a revised belief (the
+    controller's ``disturbance_replan``, control/revision.py): the request's settings and budgets, from rest where
+    the arm stopped, on the belief as revised."""
+
+    def again(start: tuple[float, float], belief: ArmParams) -> tuple[Sequence[float], Sequence[float]]:
+        p = plan_joint_goal(goal, replace(request, start=start, model=belief, start_velocity=(0.0, 0.0)))
+        return p.waypoints, p.gains
+
+    return again

@@ -17,7 +17,7 @@ from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.control.lifecycle import Stage
 from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.drive import lagged_arm
-from underact2r_ros.core.interfaces import Controller, Plant
+from underact2r_ros.core.interfaces import Controller, Plant, Replan
 from underact2r_ros.core.model import ArmParams, State
 from underact2r_ros.core.outcome import FaultKind
 from underact2r_ros.core.sensors import Sensor, SensorModel
@@ -47,6 +47,7 @@ def rollout(
     waypoints: Sequence[float] = (),
     place_only: bool = False,
     leg_gains: Sequence[float] = (),
+    replan: Replan | None = None,
 ) -> Prediction:
     """Run controller against plant at rate_hz (zero-order hold) until the move ends.
 
@@ -57,7 +58,7 @@ def rollout(
     what the controller commanded. sensor (:class:`~underact2r_ros.core.sensors.Sensor`) measures what
     observe returns (encoder counts, noise, velocity source) at its jittered sample times; the
     trajectory keeps the true states at those times. waypoints: elbow angles of a planned move's
-    first legs, place_only, leg_gains: see TwoStageController.start (a planned move, planner.py).
+    first legs, place_only, leg_gains, replan: see TwoStageController.start (a planned move, planner.py).
     """
     if not (rate_hz > 0.0 and math.isfinite(rate_hz)):
         raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
@@ -82,7 +83,11 @@ def rollout(
         sensor.reset()
         sensor.model.check_period(h, "control period")
     x = plant.x
-    controller.start(goal, t0, measure(t0, x), waypoints=waypoints, place_only=place_only, leg_gains=leg_gains)
+    if replan is None:  # (a controller that cannot replan need not take the argument)
+        controller.start(goal, t0, measure(t0, x), waypoints=waypoints, place_only=place_only, leg_gains=leg_gains)
+    else:
+        controller.start(goal, t0, measure(t0, x), waypoints=waypoints, place_only=place_only, leg_gains=leg_gains,
+                         replan=replan)
     held = {Stage.STAGE1B.value, Stage.STAGE2.value}
     # A simulator that counts breakaways (the exact plant) tells the truth about link 2; others cannot.
     counts = getattr(plant, "breakaways", None)

@@ -185,7 +185,7 @@ def arm_inputs(arm: ArmParams) -> dict[str, Any]:
 
 
 # Settings added after studies existed: left out of a run's identity at their defaults.
-LATER_SETTINGS = ("vet_uncertainty", "vet_policy")
+LATER_SETTINGS = ("vet_uncertainty", "vet_policy", "disturbance_replan")
 
 
 def settings_inputs(settings: ControllerSettings) -> dict[str, Any]:
@@ -334,12 +334,15 @@ def execute(run: Run) -> dict[str, Any]:
     waypoints: tuple[float, ...] = ()
     gains: tuple[float, ...] = ()
     outcome: tuple[str, str, str] | None = None
+    again = None
     if run.plan:
-        from underact2r_ros.planning.planner import PlanRequest, plan_joint_goal
+        from underact2r_ros.planning.planner import PlanRequest, plan_joint_goal, replanner
 
+        # Planning is judged by its result, not by the wall clock: a budget would make rows depend on load.
+        request = PlanRequest(run.start, run.model, run.settings, run.rate_hz, budget=math.inf)
+        again = replanner(run.goal, request) if run.settings.disturbance_replan else None
         try:
-            # Planning is judged by its result, not by the wall clock: a budget would make rows depend on load.
-            p = plan_joint_goal(run.goal, PlanRequest(run.start, run.model, run.settings, run.rate_hz, budget=math.inf))
+            p = plan_joint_goal(run.goal, request)
             waypoints, gains = p.waypoints, p.gains
         except GoalRefused as exc:
             outcome = ("refused", "refused", str(exc))
@@ -357,7 +360,8 @@ def execute(run: Run) -> dict[str, Any]:
             def actuate(_t, tau):
                 return tau + float(rng.normal(0.0, sd))
         o = rollout(plant, TwoStageController(run.model, run.settings), run.goal, run.rate_hz, actuate=actuate,
-                    record=False, delay=run.delay, sensor=sensor, waypoints=waypoints, leg_gains=gains).outcome
+                    record=False, delay=run.delay, sensor=sensor, waypoints=waypoints, leg_gains=gains,
+                    replan=again).outcome
         x = plant.x
         err = final_error(run.model, run.settings, run.goal, x[0], x[1])  # as the move counts it, on the truth
         e1, e2 = abs(err[0]), abs(err[1])

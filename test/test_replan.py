@@ -1,0 +1,95 @@
+"""A planned move on a tilted arm nobody identified: once the observer knows the tilt, link 1 is brought to rest and
+the rest of the move is planned again on the revised belief (``disturbance_replan``, control/revision.py). Judged by
+the exact plant's truth: the tilt the belief took against the closed form of the arm's gravity, both links at rest
+where the plan was made again, and no breakaway of a held link 2."""
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from underact2r_ros.config.files import load_params_file
+from underact2r_ros.control.controller import TwoStageController
+from underact2r_ros.control.revision import REVISION_SPREAD
+from underact2r_ros.core.drive import make_arm
+from underact2r_ros.core.outcome import FaultKind
+from underact2r_ros.errors import GoalRefused
+from underact2r_ros.planning.planner import PlanRequest, plan_joint_goal, replanner
+from underact2r_ros.planning.rollout import rollout
+
+ROOT = Path(__file__).resolve().parent.parent
+_, CFG = load_params_file([str(ROOT / "config" / f) for f in ("params.yaml", "recommended.yaml",
+                                                               "unknown_tilt.yaml")])
+BELIEF, SETTINGS = CFG.arm, CFG.settings
+TILT, MOMENTS = math.radians(0.5), (2.0, 1.05)  # kg m: m1 r1 + m2 l1 and m2 r2
+ARM = BELIEF.with_tilt(TILT, 0.0, *MOMENTS)
+# Goal 14 of the 100 seeded pairs (RESULTS §4n): its plan for a level arm faults "braking infeasible" on this arm.
+START, GOAL = (-0.920392067970674, -1.02167804243), (1.6183761984093, -1.28145187010598)
+RATE = 250.0
+
+
+def run(*, replan, settings=SETTINGS):
+    request = PlanRequest(START, BELIEF, settings, RATE, budget=math.inf)
+    plan = plan_joint_goal(GOAL, request)
+    plant = make_arm(ARM, START, max_substep=1.0 / RATE)
+    ctrl = TwoStageController(BELIEF, settings)
+    again = replanner(GOAL, request) if replan is True else replan
+    pred = rollout(plant, ctrl, GOAL, RATE, waypoints=plan.waypoints, leg_gains=plan.gains, replan=again)
+    return pred, ctrl, plant
+
+
+def test_the_plan_for_a_level_arm_fails_on_the_tilted_one_without_a_replan():
+    pred, _, _ = run(replan=None)
+    assert pred.outcome.fault_kind is FaultKind.BRAKING_INFEASIBLE
+    assert pred.outcome.replans == 0
+
+
+def test_the_move_planned_again_on_the_tilt_it_learnt_reaches_the_goal_with_link_2_held():
+    pred, ctrl, plant = run(replan=True)
+    o, traj = pred.outcome, pred.trajectory
+    assert o.outcome == "success" and o.replans == 1
+    assert o.plant_link2_slipped is False  # the plant's own count, while held
+    q1, q2 = plant.x[0], plant.x[1]
+    assert abs(math.remainder(q1 - GOAL[0], 2 * math.pi)) <= SETTINGS.final_tolerance
+    assert abs(q2 - GOAL[1]) <= SETTINGS.final_tolerance
+    # The belief's tilt against the closed form g_i = (mass moment)·g·sin(tilt), downhill along phase 0.
+    g = 9.81 * math.sin(TILT)
+    assert ctrl.belief.g1 == pytest.approx(MOMENTS[0] * g, rel=0.02)
+    assert ctrl.belief.g2 == pytest.approx(MOMENTS[1] * g, rel=0.02)
+    assert abs(ctrl.belief.gravity_phase) < math.radians(2.0)
+    # The stop came in Stage 1, and the plan was made again with both links truly at rest.
+    names = [s.name for s in o.stages]
+    i = names.index("STOPPING")
+    assert names[i - 1] == "STAGE1A" and names[i + 1] == "STAGE1A"
+    t_again = o.stages[i + 1].t_start
+    k = int(round((t_again - traj.t[0]) * RATE))
+    assert traj.t[k] == pytest.approx(t_again)
+    assert abs(traj.x[k, 2]) < 1e-9 and abs(traj.x[k, 3]) < 1e-9
+    assert len(o.legs) == 1 + len([g for g in o.legs if g.t_start >= t_again])
+
+
+def test_the_revision_waits_for_the_observer_to_know_the_tilt():
+    seen = []
+
+    def again(start, belief):
+        seen.append(belief)
+        raise GoalRefused("no plan in this test")
+
+    pred, ctrl, plant = run(replan=again)
+    o = pred.outcome
+    assert len(seen) == 1
+    assert o.fault_kind is FaultKind.REPLAN_REFUSED and "refused on it: no plan in this test" in o.reason
+    assert "belief revised" in o.reason
+    # Refused at rest, and zero torque from then on.
+    assert abs(plant.x[2]) < 1e-9 and abs(plant.x[3]) < 1e-9
+    assert pred.trajectory.tau[-1] == 0.0
+    assert ctrl._adapt.observer.gravity_spread() <= REVISION_SPREAD * BELIEF.F2
+
+
+def test_without_disturbance_replan_a_replanner_changes_nothing():
+    off = replace(SETTINGS, disturbance_replan=False)
+    a, _, _ = run(replan=None, settings=off)
+    b, _, _ = run(replan=True, settings=off)
+    assert b.outcome.replans == 0
+    assert (a.trajectory.x == b.trajectory.x).all() and a.outcome.reason == b.outcome.reason
