@@ -9,4 +9,4 @@ underact2r_controller:
   ros__parameters:
     disturbance_adapt: true
     disturbance_limit: 0.12        # N m on link 2 (~F2: the elbow then cannot be held everywhere); 0.27 on link 1
-    disturbance_replan: true       # planned moves offline: once a tilt is adopted in Stage 1, stop and plan again
+    disturbance_replan: true       # a planned move: once the tilt is known in Stage 1, stop and plan the rest again

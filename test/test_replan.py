@@ -93,3 +93,37 @@ def test_without_disturbance_replan_a_replanner_changes_nothing():
     b, _, _ = run(replan=True, settings=off)
     assert b.outcome.replans == 0
     assert (a.trajectory.x == b.trajectory.x).all() and a.outcome.reason == b.outcome.reason
+
+
+def test_the_controller_node_plans_again_in_its_worker_while_the_arm_is_held_at_rest():
+    # The node's core, as the node runs it: the revised plan is a vetting job taken off the loop; until its answer
+    # comes (here, 50 periods later, as from a slow worker) the controller holds the arm at rest.
+    from underact2r_ros.node_logic.status import Phase
+    from underact2r_ros.node_logic.supervisor import MoveSupervisor
+    from underact2r_ros.node_logic.vetting import vet
+
+    sup = MoveSupervisor(CFG, clock=lambda: 0.0)
+    plant = make_arm(ARM, START, max_substep=1.0 / RATE)
+    h = 1.0 / RATE
+    t = 0.0
+    sup.on_state(t, plant.x)
+    job = sup.begin("joints", *GOAL)
+    sup.complete(job, vet(job))
+    pending, waited, held = None, 0, []
+    while True:
+        t += h
+        tau = sup.on_state(t, plant.x)
+        if sup.phase is not Phase.RUNNING:
+            break
+        pending = pending or sup.take_replan_job()
+        if pending is not None:
+            held.append(plant.x)
+            waited += 1
+            if waited == 50:
+                sup.complete_replan(pending, vet(pending))
+        plant.step(tau, h)
+    o = sup.ctrl.outcome
+    assert sup.phase is Phase.DONE and o.replans == 1 and o.plant_link2_slipped is not True
+    assert sup.take_replan_job() is None  # taken once
+    assert pending is not None and pending.start[2:] == (0.0, 0.0) and pending.arm.g2 > 0.0
+    assert len(held) >= 50 and max(abs(x[2]) + abs(x[3]) for x in held[:50]) < 1e-9  # held at rest meanwhile

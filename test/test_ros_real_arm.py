@@ -569,6 +569,28 @@ def test_a_tilted_arm_faults_with_the_reason_and_after_identify_the_same_goal_su
         assert not r.outcome["plant_link2_slipped"]
 
 
+def test_a_tilt_nobody_identified_is_planned_again_at_the_node_and_the_goal_is_reached(cpu_hog):
+    # A 0.5 degree tilt the controller does not know, config/unknown_tilt.yaml stacked (disturbance_replan): the
+    # plan for a level arm faults "braking infeasible" on this arm (test_replan.py). At the node, once the tilt is
+    # known the arm is brought to rest, the rest of the move is planned again in the vetting worker, and the goal
+    # is reached with link 2 held (the plant's own count).
+    from test_replan import GOAL, START
+
+    stack = ["config/params.yaml", "config/recommended.yaml", "config/unknown_tilt.yaml"]
+    from underact2r_ros.config.files import read_stack
+
+    ctrl = dict(read_stack([str(ROOT / p) for p in stack])["underact2r_controller"])
+    plant = {"tilt": math.radians(0.5), "mass_moments": [2.0, 1.05], "gravity_phase": 0.0,
+             "initial_positions": list(START)}
+    with harness(plant=plant, controller=ctrl) as h:
+        r = h.move_to_joints(*GOAL)
+        assert r.accepted, r.reason
+        o = r.outcome
+        assert o["outcome"] == "success", o["reason"]
+        assert o["replans"] == 1 and not o["plant_link2_slipped"]
+        assert "STOPPING" in [s["name"] for s in o["stages"]]
+
+
 def test_robust_vetting_through_the_move_service_names_the_arm_that_breaks_a_plan():
     # A seeded pair whose single maneuver brakes for ~10 s, at its Stage-1b limit (test_robust_vetting.py): it
     # succeeds on the belief but not on arms 5% off. With one leg allowed, 'require' refuses it naming the arm;

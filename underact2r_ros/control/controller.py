@@ -231,9 +231,12 @@ class TwoStageController(MoveLifecycle):
     def _plan_again(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
         """At rest after a revision: the rest of the move, planned on the revised belief, from its first leg."""
         try:
-            self._legs = self._revision.legs((q1, q2), self.belief, self._legs.place_all)
+            legs = self._revision.legs((q1, q2), self.belief, self._legs.place_all)
         except GoalRefused as exc:
             return self._fault(t, FaultKind.REPLAN_REFUSED, f"{self._stop_reason}; refused on it: {exc}")
+        if legs is None:  # planned off the loop (the node's worker): link 1 is held at rest until the plan comes
+            return self._brake(t, q1, q2, dq1, FaultKind.REPLAN_REFUSED, f"{self._stop_reason}: no plan came")
+        self._legs = legs
         self._rec.replan()
         self._begin_leg(t, 0)
         return self._stage_torque(t, q1, q2, dq1, dq2)

@@ -53,9 +53,12 @@ class Revision:
         return (f"belief revised: a tilt's gravity adopted (g1 {g1:.3g} N·m, g2 {g2:.3g} N·m, downhill "
                 f"{phi:.3g} rad): link 1 brought to rest to plan the rest of the move again")
 
-    def legs(self, q: tuple[float, float], belief: ArmParams, place_all: bool) -> Legs:
-        """The rest of the move from rest at q (rad) on the revised belief (GoalRefused with the reasons)."""
+    def legs(self, q: tuple[float, float], belief: ArmParams, place_all: bool) -> Legs | None:
+        """The rest of the move from rest at q (rad) on the revised belief (GoalRefused with the reasons); None while
+        a replanner that plans off the loop has no answer yet (ask again next period)."""
         assert self._replan is not None, "a pending revision has a replanner"
+        plan = self._replan(q, belief)
+        if plan is None:
+            return None
         self.pending = False
-        waypoints, gains = self._replan(q, belief)
-        return Legs.of(waypoints, gains, place_all)
+        return Legs.of(plan[0], plan[1], place_all)

@@ -14,8 +14,9 @@ from underact2r_ros.core.model import ArmParams, State
 from underact2r_ros.core.outcome import FaultKind, Outcome
 
 # What a planned move is given to plan its rest again on a revised belief (control/revision.py): (start (q1, q2) rad
-# at rest, revised belief) -> (waypoints rad, leg gains); GoalRefused with the reasons when there is no plan.
-Replan = Callable[[tuple[float, float], ArmParams], tuple[Sequence[float], Sequence[float]]]
+# at rest, revised belief) -> (waypoints rad, leg gains); GoalRefused with the reasons when there is no plan; None
+# while a plan made off the loop has not come yet (the move holds at rest and asks again).
+Replan = Callable[[tuple[float, float], ArmParams], tuple[Sequence[float], Sequence[float]] | None]
 
 
 @runtime_checkable

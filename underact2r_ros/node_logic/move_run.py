@@ -15,6 +15,7 @@ from typing import Any
 from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.control.lifecycle import ENDED, Stage
 from underact2r_ros.core.trajectory import Prediction
+from underact2r_ros.node_logic.replan_job import NodeReplanner
 from underact2r_ros.node_logic.status import Phase
 from underact2r_ros.node_logic.vetting import VetJob
 from underact2r_ros.planning.planner import Plan
@@ -44,6 +45,8 @@ class MoveRun:
         self.dropped = 0
         self.accepted: Accepted | None = None
         self._pending: tuple[tuple[float, float], float | None, tuple[float, ...], tuple[float, ...]] | None = None
+        self._job: VetJob | None = None
+        self.replanner: NodeReplanner | None = None  # the running move's (disturbance_replan)
         self._samples = (0.0, 0)  # (stamp of the first state, states since)
         self.t_end: float | None = None
 
@@ -51,6 +54,7 @@ class MoveRun:
         """The vetted plan becomes the next move, to start at the next state."""
         goal, pred = plan.goal, plan.prediction
         self._pending = (goal, job.ee_tolerance, plan.waypoints, plan.gains)
+        self._job = job
         self.move_id += 1
         self.accepted = Accepted(goal, pred, job.t_request, self.move_id, plan.waypoints, plan.gains)
         o = pred.outcome
@@ -68,7 +72,9 @@ class MoveRun:
             raise RuntimeError("no accepted move to start")
         goal, ee_tol, waypoints, gains = self._pending
         self._pending = None
-        self.ctrl.start(goal, t, x, ee_tolerance=ee_tol, waypoints=waypoints, leg_gains=gains)
+        job = self._job
+        self.replanner = NodeReplanner(job, goal) if job is not None and self.ctrl.settings.disturbance_replan else None
+        self.ctrl.start(goal, t, x, ee_tolerance=ee_tol, waypoints=waypoints, leg_gains=gains, replan=self.replanner)
         self._samples = (t, 0)
         self.t_end = None
 

@@ -34,11 +34,8 @@ Log = Callable[[str, str], None]  # (level "info" | "warning" | "error", text)
 
 
 class MoveSupervisor:
-    """Runs the two-stage controller on incoming states; goals are vetted off the loop.
-
-    Thread-safe: states, goal requests, vetting results and the watchdog may
-    come from different threads.
-    """
+    """Runs the two-stage controller on incoming states; goals are vetted off the loop. Thread-safe: states, goal
+    requests, vetting results and the watchdog may come from different threads."""
 
     def __init__(self, cfg: ControllerConfig, clock: Callable[[], float] = time.monotonic,
                  log: Log | None = None) -> None:
@@ -55,8 +52,7 @@ class MoveSupervisor:
         self.run = MoveRun(TwoStageController(cfg.arm, cfg.settings), self._log)
 
     @property
-    def sources_reason(self) -> str:
-        """Why the joint states are believed to come from two sources ("" if they are not)."""
+    def sources_reason(self) -> str:  # why the joint states are believed to come from two sources ("" if not)
         return self.stream.sources
 
     def _apply_config(self, cfg: ControllerConfig) -> None:
@@ -69,12 +65,9 @@ class MoveSupervisor:
     # --------------------------------------------------------------- the loop
     def on_state(self, t: float, x: tuple[float, float, float, float], effort: float | None = None,
                  seq: int | None = None) -> float:
-        """A measured state at stamp t (s), with the reported joint-1 effort (N·m) and the
-        publication sequence number if known: returns the torque to command (N·m).
-
-        The same state delivered again (a re-sent message) gets the same answer and does
-        not step the controller.
-        """
+        """A measured state at stamp t (s), with the reported joint-1 effort (N·m) and the publication sequence
+        number if known: returns the torque to command (N·m). The same state delivered again (a re-sent message) gets
+        the same answer and does not step the controller."""
         x = (float(x[0]), float(x[1]), float(x[2]), float(x[3]))
         with self._lock:
             prev, repeated = self.stream.receive(t, x, seq, idle=not self.ctrl.busy)
@@ -143,6 +136,17 @@ class MoveSupervisor:
         with self._lock:
             return self.identify.take_fit_job()
 
+    def take_replan_job(self) -> VetJob | None:
+        """The plan to make off the loop, once, for a move whose belief was revised on the way (disturbance_replan);
+        the worker's answer goes to :meth:`complete_replan`, and the move holds at rest until it comes."""
+        with self._lock:
+            return self.run.replanner.take_job() if self.run.replanner is not None else None
+
+    def complete_replan(self, job: VetJob, result: Plan | Exception) -> None:
+        with self._lock:
+            if self.run.replanner is not None:
+                self.run.replanner.complete(job, result)
+
     def complete_identify(self, job: FitJob, result: Identified | Exception) -> None:
         """The fit's result: report it, adopt it (identify_adopt), write it (identify_output)."""
         with self._lock:
@@ -205,11 +209,8 @@ class MoveSupervisor:
             return job
 
     def complete(self, job: VetJob, result: Plan | GoalRefused) -> Accepted:
-        """Take vetting's result for job: the accepted goal, or GoalRefused with the reason.
-
-        Refuses also when, meanwhile, the goal was cancelled, the joint states stopped or the
-        arm moved from where vetting started it.
-        """
+        """Take vetting's result for job: the accepted goal, or GoalRefused with the reason. Refuses also when,
+        meanwhile, the goal was cancelled, the joint states stopped or the arm moved from where vetting started it."""
         with self._lock:
             self.phase = Phase.IDLE
             plan = self.desk.result(self.cfg, job, result, age=self.stream.age(), state=self.stream.state)
@@ -236,8 +237,7 @@ class MoveSupervisor:
         self.run.drop(reason, level, phase)
 
     def check_watchdog(self) -> str | None:
-        """If no state arrived for state_timeout: FAULT a running move, DROP an accepted one, and
-        return the reason (None while states arrive)."""
+        """If no state arrived for state_timeout: FAULT a running move, DROP an accepted one; the reason, or None."""
         timeout = self.cfg.state_timeout
         with self._lock:
             age = self.stream.judged_age()

@@ -129,7 +129,17 @@ class ControllerNode(SafeNode):
         job = self.sup.take_fit_job()
         if job is not None:
             self._fit(job)
+        again = self.sup.take_replan_job()
+        if again is not None:
+            self._replan(again)
         self._publish_status(on_change=True)
+
+    def _replan(self, job) -> None:
+        """A move's rest planned again in the worker (disturbance_replan); the controller holds at rest meanwhile."""
+        try:
+            self._worker.submit(vet, job, lambda result: self.sup.complete_replan(job, result))
+        except Exception as exc:  # shut down (exiting) or cannot start: the move faults on the refusal
+            self.sup.complete_replan(job, GoalRefused(f"planning unavailable: {exc!r}"))
 
     def _fit(self, job) -> None:
         """The identification fit, in the worker process (off the loop); its result goes to the supervisor."""
