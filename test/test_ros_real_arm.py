@@ -531,10 +531,19 @@ def test_plant_status_is_published_per_change_not_per_refused_command():
         for _ in range(100):
             pub.publish(Float64MultiArray(data=[math.nan]))
             time.sleep(0.002)
-        wait_until(lambda: h.plant_status().get("rejected_commands") == "100", 5, "100 refusals")
+        # The command topic keeps the last 10 (a drive wants the latest command): beside CPU hogs some of a burst
+        # are dropped before the plant takes them, so count the refusals the plant made, once they stop coming.
+        counts = []
+
+        def settled() -> bool:
+            counts.append(int(h.plant_status().get("rejected_commands", "0")))
+            return len(counts) > 100 and counts[-1] == counts[-100] >= 50
+
+        wait_until(settled, 10, "the refusals to stop coming (at least 50 of 100)")
+        refused = counts[-1]
         # One on the change, and the 2 Hz timer over however long a busy machine took (not one per refusal).
         timer = 2.0 * (time.monotonic() - t0) + 1.0
-        assert len(seen) - n <= 2 + timer < 100
+        assert len(seen) - n <= 2 + timer < refused
 
 
 # ---------------------------------------------------------------- 8. a tilted arm
