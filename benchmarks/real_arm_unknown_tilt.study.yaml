@@ -18,5 +18,9 @@ study:
     tilt 0.5 deg: {effects: {tilt: 0.0087266, mass_moments: [2.0, 1.05]}}
     tilt 1 deg: {effects: {tilt: 0.0174533, mass_moments: [2.0, 1.05]}}
     J2 viscous -20%: {param: {b2: 0.8}}
+    J1 static 1.5x: {effects: {Fs1: 0.39}}
+    J2 static 1.5x: {effects: {Fs2: 0.174}}
+    lag 5 ms + one period delay: {lag: 0.005, delay: 0.004}
+    ripple 0.02 N m: {effects: {ripple_amplitude: 0.02, ripple_periods: 12}}
   goals:
     random: {count: 100, seed: 20061}

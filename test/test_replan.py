@@ -127,3 +127,47 @@ def test_the_controller_node_plans_again_in_its_worker_while_the_arm_is_held_at_
     assert sup.take_replan_job() is None  # taken once
     assert pending is not None and pending.start[2:] == (0.0, 0.0) and pending.arm.g2 > 0.0
     assert len(held) >= 50 and max(abs(x[2]) + abs(x[3]) for x in held[:50]) < 1e-9  # held at rest meanwhile
+
+
+def _observer_with(theta):
+    import numpy as np
+
+    from underact2r_ros.control.disturbance import DisturbanceObserver
+
+    ob = DisturbanceObserver(BELIEF)
+    ob.theta = np.array(theta, dtype=float)
+    ob._P = np.eye(4) * 1e-8  # known well: a spread far below REVISION_SPREAD
+    return ob
+
+
+@pytest.mark.parametrize("theta, revised", [
+    ((0.171, 0.0, 0.090, 0.0), True),      # both links pulled along one direction: a tilt
+    ((0.121, 0.121, 0.064, 0.064), True),  # the same, downhill at 45°
+    ((0.171, 0.0, 0.0, 0.090), False),     # the pulls 90° apart: no tilt does that
+    ((0.171, 0.0, 0.0, 0.0), False),       # a pull on link 1 and none on link 2
+])
+def test_only_a_tilt_shaped_pull_is_planned_again_on(theta, revised):
+    from underact2r_ros.control.revision import Revision
+    from underact2r_ros.core.model import tilt_of
+
+    r = Revision()
+    r.start(lambda q, belief: ((), ()), True)
+    g1, g2, phi = tilt_of(*theta)
+    belief = BELIEF.replace(g1=g1, g2=g2, gravity_phase=phi)
+    assert bool(r.due(True, BELIEF, belief, _observer_with(theta))) is revised
+
+
+def test_an_unknown_drive_lag_read_as_a_tilt_does_not_stop_the_move():
+    # A level arm behind a 5 ms lag and one period of delay the controller does not know: the observer reads the
+    # timing errors as a tilt and adopts it, but the pulls it fits on the two links point apart, and the move is not
+    # planned again on it (goal 1 of the seeded pairs; planned again, that condition fell from 48% to 14%).
+    start, goal = (-1.83464885732421, 0.143617161905305), (-0.557095302584355, -0.897453045558856)
+    request = PlanRequest(start, BELIEF, SETTINGS, RATE, budget=math.inf)
+    plan = plan_joint_goal(goal, request)
+    plant = make_arm(BELIEF, start, lag=0.005, max_substep=1.0 / RATE)
+    ctrl = TwoStageController(BELIEF, SETTINGS)
+    pred = rollout(plant, ctrl, goal, RATE, waypoints=plan.waypoints, leg_gains=plan.gains, delay=0.004,
+                   replan=replanner(goal, request))
+    assert (ctrl.belief.g1, ctrl.belief.g2) != (0.0, 0.0)  # it adopted a "tilt"
+    assert ctrl._adapt.observer.pulls()[2] > math.radians(90.0)
+    assert pred.outcome.replans == 0 and "STOPPING" not in [s.name for s in pred.outcome.stages]

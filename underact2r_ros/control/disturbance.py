@@ -138,6 +138,16 @@ class DisturbanceObserver:
         self._learn(rows, h)
         return self.d[0], self.d[1]
 
+    def pulls(self) -> tuple[float, float, float]:
+        """The fitted gravity's pull on each link, belief included: (amplitude on link 1 (a, b), on link 2 (c, d), both
+        N·m, and the angle between their directions, rad). A tilt pulls both links along one direction; misses of
+        another cause read as a tilt (an unknown drive lag, say) point them apart, or leave link 2 none."""
+        p = self.model
+        a, b, c, d = (float(v) for v in self.theta)
+        cp, sp = math.cos(p.gravity_phase), math.sin(p.gravity_phase)
+        a, b, c, d = a + p.g1 * cp, b + p.g1 * sp, c + p.g2 * cp, d + p.g2 * sp
+        return math.hypot(a, b), math.hypot(c, d), abs(math.remainder(math.atan2(b, a) - math.atan2(d, c), 2 * math.pi))
+
     def gravity_spread(self) -> float:
         """The standard deviation of the estimated link-2 gravity amplitude (N·m), from the RLS covariance."""
         return float(math.sqrt(max(self._P[2, 2], self._P[3, 3], 0.0)))

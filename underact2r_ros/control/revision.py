@@ -12,7 +12,9 @@ without one keeps its plan and adapts as before (the planner's own predictions, 
 
 from __future__ import annotations
 
-from underact2r_ros.control.disturbance import DisturbanceObserver
+import math
+
+from underact2r_ros.control.disturbance import SIGNIFICANT, DisturbanceObserver
 from underact2r_ros.control.legs import Legs
 from underact2r_ros.core.interfaces import Replan
 from underact2r_ros.core.model import ArmParams
@@ -21,6 +23,10 @@ from underact2r_ros.core.model import ArmParams
 # Its first adoption comes at a spread near F2 (0.3 s into Stage 1a): replanned on that, a 0.5° tilt's moves were
 # refused or faulted on estimates 10–15% off; at this spread, 0.1–0.2 s later, they are within about 1%.
 REVISION_SPREAD = 0.05
+# A tilt pulls both links along one direction: the fitted pulls must agree within this (rad), and link 2's be
+# significant. An unknown drive lag and delay read as a "tilt" too, with the two directions 25–165° apart or no pull
+# on link 2; planned again on it, that condition's 100 seeded pairs fell from 48% to 14%.
+REVISION_ANGLE = math.radians(10.0)
 
 
 def gravity(arm: ArmParams) -> tuple[float, float, float]:
@@ -42,11 +48,14 @@ class Revision:
         self.pending = self._spent = False
 
     def due(self, in_stage1: bool, model: ArmParams, belief: ArmParams, observer: DisturbanceObserver) -> str:
-        """Why the move should stop now to be planned again ("" if not): the belief adopted a tilt in Stage 1, and
-        the observer knows it well enough."""
+        """Why the move should stop now to be planned again ("" if not): the belief adopted a tilt in Stage 1, the
+        observer knows it well enough, and it has a tilt's shape."""
         if self._replan is None or self._spent or not in_stage1 or gravity(belief) == gravity(model):
             return ""
         if observer.gravity_spread() > REVISION_SPREAD * model.F2:
+            return ""
+        _, pull2, apart = observer.pulls()
+        if pull2 < SIGNIFICANT * model.F2 or apart > REVISION_ANGLE:
             return ""
         self._spent = self.pending = True
         g1, g2, phi = gravity(belief)
