@@ -171,3 +171,22 @@ def test_an_unknown_drive_lag_read_as_a_tilt_does_not_stop_the_move():
     assert (ctrl.belief.g1, ctrl.belief.g2) != (0.0, 0.0)  # it adopted a "tilt"
     assert ctrl._adapt.observer.pulls()[2] > math.radians(90.0)
     assert pred.outcome.replans == 0 and "STOPPING" not in [s.name for s in pred.outcome.stages]
+
+
+def test_a_revision_stop_where_gravity_takes_most_of_the_cone_may_outlast_stage1b_timeout():
+    # Goal 19 of the seeded pairs on the 0.5° arm: the tilt becomes known where gravity on link 2 leaves the brake
+    # little room, and link 1 takes longer than stage1b_timeout to stop (REVISION_STOP_SPANS allows twice that).
+    from underact2r_ros.control.revision import REVISION_STOP_SPANS
+
+    start, goal = (2.30743095424882, -1.23281815753541), (2.99157157141766, 1.4693639897228)
+    request = PlanRequest(start, BELIEF, SETTINGS, RATE, budget=math.inf)
+    plan = plan_joint_goal(goal, request)
+    plant = make_arm(ARM, start, max_substep=1.0 / RATE)
+    pred = rollout(plant, TwoStageController(BELIEF, SETTINGS), goal, RATE, waypoints=plan.waypoints,
+                   leg_gains=plan.gains, replan=replanner(goal, request))
+    o = pred.outcome
+    stop = next(s for s in o.stages if s.name == "STOPPING")
+    assert SETTINGS.stage1b_timeout < stop.t_end - stop.t_start <= REVISION_STOP_SPANS * SETTINGS.stage1b_timeout
+    k = int(round((stop.t_end - pred.trajectory.t[0]) * RATE))
+    assert max(abs(pred.trajectory.x[k, 2]), abs(pred.trajectory.x[k, 3])) <= SETTINGS.rest_velocity  # at rest
+    assert o.outcome == "success" and o.replans == 1 and o.plant_link2_slipped is False

@@ -28,7 +28,7 @@ from underact2r_ros.control.estimation import Estimate, make_estimator
 from underact2r_ros.control.gravity_profile import Unholdable, stage2_on_tilt
 from underact2r_ros.control.legs import Legs
 from underact2r_ros.control.lifecycle import MoveLifecycle, Stage
-from underact2r_ros.control.revision import Revision
+from underact2r_ros.control.revision import REVISION_STOP_SPANS, Revision
 from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.control.strategies import LastMotion, RecoveryPolicy, SlipMonitor, make_tracker
 from underact2r_ros.core.interfaces import Replan
@@ -226,7 +226,8 @@ class TwoStageController(MoveLifecycle):
             self._enter(Stage.CANCELLED, t)
             self._rec.end(t, "cancelled", self._stop_reason, final_error=self._final_error(q1, q2))
             return 0.0
-        return self._brake(t, q1, q2, dq1, FaultKind.STOP_TIMEOUT, f"{self._stop_reason}: the arm did not come to rest")
+        return self._brake(t, q1, q2, dq1, FaultKind.STOP_TIMEOUT, f"{self._stop_reason}: the arm did not come to rest",
+                           REVISION_STOP_SPANS if self._revision.pending else 1.0)
 
     def _plan_again(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
         """At rest after a revision: the rest of the move, planned on the revised belief, from its first leg."""
@@ -235,17 +236,20 @@ class TwoStageController(MoveLifecycle):
         except GoalRefused as exc:
             return self._fault(t, FaultKind.REPLAN_REFUSED, f"{self._stop_reason}; refused on it: {exc}")
         if legs is None:  # planned off the loop (the node's worker): link 1 is held at rest until the plan comes
-            return self._brake(t, q1, q2, dq1, FaultKind.REPLAN_REFUSED, f"{self._stop_reason}: no plan came")
+            return self._brake(t, q1, q2, dq1, FaultKind.REPLAN_REFUSED, f"{self._stop_reason}: no plan came",
+                               REVISION_STOP_SPANS)
         self._legs = legs
         self._rec.replan()
         self._begin_leg(t, 0)
         return self._stage_torque(t, q1, q2, dq1, dq2)
 
-    def _brake(self, t: float, q1: float, q2: float, dq1: float, kind: FaultKind, what: str) -> float:
-        """The Stage-1b brake at q2 (rad), or FAULT kind ("what within stage1b_timeout") once that is spent."""
+    def _brake(self, t: float, q1: float, q2: float, dq1: float, kind: FaultKind, what: str,
+               spans: float = 1.0) -> float:
+        """The Stage-1b brake at q2 (rad), or FAULT kind ("what within stage1b_timeout") once spans of it are spent."""
         s, m = self.settings, self.belief
-        if t - self._t_stage > s.stage1b_timeout:
-            return self._fault(t, kind, f"{what} within stage1b_timeout={s.stage1b_timeout} s")
+        if t - self._t_stage > spans * s.stage1b_timeout:
+            times = "" if spans == 1.0 else f"{spans:g} x "
+            return self._fault(t, kind, f"{what} within {times}stage1b_timeout={s.stage1b_timeout} s")
         sign = self._motion.direction(dq1, self._t_stage)  # an estimated rest may be a creep: brake it as one
         return laws.brake_torque(m, q2, dq1, s.margin, s.deadband, q1=q1, stop_friction=s.stop_friction(m),
                                  direction=sign)

@@ -27,6 +27,10 @@ REVISION_SPREAD = 0.05
 # significant. An unknown drive lag and delay read as a "tilt" too, with the two directions 25–165° apart or no pull
 # on link 2; planned again on it, that condition's 100 seeded pairs fell from 48% to 14%.
 REVISION_ANGLE = math.radians(10.0)
+# The revision's stop may take this many stage1b_timeouts. It comes in Stage 1a, wherever the tilt became known, and
+# often where gravity on link 2 takes most of the cone, so the brake decelerates link 1 only slowly: at a 0.5° tilt
+# three such stops took 10.3–11.5 s, and each move then reached its goal. A stop that does not end is still a fault.
+REVISION_STOP_SPANS = 2.0
 
 
 def gravity(arm: ArmParams) -> tuple[float, float, float]:
