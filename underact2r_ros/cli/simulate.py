@@ -341,8 +341,8 @@ def main(argv: list[str] | None = None) -> int:
                    max_substep=plant_cfg.max_substep)
     # The plant section's sensors measure the arm (ideal by default; config/real_arm.yaml has encoders).
     sensor = None if plant_cfg.sensors.ideal else Sensor(plant_cfg.sensors, plant_cfg.sensor_seed)
-    # A planned move may plan its rest again on a belief revised on the way (disturbance_replan).
-    again = replanner(goal, request) if plan is not None and settings.disturbance_replan else None
+    # A planned move may plan its rest again on a belief revised on the way (under disturbance_replan).
+    again = replanner(goal, request) if plan is not None else None
     pred = rollout(arm, TwoStageController(ctrl_cfg.arm, settings), goal, args.rate, sensor=sensor,
                    waypoints=waypoints, leg_gains=gains, replan=again)
     o = pred.outcome

@@ -220,9 +220,9 @@ class TwoStageController(MoveLifecycle):
     def _stop_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
         """Cancel: the Stage-1b brake at the current q2 (a sliding link 2 stops on its own friction, the coupling
         staying below F2 - c), then CANCELLED once both links rest."""
-        if self._at_rest(dq1, dq2) and self._revision.pending:
-            return self._plan_again(t, q1, q2, dq1, dq2)
         if self._at_rest(dq1, dq2):
+            if self._revision.pending:
+                return self._plan_again(t, q1, q2, dq1, dq2)
             self._enter(Stage.CANCELLED, t)
             self._rec.end(t, "cancelled", self._stop_reason, final_error=self._final_error(q1, q2))
             return 0.0

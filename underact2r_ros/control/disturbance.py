@@ -42,6 +42,11 @@ def _sign(v0: float, v1: float) -> int:
     return 0
 
 
+def believed_tilt(arm: ArmParams) -> tuple[float, float, float]:
+    """The tilt an arm's parameters hold: (g1 N·m, g2 N·m, downhill direction φ rad)."""
+    return arm.g1, arm.g2, arm.gravity_phase
+
+
 class DisturbanceObserver:
     """d̂ = (d̂1, d̂2), N·m: call :meth:`update` once per control period with the state and the torque just held."""
 
@@ -62,15 +67,16 @@ class DisturbanceObserver:
         self._P = np.eye(4) * self.prior ** 2
         self.noise = 1.0  # N m: the spread of one period's missed torque, learnt as it goes (from doubt)
 
-    def gravity(self) -> tuple[float, float, float]:
-        """The belief's gravity with the missed part added: (g1, g2, φ) of ArmParams (N·m, N·m, rad)."""
+    def _coefficients(self) -> tuple[float, float, float, float]:
+        """The fitted gravity's coefficients (a, b, c, d), N·m, with the belief's own gravity added."""
         p = self.model
         a, b, c, d = (float(v) for v in self.theta)
-        a += p.g1 * math.cos(p.gravity_phase)
-        b += p.g1 * math.sin(p.gravity_phase)
-        c += p.g2 * math.cos(p.gravity_phase)
-        d += p.g2 * math.sin(p.gravity_phase)
-        return tilt_of(a, b, c, d)
+        cp, sp = math.cos(p.gravity_phase), math.sin(p.gravity_phase)
+        return a + p.g1 * cp, b + p.g1 * sp, c + p.g2 * cp, d + p.g2 * sp
+
+    def gravity(self) -> tuple[float, float, float]:
+        """The belief's gravity with the missed part added: (g1, g2, φ) of ArmParams (N·m, N·m, rad)."""
+        return tilt_of(*self._coefficients())
 
     def _learn(self, rows: list[tuple[np.ndarray, float]], h: float) -> None:
         """One RLS step per observed joint equation (regressor row, missed torque), forgetting over memory s."""
@@ -142,10 +148,7 @@ class DisturbanceObserver:
         """The fitted gravity's pull on each link, belief included: (amplitude on link 1 (a, b), on link 2 (c, d), both
         N·m, and the angle between their directions, rad). A tilt pulls both links along one direction; misses of
         another cause read as a tilt (an unknown drive lag, say) point them apart, or leave link 2 none."""
-        p = self.model
-        a, b, c, d = (float(v) for v in self.theta)
-        cp, sp = math.cos(p.gravity_phase), math.sin(p.gravity_phase)
-        a, b, c, d = a + p.g1 * cp, b + p.g1 * sp, c + p.g2 * cp, d + p.g2 * sp
+        a, b, c, d = self._coefficients()
         return math.hypot(a, b), math.hypot(c, d), abs(math.remainder(math.atan2(b, a) - math.atan2(d, c), 2 * math.pi))
 
     def gravity_spread(self) -> float:
@@ -172,7 +175,7 @@ class Adaptation:
     def __init__(self, model: ArmParams, adapt: bool, limit: float, settle: float = 0.3) -> None:
         self.observer = DisturbanceObserver(model)
         self.adapt, self.limit, self.settle = adapt, limit, settle
-        self._adopted = (model.g1, model.g2, model.gravity_phase)
+        self._adopted = believed_tilt(model)
 
     @classmethod
     def for_sensors(cls, model: ArmParams, settings: Any, exact: bool) -> Adaptation:
@@ -182,8 +185,7 @@ class Adaptation:
 
     def start(self) -> None:
         self.observer.reset()
-        p = self.observer.model
-        self._adopted = (p.g1, p.g2, p.gravity_phase)
+        self._adopted = believed_tilt(self.observer.model)
 
     def update(self, t: float, x: State, tau_held: float, belief: ArmParams,
                evidence: bool = True) -> tuple[ArmParams, str]:

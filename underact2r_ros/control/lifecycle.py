@@ -11,7 +11,7 @@ from enum import Enum
 
 from underact2r_ros.control.legs import Legs, final_error, judge_final, stage2_distance
 from underact2r_ros.control.settings import ControllerSettings
-from underact2r_ros.control.strategies import make_law
+from underact2r_ros.control.strategies import FiniteTimeLaw, make_law
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.native import mypyc_attr
 from underact2r_ros.core.outcome import FaultKind, Outcome, Recorder
@@ -49,7 +49,7 @@ class MoveLifecycle:
         self._stop_reason = ""
         self.leg = 0  # index of the leg under way (0 .. len(waypoints))
         self._legs = Legs()
-        self._law = make_law(settings.law, settings.a, settings.gain, settings.sampled_law)
+        self._law = self._leg_law(0)
 
     @property
     def _rec(self) -> Recorder:
@@ -113,11 +113,15 @@ class MoveLifecycle:
         """Signed Stage-2 distance from q1 to the goal (rad); 0 in a leg that has no Stage 2."""
         return 0.0 if self._place_only else stage2_distance(self._target[0], q1, self.settings.wrap_joint1)
 
+    def _leg_law(self, leg: int) -> FiniteTimeLaw:
+        """The Stage-1a law of leg ``leg``: the law's own gain times the leg's factor on it."""
+        s = self.settings
+        return make_law(s.law, s.a, s.gain * self._legs.gains[leg], s.sampled_law)
+
     def _begin_leg(self, t: float, leg: int) -> None:
         """Leg ``leg`` of the legs in hand begins at t with Stage 1a, under its own law; the record gets a leg."""
-        s = self.settings
         self.leg = leg
-        self._law = make_law(s.law, s.a, s.gain * self._legs.gains[leg], s.sampled_law)  # the leg's factor on it
+        self._law = self._leg_law(leg)
         self._enter(Stage.STAGE1A, t)
         self._rec.leg(len(self._rec.outcome.legs), t, self._leg_q2)
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 
-from underact2r_ros.control.disturbance import SIGNIFICANT, DisturbanceObserver
+from underact2r_ros.control.disturbance import SIGNIFICANT, DisturbanceObserver, believed_tilt
 from underact2r_ros.control.legs import Legs
 from underact2r_ros.core.interfaces import Replan
 from underact2r_ros.core.model import ArmParams
@@ -33,11 +33,6 @@ REVISION_ANGLE = math.radians(10.0)
 REVISION_STOP_SPANS = 2.0
 
 
-def gravity(arm: ArmParams) -> tuple[float, float, float]:
-    """The arm's tilt as the belief holds it: (g1 N·m, g2 N·m, downhill direction rad)."""
-    return arm.g1, arm.g2, arm.gravity_phase
-
-
 class Revision:
     """Whether, and how, the move under way is planned again once (one revision per move: the revised plan's own
     refinements of the tilt are small and are adopted as the move goes)."""
@@ -48,13 +43,14 @@ class Revision:
         self._spent = False
 
     def start(self, replan: Replan | None, enabled: bool) -> None:
+        """A new move: replan is used only if enabled (the settings' disturbance_replan: its one gate)."""
         self._replan = replan if enabled else None
         self.pending = self._spent = False
 
     def due(self, in_stage1: bool, model: ArmParams, belief: ArmParams, observer: DisturbanceObserver) -> str:
         """Why the move should stop now to be planned again ("" if not): the belief adopted a tilt in Stage 1, the
         observer knows it well enough, and it has a tilt's shape."""
-        if self._replan is None or self._spent or not in_stage1 or gravity(belief) == gravity(model):
+        if self._replan is None or self._spent or not in_stage1 or believed_tilt(belief) == believed_tilt(model):
             return ""
         if observer.gravity_spread() > REVISION_SPREAD * model.F2:
             return ""
@@ -62,7 +58,7 @@ class Revision:
         if pull2 < SIGNIFICANT * model.F2 or apart > REVISION_ANGLE:
             return ""
         self._spent = self.pending = True
-        g1, g2, phi = gravity(belief)
+        g1, g2, phi = believed_tilt(belief)
         return (f"belief revised: a tilt's gravity adopted (g1 {g1:.3g} N·m, g2 {g2:.3g} N·m, downhill "
                 f"{phi:.3g} rad): link 1 brought to rest to plan the rest of the move again")
 

@@ -73,7 +73,8 @@ class MoveRun:
         goal, ee_tol, waypoints, gains = self._pending
         self._pending = None
         job = self._job
-        self.replanner = NodeReplanner(job, goal) if job is not None and self.ctrl.settings.disturbance_replan else None
+        # Asked only under disturbance_replan (the controller's one gate).
+        self.replanner = NodeReplanner(job, goal) if job is not None else None
         self.ctrl.start(goal, t, x, ee_tolerance=ee_tol, waypoints=waypoints, leg_gains=gains, replan=self.replanner)
         self._samples = (t, 0)
         self.t_end = None

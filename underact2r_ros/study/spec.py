@@ -340,7 +340,7 @@ def execute(run: Run) -> dict[str, Any]:
 
         # Planning is judged by its result, not by the wall clock: a budget would make rows depend on load.
         request = PlanRequest(run.start, run.model, run.settings, run.rate_hz, budget=math.inf)
-        again = replanner(run.goal, request) if run.settings.disturbance_replan else None
+        again = replanner(run.goal, request)  # used only under disturbance_replan (the controller's one gate)
         try:
             p = plan_joint_goal(run.goal, request)
             waypoints, gains = p.waypoints, p.gains
