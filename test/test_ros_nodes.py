@@ -80,14 +80,16 @@ def test_move_to_point_and_refusals():
         assert math.dist(reached, target) <= 0.002
 
 
-def test_goal_before_any_joint_state_is_refused():
+def test_goal_before_any_joint_state_waits_for_one_then_is_refused():
     import rclpy
     from geometry_msgs.msg import PoseStamped
     from nav_msgs.srv import GetPlan
     from rclpy.context import Context
     from rclpy.node import Node
+    from sensor_msgs.msg import JointState
 
-    from underact2r_ros.ros.controller_node import ControllerNode
+    from underact2r_ros.ros import convert as rc
+    from underact2r_ros.ros.controller_node import FIRST_STATE_WAIT, ControllerNode
     from underact2r_ros.ros.runtime import make_executor
 
     ctx = Context()
@@ -96,16 +98,32 @@ def test_goal_before_any_joint_state_is_refused():
         ctrl = ControllerNode(context=ctx)
         client = Node("probe", context=ctx)
         cli = client.create_client(GetPlan, "/move_to_joints")
+        states = client.create_publisher(JointState, "/joint_states", 10)
         ex = make_executor(ctx)
         ex.add_node(ctrl)
         ex.add_node(client)
         assert cli.wait_for_service(timeout_sec=5.0)
         req = GetPlan.Request(goal=PoseStamped())
         req.goal.pose.position.x = 1.0
+        t0 = time.monotonic()
         fut = cli.call_async(req)
-        ex.spin_until_future_complete(fut, timeout_sec=5.0)
+        ex.spin_until_future_complete(fut, timeout_sec=FIRST_STATE_WAIT + 10.0)
+        # No state comes: the goal waited for one, then was refused with the reason.
         assert fut.done() and not fut.result().plan.poses
+        assert time.monotonic() - t0 >= FIRST_STATE_WAIT
         assert format_status(ctrl.sup.snapshot())[2]["refusal"] == "no joint state received yet"
+
+        # A state that comes while a goal waits (start-up: the services are up first) lets it be vetted.
+        fut = cli.call_async(req)
+        end = time.monotonic() + 0.3
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        assert not fut.done()
+        names = ctrl.cfg.joint_names
+        states.publish(rc.joint_state(time.time_ns(), (0.0, 0.0, 0.0, 0.0), 0.0, names, "base_link"))
+        ex.spin_until_future_complete(fut, timeout_sec=30.0)
+        assert fut.done()
+        assert "no joint state" not in fut.result().plan.header.frame_id, fut.result().plan.header.frame_id
         ex.shutdown()
         ctrl.destroy_node()
         client.destroy_node()

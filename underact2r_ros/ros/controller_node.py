@@ -41,6 +41,10 @@ from underact2r_ros.ros.runtime import SafeNode, run_nodes
 SERVICE_QUEUE = 2000
 # s: the state watchdog while our simulated plant steps in lockstep (it waits for each answer).
 LOCKSTEP_STATE_TIMEOUT = 5.0
+# s: a goal that comes before the arm's first joint state waits this long for it (at least; state_timeout if
+# longer). At start-up the services are up before discovery has matched the state topic: seen in CI, a README
+# goal sent right after `ros2 topic echo --once /joint_states` had returned was refused "no joint state".
+FIRST_STATE_WAIT = 2.0
 
 
 class ControllerNode(SafeNode):
@@ -78,6 +82,7 @@ class ControllerNode(SafeNode):
         self.create_timer(0.05, self._watchdog)
         self.create_timer(1.0, self._count_sources)
         self._epoch: int | None = None
+        self._state_waiters: list[Future] = []
         self._shown: tuple | None = None
         # Logged here, not by the process: every setup gets it (and rclpy's first log line, which scans
         # every loaded module for its caller, happens now rather than while a goal is being answered).
@@ -133,6 +138,26 @@ class ControllerNode(SafeNode):
         if again is not None:
             self._replan(again)
         self._publish_status(on_change=True)
+        self._wake_state_waiters()
+
+    def _wake_state_waiters(self) -> None:
+        waiters, self._state_waiters = self._state_waiters, []
+        for fut in waiters:
+            if not fut.done():
+                fut.set_result(None)
+
+    async def _first_state(self) -> None:
+        """Until the first joint state, wait for it (FIRST_STATE_WAIT, or state_timeout if longer)."""
+        if self.sup.stream.state is not None or self._stopped:
+            return
+        fut: Future = Future(executor=self.executor)
+        self._state_waiters.append(fut)
+        timer = self.create_timer(max(FIRST_STATE_WAIT, self.sup.cfg.state_timeout),
+                                  lambda: None if fut.done() else fut.set_result(None))
+        try:
+            await fut
+        finally:
+            self.destroy_timer(timer)
 
     def _replan(self, job) -> None:
         """A move's rest planned again in the worker (disturbance_replan); the controller holds at rest meanwhile."""
@@ -176,6 +201,7 @@ class ControllerNode(SafeNode):
     # ------------------------------------------------------------ services
     async def _serve(self, response: GetPlan.Response, kind: str, a: float, b: float, tolerance: float = 0.0,
                      frame_id: str = "") -> GetPlan.Response:
+        await self._first_state()
         try:
             job = self.sup.begin(kind, a, b, tolerance, frame_id)
         except GoalRefused as exc:
