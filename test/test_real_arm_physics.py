@@ -196,3 +196,22 @@ def test_the_example_in_docs_loads_as_the_arm_it_describes(tmp_path):
     plant, _ = load_params_file(str(p))
     assert plant.arm.static1 == 0.39
     assert plant.arm.g2 == pytest.approx(1.05 * 9.81 * math.sin(0.0043633))
+
+
+def test_the_derived_levels_follow_every_way_an_arm_is_made():
+    # static1, static2 and textbook are computed once at construction: a copy with a field changed (either way of
+    # copying), a pickled arm and a tilted one must each compute them again from their own fields.
+    import dataclasses
+    import pickle
+
+    base = ArmParams()
+    assert (base.static1, base.static2, base.textbook) == (base.F1, base.F2, True)
+    copied = base.replace(Fs1=0.4)
+    made = (copied, dataclasses.replace(base, Fs1=0.4), pickle.loads(pickle.dumps(copied)))
+    for arm in made:
+        assert (arm.static1, arm.static2, arm.textbook) == (0.4, base.F2, False)
+    assert base.replace(Fs2=0.2).static2 == 0.2 and not base.replace(Fs2=0.2).textbook
+    assert not base.with_tilt(0.01, 0.0, 2.0, 1.0).textbook and not base.replace(ripple_amplitude=0.01).textbook
+    assert base.replace(Fs1=0.4).replace(Fs1=0.0).textbook
+    # Not arguments and not part of equality or the repr.
+    assert base == ArmParams() and "static1" not in repr(base)

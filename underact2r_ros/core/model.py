@@ -18,8 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
-from functools import cached_property
+from dataclasses import dataclass, field
 from typing import Any
 
 from underact2r_ros.core.native import picklable
@@ -80,6 +79,15 @@ class ArmParams:
     ripple_amplitude: float = 0.0
     ripple_periods: int = 12
     ripple_phase: float = 0.0
+    # Derived from the fields above, set once by __post_init__ (not arguments, not compared, not shown). They are
+    # read in the plant's inner loop, where a compiled field costs a load and a cached_property a dictionary
+    # lookup (docs/speed.md).
+    static1: float = field(init=False, repr=False, compare=False, default=0.0)
+    """Joint 1's breakaway level (N·m): Fs1, or F1 when Fs1 is 0."""
+    static2: float = field(init=False, repr=False, compare=False, default=0.0)
+    """Joint 2's breakaway level (N·m): Fs2, or F2 when Fs2 is 0."""
+    textbook: bool = field(init=False, repr=False, compare=False, default=True)
+    """No real-arm effect is on: static = Coulomb friction, no gravity, no ripple."""
 
     def __post_init__(self) -> None:
         for name in ("c1", "c2", "c3", "F1", "F2", "b1", "b2", "l1", "l2", "Fs1", "Fs2", "stribeck_velocity",
@@ -110,22 +118,12 @@ class ArmParams:
                 f"(got c1={self.c1!r}, c2={self.c2!r}, c3={self.c3!r}: c1*c2 = {self.c1 * self.c2:.6g}, "
                 f"c3^2 = {self.c3 * self.c3:.6g})",
             )
-
-    @cached_property
-    def static1(self) -> float:
-        """Joint 1's breakaway level (N·m): Fs1, or F1 when Fs1 is 0."""
-        return self.Fs1 if self.Fs1 > 0.0 else self.F1
-
-    @cached_property
-    def static2(self) -> float:
-        """Joint 2's breakaway level (N·m): Fs2, or F2 when Fs2 is 0."""
-        return self.Fs2 if self.Fs2 > 0.0 else self.F2
-
-    @cached_property  # read in the plant's inner loop; the arm is frozen
-    def textbook(self) -> bool:
-        """No real-arm effect is on: static = Coulomb friction, no gravity, no ripple."""
-        return (self.static1 == self.F1 and self.static2 == self.F2 and self.g1 == 0.0 and self.g2 == 0.0
-                and self.ripple_amplitude == 0.0)
+        static1 = self.Fs1 if self.Fs1 > 0.0 else self.F1
+        static2 = self.Fs2 if self.Fs2 > 0.0 else self.F2
+        object.__setattr__(self, "static1", static1)
+        object.__setattr__(self, "static2", static2)
+        object.__setattr__(self, "textbook", static1 == self.F1 and static2 == self.F2 and self.g1 == 0.0
+                           and self.g2 == 0.0 and self.ripple_amplitude == 0.0)
 
     def with_tilt(self, tilt: float, direction: float, moment1: float, moment2: float,
                   gravity: float = 9.81) -> ArmParams:
@@ -170,7 +168,7 @@ class ArmParams:
 
     def replace(self, **changes: Any) -> ArmParams:
         """A copy with some fields changed (validated again)."""
-        d = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        d = {k: getattr(self, k) for k, f in self.__dataclass_fields__.items() if f.init}
         d.update(changes)
         return ArmParams(**d)
 

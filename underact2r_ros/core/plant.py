@@ -97,7 +97,13 @@ class StickSlipPlant:
         self.fast_speed = float(fast_speed)
         self._near = 0.05 * min(params.F1, params.F2)
         self._fsal: tuple[list[float], float, Mode, Deriv] | None = None  # (x, tau, mode, f(x)) of the last end
-        self._margins_at: tuple[list[float], list[float], tuple[float, Mode]] | None = None  # (x, margins, (tau, mode))
+        # The stuck joints' margins at the last accepted end (x is that state, under tau and mode); separate
+        # fields, not a tuple, so that compiled they are stored unboxed.
+        self._m_x: list[float] | None = None
+        self._m_g: list[float] = []
+        self._m_tau = 0.0
+        self._m_mode: Mode = (0, 0)
+        self._k4: Deriv = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # the last _rk4's k4 (for the error estimate)
         self.reset(q, dq, t0)
 
     # ------------------------------------------------------------------ state
@@ -128,7 +134,7 @@ class StickSlipPlant:
         x = self._x
         x[0], x[1], x[2], x[3] = float(q[0]), float(q[1]), float(dq[0]), float(dq[1])
         self._fsal = None
-        self._margins_at = None
+        self._m_x = None
         self._mode = self._select_mode(x, self._tau)
 
     @property
@@ -169,28 +175,29 @@ class StickSlipPlant:
         loss = F1 * abs(dq1) + p.b1 * dq1 * dq1 + F2 * abs(dq2) + p.b2 * dq2 * dq2
         return (dq1, dq2, a1, a2, tau * dq1, loss)
 
-    def _rk4(self, x: list[float], tau: float, mode: Mode, h: float, stages: list[Deriv] | None = None) -> list[float]:
-        """One RK4 step of h from x in one mode. With ``stages``, k4 is appended to it (for the error
-        estimate). k1 is reused when x is the end of the last accepted step (first same as last)."""
-        d = self._deriv
+    def _rk4(self, x: list[float], tau: float, mode: Mode, h: float) -> list[float]:
+        """One RK4 step of h from x in one mode; its k4 is kept in self._k4 (for the error estimate). k1 is
+        reused when x is the end of the last accepted step (first same as last)."""
+        # self._deriv called as a method each time, not bound to a local: compiled, a bound method is called the
+        # Python way (arguments and the result boxed).
         fsal = self._fsal
-        k1 = fsal[3] if fsal is not None and fsal[0] is x and fsal[1] == tau and fsal[2] == mode else d(x, tau, mode)
+        k1 = fsal[3] if fsal is not None and fsal[0] is x and fsal[1] == tau and fsal[2] == mode else \
+            self._deriv(x, tau, mode)
         lagged = self._lagged  # a drive lag's torque rides in x[6], in closed form at each stage's time
         hh = 0.5 * h
         x2 = _advanced(x, hh, k1)
         if lagged:
             x2.append(self._applied(x[6], tau, hh))
-        k2 = d(x2, tau, mode)
+        k2 = self._deriv(x2, tau, mode)
         x3 = _advanced(x, hh, k2)
         if lagged:
             x3.append(x2[6])
-        k3 = d(x3, tau, mode)
+        k3 = self._deriv(x3, tau, mode)
         x4 = _advanced(x, h, k3)
         if lagged:
             x4.append(self._applied(x[6], tau, h))
-        k4 = d(x4, tau, mode)
-        if stages is not None:
-            stages.append(k4)
+        k4 = self._deriv(x4, tau, mode)
+        self._k4 = k4
         h6 = h / 6.0
         out = _rk4_end(x, h6, k1, k2, k3, k4)
         if lagged:
@@ -203,19 +210,9 @@ class StickSlipPlant:
         return out
 
     def _event_margins(self, x: State, tau: float, mode: Mode) -> tuple[bool, float, list[float]]:
-        """(holds, g, stuck): whether the mode is still valid at x, a continuous margin g, and the stuck
-        joints' own margins F_i − |f_i| (N·m). A stuck joint holds while its need |f_i| <= F_i (margin
-        F_i − |f_i|); a sliding joint while its velocity keeps the sliding sign (margin k_i q̇_i > 0)."""
-        p = self.params
+        """(holds, g, stuck) of :func:`mode_margins` at x under this plant's dynamics."""
         _, _, f1, f2 = self._dynamics(x, tau, mode)
-        holds, g, stuck = True, math.inf, []
-        for k, v, f, F in ((mode[0], x[2], f1, p.static1), (mode[1], x[3], f2, p.static2)):
-            gi = k * v if k else F - abs(f)
-            if not k:
-                stuck.append(gi)
-            holds = holds and (gi > 0.0 if k else gi >= 0.0)
-            g = min(g, gi)
-        return holds, g, stuck
+        return mode_margins(self.params, x, mode, f1, f2)
 
     def _select_mode(self, x: State, tau: float) -> Mode:
         """The mode the set-valued friction law picks at x, under this plant's own dynamics (consistent_mode)."""
@@ -237,6 +234,12 @@ class StickSlipPlant:
         return accuracy_pieces(k4, k5, h, self.pos_tol, self.vel_tol)
 
     # ------------------------------------------------------------ integration
+    def _probes(self, x0: list[float], tau: float, mode: Mode) -> tuple[partial[list[float]],
+                                                                         partial[tuple[bool, float, list[float]]]]:
+        """(trial, value) for the event search: the state s into a substep from x0, and the mode's margins there.
+        Built only where an event may be near (an object per substep otherwise)."""
+        return partial(self._rk4, x0, tau, mode), partial(self._event_margins, tau=tau, mode=mode)
+
     def _advance(self, tau: float, h: float) -> None:
         """Integrate h seconds at torque tau, splitting at every mode change."""
         remaining = h
@@ -247,10 +250,8 @@ class StickSlipPlant:
                 raise RuntimeError("stick-slip events do not stop accumulating (Zeno behaviour)")
             mode = self._mode
             x0 = self._x
-            trial = partial(self._rk4, x0, tau, mode)  # the state s into the substep
-            value = partial(self._event_margins, tau=tau, mode=mode)  # (holds, g, stuck joints' margins)
-            stages: list[Deriv] = []
-            x1 = self._rk4(x0, tau, mode, remaining, stages)
+            x1 = self._rk4(x0, tau, mode, remaining)
+            k4 = self._k4  # (the event search below runs _rk4 again)
             holds, gb, g1 = self._event_margins(x1, tau, mode)
             b = remaining
             if holds:
@@ -258,14 +259,14 @@ class StickSlipPlant:
                 if g1 and min(g1) <= self._near:
                     # The start's margins only matter when the end is near the limit too: at the start the
                     # mode was just chosen (or held through the last substep), so it holds there.
-                    m0 = self._margins_at
-                    g0 = m0[1] if m0 is not None and m0[0] is x0 and m0[2] == (tau, mode) else \
+                    trial, value = self._probes(x0, tau, mode)
+                    g0 = self._m_g if self._m_x is x0 and self._m_tau == tau and self._m_mode == mode else \
                         value(x0)[2]
                     inside = dip_inside(trial, value, g0, g1, remaining)
-                self._margins_at = (x1, g1, (tau, mode))
-                fast = max(abs(x1[2]), abs(x1[3])) > self.fast_speed
+                self._m_x, self._m_g, self._m_tau, self._m_mode = x1, g1, tau, mode
+                fast = abs(x1[2]) > self.fast_speed or abs(x1[3]) > self.fast_speed
                 if inside is None:
-                    pieces = self._accuracy_split(x1, tau, mode, remaining, stages[0]) if fast else 1
+                    pieces = self._accuracy_split(x1, tau, mode, remaining, k4) if fast else 1
                     if pieces == 1:
                         self._x = x1
                         self.t += remaining
@@ -277,8 +278,9 @@ class StickSlipPlant:
                         self._advance(tau, remaining / pieces)
                     return
                 b, x1 = inside
-                gb = value(x1)[1]
+                gb = self._event_margins(x1, tau, mode)[1]
             # Bracket [0, b]: the mode holds at 0, has failed by b.
+            trial, value = self._probes(x0, tau, mode)
             ga = max(value(x0)[1], 0.0)  # 0: starts on the boundary
             b, xb = locate(trial, value, ga, b, x1, gb, self.event_tol)
             self._x = list(xb)
@@ -322,6 +324,32 @@ def accuracy_pieces(k4: Deriv, k5: Deriv, h: float, pos_tol: float, vel_tol: flo
         return 1
     pieces: int = min(1000, math.ceil(1.2 * ratio ** 0.25))
     return pieces
+
+
+def mode_margins(p: ArmParams, x: State, mode: Mode, f1: float, f2: float) -> tuple[bool, float, list[float]]:
+    """(holds, g, stuck): whether a mode is still valid at x, a continuous margin g, and the stuck joints' own
+    margins F_i − |f_i| (N·m), f_i the friction each needs. A stuck joint holds while its need |f_i| <= F_i (margin
+    F_i − |f_i|); a sliding joint while its velocity keeps the sliding sign (margin k_i q̇_i > 0). Written out per
+    joint (no loop over a tuple of tuples: compiled, the floats stay unboxed)."""
+    k1, k2 = mode
+    stuck: list[float] = []
+    if k1:
+        ga = k1 * x[2]
+        holds = ga > 0.0
+    else:
+        ga = p.static1 - abs(f1)
+        holds = ga >= 0.0
+        stuck.append(ga)
+    if k2:
+        gb = k2 * x[3]
+        holds = holds and gb > 0.0
+    else:
+        gb = p.static2 - abs(f2)
+        holds = holds and gb >= 0.0
+        stuck.append(gb)
+    g = ga if ga < math.inf else math.inf  # min(inf, ga), then min(g, gb), NaN as min() takes it
+    g = gb if gb < g else g
+    return holds, g, stuck
 
 
 picklable(PlantState)

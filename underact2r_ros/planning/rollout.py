@@ -94,14 +94,21 @@ def rollout(
     true_slip: bool | None = False if counts is not None else None
     k = 0
     t = t0
+    # An enum's .value runs Python code (compiled or not): read once per stage, not once per period.
+    shown, label = controller.stage, controller.stage.value
+    # Bound once: plant and controller are Protocols here, so each call is a Python call; the lookup need not be.
+    update, step = controller.update, plant.step
+    direct = observe is None and sensor is None
     while True:
         x = plant.x
-        tau = controller.update(t, measure(t, x))
+        tau = update(t, x if direct else measure(t, x))
         if record:
             ts.append(t)
             taus.append(tau)
             xs.append(x)
-            stages.append(controller.stage.value)
+            if controller.stage is not shown:
+                shown, label = controller.stage, controller.stage.value
+            stages.append(label)
         if not controller.busy:
             break
         if t - t0 > t_max:
@@ -115,17 +122,17 @@ def rollout(
             t_next = sensor.jittered(t0 + (k + 1) * h)
             dt = t_next - t
         if delay == 0.0:
-            plant.step(applied, dt)
+            step(applied, dt)
         else:
             sent.append(applied)
             sent.pop(0)
             # Over [t, t + dt): the command of lag + 1 periods ago until t + part, then that of lag ago.
             p = min(part, 0.5 * dt)
             if p > 0.0:
-                plant.step(sent[-lag - 2], p)
-            plant.step(sent[-lag - 1], dt - p)
+                step(sent[-lag - 2], p)
+            step(sent[-lag - 1], dt - p)
         if counts is not None:
-            true_slip = true_slip or (counts[1] > breakaways and controller.stage.value in held)
+            true_slip = true_slip or (counts[1] > breakaways and controller.stage.value in held)  # (rare: a slip)
         k += 1
         t = t_next
     controller.set_measured_rate(rate_hz)

@@ -171,7 +171,7 @@ def _identity(obj: Any, later: tuple[str, ...]) -> dict[str, Any]:
     """A dataclass as a run's identity sees it: the fields named in later, added after studies existed, are left
     out at their defaults, so that runs keep the identity they had before those fields existed (old databases
     resume)."""
-    d = asdict(obj)
+    d = {k: v for k, v in asdict(obj).items() if obj.__dataclass_fields__[k].init}  # derived fields are not identity
     for f in fields(obj):
         if f.name in later and d[f.name] == f.default:
             del d[f.name]
