@@ -29,7 +29,7 @@ def _predict_ms() -> dict:
     from underact2r_ros.planning.rollout import predict
 
     best, o = float("inf"), None
-    for _ in range(5):
+    for _ in range(15):  # best of 15: on a shared machine a few runs in five can all be slowed
         t0 = time.perf_counter()
         o = predict(PAPER_START, PAPER_GOAL, ARM, STRATEGIES["recommended"], rate_hz=250.0).outcome
         best = min(best, time.perf_counter() - t0)

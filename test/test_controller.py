@@ -10,7 +10,7 @@ from underact2r_ros.control import laws, profiles
 from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.control.lifecycle import Stage
 from underact2r_ros.control.settings import ControllerSettings
-from underact2r_ros.core.model import ArmParams, coupling_torque, mass_matrix, wrap_angle
+from underact2r_ros.core.model import ArmParams, coupling_torque, mass_matrix, mode_dynamics, wrap_angle
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.planning.rollout import predict, rollout
 
@@ -253,8 +253,7 @@ def test_pfl_torque_makes_link2_accelerate_at_v2(paper_arm):
     # Under the matched model, with link 2 sliding, the PFL torque gives q̈2 = v2 exactly.
     q2, dq1, dq2, v2 = 0.7, 0.4, 0.2, -0.3
     tau, ddq1 = laws.pfl_torque(paper_arm, q2, dq1, dq2, v2)
-    plant = StickSlipPlant(paper_arm, (0.0, q2), (dq1, dq2))
-    a1, a2, _, _ = plant._dynamics([0.0, q2, dq1, dq2], tau, (1, 1))
+    a1, a2, _, _ = mode_dynamics(paper_arm, [0.0, q2, dq1, dq2], tau, (1, 1))  # what the plant integrates
     assert a2 == pytest.approx(v2, abs=1e-12) and a1 == pytest.approx(ddq1, abs=1e-12)
 
 

@@ -135,7 +135,8 @@ def test_joint1_torque_inverts_the_dynamics(paper_arm):
 
 
 def test_held_link2_coupling_and_the_consistent_mode(paper_arm):
-    from underact2r_ros.core.model import consistent_mode, coupling_torque, held_link2_coupling
+    from underact2r_ros.core.friction import consistent_mode
+    from underact2r_ros.core.model import coupling_torque, held_link2_coupling
 
     p = paper_arm
     m11 = mass_matrix(p, 0.9)[0]

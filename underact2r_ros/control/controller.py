@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Final
 
 from underact2r_ros.control import laws, profiles
 from underact2r_ros.control.disturbance import Adaptation
@@ -38,15 +39,16 @@ from underact2r_ros.core.outcome import FaultKind, Outcome, Recorder
 from underact2r_ros.errors import GoalRefused
 
 # Multiple of the velocity estimate's spread under which its sign is not trusted (Stage-2 feedback).
-VELOCITY_BAND = 1.0
+VELOCITY_BAND: Final = 1.0
 
 
 def _finite(y: tuple[float, float, float, float], *, velocities: bool) -> bool:
     """Whether the measured positions, and the velocities when no estimator supplies them (they may be NaN then),
     are finite."""
-    if not (math.isfinite(y[0]) and math.isfinite(y[1])):
+    # isinf / isnan, not isfinite: compiled, these two are native and isfinite a Python call.
+    if math.isinf(y[0]) or math.isnan(y[0]) or math.isinf(y[1]) or math.isnan(y[1]):
         return False
-    return not velocities or (math.isfinite(y[2]) and math.isfinite(y[3]))
+    return not velocities or not (math.isinf(y[2]) or math.isnan(y[2]) or math.isinf(y[3]) or math.isnan(y[3]))
 
 
 @mypyc_attr(allow_interpreted_subclasses=True)
@@ -109,7 +111,7 @@ class TwoStageController(MoveLifecycle):
         self.recorder = Recorder(self.settings.law, (float(x[0]), float(x[1])), self.goal,
                                  self.settings.tolerances())
         self._tau = 0.0
-        self._est = self._estimator.start(t, x)
+        self._est = self._estimator.start(t, (float(x[0]), float(x[1]), float(x[2]), float(x[3])))
         self._adapt.start()
         self._revision.start(replan, self.settings.disturbance_replan)
         self._drive.reset(t)
@@ -124,7 +126,7 @@ class TwoStageController(MoveLifecycle):
         if self._t_last is not None and t > self._t_last:
             self._h = t - self._t_last
         self._t_last = t
-        if not _finite(y, velocities=self._estimator.name == "none"):
+        if not _finite(y, velocities=not self._motion.estimated):  # (estimated: an estimator other than "none")
             return self._fault(t, FaultKind.NOT_FINITE, "measured state is not finite")
         self._est = est = self._estimator.update(t, y, self._tau)
         held = self._drive.applied(t, self._tau)  # the mean torque the joint felt over the last period

@@ -20,17 +20,18 @@ Units: rad, rad/s, rad/s², N·m, s.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 
 from underact2r_ros.core.model import ArmParams, State, mass_matrix, tilt_of
 from underact2r_ros.core.plant import StickSlipPlant
 
-SLIDING = 1e-3  # rad/s: a joint slower than this at either end of a period may have stuck inside it
-NOISE_FLOOR = 1e-4  # N m: an exact model's misses are round-off; the RLS weights no period above this
-SIGNIFICANT = 0.02  # of F2: a pull smaller than this is not adopted (the paper's arm: 2.3e-3 N m)
-CONSISTENT = 0.15  # the misses' spread about the fitted tilt, below this share of the limit (or the tilt): a tilt
+SLIDING: Final = 1e-3  # rad/s: a joint slower than this at either end of a period may have stuck inside it
+NOISE_FLOOR: Final = 1e-4  # N m: an exact model's misses are round-off; the RLS weights no period above this
+SIGNIFICANT: Final = 0.02  # of F2: a pull smaller than this is not adopted (the paper's arm: 2.3e-3 N m)
+# the misses' spread about the fitted tilt, below this share of the limit (or the tilt): a tilt
+CONSISTENT: Final = 0.15
 
 
 def _sign(v0: float, v1: float) -> int:
@@ -187,7 +188,7 @@ class Adaptation:
         self.observer.reset()
         self._adopted = believed_tilt(self.observer.model)
 
-    def update(self, t: float, x: State, tau_held: float, belief: ArmParams,
+    def update(self, t: float, x: tuple[float, float, float, float], tau_held: float, belief: ArmParams,
                evidence: bool = True) -> tuple[ArmParams, str]:
         """The belief to use from now on, and why the move must fault ("" if it need not); a sample that is no
         evidence (not evidence) changes neither."""

@@ -17,7 +17,7 @@ import math
 from collections import deque
 
 from underact2r_ros.core.drive import LaggedPlant, lagged_arm
-from underact2r_ros.core.model import ArmParams, State
+from underact2r_ros.core.model import ArmParams
 
 
 class DrivePredictor:
@@ -73,7 +73,8 @@ class DrivePredictor:
         self._mark = (t, self._integral)
         return (self._integral - i0) / (t - t0) if t > t0 else self._torque
 
-    def predict(self, t: float, x: State) -> tuple[tuple[float, float, float, float], float]:
+    def predict(self, t: float, x: tuple[float, float, float, float]) -> tuple[tuple[float, float, float, float],
+                                                                          float]:
         """(the state at t + delay, the torque on the joint then), from the state x at t (s)."""
         if not self.active:  # no drive believed: the state now, and nothing in flight to track
             return (x[0], x[1], x[2], x[3]), 0.0

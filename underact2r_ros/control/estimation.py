@@ -20,10 +20,11 @@ import math
 from collections import deque
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Final
 
 import numpy as np
 
-from underact2r_ros.core.model import ArmParams, State, mass_matrix, mode_dynamics
+from underact2r_ros.core.model import ArmParams, mass_matrix, mode_dynamics
 from underact2r_ros.core.native import picklable
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import SensorModel
@@ -33,14 +34,14 @@ ESTIMATORS = ("auto", "none", "model", "lsq")
 # CUSUM on standardised innovations: drift k and threshold h. Noise alone (Gaussian, unit variance)
 # raises an alarm about once in e^(2 k h) / (2 k²) ~ 1e8 samples (Siegmund's approximation): a year of
 # moves at 250 Hz; a shift of 3σ is caught in h / (3 − k) = 5 samples.
-CUSUM_K = 1.0
-CUSUM_H = 10.0
+CUSUM_K: Final = 1.0
+CUSUM_H: Final = 10.0
 # A joint the model has just stopped counts as stuck only once its readings confirm it: right after
 # the model's stop the real joint may still creep (the model's friction or inertia a little off), and a
 # controller that took it for stuck would push with static friction on its side when it is not.
 # SLOPE_Z: a creep test at 5 standard errors; MAX_FIT: readings the test learns from.
-SLOPE_Z = 5.0
-MAX_FIT = 200
+SLOPE_Z: Final = 5.0
+MAX_FIT: Final = 200
 
 
 @dataclass(frozen=True)
@@ -93,15 +94,33 @@ class _Cusum:
         return self.hi > CUSUM_H or self.lo > CUSUM_H
 
 
-class PassThrough:
+class Estimator:
+    """What the controller asks of an estimator; each one below is one. A common base, not a union of the three:
+    compiled, a method of a union is called the Python way. The measurement y = (q1, q2, dq1, dq2) is a fixed
+    tuple (the controller's; compiled, a tuple of four floats passes unboxed where a sequence would be built)."""
+
+    name = ""
+
+    def start(self, t: float, y: tuple[float, float, float, float]) -> Estimate:
+        raise NotImplementedError
+
+    def update(self, t: float, y: tuple[float, float, float, float], tau: float) -> Estimate:
+        raise NotImplementedError
+
+    def velocity_std(self, i: int = 1) -> float:
+        """The spread of the velocity estimate of joint i (0 or 1), rad/s."""
+        raise NotImplementedError
+
+
+class PassThrough(Estimator):
     """The measurement is the estimate (exact velocities required)."""
 
     name = "none"
 
-    def start(self, t: float, y: State) -> Estimate:
+    def start(self, t: float, y: tuple[float, float, float, float]) -> Estimate:
         return self.update(t, y, 0.0)
 
-    def update(self, t: float, y: State, tau: float) -> Estimate:
+    def update(self, t: float, y: tuple[float, float, float, float], tau: float) -> Estimate:
         return Estimate((float(y[0]), float(y[1]), float(y[2]), float(y[3])))
 
     def velocity_std(self, i: int = 1) -> float:
@@ -167,7 +186,7 @@ class _StuckTest:
         return False
 
 
-class ModelObserver:
+class ModelObserver(Estimator):
     """Kalman filter around the controller's exact stick–slip model of the arm (see module docstring).
 
     Args:
@@ -202,7 +221,7 @@ class ModelObserver:
         """Standard deviation of a sliding joint i's velocity estimate (Gaussian figure), rad/s."""
         return self.gains[i][3]
 
-    def start(self, t: float, y: State) -> Estimate:
+    def start(self, t: float, y: tuple[float, float, float, float]) -> Estimate:
         """Begin at the measured positions, at rest."""
         self._plant = StickSlipPlant(self.model, (float(y[0]), float(y[1])), (0.0, 0.0), max_substep=self.h, t0=t)
         self._t = t
@@ -210,7 +229,7 @@ class ModelObserver:
             self._tests[i].begin(float(y[i]))
         return self._estimate((False, False))
 
-    def update(self, t: float, y: State, tau: float) -> Estimate:
+    def update(self, t: float, y: tuple[float, float, float, float], tau: float) -> Estimate:
         p = self._plant
         assert p is not None, "start() first"
         if p is None:
@@ -286,7 +305,7 @@ class ModelObserver:
         return Estimate(x, stuck, released)
 
 
-class WindowedLsq:
+class WindowedLsq(Estimator):
     """Causal least-squares differentiator: a quadratic through the last ``window`` positions, its slope
     at the newest one; velocity 0 (and the joint reported stuck) while the reading has not changed for
     ``still_samples`` samples. Model-free; uses the actual sample times."""
@@ -305,11 +324,11 @@ class WindowedLsq:
         n, h = self.window, 4e-3
         return 2.0 * self.sensors.position_std(i) * math.sqrt(12.0 / (n * (n * n - 1.0))) / h
 
-    def start(self, t: float, y: State) -> Estimate:
+    def start(self, t: float, y: tuple[float, float, float, float]) -> Estimate:
         self._hist.clear()
         return self.update(t, y, 0.0)
 
-    def update(self, t: float, y: State, tau: float) -> Estimate:
+    def update(self, t: float, y: tuple[float, float, float, float], tau: float) -> Estimate:
         self._hist.append((t, float(y[0]), float(y[1])))
         h = np.array(self._hist)
         n = len(h)
@@ -333,7 +352,7 @@ class WindowedLsq:
 
 
 def make_estimator(name: str, model: ArmParams, sensors: SensorModel,
-                   accel_std: float = 2.0) -> PassThrough | ModelObserver | WindowedLsq:
+                   accel_std: float = 2.0) -> Estimator:
     """The estimator ``name`` (``auto``: none for exact positions and velocities, else model).
     ``none`` takes the measured velocities as they come (differenced ones too: today's baseline)."""
     if name == "auto":

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from functools import lru_cache, partial
+from typing import Final
 
 from underact2r_ros.core.model import (
     ArmParams,
@@ -25,8 +26,9 @@ LAWS = ("paper", "bhat_bernstein")
 # Below this many dead bands the Stage-1b brake is the stop torque when static friction above Coulomb is allowed for:
 # joint 1's friction rises over a Stribeck velocity range (vs ~ 0.01 rad/s puts 0.4% of the rise at 2.3 vs), not
 # only at the stop, and the full brake, computed for Coulomb friction, sits on the cone's edge and drags link 2.
-STOP_BAND = 5.0
-STOP_PUSH = 0.8  # the stop torque pushes link 1 along its motion by at most this share of F1: it still decelerates
+STOP_BAND: Final = 5.0
+# the stop torque pushes link 1 along its motion by at most this share of F1: it still decelerates
+STOP_PUSH: Final = 0.8
 
 
 def _sgn(x: float) -> float:

@@ -8,6 +8,7 @@ Times in s (the measurement stamps), angles rad, errors rad and m.
 from __future__ import annotations
 
 from enum import Enum
+from typing import Final
 
 from underact2r_ros.control.legs import Legs, final_error, judge_final, stage2_distance
 from underact2r_ros.control.settings import ControllerSettings
@@ -29,8 +30,8 @@ class Stage(str, Enum):
     CANCELLED = "CANCELLED"
 
 
-ACTIVE = (Stage.STAGE1A, Stage.STAGE1B, Stage.STAGE2, Stage.RECOVER, Stage.STOPPING)
-ENDED = (Stage.DONE, Stage.FAULT, Stage.CANCELLED)
+ACTIVE: Final = (Stage.STAGE1A, Stage.STAGE1B, Stage.STAGE2, Stage.RECOVER, Stage.STOPPING)
+ENDED: Final = (Stage.DONE, Stage.FAULT, Stage.CANCELLED)
 
 
 @mypyc_attr(allow_interpreted_subclasses=True)

@@ -13,11 +13,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Final
 
 from underact2r_ros.core.model import ArmParams, centripetal, joint1_load, joint1_torque, mass_matrix, sliding_friction
 from underact2r_ros.core.native import picklable
 
 PROFILES = ("paper", "time_optimal")
+# The Riccati closed forms' functions, as Finals: compiled, a static each, no lookup in math per call (none of the
+# three has a native form).
+_tanh: Final = math.tanh
+_atanh: Final = math.atanh
+_atan: Final = math.atan
 
 
 def stage2_case(s: float, q2d: float) -> int:
@@ -129,12 +135,12 @@ def _riccati(w0: float, c: float, lim: float, m: float, t: float, sign: float) -
     u0 = w0 / r
     # m ẇ = sign L − c w²  =>  u̇ = beta (sign − sgn(c) u²)
     if sign > 0 and c > 0:
-        return r * math.tanh(math.atanh(min(u0, 1.0 - 1e-16)) + beta * t)
+        return r * _tanh(_atanh(min(u0, 1.0 - 1e-16)) + beta * t)
     if sign > 0 and c < 0:
-        return r * math.tan(math.atan(u0) + beta * t)
+        return r * math.tan(_atan(u0) + beta * t)
     if sign < 0 and c > 0:
-        return r * math.tan(math.atan(u0) - beta * t)
-    return r * math.tanh(math.atanh(min(u0, 1.0 - 1e-16)) - beta * t)
+        return r * math.tan(_atan(u0) - beta * t)
+    return r * _tanh(_atanh(min(u0, 1.0 - 1e-16)) - beta * t)
 
 
 def _riccati_time(w0: float, w1: float, c: float, lim: float, m: float, sign: float) -> float:

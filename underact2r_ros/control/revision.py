@@ -13,6 +13,7 @@ without one keeps its plan and adapts as before (the planner's own predictions, 
 from __future__ import annotations
 
 import math
+from typing import Final
 
 from underact2r_ros.control.disturbance import SIGNIFICANT, DisturbanceObserver, believed_tilt
 from underact2r_ros.control.legs import Legs
@@ -22,15 +23,15 @@ from underact2r_ros.core.model import ArmParams
 # The observer's spread of link 2's gravity (× F2) under which its tilt is taken as known and the move planned again.
 # Its first adoption comes at a spread near F2 (0.3 s into Stage 1a): replanned on that, a 0.5° tilt's moves were
 # refused or faulted on estimates 10–15% off; at this spread, 0.1–0.2 s later, they are within about 1%.
-REVISION_SPREAD = 0.05
+REVISION_SPREAD: Final = 0.05
 # A tilt pulls both links along one direction: the fitted pulls must agree within this (rad), and link 2's be
 # significant. An unknown drive lag and delay read as a "tilt" too, with the two directions 25–165° apart or no pull
 # on link 2; planned again on it, that condition's 100 seeded pairs fell from 48% to 14%.
-REVISION_ANGLE = math.radians(10.0)
+REVISION_ANGLE: Final = math.radians(10.0)
 # The revision's stop may take this many stage1b_timeouts. It comes in Stage 1a, wherever the tilt became known, and
 # often where gravity on link 2 takes most of the cone, so the brake decelerates link 1 only slowly: at a 0.5° tilt
 # three such stops took 10.3–11.5 s, and each move then reached its goal. A stop that does not end is still a fault.
-REVISION_STOP_SPANS = 2.0
+REVISION_STOP_SPANS: Final = 2.0
 
 
 class Revision:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Final
 
 from underact2r_ros.control import laws, profiles
 from underact2r_ros.core.model import ArmParams, joint1_load, joint1_torque, mass_matrix, wrap_angle
@@ -79,12 +79,12 @@ TRACKINGS = ("open_loop", "feedback")
 # the cone little push): after STALL_TIME s the torque along the push is ramped at BREAKAWAY_RAMP N·m/s, up to a
 # share of the margin c over k = m12/m11. While link 1 is held that torque does not reach link 2; once it breaks
 # away the extra coupling is k times the ramp, so at most BREAKAWAY_SHARE·c beyond the cone's F2 − c.
-STALL_TIME = 0.2
-BREAKAWAY_RAMP = 0.1
-BREAKAWAY_SHARE = 0.75
+STALL_TIME: Final = 0.2
+BREAKAWAY_RAMP: Final = 0.1
+BREAKAWAY_SHARE: Final = 0.75
 # Inside the velocity band, the push against link 1's known motion is kept below this share of the belief's
 # Coulomb level, which the real static level (≥ Coulomb) holds against: so the motion cannot reverse unseen.
-NO_REVERSAL = 0.9
+NO_REVERSAL: Final = 0.9
 
 
 class OpenLoopTracker:

@@ -42,7 +42,8 @@ class LaggedPlant(StickSlipPlant):
 
     @applied_torque.setter
     def applied_torque(self, value: float) -> None:
-        self._x[6] = float(value)
+        x = self._x
+        self._x = (x[0], x[1], x[2], x[3], x[4], x[5], float(value))
 
 
 def lagged_arm(params: ArmParams, q: tuple[float, float], dq: tuple[float, float] = (0.0, 0.0), *,

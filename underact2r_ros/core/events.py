@@ -9,13 +9,13 @@ own margins). Times in s, margins in the units of the plant (N·m or rad/s).
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import TypeVar
 
-Trial = Callable[[float], list[float]]
-Value = Callable[[list[float]], tuple[bool, float, list[float]]]
+S = TypeVar("S")  # the plant's state, whatever it holds; passed through, never looked into
 
 
-def locate(trial: Trial, value: Value, ga: float, b: float, xb: list[float], gb: float,
-           tol: float) -> tuple[float, list[float]]:
+def locate(trial: Callable[[float], S], value: Callable[[S], tuple[bool, float, list[float]]], ga: float, b: float,
+           xb: S, gb: float, tol: float) -> tuple[float, S]:
     """The first failure of the mode in (0, b], to within tol (s): (s, x there, just past it).
 
     The mode holds at 0 with margin ga >= 0 and has failed by b (state xb, margin gb < 0). Illinois regula
@@ -41,8 +41,8 @@ def locate(trial: Trial, value: Value, ga: float, b: float, xb: list[float], gb:
     return b, xb
 
 
-def dip_inside(trial: Trial, value: Value, g0: Sequence[float], g1: Sequence[float],
-               h: float) -> tuple[float, list[float]] | None:
+def dip_inside(trial: Callable[[float], S], value: Callable[[S], tuple[bool, float, list[float]]],
+               g0: Sequence[float], g1: Sequence[float], h: float) -> tuple[float, S] | None:
     """A point (s, x) inside a substep of h s where a stuck joint's margin dips below 0 although both ends
     hold, or None. g0, g1: the stuck joints' margins F_i − |need_i| at the ends. The need is smooth within
     the substep, so a quadratic through its margin at the start, middle and end finds a short excursion."""

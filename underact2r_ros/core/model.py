@@ -17,26 +17,24 @@ stuck joint or ±1 for one sliding in that direction.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Final
 
 from underact2r_ros.core.native import picklable
 from underact2r_ros.errors import ConfigError
 
-TWO_PI = 2.0 * math.pi
+TWO_PI: Final = 2.0 * math.pi
+_fmod: Final = math.fmod  # compiled, a Final is a static: no lookup in math per call (fmod has no native form)
 
 # A state x = [q1, q2, dq1, dq2] (rad, rad/s), as any sequence of floats.
 State = Sequence[float]
-# A friction mode per joint: 0 stuck, +1 / -1 sliding forward / backward.
-Mode = tuple[int, int]
-# (a1, a2, need1, need2): accelerations (rad/s²) and static-friction needs (N·m) in one mode.
-Dynamics = Callable[[State, float, Mode], tuple[float, float, float, float]]
+Mode = tuple[int, int]  # a friction mode per joint: 0 stuck, +1 / -1 sliding forward / backward
 
 
 def wrap_angle(x: float) -> float:
     """Wrap an angle to (-pi, pi] (rad)."""
-    y = math.fmod(x + math.pi, TWO_PI)
+    y = _fmod(x + math.pi, TWO_PI)
     if y <= 0.0:
         y += TWO_PI
     return y - math.pi
@@ -79,15 +77,12 @@ class ArmParams:
     ripple_amplitude: float = 0.0
     ripple_periods: int = 12
     ripple_phase: float = 0.0
-    # Derived from the fields above, set once by __post_init__ (not arguments, not compared, not shown). They are
-    # read in the plant's inner loop, where a compiled field costs a load and a cached_property a dictionary
-    # lookup (docs/speed.md).
+    # Set by __post_init__ (not arguments, not compared, not shown), read in the plant's inner loop: compiled, a field
+    # is a load and a cached_property a dictionary lookup (docs/speed.md). static_i: joint i's breakaway level (N·m),
+    # Fs_i or F_i when Fs_i is 0; textbook: no real-arm effect is on (static = Coulomb, no gravity, no ripple).
     static1: float = field(init=False, repr=False, compare=False, default=0.0)
-    """Joint 1's breakaway level (N·m): Fs1, or F1 when Fs1 is 0."""
     static2: float = field(init=False, repr=False, compare=False, default=0.0)
-    """Joint 2's breakaway level (N·m): Fs2, or F2 when Fs2 is 0."""
     textbook: bool = field(init=False, repr=False, compare=False, default=True)
-    """No real-arm effect is on: static = Coulomb friction, no gravity, no ripple."""
 
     def __post_init__(self) -> None:
         for name in ("c1", "c2", "c3", "F1", "F2", "b1", "b2", "l1", "l2", "Fs1", "Fs2", "stribeck_velocity",
@@ -230,7 +225,12 @@ def mode_dynamics(p: ArmParams, x: State, tau: float, mode: Mode) -> tuple[float
     a stuck joint needs to stay still (0 for a sliding one). Link 2's need with link 2 stuck is
     minus the coupling torque, −(m12 q̈1 + c3 sin q2 q̇1²).
     """
-    q2, dq1, dq2 = x[1], x[2], x[3]
+    return joint_dynamics(p, x[0], x[1], x[2], x[3], tau, mode)
+
+
+def joint_dynamics(p: ArmParams, q1: float, q2: float, dq1: float, dq2: float, tau: float,
+                   mode: Mode) -> tuple[float, float, float, float]:
+    """:func:`mode_dynamics` at (q1, q2, dq1, dq2) one by one (rad, rad/s): compiled, no sequence is built."""
     c = math.cos(q2)
     s3 = p.c3 * math.sin(q2)
     m11 = p.c1 + p.c2 + 2.0 * p.c3 * c
@@ -240,8 +240,8 @@ def mode_dynamics(p: ArmParams, x: State, tau: float, mode: Mode) -> tuple[float
     r2 = -s3 * dq1 * dq1                           # −h2
     F1, F2 = p.F1, p.F2
     if not p.textbook:
-        G1, G2 = gravity(p, x[0], q2)
-        r1 += ripple(p, x[0]) - G1
+        G1, G2 = gravity(p, q1, q2)
+        r1 += ripple(p, q1) - G1
         r2 -= G2
         F1, F2 = sliding_friction(p, dq1, dq2)
     k1, k2 = mode
@@ -301,50 +301,14 @@ def potential_energy(p: ArmParams, q1: float, q2: float) -> float:
     return v + p.ripple_amplitude / p.ripple_periods * math.cos(p.ripple_periods * q1 + p.ripple_phase)
 
 
-_AT_REST = (0, 1, -1)
-
-
-def consistent_mode(p: ArmParams, x: State, tau: float, dynamics: Dynamics | None = None) -> Mode:
-    """The stick/slip mode the set-valued friction law picks at state x under τ.
-
-    ``dynamics(x, tau, mode) -> (a1, a2, need1, need2)`` defaults to :func:`mode_dynamics` of p
-    (a plant with extra loads passes its own, so that selection and integration agree).
-
-    Joints with non-zero velocity slide in its direction; for each joint at exactly zero
-    velocity try stuck, then sliding either way, and keep the first combination whose stuck
-    joints need at most F_i and whose released joints accelerate the way they slide. With a
-    positive-definite inertia this combination is unique (the friction LCP has a P-matrix);
-    at a round-off tie the least violating one is returned.
-    """
-    opts = [(1 if v > 0.0 else -1,) if v != 0.0 else _AT_REST for v in (x[2], x[3])]
-    best, best_violation = None, math.inf
-    for k1 in opts[0]:
-        for k2 in opts[1]:
-            mode = (k1, k2)
-            a1, a2, f1, f2 = (dynamics or (lambda x_, t_, m_: mode_dynamics(p, x_, t_, m_)))(x, tau, mode)
-            violation = 0.0
-            for k, v, a, f, F in ((k1, x[2], a1, f1, p.static1), (k2, x[3], a2, f2, p.static2)):
-                if k == 0:
-                    violation += max(0.0, abs(f) - F)
-                elif v == 0.0 and k * a <= 0.0:
-                    violation += -k * a + 1e-300
-            if violation == 0.0:
-                return mode
-            if violation < best_violation:
-                best, best_violation = mode, violation
-    assert best is not None  # some mode has a finite violation
-    return best
-
-
 def held_link2_coupling(p: ArmParams, q2: float, dq1: float, tau: float) -> float:
     """The coupling torque (N·m) on link 2 held still at q2 while τ acts on link 1 moving at dq1."""
-    x = (0.0, q2, dq1, 0.0)
     if dq1 != 0.0:
         k1 = 1 if dq1 > 0.0 else -1
     else:
-        need = mode_dynamics(p, x, tau, (0, 0))[2]
+        need = joint_dynamics(p, 0.0, q2, dq1, 0.0, tau, (0, 0))[2]
         k1 = 0 if abs(need) <= p.static1 else (1 if need > 0.0 else -1)
-    return -mode_dynamics(p, x, tau, (k1, 0))[3]
+    return -joint_dynamics(p, 0.0, q2, dq1, 0.0, tau, (k1, 0))[3]
 
 
 def forward_kinematics(p: ArmParams, q1: float, q2: float) -> tuple[float, float]:

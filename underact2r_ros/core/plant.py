@@ -22,11 +22,15 @@ from dataclasses import dataclass
 from functools import partial
 
 from underact2r_ros.core.events import dip_inside, locate
-from underact2r_ros.core.model import ArmParams, Mode, State, consistent_mode, mode_dynamics, sliding_friction
+from underact2r_ros.core.friction import consistent_mode, mode_at
+from underact2r_ros.core.model import ArmParams, Mode, joint_dynamics, sliding_friction
 from underact2r_ros.core.native import mypyc_attr, picklable
 
 # d/dt of [q1, q2, dq1, dq2, work in, friction losses]
 Deriv = tuple[float, float, float, float, float, float]
+# The integrated state (q1, q2, dq1, dq2, work in, friction losses, the torque on joint 1 behind a drive lag; 0 and
+# unused without one). A fixed-length tuple, not a list: compiled, its floats are held unboxed.
+Full = tuple[float, float, float, float, float, float, float]
 
 
 @dataclass(frozen=True)
@@ -48,19 +52,25 @@ class PlantState:
 
 # Written out, not comprehensions over range(6): compiled (docs/speed.md), a tuple indexed by a constant stays
 # unboxed. The float operations are those of x[i] + a * k[i] and of RK4's weighted sum, in that order.
-def _advanced(x: list[float], a: float, k: Deriv) -> list[float]:
-    """x + a k over the six integrated components (the lag's torque, if any, is appended by the caller)."""
-    return [x[0] + a * k[0], x[1] + a * k[1], x[2] + a * k[2], x[3] + a * k[3], x[4] + a * k[4], x[5] + a * k[5]]
+def _advanced(x: Full, a: float, k: Deriv, u: float) -> Full:
+    """x + a k over the six integrated components, with u the lag's torque there."""
+    return (x[0] + a * k[0], x[1] + a * k[1], x[2] + a * k[2], x[3] + a * k[3], x[4] + a * k[4], x[5] + a * k[5], u)
 
 
-def _rk4_end(x: list[float], h6: float, k1: Deriv, k2: Deriv, k3: Deriv, k4: Deriv) -> list[float]:
-    """RK4's end of step: x + (h/6)(k1 + 2 k2 + 2 k3 + k4), h6 = h/6."""
-    return [x[0] + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+def _rk4_end(x: Full, h6: float, k1: Deriv, k2: Deriv, k3: Deriv, k4: Deriv, u: float) -> Full:
+    """RK4's end of step: x + (h/6)(k1 + 2 k2 + 2 k3 + k4), h6 = h/6, with u the lag's torque there."""
+    return (x[0] + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
             x[1] + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
             x[2] + h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
             x[3] + h6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
             x[4] + h6 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
-            x[5] + h6 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])]
+            x[5] + h6 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]), u)
+
+
+def _same(a: Full, b: Full) -> bool:
+    """a and b hold the same state (a cache key: what is computed from a state depends on nothing else)."""
+    return (a[0] == b[0] and a[1] == b[1] and a[2] == b[2] and a[3] == b[3] and a[4] == b[4] and a[5] == b[5]
+            and a[6] == b[6])
 
 
 @mypyc_attr(allow_interpreted_subclasses=True)
@@ -96,13 +106,16 @@ class StickSlipPlant:
         self.vel_tol = float(vel_tol)
         self.fast_speed = float(fast_speed)
         self._near = 0.05 * min(params.F1, params.F2)
-        self._fsal: tuple[list[float], float, Mode, Deriv] | None = None  # (x, tau, mode, f(x)) of the last end
-        # The stuck joints' margins at the last accepted end (x is that state, under tau and mode); separate
-        # fields, not a tuple, so that compiled they are stored unboxed.
-        self._m_x: list[float] | None = None
+        # A subclass that adds a load overrides _dynamics; mode selection must then ask it.
+        self._textbook_dynamics = type(self)._dynamics is StickSlipPlant._dynamics
+        # Reused evaluations, each valid for one state under one torque and mode, in separate fields so that
+        # compiled they are stored unboxed: f at the last substep's end (RK4's first same as last), and the stuck
+        # joints' margins there.
+        zero: Full = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self._f_ok, self._f_x, self._f_tau, self._f_mode = False, zero, 0.0, (0, 0)
+        self._f_k: Deriv = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self._m_ok, self._m_x, self._m_tau, self._m_mode = False, zero, 0.0, (0, 0)
         self._m_g: list[float] = []
-        self._m_tau = 0.0
-        self._m_mode: Mode = (0, 0)
         self._k4: Deriv = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # the last _rk4's k4 (for the error estimate)
         self.reset(q, dq, t0)
 
@@ -118,7 +131,7 @@ class StickSlipPlant:
         if not all(math.isfinite(v) for v in vals):
             raise ValueError(f"initial state must be finite, got q={q!r}, dq={dq!r}")
         self.t = float(t0)
-        self._x = [vals[0], vals[1], vals[2], vals[3], 0.0, 0.0] + [0.0] * self._lagged
+        self._x: Full = (vals[0], vals[1], vals[2], vals[3], 0.0, 0.0, 0.0)
         self._tau = 0.0
         # transitions[i]: stick<->slip changes of joint i since reset
         self.transitions = [0, 0]
@@ -132,9 +145,7 @@ class StickSlipPlant:
         """Move the arm to (q, dq) now, keeping time, counters and the held torque (an observer's
         correction). A joint set exactly still sticks if its static friction holds it."""
         x = self._x
-        x[0], x[1], x[2], x[3] = float(q[0]), float(q[1]), float(dq[0]), float(dq[1])
-        self._fsal = None
-        self._m_x = None
+        self._x = x = (float(q[0]), float(q[1]), float(dq[0]), float(dq[1]), x[4], x[5], x[6])
         self._mode = self._select_mode(x, self._tau)
 
     @property
@@ -160,11 +171,11 @@ class StickSlipPlant:
         """The torque on the joint h s after it was ``now`` under command tau (a drive lag's closed form)."""
         return tau
 
-    def _dynamics(self, x: State, tau: float, mode: Mode) -> tuple[float, float, float, float]:
+    def _dynamics(self, x: Full, tau: float, mode: Mode) -> tuple[float, float, float, float]:
         """(a1, a2, f1, f2) in one mode: model.mode_dynamics (a subclass may add a load)."""
-        return mode_dynamics(self.params, x, x[6] if self._lagged else tau, mode)
+        return joint_dynamics(self.params, x[0], x[1], x[2], x[3], x[6] if self._lagged else tau, mode)
 
-    def _deriv(self, x: State, tau: float, mode: Mode) -> Deriv:
+    def _deriv(self, x: Full, tau: float, mode: Mode) -> Deriv:
         if self._lagged:
             tau = x[6]
         a1, a2, _, _ = self._dynamics(x, tau, mode)
@@ -175,67 +186,67 @@ class StickSlipPlant:
         loss = F1 * abs(dq1) + p.b1 * dq1 * dq1 + F2 * abs(dq2) + p.b2 * dq2 * dq2
         return (dq1, dq2, a1, a2, tau * dq1, loss)
 
-    def _rk4(self, x: list[float], tau: float, mode: Mode, h: float) -> list[float]:
+    def _rk4(self, x: Full, tau: float, mode: Mode, h: float) -> Full:
         """One RK4 step of h from x in one mode; its k4 is kept in self._k4 (for the error estimate). k1 is
         reused when x is the end of the last accepted step (first same as last)."""
         # self._deriv called as a method each time, not bound to a local: compiled, a bound method is called the
         # Python way (arguments and the result boxed).
-        fsal = self._fsal
-        k1 = fsal[3] if fsal is not None and fsal[0] is x and fsal[1] == tau and fsal[2] == mode else \
-            self._deriv(x, tau, mode)
+        hit = self._f_ok and self._f_tau == tau and self._f_mode == mode and _same(self._f_x, x)
+        k1 = self._f_k if hit else self._deriv(x, tau, mode)
         lagged = self._lagged  # a drive lag's torque rides in x[6], in closed form at each stage's time
         hh = 0.5 * h
-        x2 = _advanced(x, hh, k1)
-        if lagged:
-            x2.append(self._applied(x[6], tau, hh))
+        x2 = _advanced(x, hh, k1, self._applied(x[6], tau, hh) if lagged else x[6])
         k2 = self._deriv(x2, tau, mode)
-        x3 = _advanced(x, hh, k2)
-        if lagged:
-            x3.append(x2[6])
+        x3 = _advanced(x, hh, k2, x2[6])
         k3 = self._deriv(x3, tau, mode)
-        x4 = _advanced(x, h, k3)
-        if lagged:
-            x4.append(self._applied(x[6], tau, h))
+        x4 = _advanced(x, h, k3, self._applied(x[6], tau, h) if lagged else x[6])
         k4 = self._deriv(x4, tau, mode)
         self._k4 = k4
         h6 = h / 6.0
-        out = _rk4_end(x, h6, k1, k2, k3, k4)
-        if lagged:
-            out.append(x4[6])
+        out = _rk4_end(x, h6, k1, k2, k3, k4, x4[6])
         # A stuck joint is exactly still, not merely still to round-off.
         if mode[0] == 0:
-            out[0], out[2] = x[0], 0.0
+            out = (x[0], out[1], 0.0, out[3], out[4], out[5], out[6])
         if mode[1] == 0:
-            out[1], out[3] = x[1], 0.0
+            out = (out[0], x[1], out[2], 0.0, out[4], out[5], out[6])
         return out
 
-    def _event_margins(self, x: State, tau: float, mode: Mode) -> tuple[bool, float, list[float]]:
+    def _event_margins(self, x: Full, tau: float, mode: Mode) -> tuple[bool, float, list[float]]:
         """(holds, g, stuck) of :func:`mode_margins` at x under this plant's dynamics."""
         _, _, f1, f2 = self._dynamics(x, tau, mode)
-        return mode_margins(self.params, x, mode, f1, f2)
+        return mode_margins(self.params, mode, x[2], x[3], f1, f2)
 
-    def _select_mode(self, x: State, tau: float) -> Mode:
+    def _select_mode(self, x: Full, tau: float) -> Mode:
         """The mode the set-valued friction law picks at x, under this plant's own dynamics (consistent_mode)."""
+        if self._textbook_dynamics:  # the model's own: called natively (compiled), nothing boxed
+            return mode_at(self.params, x[0], x[1], x[2], x[3], x[6] if self._lagged else tau)
         return consistent_mode(self.params, x, tau, self._dynamics)
 
     def _set_mode(self, mode: Mode) -> None:
-        for i in (0, 1):
-            if (self._mode[i] == 0) != (mode[i] == 0):
-                self.transitions[i] += 1
-                if mode[i] != 0:
-                    self.breakaways[i] += 1
-                self.events.append((self.t, i, "stick" if mode[i] == 0 else "slip"))
+        old = self._mode
+        if (old[0] == 0) != (mode[0] == 0):  # per joint, written out: called every period
+            self._count(0, mode[0])
+        if (old[1] == 0) != (mode[1] == 0):
+            self._count(1, mode[1])
         self._mode = mode
 
-    def _accuracy_split(self, x1: list[float], tau: float, mode: Mode, h: float, k4: Deriv) -> int:
+    def _count(self, i: int, k: int) -> None:
+        """Joint i sticks (k = 0) or slips now."""
+        self.transitions[i] += 1
+        if k != 0:
+            self.breakaways[i] += 1
+        self.events.append((self.t, i, "stick" if k == 0 else "slip"))
+
+    def _accuracy_split(self, x1: Full, tau: float, mode: Mode, h: float, k4: Deriv) -> int:
         """Into how many equal pieces an event-free substep h must be cut (:func:`accuracy_pieces`)."""
         k5 = self._deriv(x1, tau, mode)
-        self._fsal = (x1, tau, mode, k5)  # f(y1) is the next step's k1
+        # f(y1) is the next step's k1
+        self._f_ok, self._f_x, self._f_tau, self._f_mode, self._f_k = True, x1, tau, mode, k5
         return accuracy_pieces(k4, k5, h, self.pos_tol, self.vel_tol)
 
     # ------------------------------------------------------------ integration
-    def _probes(self, x0: list[float], tau: float, mode: Mode) -> tuple[partial[list[float]],
-                                                                         partial[tuple[bool, float, list[float]]]]:
+    def _probes(self, x0: Full, tau: float, mode: Mode) -> tuple[partial[Full],
+                                                                  partial[tuple[bool, float, list[float]]]]:
         """(trial, value) for the event search: the state s into a substep from x0, and the mode's margins there.
         Built only where an event may be near (an object per substep otherwise)."""
         return partial(self._rk4, x0, tau, mode), partial(self._event_margins, tau=tau, mode=mode)
@@ -260,10 +271,10 @@ class StickSlipPlant:
                     # The start's margins only matter when the end is near the limit too: at the start the
                     # mode was just chosen (or held through the last substep), so it holds there.
                     trial, value = self._probes(x0, tau, mode)
-                    g0 = self._m_g if self._m_x is x0 and self._m_tau == tau and self._m_mode == mode else \
-                        value(x0)[2]
+                    same = self._m_ok and self._m_tau == tau and self._m_mode == mode and _same(self._m_x, x0)
+                    g0 = self._m_g if same else value(x0)[2]
                     inside = dip_inside(trial, value, g0, g1, remaining)
-                self._m_x, self._m_g, self._m_tau, self._m_mode = x1, g1, tau, mode
+                self._m_ok, self._m_x, self._m_g, self._m_tau, self._m_mode = True, x1, g1, tau, mode
                 fast = abs(x1[2]) > self.fast_speed or abs(x1[3]) > self.fast_speed
                 if inside is None:
                     pieces = self._accuracy_split(x1, tau, mode, remaining, k4) if fast else 1
@@ -273,7 +284,7 @@ class StickSlipPlant:
                         return
                     # Too coarse for the tolerance (fast motion): the same interval in smaller pieces,
                     # each checked again (events included).
-                    self._fsal = None
+                    self._f_ok = False
                     for _ in range(pieces):
                         self._advance(tau, remaining / pieces)
                     return
@@ -283,19 +294,20 @@ class StickSlipPlant:
             trial, value = self._probes(x0, tau, mode)
             ga = max(value(x0)[1], 0.0)  # 0: starts on the boundary
             b, xb = locate(trial, value, ga, b, x1, gb, self.event_tol)
-            self._x = list(xb)
             self.t += b
             remaining -= b
             # A velocity that reached zero is set to exactly zero.
-            for i in (0, 1):
-                if mode[i] and mode[i] * self._x[2 + i] <= 0.0:
-                    self._x[2 + i] = 0.0
-            self._set_mode(self._select_mode(self._x, tau))
+            if mode[0] and mode[0] * xb[2] <= 0.0:
+                xb = (xb[0], xb[1], 0.0, xb[3], xb[4], xb[5], xb[6])
+            if mode[1] and mode[1] * xb[3] <= 0.0:
+                xb = (xb[0], xb[1], xb[2], 0.0, xb[4], xb[5], xb[6])
+            self._x = xb
+            self._set_mode(self._select_mode(xb, tau))
 
     def step(self, tau: float, dt: float) -> tuple[float, float, float, float]:
         """Hold torque tau (N·m) on joint 1 for dt seconds; return (q1, q2, dq1, dq2)."""
         tau = float(tau)
-        if not math.isfinite(tau):
+        if math.isinf(tau) or math.isnan(tau):  # (compiled, these two are native and isfinite a Python call)
             raise ValueError(f"tau must be finite, got {tau!r}")
         if not (dt > 0.0):
             raise ValueError(f"dt must be > 0 s, got {dt!r}")
@@ -326,22 +338,23 @@ def accuracy_pieces(k4: Deriv, k5: Deriv, h: float, pos_tol: float, vel_tol: flo
     return pieces
 
 
-def mode_margins(p: ArmParams, x: State, mode: Mode, f1: float, f2: float) -> tuple[bool, float, list[float]]:
-    """(holds, g, stuck): whether a mode is still valid at x, a continuous margin g, and the stuck joints' own
-    margins F_i − |f_i| (N·m), f_i the friction each needs. A stuck joint holds while its need |f_i| <= F_i (margin
-    F_i − |f_i|); a sliding joint while its velocity keeps the sliding sign (margin k_i q̇_i > 0). Written out per
-    joint (no loop over a tuple of tuples: compiled, the floats stay unboxed)."""
+def mode_margins(p: ArmParams, mode: Mode, dq1: float, dq2: float, f1: float,
+                 f2: float) -> tuple[bool, float, list[float]]:
+    """(holds, g, stuck): whether a mode is still valid at joint speeds (dq1, dq2) rad/s, a continuous margin g,
+    and the stuck joints' own margins F_i − |f_i| (N·m), f_i the friction each needs. A stuck joint holds while its
+    need |f_i| <= F_i (margin F_i − |f_i|); a sliding joint while its velocity keeps the sliding sign (margin
+    k_i q̇_i > 0). Written out per joint (no loop over a tuple of tuples: compiled, the floats stay unboxed)."""
     k1, k2 = mode
     stuck: list[float] = []
     if k1:
-        ga = k1 * x[2]
+        ga = k1 * dq1
         holds = ga > 0.0
     else:
         ga = p.static1 - abs(f1)
         holds = ga >= 0.0
         stuck.append(ga)
     if k2:
-        gb = k2 * x[3]
+        gb = k2 * dq2
         holds = holds and gb > 0.0
     else:
         gb = p.static2 - abs(f2)

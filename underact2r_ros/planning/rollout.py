@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from itertools import chain
 
 import numpy as np
 
@@ -20,6 +21,7 @@ from underact2r_ros.core.drive import lagged_arm
 from underact2r_ros.core.interfaces import Controller, Plant, Replan
 from underact2r_ros.core.model import ArmParams, State
 from underact2r_ros.core.outcome import FaultKind
+from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import Sensor, SensorModel
 from underact2r_ros.core.trajectory import Prediction, Trajectory
 
@@ -82,7 +84,7 @@ def rollout(
     if sensor is not None:
         sensor.reset()
         sensor.model.check_period(h, "control period")
-    x = plant.x
+    x: State = plant.x  # (boxed once each period below, recorded and measured)
     if replan is None:  # (a controller that cannot replan need not take the argument)
         controller.start(goal, t0, measure(t0, x), waypoints=waypoints, place_only=place_only, leg_gains=leg_gains)
     else:
@@ -96,20 +98,25 @@ def rollout(
     t = t0
     # An enum's .value runs Python code (compiled or not): read once per stage, not once per period.
     shown, label = controller.stage, controller.stage.value
-    # Bound once: plant and controller are Protocols here, so each call is a Python call; the lookup need not be.
+    # Plant and controller are Protocols here, so each call is a Python call. The package's own are called directly
+    # (compiled: a native call, nothing boxed); any other through the Protocol, its methods bound once.
+    arm = plant if isinstance(plant, StickSlipPlant) else None
+    ctrl = controller if isinstance(controller, TwoStageController) else None
     update, step = controller.update, plant.step
     direct = observe is None and sensor is None
     while True:
-        x = plant.x
-        tau = update(t, x if direct else measure(t, x))
+        x = arm.x if arm is not None else plant.x
+        y = x if direct else measure(t, x)
+        tau = ctrl.update(t, y) if ctrl is not None else update(t, y)
+        stage = ctrl.stage if ctrl is not None else controller.stage
         if record:
             ts.append(t)
             taus.append(tau)
             xs.append(x)
-            if controller.stage is not shown:
-                shown, label = controller.stage, controller.stage.value
+            if stage is not shown:
+                shown, label = stage, stage.value
             stages.append(label)
-        if not controller.busy:
+        if not (ctrl.busy if ctrl is not None else controller.busy):
             break
         if t - t0 > t_max:
             controller.abort(t, f"move did not end within {t_max:.1f} s", FaultKind.MOVE_TIMEOUT)
@@ -122,7 +129,10 @@ def rollout(
             t_next = sensor.jittered(t0 + (k + 1) * h)
             dt = t_next - t
         if delay == 0.0:
-            step(applied, dt)
+            if arm is not None:
+                arm.step(applied, dt)
+            else:
+                step(applied, dt)
         else:
             sent.append(applied)
             sent.pop(0)
@@ -137,7 +147,9 @@ def rollout(
         t = t_next
     controller.set_measured_rate(rate_hz)
     controller.set_plant_truth(true_slip)
-    traj = Trajectory(np.array(ts), np.array(taus), np.array(xs).reshape(-1, 4), stages)
+    # fromiter over the flattened states: np.array on a list of tuples spends as long discovering their shape.
+    states = np.fromiter(chain.from_iterable(xs), dtype=float, count=4 * len(xs)).reshape(-1, 4)
+    traj = Trajectory(np.array(ts), np.array(taus), states, stages)
     outcome = controller.outcome
     assert outcome is not None, "a started controller has an outcome"
     return Prediction(outcome, traj)
