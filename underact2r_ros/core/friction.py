@@ -46,34 +46,27 @@ def consistent_mode(p: ArmParams, x: X, tau: float,
     """The mode the law picks at state x under τ (module docstring). ``dynamics(x, tau, mode) -> (a1, a2, need1,
     need2)`` defaults to :func:`~underact2r_ros.core.model.mode_dynamics` of p (a plant with extra loads passes its
     own, so that selection and integration agree)."""
-    if dynamics is None:
-        return mode_at(p, x[0], x[1], x[2], x[3], tau)
-    v1, v2 = x[2], x[3]
-    if v1 != 0.0 and v2 != 0.0:
-        return (1 if v1 > 0.0 else -1, 1 if v2 > 0.0 else -1)  # both slide: one mode, whatever the dynamics
-    best, best_violation = None, math.inf
-    for k1 in _options(v1):
-        for k2 in _options(v2):
-            a1, a2, f1, f2 = dynamics(x, tau, (k1, k2))
-            violation = _violation(p, k1, k2, v1, v2, a1, a2, f1, f2)
-            if violation == 0.0:
-                return (k1, k2)
-            if violation < best_violation:
-                best, best_violation = (k1, k2), violation
-    assert best is not None  # some mode has a finite violation
-    return best
+    return _pick(p, x[0], x[1], x[2], x[3], tau, x, dynamics)
 
 
 def mode_at(p: ArmParams, q1: float, q2: float, dq1: float, dq2: float, tau: float) -> Mode:
     """:func:`consistent_mode` under the arm's own dynamics at (q1, q2, dq1, dq2) one by one: compiled, called
     natively, nothing boxed (the plant without extra loads selects its modes here)."""
-    if dq1 != 0.0 and dq2 != 0.0:
-        return (1 if dq1 > 0.0 else -1, 1 if dq2 > 0.0 else -1)  # both slide: one mode, whatever the dynamics
+    return _pick(p, q1, q2, dq1, dq2, tau, None, None)
+
+
+def _pick(p: ArmParams, q1: float, q2: float, v1: float, v2: float, tau: float, x: X | None,
+          dynamics: Callable[[X, float, Mode], tuple[float, float, float, float]] | None) -> Mode:
+    if v1 != 0.0 and v2 != 0.0:
+        return (1 if v1 > 0.0 else -1, 1 if v2 > 0.0 else -1)  # both slide: one mode, whatever the dynamics
     best, best_violation = None, math.inf
-    for k1 in _options(dq1):
-        for k2 in _options(dq2):
-            a1, a2, f1, f2 = joint_dynamics(p, q1, q2, dq1, dq2, tau, (k1, k2))
-            violation = _violation(p, k1, k2, dq1, dq2, a1, a2, f1, f2)
+    for k1 in _options(v1):
+        for k2 in _options(v2):
+            if dynamics is None or x is None:  # the model's own, called natively
+                a1, a2, f1, f2 = joint_dynamics(p, q1, q2, v1, v2, tau, (k1, k2))
+            else:
+                a1, a2, f1, f2 = dynamics(x, tau, (k1, k2))
+            violation = _violation(p, k1, k2, v1, v2, a1, a2, f1, f2)
             if violation == 0.0:
                 return (k1, k2)
             if violation < best_violation:
