@@ -1,8 +1,8 @@
 """Where a Dask worker's time goes (issue 19's overhead row): the same runs of benchmarks/study.study.yaml called
-directly in this process, one after another, and as one task each in a LocalCluster of one worker (with the study
-tool's worker environment). For the tasks it prints both the runs' own time, measured inside the worker, and the
-wall time from the first submit to the last result. The pairs run back to back, because this machine's speed drifts
-by more than the effect.
+directly in this process, one after another, and in a LocalCluster of one worker (with the study tool's worker
+environment), in tasks of BATCH runs as the study tool sends them. For the tasks it prints both the runs' own time,
+measured inside the worker, and the wall time from the first submit to the last result. The pairs run back to back,
+because this machine's speed drifts by more than the effect.
 
     python benchmarks/bench_dask_worker.py [--pairs 4] [--runs 120]
 """
@@ -14,13 +14,13 @@ import time
 
 from common import HERE, table
 
-from underact2r_ros.study.cli import WORKER_ENV_UNSET
-from underact2r_ros.study.spec import Run, execute, load_study
+from underact2r_ros.study.cli import BATCH, WORKER_ENV_UNSET
+from underact2r_ros.study.spec import Run, execute, execute_batch, load_study
 
 
-def _timed(run: Run) -> float:
+def _timed(runs: list[Run]) -> float:
     t0 = time.perf_counter()
-    execute(run)
+    execute_batch(runs)
     return time.perf_counter() - t0
 
 
@@ -32,7 +32,7 @@ def _direct(runs: list[Run]) -> float:
 
 
 def _in_worker(runs: list[Run]) -> tuple[float, float]:
-    """(the runs' own time in the worker, wall time) for one task a run, one worker."""
+    """(the runs' own time in the worker, wall time) for one task per BATCH runs (as the study tool), one worker."""
     import dask
     from distributed import Client, LocalCluster
 
@@ -41,9 +41,9 @@ def _in_worker(runs: list[Run]) -> tuple[float, float]:
         cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
                                dashboard_address=None)
     with cluster, Client(cluster) as client:
-        client.submit(_timed, runs[0], pure=False).result()  # the worker's imports, before the clock
+        client.submit(_timed, runs[:1], pure=False).result()  # the worker's imports, before the clock
         t0 = time.perf_counter()
-        futures = [client.submit(_timed, r, pure=False) for r in runs]
+        futures = [client.submit(_timed, runs[i:i + BATCH], pure=False) for i in range(0, len(runs), BATCH)]
         inside = sum(f.result() for f in futures)
         return inside, time.perf_counter() - t0
 
@@ -57,8 +57,9 @@ def run(pairs: int = 4, n_runs: int = 120) -> str:
         inside, wall = _in_worker(runs)
         rows.append((k + 1, f"{direct:.2f}", f"{inside:.2f} ({100 * (inside / direct - 1):+.1f}%)",
                      f"{wall:.2f} ({100 * (wall / direct - 1):+.1f}%)"))
-    return table(("pair", "directly (s)", f"{len(runs)} tasks: the runs' own time in the worker (s)",
-                  f"{len(runs)} tasks: wall (s)"), rows)
+    n = -(-len(runs) // BATCH)
+    return table(("pair", "directly (s)", f"{n} tasks of {BATCH}: the runs' own time in the worker (s)",
+                  f"{n} tasks of {BATCH}: wall (s)"), rows)
 
 
 if __name__ == "__main__":

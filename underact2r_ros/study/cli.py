@@ -28,7 +28,7 @@ import numpy as np
 from underact2r_ros.config import yaml_text
 from underact2r_ros.errors import ConfigError
 from underact2r_ros.study import db as study_db
-from underact2r_ros.study.spec import execute, load_study
+from underact2r_ros.study.spec import execute_batch, load_study
 from underact2r_ros.version import package_version
 
 EXIT_FAILED, EXIT_BAD_ARGUMENT, EXIT_INTERRUPTED = 1, 2, 130
@@ -38,6 +38,8 @@ SCHEDULER_TIMEOUT_S = 10
 # runs' many small short-lived arrays cost 17% more even in a plain process (RESULTS §4e).
 # The thread counts stay (one BLAS thread per worker is what a plain single-threaded run uses anyway).
 WORKER_ENV_UNSET = ("MALLOC_TRIM_THRESHOLD_",)
+# Runs per task (see _run). A run lost with its worker costs its batch's rerun, no more.
+BATCH = 8
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -150,25 +152,28 @@ def _run(path: str, db: str, scheduler: str | None, workers: int, quiet: bool, s
             client = Client(cluster)
         n_workers = max(1, len(client.scheduler_info().get("workers", {})) or workers)
         t_ready = time.monotonic()
-        window = max(8, 4 * n_workers)  # runs in flight: enough to keep every worker busy, few to lose
-        pending = iter(todo)
+        window = max(8, 4 * n_workers)  # batches in flight: enough to keep every worker busy, few to lose
+        # A task is BATCH runs (a run takes 10-50 ms on the compiled loop, and one task a run spent about as long
+        # again in scheduling and in the database's sync per row): written in one transaction when it returns.
+        pending = iter([todo[i:i + BATCH] for i in range(0, len(todo), BATCH)])
         progress = Progress(len(distinct), len(distinct) - len(todo), quiet)
 
-        def submit(run):
-            # The run's identity is its task key: a resubmitted run is the same task, not a second one.
-            return client.submit(execute, run, key=f"run-{run.run_id}", pure=False, retries=3)
+        def submit(batch):
+            # The batch's identity is its task key: a resubmitted batch is the same task, not a second one.
+            return client.submit(execute_batch, batch, key=f"runs-{batch[0].run_id}-{len(batch)}", pure=False,
+                                 retries=3)
 
         first = [submit(r) for _, r in zip(range(window), pending, strict=False)]
         queue = as_completed(first, with_results=False)
         for fut in queue:
             try:
-                row = fut.result()
-            except Exception as exc:  # a bug in a run: report it, keep going; the run stays missing
+                rows = fut.result()
+            except Exception as exc:  # a bug in a run: report it, keep going; the batch's runs stay missing
                 failed += 1
-                print(f"\nrun {fut.key} raised: {exc!r}", file=sys.stderr)
+                print(f"\nbatch {fut.key} raised: {exc!r}", file=sys.stderr)
             else:
-                study_db.write(conn, row)
-                progress.done += 1
+                study_db.write_many(conn, rows)
+                progress.done += len(rows)
             fut.release()
             nxt = next(pending, None)
             if nxt is not None:

@@ -130,11 +130,20 @@ def done_ids(conn: sqlite3.Connection) -> set[str]:
 
 def write(conn: sqlite3.Connection, row: dict[str, Any]) -> bool:
     """Write one finished run in its own transaction; False if it was already there."""
-    row = {**row, "finished_at": time.time()}
+    return write_many(conn, [row]) == 1
+
+
+def write_many(conn: sqlite3.Connection, rows: list[dict[str, Any]]) -> int:
+    """Write finished runs in one transaction (one sync to disk for all); how many were new."""
+    now = time.time()
+    new = 0
     with conn:
-        cur = conn.execute(f"INSERT INTO runs ({', '.join(NAMES)}) VALUES ({', '.join('?' * len(NAMES))}) "
-                           "ON CONFLICT(run_id) DO NOTHING", [row.get(c) for c in NAMES])
-    return cur.rowcount == 1
+        for row in rows:
+            row = {**row, "finished_at": now}
+            cur = conn.execute(f"INSERT INTO runs ({', '.join(NAMES)}) VALUES ({', '.join('?' * len(NAMES))}) "
+                               "ON CONFLICT(run_id) DO NOTHING", [row.get(c) for c in NAMES])
+            new += cur.rowcount == 1
+    return new
 
 
 def stored_text(conn: sqlite3.Connection, name: str) -> str | None:

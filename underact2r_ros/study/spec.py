@@ -327,6 +327,11 @@ def load_study(path: str) -> Study:
     return study
 
 
+def execute_batch(runs: list[Run]) -> list[dict[str, Any]]:
+    """:func:`execute` on each run, in order: one task for several short runs (the study tool's unit of work)."""
+    return [execute(r) for r in runs]
+
+
 def execute(run: Run) -> dict[str, Any]:
     """Run one move; its result row (see study_db.COLUMNS). Judged by the plant's true final state."""
     t0 = time.perf_counter()
