@@ -33,7 +33,7 @@ from underact2r_ros.control.revision import REVISION_STOP_SPANS, Revision
 from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.control.strategies import LastMotion, RecoveryPolicy, SlipMonitor, make_tracker
 from underact2r_ros.core.interfaces import Replan
-from underact2r_ros.core.model import ArmParams, State, held_link2_coupling, wrap_angle
+from underact2r_ros.core.model import ArmParams, State, finite, held_link2_coupling, wrap_angle
 from underact2r_ros.core.native import mypyc_attr
 from underact2r_ros.core.outcome import FaultKind, Outcome, Recorder
 from underact2r_ros.errors import GoalRefused
@@ -45,10 +45,9 @@ VELOCITY_BAND: Final = 1.0
 def _finite(y: tuple[float, float, float, float], *, velocities: bool) -> bool:
     """Whether the measured positions, and the velocities when no estimator supplies them (they may be NaN then),
     are finite."""
-    # isinf / isnan, not isfinite: compiled, these two are native and isfinite a Python call.
-    if math.isinf(y[0]) or math.isnan(y[0]) or math.isinf(y[1]) or math.isnan(y[1]):
+    if not (finite(y[0]) and finite(y[1])):
         return False
-    return not velocities or not (math.isinf(y[2]) or math.isnan(y[2]) or math.isinf(y[3]) or math.isnan(y[3]))
+    return not velocities or (finite(y[2]) and finite(y[3]))
 
 
 @mypyc_attr(allow_interpreted_subclasses=True)

@@ -32,6 +32,11 @@ State = Sequence[float]
 Mode = tuple[int, int]  # a friction mode per joint: 0 stuck, +1 / -1 sliding forward / backward
 
 
+def finite(v: float) -> bool:
+    """math.isfinite(v), written with isinf and isnan: compiled, those two are native and isfinite a Python call."""
+    return not (math.isinf(v) or math.isnan(v))
+
+
 def wrap_angle(x: float) -> float:
     """Wrap an angle to (-pi, pi] (rad)."""
     y = _fmod(x + math.pi, TWO_PI)

@@ -23,7 +23,7 @@ from functools import partial
 
 from underact2r_ros.core.events import dip_inside, locate
 from underact2r_ros.core.friction import consistent_mode, mode_at
-from underact2r_ros.core.model import ArmParams, Mode, joint_dynamics, sliding_friction
+from underact2r_ros.core.model import ArmParams, Mode, finite, joint_dynamics, sliding_friction
 from underact2r_ros.core.native import mypyc_attr, picklable
 
 # d/dt of [q1, q2, dq1, dq2, work in, friction losses]
@@ -107,7 +107,7 @@ class StickSlipPlant:
         self.fast_speed = float(fast_speed)
         self._near = 0.05 * min(params.F1, params.F2)
         # A subclass that adds a load overrides _dynamics; mode selection must then ask it.
-        self._textbook_dynamics = type(self)._dynamics is StickSlipPlant._dynamics
+        self._model_dynamics = type(self)._dynamics is StickSlipPlant._dynamics
         # Reused evaluations, each valid for one state under one torque and mode, in separate fields so that
         # compiled they are stored unboxed: f at the last substep's end (RK4's first same as last), and the stuck
         # joints' margins there.
@@ -218,7 +218,7 @@ class StickSlipPlant:
 
     def _select_mode(self, x: Full, tau: float) -> Mode:
         """The mode the set-valued friction law picks at x, under this plant's own dynamics (consistent_mode)."""
-        if self._textbook_dynamics:  # the model's own: called natively (compiled), nothing boxed
+        if self._model_dynamics:  # the model's own: called natively (compiled), nothing boxed
             return mode_at(self.params, x[0], x[1], x[2], x[3], x[6] if self._lagged else tau)
         return consistent_mode(self.params, x, tau, self._dynamics)
 
@@ -307,7 +307,7 @@ class StickSlipPlant:
     def step(self, tau: float, dt: float) -> tuple[float, float, float, float]:
         """Hold torque tau (N·m) on joint 1 for dt seconds; return (q1, q2, dq1, dq2)."""
         tau = float(tau)
-        if math.isinf(tau) or math.isnan(tau):  # (compiled, these two are native and isfinite a Python call)
+        if not finite(tau):
             raise ValueError(f"tau must be finite, got {tau!r}")
         if not (dt > 0.0):
             raise ValueError(f"dt must be > 0 s, got {dt!r}")
