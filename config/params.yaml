@@ -129,6 +129,7 @@ underact2r_controller:
     identify_dwell: 1.5            # s
     identify_speed_limit: 4.0      # rad/s, either joint; beyond it zero torque and FAULT
     identify_seed: 0               # multisine phases
+    identify_dither: 3.0           # N m, peak of the 8-34 Hz torque that tells the drive's delay from its lag
     identify_cutoff: 6.0           # Hz, zero-phase low-pass of the fit
     identify_adopt: false          # control with the identified arm after ~/identify
     identify_output: ""            # write the identified controller section to this file ("" = no)

@@ -331,6 +331,8 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
     ParamSpec("identify_speed_limit", "double", 4.0,
               "largest joint speed of the excitation, rad/s (beyond it: zero torque and FAULT)", lo=0.05, hi=100.0),
     ParamSpec("identify_seed", "int", 0, "seed of the excitation's multisine phases", lo=0, hi=2 ** 31 - 1),
+    ParamSpec("identify_dither", "double", 3.0, "peak of the 8-34 Hz torque added in mid-segment, N m, which tells "
+              "the drive's delay from its lag (0 = none: then only their sum is found)", lo=0.0, hi=1e6),
     ParamSpec("identify_cutoff", "double", 6.0, "low-pass corner of the fit's zero-phase filter, Hz; under 0.8 "
               "x Nyquist of the state rate", lo=0.0, hi=10000.0, lo_open=True),
     ParamSpec("identify_adopt", "bool", False, "after ~/identify, control with the identified arm"),

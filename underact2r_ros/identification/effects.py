@@ -6,12 +6,9 @@ static friction from the breakaways.
   (held per sample, delayed, lagged in closed form, averaged over each sample's centred period as the fit's
   derivatives are) and the linear fit's weighted residual is evaluated; the least one wins, refined by a parabola
   through its neighbours. The fit inside is the same linear regression, so the search costs a projection per
-  candidate.
-- Static friction: every excitation segment starts from rest under a smoothly rising torque, so joint i breaks
-  away where what it must bear reaches Fs_i. Joint 1 bears τ − G1 while both rest. After the breakaway its
-  acceleration grows from zero with the torque's excess, so q1 − q1(rest) = r (t − t_b)³ / (6 m11) for a torque
-  rising at r N·m/s: the first sample a count away dates t_b back, and Fs1 = |τ(t_b) − G1|. Joint 2, still held
-  while link 1 moves, bears the coupling m12 q̈1 + c3 sin q2 q̇1² + G2 (filtered signals) at its own breakaway.
+  candidate. Below a few Hz it fixes the sum delay + lag; identification/dither.py splits it.
+- The rests that start the excitation's segments, where joint 1 breaks away (identification/breakaway.py fits
+  the level of each).
 
 Times in s, angles in rad, torques in N·m.
 """
@@ -28,35 +25,54 @@ LAGS = tuple(1e-3 * k for k in range(16))       # s: 0-15 ms
 OVERSAMPLE = 8
 
 
-def shaped_torque(tau: np.ndarray, h: float, delay: float, lag: float) -> np.ndarray:
-    """The torque on joint 1 averaged over [t_k − h/2, t_k + h/2] (N·m) when the command tau[k] is held over
-    [t_k, t_k + h), delayed by delay (s) and lagged by lag (s). With neither it is (τ_k + τ_(k−1))/2."""
-    n = len(tau)
-    if delay == 0.0 and lag == 0.0:
-        return 0.5 * (tau + np.concatenate([[tau[0]], tau[:-1]]))
+def fine_torque(tau: np.ndarray, h: float, delay: float, lag: float) -> np.ndarray:
+    """The torque on joint 1 (N·m) on a grid OVERSAMPLE times finer than the samples, each value the exact mean
+    over its fine step, when the command tau[k] is held over [t_k, t_k + h), delayed by delay (s) and lagged by
+    lag (s). Fine step j covers [t_0 − h/2 + j h/OVERSAMPLE, ...)."""
     from scipy.signal import lfilter
 
+    n = len(tau)
     d = h / OVERSAMPLE
-    # Fine steps j cover [t_0 − h/2 + j d, ... + d); the command there is the one given delay earlier.
-    centres = -0.5 * h + (np.arange(n * OVERSAMPLE) + 0.5) * d - delay
-    idx = np.floor(centres / h + 1e-9).astype(int)
-    u = np.where(idx >= 0, tau[np.clip(idx, 0, n - 1)], tau[0] if delay == 0.0 else 0.0)
+    before = tau[0] if delay == 0.0 else 0.0
+
+    def command(k: np.ndarray) -> np.ndarray:
+        return np.where(k >= 0, tau[np.clip(k, 0, n - 1)], before)
+
+    # Fine steps j cover [t_0 − h/2 + j d, ... + d); the command there is the one given delay earlier. A delay
+    # that is not a whole number of fine steps puts a switch inside one: its mean weighs both commands, so the
+    # shaped torque moves with the delay continuously (a search over it sees no steps).
+    starts = -0.5 * h + np.arange(n * OVERSAMPLE) * d - delay
+    first = np.floor(starts / h + 1e-9).astype(int)
+    switch = (first + 1) * h
+    frac = np.clip((switch - starts) / d, 0.0, 1.0)
+    u = frac * command(first) + (1.0 - frac) * command(first + 1)
     if lag > 0.0:
         a = math.exp(-d / lag)
         start = lfilter([0.0, 1.0 - a], [1.0, -a], u)  # the lagged torque at each fine step's start
         u = u + (start - u) * (lag / d) * (1.0 - a)     # its exact mean over the step
-    return u.reshape(n, OVERSAMPLE).mean(axis=1)
+    return u
+
+
+def shaped_torque(tau: np.ndarray, h: float, delay: float, lag: float) -> np.ndarray:
+    """The torque on joint 1 averaged over [t_k − h/2, t_k + h/2] (N·m) when the command tau[k] is held over
+    [t_k, t_k + h), delayed by delay (s) and lagged by lag (s). With neither it is (τ_k + τ_(k−1))/2."""
+    if delay == 0.0 and lag == 0.0:
+        return 0.5 * (tau + np.concatenate([[tau[0]], tau[:-1]]))
+    return fine_torque(tau, h, delay, lag).reshape(len(tau), OVERSAMPLE).mean(axis=1)
 
 
 @dataclass(frozen=True)
 class DriveFit:
-    """The drive found by the search: delay, lag (s), their standard errors (s), the residual per candidate."""
+    """The drive found: delay, lag (s), their standard errors (s), the low-frequency search's residual per
+    candidate, and whether the dither split the two (else only their sum is known: below a few Hz a lag is a
+    delay)."""
 
     delay: float
     lag: float
     delay_se: float
     lag_se: float
     table: tuple[tuple[float, float, float], ...]
+    split: bool = False
 
 
 def _refine(xs: tuple[float, ...], costs: list[float], i: int) -> tuple[float, float]:
@@ -103,67 +119,3 @@ def breakaway_starts(q: np.ndarray, t: np.ndarray, tau: np.ndarray, count: float
             out.append((k, j))
         k = max(j, k + 1)
     return out
-
-
-def _breakaway_time(t: np.ndarray, need: np.ndarray, k0: int, kb: int, dq: float, m11: float, coulomb: float,
-                    stribeck: float) -> float:
-    """When joint 1 broke away (s): from t_b on it slides under |need(t)| against a friction that falls from
-    |need(t_b)| (its static level) to F1 on the Stribeck curve of speed scale stribeck (rad/s), and has moved dq by
-    t[kb] (integrated in 0.5 ms steps, t_b to 1e-6 s of the sample interval). Coarse encoders see the first count
-    only after that fall."""
-    sign = 1.0 if need[kb] > 0.0 else -1.0
-    lo, hi = float(t[k0]), float(t[kb])
-    for _ in range(25):
-        tb = 0.5 * (lo + hi)
-        fs = abs(float(np.interp(tb, t, need)))
-        n = max(2, int((t[kb] - tb) / 5e-4))
-        dt = (t[kb] - tb) / n
-        v = x = 0.0
-        for i in range(n):
-            tm = tb + (i + 0.5) * dt
-            vm = v + 0.5 * dt * (sign * float(np.interp(tb + i * dt, t, need)) - coulomb
-                                 - (fs - coulomb) * math.exp(-(v / stribeck) ** 2)) / m11
-            acc = (sign * float(np.interp(tm, t, need)) - coulomb - (fs - coulomb) * math.exp(-(vm / stribeck) ** 2))
-            x += dt * vm
-            v = max(0.0, v + dt * acc / m11)
-        lo, hi = (tb, hi) if x > dq else (lo, tb)
-    return 0.5 * (lo + hi)
-
-
-def static_friction_1(t: np.ndarray, q: np.ndarray, torque: np.ndarray, g1: np.ndarray, m11: np.ndarray,
-                      count: float, coulomb: float | None = None, stribeck: float = 0.01,
-                      ) -> tuple[float, float, int]:
-    """Joint 1's breakaway level from the rests in a recording: (Fs1, its standard error, breakaways used).
-
-    torque: the torque on the joint per sample (N·m, shaped by the drive); g1: G1 at each sample; m11 at each
-    sample (kg m²); count: the position resolution (rad); coulomb: F1 (N·m) to date the breakaways with the fall
-    of friction to it on the Stribeck curve (speed scale stribeck, rad/s: coarse encoders), or None: as if it stayed
-    (fine ones, whose first count comes before any fall).
-    """
-    levels = []
-    for k0, kb in breakaway_starts(q, t, torque, count):
-        need = torque - g1[k0]
-        if kb - k0 < 6:
-            continue
-        r = float(np.polyfit(t[kb - 5:kb + 1], need[kb - 5:kb + 1], 1)[0])
-        dq = abs(q[kb, 0] - q[k0, 0])
-        if r * need[kb] <= 0.0:
-            continue
-        tb = t[kb] - (6.0 * m11[k0] * dq / abs(r)) ** (1.0 / 3.0)
-        if coulomb is not None:
-            # A coarse reading changes when the joint crosses the next count, which the rest left anywhere
-            # between 0 and a count away: half a count is the unbiased guess of how far it had moved.
-            tb = _breakaway_time(t, need, k0, kb, 0.5 * count, m11[k0], coulomb, stribeck)
-        lo = int(np.searchsorted(t, tb)) - 1
-        if lo < k0:
-            continue
-        # The need rose steadily from the breakaway to the first moved sample: a jump dates nothing.
-        steps = np.diff(need[lo:kb + 1])
-        if np.any(steps * np.sign(need[kb]) <= 0.0) or np.max(np.abs(steps)) > 0.2 * abs(need[kb]):
-            continue
-        levels.append(abs(float(np.interp(tb, t[lo:kb + 1], need[lo:kb + 1]))))
-    if not levels:
-        return math.nan, math.nan, 0
-    a = np.array(levels)
-    se = float(np.std(a, ddof=1) / math.sqrt(len(a))) if len(a) > 1 else math.nan
-    return float(np.median(a)), se, len(a)

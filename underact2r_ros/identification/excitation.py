@@ -71,6 +71,13 @@ class Reference:
             return sign * math.sin(2.0 * math.pi * x)
         return math.sin(math.pi * x) ** 2 * float(np.sum(np.sin(w * u + phase)))
 
+    def moving_fraction(self, t: float) -> float:
+        """How far into its segment's moving window time t is (0-1), or -1 in a dwell or outside the run."""
+        if t < 0.0 or t >= self.s.duration:
+            return -1.0
+        u = t - self.segment(t) * self.length - self.s.dwell
+        return u / self.moving if u >= 0.0 else -1.0
+
     def segment(self, t: float) -> int:
         """The segment at time t into the experiment."""
         return min(int(max(t, 0.0) // self.length), self.s.segments - 1)
@@ -97,6 +104,24 @@ GOVERN = 0.7
 SPIN_RATIO = 1.2
 # A joint above SOFT x speed_limit ends the segment's motion (zero torque until the next one).
 SOFT = 0.8
+# The dither's frequencies (Hz): above the fit's filter and the arm's own motion, and where a lag of a few ms
+# attenuates (a delay does not). Those above DITHER_RATE x the control rate are left out.
+DITHER_HZ = (8.0, 13.0, 21.0, 34.0)
+DITHER_RATE = 0.2
+# The dither covers this part of each segment's motion (of the moving window): after the breakaway that dates
+# joint 1's static friction, before the stop. It fades in and out over DITHER_FADE of the window.
+DITHER_SPAN = (0.25, 0.95)
+DITHER_FADE = 0.05
+
+
+def dither_wave(freqs: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray, float]:
+    """(angular frequencies rad/s, Schroeder phases rad, the sum's peak) of a dither of these frequencies (Hz)."""
+    n = len(freqs)
+    w = 2.0 * np.pi * np.asarray(freqs, dtype=float)
+    phase = -np.pi * np.arange(n) * (np.arange(n) + 1) / max(n, 1)
+    grid = np.linspace(0.0, 1.0, 20001)  # the frequencies are whole Hz: one second is a common period
+    peak = float(np.max(np.abs(np.sin(np.outer(grid, w) + phase).sum(axis=1)))) if n else 1.0
+    return w, phase, max(peak, 1e-9)
 
 
 class Excitation:
@@ -127,6 +152,21 @@ class Excitation:
         self._segment = 0
         self._peak = 0.0
         self._ratio: dict[str, float] = {}
+        self._period = math.inf
+        self._wave: tuple[np.ndarray, np.ndarray, float] | None = None
+
+    def _dither(self, t: float, u: float) -> float:
+        """The dither at time t, u s into the experiment (N·m): its frequencies are chosen by the control period
+        once it is known (the first few updates), so that each is at most DITHER_RATE x the rate."""
+        x = self.reference.moving_fraction(u)
+        lo, hi = DITHER_SPAN
+        if self.settings.dither == 0.0 or not (lo < x < hi) or not math.isfinite(self._period):
+            return 0.0
+        if self._wave is None:
+            self._wave = dither_wave(tuple(f for f in DITHER_HZ if f <= DITHER_RATE / self._period))
+        w, phase, peak = self._wave
+        fade = min(1.0, (x - lo) / DITHER_FADE, (hi - x) / DITHER_FADE)
+        return self.settings.dither * fade * float(np.sum(np.sin(w * u + phase))) / peak
 
     def _velocities(self, t: float, y) -> tuple[float, float]:
         v1, v2 = float(y[2]), float(y[3])
@@ -187,9 +227,12 @@ class Excitation:
         # smooth input exactly. Velocity feedback is low-passed (the differenced speed is noisy) and the
         # friction feed-forward is a smooth sign.
         a = 1.0 - math.exp(-s.bandwidth * 4.0 * (t - self._tlast)) if self._tlast is not None else 1.0
+        if self._tlast is not None and t > self._tlast:
+            self._period = min(self._period, t - self._tlast)
         self._tlast = t
         self._v1f += a * (v1 - self._v1f)
         tau = m11 * (dr + s.bandwidth * (r - self._v1f)) + m.b1 * r + m.F1 * math.tanh(r / 0.05)
+        tau += self._dither(t, u)
         return max(-s.effort_limit, min(s.effort_limit, tau))
 
 

@@ -26,15 +26,16 @@ import numpy as np
 import yaml
 
 from underact2r_ros.core.drive import simulate_torques
-from underact2r_ros.core.model import ArmParams, tilt_of
+from underact2r_ros.core.model import ArmParams
 from underact2r_ros.errors import ConfigError
+from underact2r_ros.identification.arm_effects import Effects, effects_of
+from underact2r_ros.identification.dither import split_drive
 from underact2r_ros.identification.effects import (
     DELAYS,
     LAGS,
     DriveFit,
     search_drive,
     shaped_torque,
-    static_friction_1,
 )
 from underact2r_ros.identification.recording import Recording
 from underact2r_ros.identification.settings import FitSettings
@@ -44,7 +45,8 @@ NAMES = ("c1", "c2", "c3", "F1", "F2", "b1", "b2")
 # (a, b) = g1 (cos φ, sin φ), (c, d) = g2 (cos φ, sin φ).
 GRAVITY = ("g1_cos", "g1_sin", "g2_cos", "g2_sin")
 DRIVE_CUTOFF = 10.0      # Hz: the drive search's low-pass corner
-COARSE_COUNT = 1e-5      # rad: an encoder count above this dates a breakaway too late to give Fs1
+DITHER_WINDOW = 0.2      # s: the running RMS of the dither's speed
+DITHER_PEAK = 3.0        # its peak, in RMS: a joint slower than this (beyond slide_speed) may reverse in the dither
 MAX_CONDITION = 1e8     # of the column-scaled regressor: above it the data do not separate the parameters
 UNITS = ("kg m^2", "kg m^2", "kg m^2", "N m", "N m", "N m s/rad", "N m s/rad")
 # Robust vetting after a fit: at least this relative uncertainty (the seven were found within 0.5% through 14-bit
@@ -113,6 +115,23 @@ def _dilate(bad: np.ndarray, k: int) -> np.ndarray:
     return c > 0.5
 
 
+def _dither_speed(q: np.ndarray, h: float) -> np.ndarray:
+    """Each joint's speed in the dither's band (7-45 Hz, rad/s) as a running RMS over DITHER_WINDOW: what the
+    dither adds to the slow motion that the fit's filter keeps. Near 0 in a recording without one (an encoder's
+    quantisation is far weaker there)."""
+    from scipy.signal import butter, sosfiltfilt
+
+    nyq = 0.5 / h
+    hi = min(45.0, 0.8 * nyq)
+    if hi <= 7.0:
+        return np.zeros_like(q)
+    sos = butter(2, [7.0 / nyq, hi / nyq], btype="band", output="sos")
+    v = np.gradient(sosfiltfilt(sos, q, axis=0), h, axis=0)
+    k = max(1, int(round(DITHER_WINDOW / h)))
+    box = np.ones(k) / k
+    return np.sqrt(np.column_stack([np.convolve(v[:, i] ** 2, box, mode="same") for i in (0, 1)]))
+
+
 def regressors(rec: Recording, fs: FitSettings = FitSettings(), *, delay: float = 0.0, lag: float = 0.0,
                tilt: bool = False):
     """(A1, y1, A2, states): joint 1's rows and torque, joint 2's rows (right side 0), and the filtered
@@ -136,8 +155,11 @@ def regressors(rec: Recording, fs: FitSettings = FitSettings(), *, delay: float 
     edge[: 3 * g] = True
     edge[-3 * g:] = True
     slide = []
+    jitter = _dither_speed(q, h)
     for i in (0, 1):
-        slow = np.abs(dq[:, i]) <= fs.slide_speed
+        # A joint counts as sliding only while the dither cannot reverse it: friction's sign must be the filtered
+        # speed's.
+        slow = np.abs(dq[:, i]) <= fs.slide_speed + DITHER_PEAK * jitter[:, i]
         slide.append(~_dilate(slow, g) & ~edge)
     A1, A2 = rows(qf[:, 1], dq, ddq, q1=qf[:, 0] if tilt else None)
     return A1[slide[0]], tf[slide[0]], A2[slide[1]], (t, qf, dq, ddq, slide, h)
@@ -230,16 +252,34 @@ def _bounds(columns: int) -> np.ndarray:
     return np.array([1e-9, 1e-9, 1e-9, 0.0, 0.0, 0.0, 0.0] + [-np.inf] * (columns - 7))
 
 
+def _linear(rec: Recording, fs: FitSettings, delay: float, lag: float):
+    """The weighted linear fit behind a drive of this delay and lag (s): regressors, θ, residuals, spreads."""
+    A1, y1, A2, states = regressors(rec, fs, delay=delay, lag=lag, tilt=fs.effects)
+    _check_rows(len(y1), len(A2))
+    return (A1, y1, A2, states), _solve(A1, y1, A2, _bounds(A1.shape[1]))
+
+
 def fit(rec: Recording, prior: ArmParams | None = None, fs: FitSettings = FitSettings()) -> Identified:
     """Identify θ from a recording, and with fs.effects the real-arm effects (gravity, static friction of joint
     1, the drive's delay and lag). prior: its link lengths are kept (kinematics are not identified)."""
     drive = _drive(rec, fs) if fs.effects else None
     delay, lag = (drive.delay, drive.lag) if drive is not None else (0.0, 0.0)
-    A1, y1, A2, (t, qf, dq, ddq, slide, h) = regressors(rec, fs, delay=delay, lag=lag, tilt=fs.effects)
+    (A1, y1, A2, (t, qf, dq, ddq, slide, h)), (theta, (r1, r2), (s1, s2), (w1, w2)) = _linear(rec, fs, delay, lag)
+    if drive is not None:
+        # The low-frequency search fixes the drive's total latency; the dither splits it (identification/dither.py),
+        # with the inertia just found, and the linear fit is made again behind the split drive.
+        hu, _, qu, tau = _uniform(rec)
+        try:
+            found = ArmParams().replace(**dict(zip(NAMES, map(float, theta[:7]), strict=True)))
+        except ConfigError:
+            found = None  # not a physical arm: refused below, with its reason
+        split = split_drive(hu, tau, qu, found, drive) if found is not None else None
+        if split is not None:
+            drive = split
+            (A1, y1, A2, (t, qf, dq, ddq, slide, h)), (theta, (r1, r2), (s1, s2), (w1, w2)) = _linear(
+                rec, fs, drive.delay, drive.lag)
     n1, n2 = len(y1), len(A2)
-    _check_rows(n1, n2)
     ncol = A1.shape[1]
-    theta, (r1, r2), (s1, s2), (w1, w2) = _solve(A1, y1, A2, _bounds(ncol))
     A = np.vstack([w1 * A1, w2 * A2])
     r = np.concatenate([w1 * r1, w2 * r2])
     scale = np.linalg.norm(A, axis=0)
@@ -259,89 +299,13 @@ def fit(rec: Recording, prior: ArmParams | None = None, fs: FitSettings = FitSet
     effects = None
     if fs.effects:
         assert drive is not None
-        effects = _effects(rec, theta, cov, drive, fs, changes)
+        effects = effects_of(rec, theta, cov, drive, fs, changes)
         changes.update(effects.arm_changes())
     try:
         arm = base.replace(**changes)
     except ConfigError as e:
         raise ConfigError("fit", f"the identified parameters are not a physical arm: {e}") from None
     return Identified(arm, theta[:7], se[:7], (n1, n2), (s1, s2), cond, _coverage(qf[:, 1], slide[1]), effects)
-
-
-def _effects(rec: Recording, theta: np.ndarray, cov: np.ndarray, drive: DriveFit, fs: FitSettings,
-             seven: dict[str, float]) -> Effects:
-    """Gravity (g1, g2, φ) from the four linear columns, and joint 1's static friction from its breakaways."""
-    g1, g2, phi = tilt_of(*(float(v) for v in theta[7:11]))
-    u = np.array([math.cos(phi), math.sin(phi)])
-    # Standard errors of the projections onto the common direction (and of φ across it).
-    c1, c2 = cov[7:9, 7:9], cov[9:11, 9:11]
-    g1_se, g2_se = float(np.sqrt(u @ c1 @ u)), float(np.sqrt(u @ c2 @ u))
-    n = np.array([-u[1], u[0]])
-    gsum = max(abs(g1 + g2), 1e-300)
-    phi_se = float(np.sqrt(n @ (c1 + c2 + cov[7:9, 9:11] + cov[9:11, 7:9]) @ n)) / gsum
-    significant = abs(g1) > 3.0 * g1_se or abs(g2) > 3.0 * g2_se
-    arm = ArmParams().replace(**seven, **({"g1": g1, "g2": g2, "gravity_phase": phi} if significant else {}))
-    tau = shaped_torque(rec.tau, float(np.median(np.diff(rec.t))), drive.delay, drive.lag)
-    q1, q12 = rec.q[:, 0], rec.q[:, 0] + rec.q[:, 1]
-    grav1 = arm.g1 * np.cos(q1 - phi) + arm.g2 * np.cos(q12 - phi)
-    m11 = arm.c1 + arm.c2 + 2.0 * arm.c3 * np.cos(rec.q[:, 1])
-    count = fs.resolution if fs.resolution > 0.0 else 1e-6
-    # A count well above what the first cubic millisecond moves is reached after the Stribeck fall.
-    fs1, fs1_se, used = static_friction_1(rec.t, rec.q, tau, grav1, m11, count,
-                                          seven["F1"] if count > COARSE_COUNT else None)
-    return Effects(g1, g2, phi, g1_se, g2_se, phi_se, significant, fs1, fs1_se, used, seven["F1"], drive,
-                   coarse=count > COARSE_COUNT)
-
-
-@dataclass(frozen=True)
-class Effects:
-    """The real-arm effects found: gravity g1, g2 (N·m), φ (rad) with standard errors and whether they are
-    significant (3 standard errors); joint 1's breakaway level Fs1 (N·m, NaN if no breakaway was usable), its
-    standard error and how many breakaways gave it; the drive (delay, lag)."""
-
-    g1: float
-    g2: float
-    gravity_phase: float
-    g1_se: float
-    g2_se: float
-    phase_se: float
-    gravity_significant: bool
-    Fs1: float
-    Fs1_se: float
-    breakaways: int
-    F1: float
-    drive: DriveFit
-    coarse: bool = False  # the encoders' count is too coarse to date a breakaway (measured: Fs1 off by 10-40%)
-
-    @property
-    def static_above_coulomb(self) -> bool:
-        """Fs1 is taken only when it is known to 5% from at least two breakaways dated by fine encoders, and above
-        F1 beyond doubt."""
-        se = self.Fs1_se
-        return (not self.coarse and math.isfinite(self.Fs1) and math.isfinite(se) and self.breakaways >= 2
-                and se <= 0.05 * self.Fs1
-                and self.Fs1 > self.F1 + max(2.0 * se, 0.02 * self.F1))
-
-    def arm_changes(self) -> dict[str, float]:
-        """What the identified arm takes from these: the significant ones."""
-        out: dict[str, float] = {}
-        if self.gravity_significant:
-            out.update(g1=self.g1, g2=self.g2, gravity_phase=self.gravity_phase)
-        if self.static_above_coulomb:
-            out["Fs1"] = self.Fs1
-        return out
-
-    def lines(self) -> list[str]:
-        d = self.drive
-        g = (f"gravity g1 {self.g1:.4g} ± {self.g1_se:.2g} N m, g2 {self.g2:.4g} ± {self.g2_se:.2g} N m, phase "
-             f"{self.gravity_phase:.4f} ± {self.phase_se:.2g} rad" + ("" if self.gravity_significant else
-                                                                       " (not significant: left out)"))
-        s = (f"static friction Fs1 {self.Fs1:.4g} ± {self.Fs1_se:.2g} N m from {self.breakaways} breakaways"
-             + ("" if self.static_above_coulomb else " (left out: " + (
-                 "the encoders are too coarse to date a breakaway)" if self.coarse else
-                 "not above F1 beyond doubt, or not known to 5%)")))
-        return [g, s, f"drive delay {1e3 * d.delay:.2f} ± {1e3 * d.delay_se:.2f} ms, lag {1e3 * d.lag:.2f} ± "
-                      f"{1e3 * d.lag_se:.2f} ms"]
 
 
 @dataclass

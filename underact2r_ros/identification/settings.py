@@ -12,7 +12,9 @@ from underact2r_ros.errors import ConfigError
 class ExcitationSettings:
     """duration: length of the experiment (s); speed_limit: largest |q̇| of either joint (rad/s);
     effort_limit: largest |τ| (N·m); segments: number of segments; dwell: zero-torque rest at each
-    segment start (s); bandwidth: velocity-tracking bandwidth (rad/s); seed: the multisine phases."""
+    segment start (s); bandwidth: velocity-tracking bandwidth (rad/s); seed: the multisine phases;
+    dither: peak of the high-frequency torque added in mid-segment (N·m, 0 = none), which tells the drive's
+    delay from its lag."""
 
     duration: float = 50.0
     speed_limit: float = 4.0
@@ -22,6 +24,7 @@ class ExcitationSettings:
     bandwidth: float = 3.0
     speed_margin: float = 0.6
     seed: int = 0
+    dither: float = 3.0
 
     def __post_init__(self) -> None:
         checks = (
@@ -31,6 +34,7 @@ class ExcitationSettings:
             ("dwell", self.dwell, 0.0, 60.0),
             ("bandwidth", self.bandwidth, 0.1, 200.0),
             ("speed_margin", self.speed_margin, 0.05, 0.95),
+            ("dither", self.dither, 0.0, 1e6),
         )
         for name, v, lo, hi in checks:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (lo <= v <= hi):

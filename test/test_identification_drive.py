@@ -1,0 +1,101 @@
+"""Identification of the drive and of joint 1's static friction through coarse encoders: the shaped command is
+the drive's exact output, the dither tells the delay from the lag, and the motion after each breakaway gives its
+level."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from underact2r_ros.core.drive import make_arm
+from underact2r_ros.core.model import ArmParams
+from underact2r_ros.core.sensors import Sensor, SensorModel
+from underact2r_ros.identification.dither import _second_difference
+from underact2r_ros.identification.effects import fine_torque
+from underact2r_ros.identification.excitation import Excitation, experiment
+from underact2r_ros.identification.fit import fit
+from underact2r_ros.identification.settings import ExcitationSettings, FitSettings
+
+ENCODERS = SensorModel(encoder_counts=(2 ** 14, 2 ** 14), velocity_source="difference")
+RATE = 250.0
+
+
+def _exact_second_differences(tau: np.ndarray, h: float, delay: float, lag: float) -> np.ndarray:
+    """x(t+h) − 2x(t) + x(t−h) at the inner samples for x'' = the drive's torque, on a grid 1000× finer than the
+    samples, the lag's exponential in closed form per fine step and x integrated exactly for a held torque."""
+    n, f = len(tau), 1000
+    d = h / f
+    tf = np.arange(n * f) * d
+    k = np.floor((tf - delay) / h + 1e-12).astype(int)
+    u = np.where(k >= 0, tau[np.clip(k, 0, n - 1)], 0.0)
+    y = np.empty_like(u)
+    a, acc = (math.exp(-d / lag) if lag > 0.0 else 0.0), 0.0
+    for i in range(len(u)):
+        acc = u[i] + (acc - u[i]) * a
+        y[i] = acc
+    v = np.concatenate([[0.0], np.cumsum(y) * d])
+    x = np.concatenate([[0.0], np.cumsum(v[:-1] * d + 0.5 * y * d * d)])[::f][:n]
+    return x[2:] - 2.0 * x[1:-1] + x[:-2]
+
+
+@pytest.mark.parametrize("delay,lag", [(0.0043, 0.0051), (0.00125, 0.0), (0.0, 0.0031), (0.0071, 0.0094)])
+def test_the_shaped_command_is_the_drives_exact_output_for_any_delay(delay, lag):
+    # Delays that are not whole fine steps included: the second differences of joint 1's response to a held,
+    # delayed, lagged command match an exact integration to 0.5% of their size.
+    h = 0.004
+    rng = np.random.default_rng(4)
+    t = np.arange(600) * h
+    tau = np.sin(2 * np.pi * 21 * t) + 0.5 * np.sin(2 * np.pi * 34 * t + 1.0) + rng.normal(0.0, 0.1, len(t))
+    # From the third sample: before the record, a zero delay's drive holds the first command, not zero.
+    want = _exact_second_differences(tau, h, delay, lag)[2:]
+    got = _second_difference(fine_torque(tau, h, delay, lag), h, len(t))[3:-1]
+    assert np.max(np.abs(got - want)) < 5e-3 * np.max(np.abs(want))
+
+
+def test_the_shaped_command_moves_with_the_delay_continuously():
+    # A search over the delay must see a slope, not steps a fine step wide: the mismatch against the command
+    # shaped at 3.3 ms grows strictly on both sides of it, in steps of 0.05 ms.
+    h = 0.004
+    tau = np.sin(2 * np.pi * 13 * np.arange(500) * h)
+    ref = fine_torque(tau, h, 0.0033, 0.002)
+    miss = [float(np.sum((fine_torque(tau, h, 0.0033 + s, 0.002) - ref) ** 2))
+            for s in np.arange(-10, 11) * 5e-5]
+    assert miss[10] == 0.0
+    assert all(a > b for a, b in zip(miss[:10], miss[1:11], strict=True))
+    assert all(a < b for a, b in zip(miss[10:-1], miss[11:], strict=True))
+
+
+def _real_arm() -> ArmParams:
+    return ArmParams().with_tilt(math.radians(0.6), -1.1, 2.0, 1.05).replace(Fs1=1.3 * 0.26)
+
+
+def _identify(settings: ExcitationSettings, delay: float, lag: float):
+    truth = _real_arm()
+    rec = experiment(make_arm(truth, (0.3, 0.5), delay=delay, lag=lag), Excitation(settings, ArmParams()), RATE,
+                     Sensor(ENCODERS, 7))
+    assert not rec.fault
+    return fit(rec, ArmParams(), FitSettings(resolution=ENCODERS.resolution(0)))
+
+
+def test_through_encoders_the_dither_splits_the_drive_and_the_breakaways_give_fs1():
+    # 14-bit encoders, 2.5 ms of delay and a 6 ms lag: the issue's accuracy (delay 1 ms, lag 2 ms, Fs1 5%), and
+    # Fs1 is adopted. The first count after a breakaway comes tens of ms after it; the motion after it dates it.
+    delay, lag = 0.0025, 0.006
+    ident = _identify(ExcitationSettings(duration=60.0), delay, lag)
+    fx = ident.effects
+    assert fx is not None and fx.drive.split
+    assert abs(fx.drive.delay - delay) <= 1e-3 and abs(fx.drive.lag - lag) <= 2e-3
+    assert 0.0 < fx.drive.delay_se < 1e-3 and 0.0 < fx.drive.lag_se < 2e-3
+    assert fx.Fs1 == pytest.approx(_real_arm().static1, rel=0.05) and fx.breakaways >= 2
+    assert fx.static_above_coulomb and ident.arm.static1 == fx.Fs1
+
+
+def test_without_dither_only_the_drives_total_latency_is_claimed():
+    delay, lag = 0.0025, 0.006
+    ident = _identify(ExcitationSettings(duration=60.0, dither=0.0), delay, lag)
+    fx = ident.effects
+    assert fx is not None and not fx.drive.split
+    assert abs(fx.drive.delay + fx.drive.lag - delay - lag) <= 1e-3
+    assert any("not told apart" in line for line in fx.lines())

@@ -1,0 +1,89 @@
+"""What a fit found beside the seven parameters (ROS-free): gravity from the linear fit's four extra columns,
+joint 1's static friction from the breakaways (identification/breakaway.py) and the drive (identification/effects.py,
+identification/dither.py), with standard errors and the rule for which of them the identified arm adopts.
+
+Torques in N·m, angles in rad, times in s.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from underact2r_ros.core.model import ArmParams, tilt_of
+from underact2r_ros.identification.breakaway import static_friction_fit
+from underact2r_ros.identification.effects import DriveFit
+from underact2r_ros.identification.recording import Recording
+from underact2r_ros.identification.settings import FitSettings
+
+
+def effects_of(rec: Recording, theta: np.ndarray, cov: np.ndarray, drive: DriveFit, fs: FitSettings,
+             seven: dict[str, float]) -> Effects:
+    """Gravity (g1, g2, φ) from the four linear columns, and joint 1's static friction from its breakaways."""
+    g1, g2, phi = tilt_of(*(float(v) for v in theta[7:11]))
+    u = np.array([math.cos(phi), math.sin(phi)])
+    # Standard errors of the projections onto the common direction (and of φ across it).
+    c1, c2 = cov[7:9, 7:9], cov[9:11, 9:11]
+    g1_se, g2_se = float(np.sqrt(u @ c1 @ u)), float(np.sqrt(u @ c2 @ u))
+    n = np.array([-u[1], u[0]])
+    gsum = max(abs(g1 + g2), 1e-300)
+    phi_se = float(np.sqrt(n @ (c1 + c2 + cov[7:9, 9:11] + cov[9:11, 7:9]) @ n)) / gsum
+    significant = abs(g1) > 3.0 * g1_se or abs(g2) > 3.0 * g2_se
+    arm = ArmParams().replace(**seven, **({"g1": g1, "g2": g2, "gravity_phase": phi} if significant else {}))
+    count = fs.resolution if fs.resolution > 0.0 else 1e-6
+    fs1, fs1_se, used = static_friction_fit(arm, rec.t, rec.tau, rec.q, delay=drive.delay, lag=drive.lag,
+                                            count=count)
+    return Effects(g1, g2, phi, g1_se, g2_se, phi_se, significant, fs1, fs1_se, used, seven["F1"], drive)
+
+
+@dataclass(frozen=True)
+class Effects:
+    """The real-arm effects found: gravity g1, g2 (N·m), φ (rad) with standard errors and whether they are
+    significant (3 standard errors); joint 1's breakaway level Fs1 (N·m, NaN if no breakaway was usable), its
+    standard error and how many breakaways gave it; the drive (delay, lag)."""
+
+    g1: float
+    g2: float
+    gravity_phase: float
+    g1_se: float
+    g2_se: float
+    phase_se: float
+    gravity_significant: bool
+    Fs1: float
+    Fs1_se: float
+    breakaways: int
+    F1: float
+    drive: DriveFit
+
+    @property
+    def static_above_coulomb(self) -> bool:
+        """Fs1 is taken only when it is known to 5% from at least two breakaways, and above F1 beyond doubt."""
+        se = self.Fs1_se
+        return (math.isfinite(self.Fs1) and math.isfinite(se) and self.breakaways >= 2
+                and se <= 0.05 * self.Fs1
+                and self.Fs1 > self.F1 + max(2.0 * se, 0.02 * self.F1))
+
+    def arm_changes(self) -> dict[str, float]:
+        """What the identified arm takes from these: the significant ones."""
+        out: dict[str, float] = {}
+        if self.gravity_significant:
+            out.update(g1=self.g1, g2=self.g2, gravity_phase=self.gravity_phase)
+        if self.static_above_coulomb:
+            out["Fs1"] = self.Fs1
+        return out
+
+    def lines(self) -> list[str]:
+        d = self.drive
+        g = (f"gravity g1 {self.g1:.4g} ± {self.g1_se:.2g} N m, g2 {self.g2:.4g} ± {self.g2_se:.2g} N m, phase "
+             f"{self.gravity_phase:.4f} ± {self.phase_se:.2g} rad" + ("" if self.gravity_significant else
+                                                                       " (not significant: left out)"))
+        s = (f"static friction Fs1 {self.Fs1:.4g} ± {self.Fs1_se:.2g} N m from {self.breakaways} breakaways"
+             + ("" if self.static_above_coulomb else " (left out: not above F1 beyond doubt, or not known to 5%)"))
+        drive = (f"drive delay {1e3 * d.delay:.2f} ± {1e3 * d.delay_se:.2f} ms, lag {1e3 * d.lag:.2f} ± "
+                 f"{1e3 * d.lag_se:.2f} ms")
+        if not d.split:
+            drive += (f" (not told apart: the recording has no dither; their sum {1e3 * (d.delay + d.lag):.2f} ms "
+                      "is what it fixes)")
+        return [g, s, drive]

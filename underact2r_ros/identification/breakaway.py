@@ -1,0 +1,120 @@
+"""Joint 1's static friction from its breakaways, by the motion that follows each (ROS-free).
+
+Every excitation segment starts from rest under a rising torque, so joint 1 breaks away where what it must bear
+reaches Fs1. A coarse encoder sees the first count tens of ms later, and where in its count the rest left the
+joint is unknown, so the first count alone dates the breakaway to ±40% of that delay. The motion that follows
+crosses many counts, and its shape is the identified arm's: for a candidate Fs1 the identified arm (its seven
+parameters, gravity and drive) is run from the rest under the recorded command, and the measured angles are
+compared with its joint 1 over the window from the last samples at rest until the joint has moved MOVED (or
+SPAN has passed). The offset within the count is free (the mean difference is removed). The least squared
+difference wins; its curvature, with the residual as the noise, gives the breakaway's standard error, and the
+breakaways combine by inverse variance after those more than REJECT standard errors from their weighted median
+are dropped (a segment whose torque starts with a step dates nothing: its cost is flat on one side).
+
+Times in s, angles in rad, torques in N·m.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from underact2r_ros.core.drive import make_arm
+from underact2r_ros.core.model import ArmParams
+from underact2r_ros.identification.effects import breakaway_starts
+
+MOVED = 0.01        # rad: the window ends when joint 1 has moved this far from its rest
+SPAN = 0.3          # s: or this long after the first moved sample
+BEFORE = 3          # samples at rest before the first moved one that enter the comparison
+LEVELS = (1.0, 2.5)  # the candidates' range, in F1
+GRID = 31
+REJECT = 3.0
+
+
+def _start(tau: np.ndarray, k0: int, kb: int) -> int | None:
+    """The last sample of the rest [k0, kb) whose command is zero: the drive is at rest there (the excitation's
+    dwell), so a run from it needs no drive state. None if the command never was zero."""
+    zero = np.flatnonzero(tau[k0:kb] == 0.0)
+    return int(k0 + zero[-1]) if len(zero) else None
+
+
+def _joint1(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, ks: int, ke: int, *, delay: float,
+            lag: float) -> np.ndarray:
+    """Joint 1's angle at samples ks..ke (rad) of the arm run from rest at the measured angles of sample ks."""
+    plant = make_arm(arm, (float(q[ks, 0]), float(q[ks, 1])), delay=delay, lag=lag, t0=float(t[ks]))
+    out = np.empty(ke - ks + 1)
+    for k in range(ks, ke + 1):
+        out[k - ks] = plant.x[0]
+        if k < ke:
+            plant.step(float(tau[k]), float(t[k + 1] - t[k]))
+    return out
+
+
+def one_breakaway(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, k0: int, kb: int, *,
+                  delay: float, lag: float, count: float) -> tuple[float, float] | None:
+    """(Fs1, its standard error) in N·m from the breakaway that ends the rest [k0, kb), or None if it dates
+    nothing (no zero command to start from, or the least cost at the candidates' edge)."""
+    from scipy.optimize import minimize_scalar
+
+    ks = _start(tau, k0, kb)
+    if ks is None:
+        return None
+    h = float(np.median(np.diff(t[ks:kb + 1]))) if kb > ks else float(t[1] - t[0])
+    ke = kb
+    while ke < len(t) - 1 and abs(q[ke, 0] - q[k0, 0]) < MOVED and (ke - kb) * h < SPAN:
+        ke += 1
+    lo = max(ks, kb - BEFORE)
+    measured = q[lo:ke + 1, 0] - q[ks, 0]
+
+    def cost(fs1: float) -> float:
+        s = _joint1(arm.replace(Fs1=fs1), t, tau, q, ks, ke, delay=delay, lag=lag)
+        d = measured - (s[lo - ks:] - s[0])
+        return float(np.sum((d - d.mean()) ** 2))
+
+    grid = arm.F1 * np.linspace(*LEVELS, GRID)
+    costs = [cost(float(g)) for g in grid]
+    i = int(np.argmin(costs))
+    if i == GRID - 1:
+        return None
+    best = minimize_scalar(cost, bounds=(float(grid[max(i - 1, 0)]), float(grid[i + 1])), method="bounded",
+                           options={"xatol": 1e-5 * arm.F1})
+    fs1, j0 = float(best.x), float(best.fun)
+    e = 0.01 * arm.F1
+    lo_fs = max(fs1 - e, arm.F1)
+    curv = (cost(lo_fs + 2 * e) - 2.0 * cost(lo_fs + e) + cost(lo_fs)) / (e * e)
+    n = len(measured)
+    # The residual per sample as the noise, at least a count's quantisation (count²/12).
+    sigma2 = max(j0 / max(n - 2, 1), count * count / 12.0)
+    se = math.sqrt(2.0 * sigma2 / curv) if curv > 0.0 else math.inf
+    return fs1, se
+
+
+def static_friction_fit(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, *, delay: float,
+                        lag: float, count: float) -> tuple[float, float, int]:
+    """Joint 1's breakaway level from a recording's rests: (Fs1 N·m, its standard error, breakaways used); NaN
+    and 0 if none dates it. arm: the identified arm (its Fs1 is ignored); delay, lag: the identified drive (s);
+    tau: the command per sample (N·m); count: the position resolution (rad)."""
+    found: list[tuple[float, float]] = []
+    if not arm.F1 > 0.0:
+        return math.nan, math.nan, 0  # the candidates are multiples of F1
+    for k0, kb in breakaway_starts(q, t, tau, count):
+        got = one_breakaway(arm, t, tau, q, k0, kb, delay=delay, lag=lag, count=count)
+        if got is not None and math.isfinite(got[1]) and got[1] > 0.0:
+            found.append(got)
+    if not found:
+        return math.nan, math.nan, 0
+    levels = np.array([f for f, _ in found])
+    w = 1.0 / np.array([se for _, se in found]) ** 2
+    order = np.argsort(levels)
+    cum = np.cumsum(w[order])
+    median = float(levels[order][int(np.searchsorted(cum, 0.5 * cum[-1]))])
+    keep = np.abs(levels - median) <= REJECT * np.sqrt(1.0 / w + 1.0 / np.sum(w))
+    levels, w = levels[keep], w[keep]
+    mean = float(np.sum(w * levels) / np.sum(w))
+    se = math.sqrt(1.0 / float(np.sum(w)))
+    if len(levels) > 1:
+        # Scatter beyond the standard errors widens the combined one.
+        chi2 = float(np.sum(w * (levels - mean) ** 2)) / (len(levels) - 1)
+        se *= math.sqrt(max(1.0, chi2))
+    return mean, se, len(levels)

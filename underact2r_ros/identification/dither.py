@@ -1,0 +1,163 @@
+"""The drive's delay told from its lag by the arm's response to high-frequency torque (ROS-free).
+
+Below a few Hz a first-order lag T acts as a delay T, so a smooth excitation fixes only their sum. Above, they
+differ: a lag attenuates (|H| = 1/√(1 + ω²T²)) and a delay does not. The excitation's dither (8-34 Hz,
+identification/excitation.py) is where they are told apart.
+
+While both joints slide, joint 1's acceleration answers the torque on it through the arm's inverse inertia, with
+friction a constant and the rest of the motion slow. So for a candidate (delay, lag):
+
+- the command is shaped exactly (held per sample, delayed, lagged: :func:`fine_torque`);
+- its exact second difference x(t+h) − 2x(t) + x(t−h) is taken (a triangular kernel over ±h) and scaled by the
+  identified arm's inverse inertia, first order in the damping that viscous friction and the Coriolis terms add
+  at these frequencies;
+- summed twice, it is joint 1's predicted response, and after the same zero-phase high-pass as the measured angle
+  (which removes the slow motion both share) the two are compared over the rows where both joints slide.
+
+The least squared difference wins. The gain is the identified arm's, not fitted, so the attenuation counts. The
+search starts on the line delay + lag = the low-frequency search's sum. Standard errors come from the curvature
+at the minimum, with the residual as the noise (encoder counts at 250 Hz are nearly white there).
+
+Times in s, angles in rad, torques in N·m.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from underact2r_ros.core.model import ArmParams
+from underact2r_ros.identification.effects import OVERSAMPLE, DriveFit, fine_torque
+
+HIGH_PASS = 5.0     # Hz: below the dither's lowest frequency, above the excitation's own motion
+SLIDE = 0.15        # rad/s: a joint slides (low-passed speed) above this, well above the dither's own speeds
+GUARD = 0.15        # s: rows this close to a stick, stop or reversal of either joint are left out
+MIN_DITHER = 0.05   # N·m: the high-passed command's RMS over the usable rows below which there is no dither
+MIN_ROWS = 500      # usable rows, at least
+LAG_MAX = 0.015     # s: the lags searched along the low-frequency sum
+
+
+def _second_difference(u: np.ndarray, h: float, n: int) -> np.ndarray:
+    """x(t_k + h) − 2 x(t_k) + x(t_k − h) for x'' = u, u on the fine grid of :func:`fine_torque` (exact for a
+    torque constant on each fine step)."""
+    o = OVERSAMPLE
+    d = h / o
+    s = (np.arange(2 * o) + 0.5) * d - h
+    w = (h - np.abs(s)) * d
+    out = np.zeros(n)
+    base = np.arange(n) * o - o // 2
+    for j in range(2 * o):
+        idx = base + j
+        ok = (idx >= 0) & (idx < len(u))
+        out[ok] += w[j] * u[idx[ok]]
+    return out
+
+
+def _shift_cumsum(x: np.ndarray) -> np.ndarray:
+    """Σ_{i<k} x_i: with x_k the second difference at t_k, twice this is the position at t_k."""
+    return np.concatenate([[0.0], np.cumsum(x)[:-1]])
+
+
+class DitherResponse:
+    """Joint 1's response to the command's high frequencies, measured and predicted for a candidate drive."""
+
+    def __init__(self, h: float, tau: np.ndarray, q: np.ndarray, arm: ArmParams) -> None:
+        from scipy.signal import butter, sosfiltfilt
+
+        self.h, self.tau, self.n = h, tau, len(tau)
+        self._sos = butter(4, HIGH_PASS / (0.5 / h), btype="high", output="sos")
+        self._filt = sosfiltfilt
+        lp = butter(4, 6.0 / (0.5 / h), output="sos")
+        qf = sosfiltfilt(lp, q, axis=0)
+        v = np.gradient(qf, h, axis=0)
+        c, s = np.cos(q[:, 1]), np.sin(q[:, 1])
+        m11, m12, m22 = arm.c1 + arm.c2 + 2.0 * arm.c3 * c, arm.c2 + arm.c3 * c, arm.c2 + 0.0 * c
+        s1, s2 = np.abs(v[:, 0]) > SLIDE, np.abs(v[:, 1]) > SLIDE
+        both = s1 & s2
+        det = m11 * m22 - m12 * m12
+        # Joint 1 slides: link 2 sliding too, or carried along with it (then only link 1's row counts).
+        self.i11 = np.where(both, m22 / det, 1.0 / m11) * s1
+        self.i12 = np.where(both, -m12 / det, 0.0) * s1
+        self.i22 = np.where(both, m11 / det, 0.0) * s1
+        # The damping the motion adds at the dither's frequencies: viscous friction and the Coriolis terms'
+        # derivatives along the slow velocity (N·m s/rad).
+        sc = arm.c3 * s
+        self.d11 = arm.b1 - 2.0 * sc * v[:, 1]
+        self.d12 = -2.0 * sc * (v[:, 0] + v[:, 1])
+        self.d21 = 2.0 * sc * v[:, 0]
+        self.d22 = arm.b2 + 0.0 * c
+        g = int(math.ceil(GUARD / h))
+        bad = np.convolve((~both).astype(float), np.ones(2 * g + 1), mode="same") > 0.5
+        bad[: 3 * g] = True
+        bad[-3 * g:] = True
+        self.use = ~bad
+        self.measured = self._hp(q[:, 0])[self.use]
+
+    def _hp(self, x: np.ndarray) -> np.ndarray:
+        return self._filt(self._sos, self._filt(self._sos, x))
+
+    def dither_rms(self) -> float:
+        """RMS of the high-passed command over the usable rows (N·m)."""
+        hp = self._hp(self.tau)[self.use]
+        return float(np.sqrt(np.mean(hp * hp))) if len(hp) else 0.0
+
+    def predicted(self, delay: float, lag: float) -> np.ndarray:
+        """Joint 1's high-passed response (rad) on the usable rows for a drive of this delay and lag (s)."""
+        h = self.h
+        u = _second_difference(fine_torque(self.tau, h, delay, lag), h, self.n)
+        m1, m2 = self.i11 * u, self.i12 * u
+        c1, c2 = np.cumsum(m1), np.cumsum(m2)
+        # Velocities at t_k from the steps either side: (Δ_k + Δ_(k−1)) / 2h.
+        v1 = self._hp(0.5 * (c1 + np.concatenate([[0.0], c1[:-1]]))) / h
+        v2 = self._hp(0.5 * (c2 + np.concatenate([[0.0], c2[:-1]]))) / h
+        f1 = self.d11 * v1 + self.d12 * v2
+        f2 = self.d21 * v1 + self.d22 * v2
+        m1 = m1 - h * h * (self.i11 * f1 + self.i12 * f2)
+        return self._hp(_shift_cumsum(np.cumsum(m1)))[self.use]
+
+    def cost(self, delay: float, lag: float) -> float:
+        r = self.measured - self.predicted(delay, lag)
+        return float(r @ r)
+
+
+def split_drive(h: float, tau: np.ndarray, q: np.ndarray, arm: ArmParams, total: DriveFit) -> DriveFit | None:
+    """The drive's delay and lag from the dither, starting from the low-frequency search's total; None when the
+    recording has too little dither or too few rows where both joints slide (then the total's split stands).
+
+    h: the sample period (s); tau: the command per sample (N·m), held; q: the measured angles (rad), (N, 2);
+    arm: the identified arm (its inertia sets the predicted response's size)."""
+    from scipy.optimize import minimize
+
+    r = DitherResponse(h, tau, q, arm)
+    if int(np.count_nonzero(r.use)) < MIN_ROWS or r.dither_rms() < MIN_DITHER:
+        return None
+    ms = 1e-3
+    total_s = total.delay + total.lag
+    lags = np.arange(0.0, min(LAG_MAX, total_s + 0.002) + 1e-12, 0.5 * ms)
+    line = [r.cost(max(total_s - g, 0.0), g) for g in lags]
+    g0 = float(lags[int(np.argmin(line))])
+    start = np.array([max(total_s - g0, 0.0), g0]) / ms
+
+    def cost_ms(p: np.ndarray) -> float:
+        return r.cost(max(float(p[0]), 0.0) * ms, max(float(p[1]), 0.0) * ms)
+
+    best = minimize(cost_ms, start, method="Nelder-Mead", options={"xatol": 0.01, "fatol": 0.0, "maxiter": 200})
+    d, g = (max(float(v), 0.0) for v in best.x)
+    # Curvature at the minimum (per ms²), the residual per usable row as the noise.
+    e = 0.2
+    j0 = float(best.fun)
+    hess = np.empty((2, 2))
+    for i in range(2):
+        for k in range(2):
+            ei, ek = np.eye(2)[i] * e, np.eye(2)[k] * e
+            p = np.array([d, g])
+            hess[i, k] = (cost_ms(p + ei + ek) - cost_ms(p + ei - ek) - cost_ms(p - ei + ek)
+                          + cost_ms(p - ei - ek)) / (4.0 * e * e)
+    sigma2 = j0 / max(1, len(r.measured) - 2)
+    try:
+        cov = 2.0 * sigma2 * np.linalg.inv(hess)
+        dse, gse = (math.sqrt(max(float(cov[i, i]), 0.0)) * ms for i in (0, 1))
+    except np.linalg.LinAlgError:
+        dse = gse = math.inf
+    return DriveFit(d * ms, g * ms, dse, gse, total.table, split=True)
