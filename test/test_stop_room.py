@@ -54,9 +54,9 @@ def test_the_stop_cover_is_the_friction_at_which_a_held_link_2_lets_go(dq1):
 
 def test_vetting_refuses_a_move_whose_stop_gravity_leaves_too_little_room_and_the_arm_confirms_it():
     """Goal 52 of benchmarks/real_arm_combined.study.yaml, a belief identified without joint-1's static friction
-    (test/data/combined_arm_without_fs1.yaml; the arm's is 1.2 F1), vetting required. The single maneuver succeeds on the belief, but its stop holds link 2
-    only for less friction than stop_stiction allows for; the planner finds no plan whose stops do and refuses, naming
-    that. On the arm the single maneuver loses link 2 unseen."""
+    (test/data/combined_arm_without_fs1.yaml; the arm's is 1.2 F1), vetting required. The single maneuver succeeds
+    on the belief, but its stop holds link 2 only for less friction than stop_stiction allows for; the planner finds
+    no plan whose stops do and refuses, naming that. On the arm the single maneuver loses link 2 unseen."""
     study = spec.load_study(str(ROOT / "test" / "data" / "stop_room.study.yaml"))
     strategy = "recommended + identified (vetting, require)"
     run = next(r for r in study.runs if r.strategy == strategy and r.goal_index == 52)
