@@ -68,7 +68,7 @@ def test_the_shaped_command_moves_with_the_delay_continuously():
 
 
 def _real_arm() -> ArmParams:
-    return ArmParams().with_tilt(math.radians(0.6), -1.1, 2.0, 1.05).replace(Fs1=1.3 * 0.26)
+    return ArmParams().with_tilt(math.radians(0.6), -1.1, 2.0, 1.05).replace(Fs1=1.3 * 0.26, Fs2=1.25 * 0.116)
 
 
 def _identify(settings: ExcitationSettings, delay: float, lag: float):
@@ -79,9 +79,10 @@ def _identify(settings: ExcitationSettings, delay: float, lag: float):
     return fit(rec, ArmParams(), FitSettings(resolution=ENCODERS.resolution(0)))
 
 
-def test_through_encoders_the_dither_splits_the_drive_and_the_breakaways_give_fs1():
-    # 14-bit encoders, 2.5 ms of delay and a 6 ms lag: the issue's accuracy (delay 1 ms, lag 2 ms, Fs1 5%), and
-    # Fs1 is adopted. The first count after a breakaway comes tens of ms after it; the motion after it dates it.
+def test_through_encoders_the_dither_splits_the_drive_and_the_breakaways_give_both_static_levels():
+    # 14-bit encoders, 2.5 ms of delay and a 6 ms lag: the issue's accuracy (delay 1 ms, lag 2 ms, Fs 5%), and
+    # both static levels are adopted. The first count after a breakaway comes tens of ms after it; the motion after
+    # it dates it. Link 2 breaks away once link 1's start pulls it past Fs2.
     delay, lag = 0.0025, 0.006
     ident = _identify(ExcitationSettings(duration=60.0), delay, lag)
     fx = ident.effects
@@ -90,6 +91,8 @@ def test_through_encoders_the_dither_splits_the_drive_and_the_breakaways_give_fs
     assert 0.0 < fx.drive.delay_se < 1e-3 and 0.0 < fx.drive.lag_se < 2e-3
     assert fx.Fs1 == pytest.approx(_real_arm().static1, rel=0.05) and fx.breakaways >= 2
     assert fx.static_above_coulomb and ident.arm.static1 == fx.Fs1
+    assert fx.Fs2 == pytest.approx(_real_arm().static2, rel=0.05) and fx.breakaways2 >= 2
+    assert fx.static2_above_coulomb and ident.arm.static2 == fx.Fs2
 
 
 def test_without_dither_only_the_drives_total_latency_is_claimed():

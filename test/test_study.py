@@ -17,6 +17,7 @@ import pytest
 from underact2r_ros.errors import ConfigError
 from underact2r_ros.study import db as study_db
 from underact2r_ros.study.cli import main as study_main
+from underact2r_ros.study.cli import run_study
 from underact2r_ros.study.spec import execute, load_study
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -115,9 +116,11 @@ def test_a_run_is_written_once(tmp_path, study_file):
 
 @pytest.mark.slow
 def test_local_cluster_then_resume_after_kill_9_gives_the_uninterrupted_rows(tmp_path, study_file, reference):
+    # One run per task: with the default batches the tiny study is three tasks, and on a loaded machine all three
+    # could land between two polls, leaving nothing to kill.
     db = tmp_path / "results.sqlite"
     cmd = [sys.executable, "-m", "underact2r_ros.study.cli", "run", str(study_file), "--db", str(db),
-           "--workers", "2", "--quiet"]
+           "--workers", "2", "--batch", "1", "--quiet"]
     proc = subprocess.Popen(cmd, env=_env(), start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE)
     deadline = time.monotonic() + 120
@@ -390,3 +393,12 @@ def test_an_unreachable_scheduler_is_one_line(tmp_path, capsys):
     assert study_main(["run", str(f), "--db", str(tmp_path / "r.sqlite"), "--scheduler", "tcp://127.0.0.1:1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith("error: --scheduler") and "Traceback" not in "\n".join(err)
+
+
+@pytest.mark.parametrize("batch", [0, -3, 10001, 2.5, True])
+def test_a_bad_batch_size_is_refused_before_anything_runs(tmp_path, study_file, capsys, batch):
+    db = tmp_path / "results.sqlite"
+    assert run_study(str(study_file), str(db), workers=1, quiet=True, batch=batch) != 0
+    err = capsys.readouterr().err
+    assert "batch" in err and "[1, 10000]" in err
+    assert not db.exists()

@@ -33,16 +33,36 @@ def effects_of(rec: Recording, theta: np.ndarray, cov: np.ndarray, drive: DriveF
     significant = abs(g1) > 3.0 * g1_se or abs(g2) > 3.0 * g2_se
     arm = ArmParams().replace(**seven, **({"g1": g1, "g2": g2, "gravity_phase": phi} if significant else {}))
     count = fs.resolution if fs.resolution > 0.0 else 1e-6
-    fs1, fs1_se, used = static_friction_fit(arm, rec.t, rec.tau, rec.q, delay=drive.delay, lag=drive.lag,
-                                            count=count)
-    return Effects(g1, g2, phi, g1_se, g2_se, phi_se, significant, fs1, fs1_se, used, seven["F1"], drive)
+
+    def level(a: ArmParams, joint: int) -> tuple[float, float, int]:
+        return static_friction_fit(a, rec.t, rec.tau, rec.q, delay=drive.delay, lag=drive.lag, count=count,
+                                   joint=joint)
+
+    def taken(found: tuple[float, float, int]) -> float:
+        return found[0] if math.isfinite(found[0]) else 0.0
+
+    # Each joint's breakaway moves the other's motion after it: joint 1's is fitted with Coulomb on joint 2 first,
+    # joint 2's behind it, and when joint 2's lies above Coulomb both are fitted once more behind each other.
+    j1 = level(arm, 0)
+    j2 = level(arm.replace(Fs1=taken(j1)), 1)
+    if adopted(*j2, arm.F2):
+        j1 = level(arm.replace(Fs2=taken(j2)), 0)
+        j2 = level(arm.replace(Fs1=taken(j1)), 1)
+    return Effects(g1, g2, phi, g1_se, g2_se, phi_se, significant, *j1, seven["F1"], drive, *j2, seven["F2"])
+
+
+def adopted(level: float, se: float, breakaways: int, coulomb: float) -> bool:
+    """A static level (N·m) is taken only when it is known to 5% from at least two breakaways, and lies above the
+    Coulomb level beyond doubt."""
+    return (math.isfinite(level) and math.isfinite(se) and breakaways >= 2 and se <= 0.05 * level
+            and level > coulomb + max(2.0 * se, 0.02 * coulomb))
 
 
 @dataclass(frozen=True)
 class Effects:
     """The real-arm effects found: gravity g1, g2 (N·m), φ (rad) with standard errors and whether they are
     significant (3 standard errors); joint 1's breakaway level Fs1 (N·m, NaN if no breakaway was usable), its
-    standard error and how many breakaways gave it; the drive (delay, lag)."""
+    standard error and how many breakaways gave it; the drive (delay, lag); the same for joint 2 (Fs2)."""
 
     g1: float
     g2: float
@@ -56,14 +76,20 @@ class Effects:
     breakaways: int
     F1: float
     drive: DriveFit
+    Fs2: float = math.nan
+    Fs2_se: float = math.nan
+    breakaways2: int = 0
+    F2: float = math.nan
 
     @property
     def static_above_coulomb(self) -> bool:
-        """Fs1 is taken only when it is known to 5% from at least two breakaways, and above F1 beyond doubt."""
-        se = self.Fs1_se
-        return (math.isfinite(self.Fs1) and math.isfinite(se) and self.breakaways >= 2
-                and se <= 0.05 * self.Fs1
-                and self.Fs1 > self.F1 + max(2.0 * se, 0.02 * self.F1))
+        """Fs1 is taken (:func:`adopted`)."""
+        return adopted(self.Fs1, self.Fs1_se, self.breakaways, self.F1)
+
+    @property
+    def static2_above_coulomb(self) -> bool:
+        """Fs2 is taken (:func:`adopted`)."""
+        return adopted(self.Fs2, self.Fs2_se, self.breakaways2, self.F2)
 
     def arm_changes(self) -> dict[str, float]:
         """What the identified arm takes from these: the significant ones."""
@@ -72,6 +98,8 @@ class Effects:
             out.update(g1=self.g1, g2=self.g2, gravity_phase=self.gravity_phase)
         if self.static_above_coulomb:
             out["Fs1"] = self.Fs1
+        if self.static2_above_coulomb:
+            out["Fs2"] = self.Fs2
         return out
 
     def lines(self) -> list[str]:
@@ -81,9 +109,11 @@ class Effects:
                                                                        " (not significant: left out)"))
         s = (f"static friction Fs1 {self.Fs1:.4g} ± {self.Fs1_se:.2g} N m from {self.breakaways} breakaways"
              + ("" if self.static_above_coulomb else " (left out: not above F1 beyond doubt, or not known to 5%)"))
+        s2 = (f"static friction Fs2 {self.Fs2:.4g} ± {self.Fs2_se:.2g} N m from {self.breakaways2} breakaways"
+              + ("" if self.static2_above_coulomb else " (left out: not above F2 beyond doubt, or not known to 5%)"))
         drive = (f"drive delay {1e3 * d.delay:.2f} ± {1e3 * d.delay_se:.2f} ms, lag {1e3 * d.lag:.2f} ± "
                  f"{1e3 * d.lag_se:.2f} ms")
         if not d.split:
             drive += (f" (not told apart: the recording has no dither; their sum {1e3 * (d.delay + d.lag):.2f} ms "
                       "is what it fixes)")
-        return [g, s, drive]
+        return [g, s, s2, drive]

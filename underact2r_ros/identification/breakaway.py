@@ -39,67 +39,77 @@ def _start(tau: np.ndarray, k0: int, kb: int) -> int | None:
     return int(k0 + zero[-1]) if len(zero) else None
 
 
-def _joint1(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, ks: int, ke: int, *, delay: float,
-            lag: float) -> np.ndarray:
-    """Joint 1's angle at samples ks..ke (rad) of the arm run from rest at the measured angles of sample ks."""
+def _angles(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, ks: int, ke: int, joint: int, *,
+            delay: float, lag: float) -> np.ndarray:
+    """The joint's angle at samples ks..ke (rad) of the arm run from rest at the measured angles of sample ks."""
     plant = make_arm(arm, (float(q[ks, 0]), float(q[ks, 1])), delay=delay, lag=lag, t0=float(t[ks]))
     out = np.empty(ke - ks + 1)
     for k in range(ks, ke + 1):
-        out[k - ks] = plant.x[0]
+        out[k - ks] = plant.x[joint]
         if k < ke:
             plant.step(float(tau[k]), float(t[k + 1] - t[k]))
     return out
 
 
 def one_breakaway(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, k0: int, kb: int, *,
-                  delay: float, lag: float, count: float) -> tuple[float, float] | None:
-    """(Fs1, its standard error) in N·m from the breakaway that ends the rest [k0, kb), or None if it dates
-    nothing (no zero command to start from, or the least cost at the candidates' edge)."""
+                  delay: float, lag: float, count: float, joint: int = 0) -> tuple[float, float] | None:
+    """(Fs of the joint, its standard error) in N·m from the breakaway that ends the rest [k0, kb) of joint 1, or
+    None if it dates nothing (no zero command to start from, the joint does not move within SPAN of the first
+    moved sample, or the least cost at the candidates' edge). joint 1 (index 1): link 2 breaks away once the
+    coupling of link 1's start reaches its static level; the arm must hold joint 1's own."""
     from scipy.optimize import minimize_scalar
 
     ks = _start(tau, k0, kb)
     if ks is None:
         return None
     h = float(np.median(np.diff(t[ks:kb + 1]))) if kb > ks else float(t[1] - t[0])
-    ke = kb
-    while ke < len(t) - 1 and abs(q[ke, 0] - q[k0, 0]) < MOVED and (ke - kb) * h < SPAN:
+    first = kb
+    while joint and first < len(t) - 1 and abs(q[first, joint] - q[k0, joint]) <= count:
+        first += 1
+        if (first - kb) * h > SPAN:
+            return None
+    ke = first
+    while ke < len(t) - 1 and abs(q[ke, joint] - q[k0, joint]) < MOVED and (ke - first) * h < SPAN:
         ke += 1
-    lo = max(ks, kb - BEFORE)
-    measured = q[lo:ke + 1, 0] - q[ks, 0]
+    lo = max(ks, first - BEFORE)
+    measured = q[lo:ke + 1, joint] - q[ks, joint]
+    coulomb = arm.F2 if joint else arm.F1
+    name = "Fs2" if joint else "Fs1"
 
-    def cost(fs1: float) -> float:
-        s = _joint1(arm.replace(Fs1=fs1), t, tau, q, ks, ke, delay=delay, lag=lag)
+    def cost(level: float) -> float:
+        s = _angles(arm.replace(**{name: level}), t, tau, q, ks, ke, joint, delay=delay, lag=lag)
         d = measured - (s[lo - ks:] - s[0])
         return float(np.sum((d - d.mean()) ** 2))
 
-    grid = arm.F1 * np.linspace(*LEVELS, GRID)
+    grid = coulomb * np.linspace(*LEVELS, GRID)
     costs = [cost(float(g)) for g in grid]
     i = int(np.argmin(costs))
     if i == GRID - 1:
         return None
     best = minimize_scalar(cost, bounds=(float(grid[max(i - 1, 0)]), float(grid[i + 1])), method="bounded",
-                           options={"xatol": 1e-5 * arm.F1})
-    fs1, j0 = float(best.x), float(best.fun)
-    e = 0.01 * arm.F1
-    lo_fs = max(fs1 - e, arm.F1)
+                           options={"xatol": 1e-5 * coulomb})
+    level, j0 = float(best.x), float(best.fun)
+    e = 0.01 * coulomb
+    lo_fs = max(level - e, coulomb)
     curv = (cost(lo_fs + 2 * e) - 2.0 * cost(lo_fs + e) + cost(lo_fs)) / (e * e)
     n = len(measured)
     # The residual per sample as the noise, at least a count's quantisation (count²/12).
     sigma2 = max(j0 / max(n - 2, 1), count * count / 12.0)
     se = math.sqrt(2.0 * sigma2 / curv) if curv > 0.0 else math.inf
-    return fs1, se
+    return level, se
 
 
 def static_friction_fit(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, *, delay: float,
-                        lag: float, count: float) -> tuple[float, float, int]:
-    """Joint 1's breakaway level from a recording's rests: (Fs1 N·m, its standard error, breakaways used); NaN
-    and 0 if none dates it. arm: the identified arm (its Fs1 is ignored); delay, lag: the identified drive (s);
-    tau: the command per sample (N·m); count: the position resolution (rad)."""
+                        lag: float, count: float, joint: int = 0) -> tuple[float, float, int]:
+    """A joint's breakaway level from a recording's rests: (Fs N·m, its standard error, breakaways used); NaN and 0
+    if none dates it. arm: the identified arm (the fitted joint's static level is ignored; for joint 2, index 1, it
+    must hold joint 1's); delay, lag: the identified drive (s); tau: the command per sample (N·m); count: the
+    position resolution (rad)."""
     found: list[tuple[float, float]] = []
-    if not arm.F1 > 0.0:
-        return math.nan, math.nan, 0  # the candidates are multiples of F1
+    if not (arm.F2 if joint else arm.F1) > 0.0:
+        return math.nan, math.nan, 0  # the candidates are multiples of the Coulomb level
     for k0, kb in breakaway_starts(q, t, tau, count):
-        got = one_breakaway(arm, t, tau, q, k0, kb, delay=delay, lag=lag, count=count)
+        got = one_breakaway(arm, t, tau, q, k0, kb, delay=delay, lag=lag, count=count, joint=joint)
         if got is not None and math.isfinite(got[1]) and got[1] > 0.0:
             found.append(got)
     if not found:

@@ -53,6 +53,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                    help="LocalCluster worker processes (default: the CPU count)")
     r.add_argument("--quiet", action="store_true", help="no progress line")
+    r.add_argument("--batch", type=int, default=BATCH,
+                   help=f"runs per Dask task, written in one transaction (default {BATCH}; 1 to 10000)")
     r.add_argument("--replace", action="store_true",
                    help="this file replaces a different study stored under the same name (its results are kept)")
     g = sub.add_parser("report", help="render tables and a heat map from a results database")
@@ -84,14 +86,16 @@ class Progress:
 
 
 def run_study(path: str, db: str, scheduler: str | None = None, workers: int = 1, quiet: bool = False,
-              stats: dict | None = None, *, replace: bool = False) -> int:
+              stats: dict | None = None, *, replace: bool = False, batch: int = BATCH) -> int:
     """The ``run`` command as a function: returns the exit code. stats (if given) gets ``runs`` (run now),
     ``cluster_s`` (time to a ready cluster) and ``runs_s`` (from then until the last run was written).
-    replace: the study file replaces a different study stored under the same name."""
+    replace: the study file replaces a different study stored under the same name. batch: runs per task."""
     t_begin = time.monotonic()
     held: list[Any] = []  # the database and its lock: closed on every way out of this function
     try:
-        return _run(path, db, scheduler, workers, quiet, stats, replace, t_begin, held)
+        if isinstance(batch, bool) or not isinstance(batch, int) or not 1 <= batch <= 10000:
+            raise ConfigError("batch", f"must be an integer in [1, 10000], got {batch!r}")
+        return _run(path, db, scheduler, workers, quiet, stats, replace, t_begin, held, batch)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_ARGUMENT
@@ -101,7 +105,7 @@ def run_study(path: str, db: str, scheduler: str | None = None, workers: int = 1
 
 
 def _run(path: str, db: str, scheduler: str | None, workers: int, quiet: bool, stats: dict | None, replace: bool,
-         t_begin: float, held: list[Any]) -> int:
+         t_begin: float, held: list[Any], batch: int = BATCH) -> int:
     study = load_study(path)
     if workers < 1:
         raise ConfigError("--workers", f"must be >= 1, got {workers}")
@@ -153,9 +157,9 @@ def _run(path: str, db: str, scheduler: str | None, workers: int, quiet: bool, s
         n_workers = max(1, len(client.scheduler_info().get("workers", {})) or workers)
         t_ready = time.monotonic()
         window = max(8, 4 * n_workers)  # batches in flight: enough to keep every worker busy, few to lose
-        # A task is BATCH runs (a run takes 10-50 ms on the compiled loop, and one task a run spent about as long
+        # A task is `batch` runs (a run takes 10-50 ms on the compiled loop, and one task a run spent about as long
         # again in scheduling and in the database's sync per row): written in one transaction when it returns.
-        pending = iter([todo[i:i + BATCH] for i in range(0, len(todo), BATCH)])
+        pending = iter([todo[i:i + batch] for i in range(0, len(todo), batch)])
         progress = Progress(len(distinct), len(distinct) - len(todo), quiet)
 
         def submit(batch):
@@ -362,7 +366,8 @@ def report(db: str, out: str, study: str | None = None) -> int:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "run":
-        return run_study(args.study, args.db, args.scheduler, args.workers, args.quiet, replace=args.replace)
+        return run_study(args.study, args.db, args.scheduler, args.workers, args.quiet, replace=args.replace,
+                         batch=args.batch)
     return report(args.db, args.out, args.study)
 
 
