@@ -29,8 +29,11 @@ def fine_torque(tau: np.ndarray, h: float, delay: float, lag: float) -> np.ndarr
     """The torque on joint 1 (N·m) on a grid OVERSAMPLE times finer than the samples, each value the exact mean
     over its fine step, when the command tau[k] is held over [t_k, t_k + h), delayed by delay (s) and lagged by
     lag (s). Fine step j covers [t_0 − h/2 + j h/OVERSAMPLE, ...)."""
-    from scipy.signal import lfilter
+    return lagged(delayed_command(tau, h, delay), h, lag)
 
+
+def delayed_command(tau: np.ndarray, h: float, delay: float) -> np.ndarray:
+    """:func:`fine_torque` before the lag: the held command delayed by delay (s), per fine step (N·m)."""
     n = len(tau)
     d = h / OVERSAMPLE
     before = tau[0] if delay == 0.0 else 0.0
@@ -45,12 +48,19 @@ def fine_torque(tau: np.ndarray, h: float, delay: float, lag: float) -> np.ndarr
     first = np.floor(starts / h + 1e-9).astype(int)
     switch = (first + 1) * h
     frac = np.clip((switch - starts) / d, 0.0, 1.0)
-    u = frac * command(first) + (1.0 - frac) * command(first + 1)
-    if lag > 0.0:
-        a = math.exp(-d / lag)
-        start = lfilter([0.0, 1.0 - a], [1.0, -a], u)  # the lagged torque at each fine step's start
-        u = u + (start - u) * (lag / d) * (1.0 - a)     # its exact mean over the step
-    return u
+    return frac * command(first) + (1.0 - frac) * command(first + 1)
+
+
+def lagged(u: np.ndarray, h: float, lag: float) -> np.ndarray:
+    """A fine-step torque (:func:`delayed_command`) through the first-order lag (s), each step's exact mean."""
+    if not lag > 0.0:
+        return u
+    from scipy.signal import lfilter
+
+    d = h / OVERSAMPLE
+    a = math.exp(-d / lag)
+    start = lfilter([0.0, 1.0 - a], [1.0, -a], u)  # the lagged torque at each fine step's start
+    return u + (start - u) * (lag / d) * (1.0 - a)     # its exact mean over the step
 
 
 def shaped_torque(tau: np.ndarray, h: float, delay: float, lag: float) -> np.ndarray:

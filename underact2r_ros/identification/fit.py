@@ -33,7 +33,10 @@ from underact2r_ros.identification.dither import split_drive
 from underact2r_ros.identification.effects import (
     DELAYS,
     LAGS,
+    OVERSAMPLE,
     DriveFit,
+    delayed_command,
+    lagged,
     search_drive,
     shaped_torque,
 )
@@ -229,11 +232,17 @@ def _drive(rec: Recording, fs: FitSettings) -> DriveFit:
     corr = max(1.0, 0.5 / (h * fs.cutoff))
     zeros = np.zeros(len(A2))
 
-    def residual(delay: float, lag: float) -> float:
-        y = np.concatenate([w1 * shaped_torque(tau, h, delay, lag)[slide[0]], zeros])
+    def residual(shaped: np.ndarray) -> float:
+        y = np.concatenate([w1 * shaped[slide[0]], zeros])
         return float(y @ y - np.sum((Q.T @ y) ** 2))
 
-    raw = {(d, g): residual(d, g) for d in DELAYS for g in LAGS}
+    raw = {}
+    for d in DELAYS:
+        delayed = delayed_command(tau, h, d)  # once per delay: the lags differ only after it
+        for g in LAGS:
+            shaped = (shaped_torque(tau, h, d, g) if d == 0.0 and g == 0.0 else
+                      lagged(delayed, h, g).reshape(len(tau), OVERSAMPLE).mean(axis=1))
+            raw[(d, g)] = residual(shaped)
     best = max(min(raw.values()), 1e-300)
     # chi² per independent sample: one unit of cost is one standard error's worth.
     return search_drive(lambda d, g: raw[(d, g)] * dof / (best * corr))
