@@ -54,9 +54,9 @@ def _second_difference(u: np.ndarray, h: float, n: int) -> np.ndarray:
     return out
 
 
-def _shift_cumsum(x: np.ndarray) -> np.ndarray:
-    """Σ_{i<k} x_i: with x_k the second difference at t_k, twice this is the position at t_k."""
-    return np.concatenate([[0.0], np.cumsum(x)[:-1]])
+def _previous(x: np.ndarray) -> np.ndarray:
+    """x_(k−1) at k (0 before the first): with c = Σ_{i<=k} of the second differences, the step into t_k."""
+    return np.concatenate([[0.0], x[:-1]])
 
 
 class DitherResponse:
@@ -79,7 +79,6 @@ class DitherResponse:
         # Joint 1 slides: link 2 sliding too, or carried along with it (then only link 1's row counts).
         self.i11 = np.where(both, m22 / det, 1.0 / m11) * s1
         self.i12 = np.where(both, -m12 / det, 0.0) * s1
-        self.i22 = np.where(both, m11 / det, 0.0) * s1
         # The damping the motion adds at the dither's frequencies: viscous friction and the Coriolis terms'
         # derivatives along the slow velocity (N·m s/rad).
         sc = arm.c3 * s
@@ -109,12 +108,13 @@ class DitherResponse:
         m1, m2 = self.i11 * u, self.i12 * u
         c1, c2 = np.cumsum(m1), np.cumsum(m2)
         # Velocities at t_k from the steps either side: (Δ_k + Δ_(k−1)) / 2h.
-        v1 = self._hp(0.5 * (c1 + np.concatenate([[0.0], c1[:-1]]))) / h
-        v2 = self._hp(0.5 * (c2 + np.concatenate([[0.0], c2[:-1]]))) / h
+        v1 = self._hp(0.5 * (c1 + _previous(c1))) / h
+        v2 = self._hp(0.5 * (c2 + _previous(c2))) / h
         f1 = self.d11 * v1 + self.d12 * v2
         f2 = self.d21 * v1 + self.d22 * v2
         m1 = m1 - h * h * (self.i11 * f1 + self.i12 * f2)
-        return self._hp(_shift_cumsum(np.cumsum(m1)))[self.use]
+        # Σ_{i<k} of the steps Σ_{j<=i} m1_j is the position at t_k.
+        return self._hp(_previous(np.cumsum(np.cumsum(m1))))[self.use]
 
     def cost(self, delay: float, lag: float) -> float:
         r = self.measured - self.predicted(delay, lag)

@@ -68,7 +68,12 @@ def shaped_torque(tau: np.ndarray, h: float, delay: float, lag: float) -> np.nda
     [t_k, t_k + h), delayed by delay (s) and lagged by lag (s). With neither it is (τ_k + τ_(k−1))/2."""
     if delay == 0.0 and lag == 0.0:
         return 0.5 * (tau + np.concatenate([[tau[0]], tau[:-1]]))
-    return fine_torque(tau, h, delay, lag).reshape(len(tau), OVERSAMPLE).mean(axis=1)
+    return period_means(fine_torque(tau, h, delay, lag))
+
+
+def period_means(u: np.ndarray) -> np.ndarray:
+    """A fine-step torque's mean over each sample's centred period, [t_k − h/2, t_k + h/2] (N·m)."""
+    return u.reshape(-1, OVERSAMPLE).mean(axis=1)
 
 
 @dataclass(frozen=True)

@@ -33,10 +33,10 @@ from underact2r_ros.identification.dither import split_drive
 from underact2r_ros.identification.effects import (
     DELAYS,
     LAGS,
-    OVERSAMPLE,
     DriveFit,
     delayed_command,
     lagged,
+    period_means,
     search_drive,
     shaped_torque,
 )
@@ -241,7 +241,7 @@ def _drive(rec: Recording, fs: FitSettings) -> DriveFit:
         delayed = delayed_command(tau, h, d)  # once per delay: the lags differ only after it
         for g in LAGS:
             shaped = (shaped_torque(tau, h, d, g) if d == 0.0 and g == 0.0 else
-                      lagged(delayed, h, g).reshape(len(tau), OVERSAMPLE).mean(axis=1))
+                      period_means(lagged(delayed, h, g)))
             raw[(d, g)] = residual(shaped)
     best = max(min(raw.values()), 1e-300)
     # chi² per independent sample: one unit of cost is one standard error's worth.
