@@ -36,10 +36,14 @@ def record_commands(h):
 
 # ---------------------------------------------------------------- 1. goals under load
 def test_vetting_never_stalls_the_loop_under_load_at_expected_rate_1000(cpu_hog):
-    """A 1 kHz rollout of the paper's 21 s move takes longer than state_timeout here; the
-    loop keeps answering states meanwhile, and the accepted goal runs."""
+    """Vetting that takes several times state_timeout: the loop keeps answering states meanwhile,
+    and the accepted goal runs. Robust vetting makes it long by count, not by the machine's load:
+    the paper's move is a 21 s rollout at 1 kHz (~0.1 s compiled on this machine), and it fails on
+    one of the perturbed arms, so under 'prefer' vetting spends all plan_rollouts=8 rollouts and
+    keeps it, marked fragile."""
     with harness(step_mode="realtime", plant={"command_timeout": 0.1},
-                 controller={"expected_rate": 1000.0, "state_timeout": 0.2}) as h:
+                 controller={"expected_rate": 1000.0, "state_timeout": 0.2, "vet_uncertainty": 0.05,
+                             "vet_policy": "prefer", "plan_rollouts": 8}) as h:
         cmds = record_commands(h)
         time.sleep(0.5)
 
