@@ -122,7 +122,8 @@ def run(quick: bool, pairs_n: int | None = None) -> tuple[str, dict]:
     heat_path = HERE / ("robustness_heatmap_quick.png" if quick else "robustness_heatmap.png")
     heatmap(main_rows, str(heat_path), order)
     head = (f"{len(pairs)} start/goal pairs (seed {SEED}) out of {stats['candidates']} candidates; nominal refusals "
-            f"per strategy: " + ", ".join(f"{k} {v}" for k, v in stats["refused"].items())
+            f"per strategy (each screens what every strategy named after it accepted): "
+            + ", ".join(f"{k} {v}" for k, v in stats["refused"].items())
             + f". Stage-2 cases (paper method): {stats['cases']}; elbow: {stats['buckets']}. Control {RATE:g} Hz. "
             f"Run by the study tool from `benchmarks/{main_file.name}` into `{db.name}`; the tables below are its "
             f"report (`underact2r_study report`).")

@@ -80,11 +80,16 @@ def elbow_bucket(q2d: float) -> str:
 
 
 def _nominal(args):
+    """A candidate's nominal prediction per strategy, the last-named first, until one refuses it: a refused
+    prediction is the costly one (a Stage 1a that saturates runs to its timeout), and the paper's method, named
+    first, refuses most."""
     start, goal, strategies = args
     res = {}
-    for name, settings in strategies.items():
+    for name, settings in reversed(strategies.items()):
         o = predict(start, goal, ARM, settings, rate_hz=250.0).outcome
         res[name] = (o.outcome, o.stage2_case, o.reason)
+        if o.outcome != "success":
+            break
     return start, goal, res
 
 
@@ -103,43 +108,81 @@ def _goal_set(n: int, strategies: dict[str, ControllerSettings], seed: int = SEE
     """n seeded start/goal pairs that every named strategy accepts (its nominal prediction succeeds),
     balanced over the four Stage-2 cases (of the first strategy) and the elbow's sin q2d.
 
-    Returns (pairs, stats) where stats counts candidates and refusals per strategy.
+    The candidates (at most 8 n, seeded) are screened in chunks, in order, until the pick is settled: every case
+    has its share from a round robin over all three elbow buckets in which no bucket ran dry, so that any further
+    candidate could only join the end of a bucket and change nothing. The pairs are those a screen of all 8 n
+    would pick; only the screen's cost, and the candidates counted in stats, depend on when it stopped.
+
+    Returns (pairs, stats) where stats counts candidates and refusals per strategy (a strategy sees only the
+    candidates every strategy named after it accepted: _nominal).
     """
     names = list(strategies)
     rng = np.random.default_rng(seed)
     cand = [random_pair(rng) for _ in range(max(8 * n, 32))]
-    results = pool_map(_nominal, [(s, g, strategies) for s, g in cand], label="nominal goal screen")
-    refused = {k: 0 for k in names}
-    by_case: dict[int, list] = {1: [], 2: [], 3: [], 4: []}
-    accepted_by_all = 0
-    for start, goal, res in results:
-        ok = True
-        for k in names:
-            if res[k][0] != "success":
-                refused[k] += 1
-                ok = False
-        accepted_by_all += ok
-        case = res[names[0]][1]
-        if ok and case in by_case:
-            by_case[case].append((start, goal))
-    picked: list = []
     per = math.ceil(n / 4)
+    results: list = []
+    chunk = max(2 * n, 32)
+    while True:
+        todo = cand[len(results):len(results) + (chunk if results else 2 * chunk)]
+        results += pool_map(_nominal, [(s, g, strategies) for s, g in todo], label="nominal goal screen")
+        by_case = _accepted_by_case(results, names)
+        if len(results) == len(cand) or all(_settled(by_case[c], per) for c in by_case):
+            break
+    refused = {k: sum(1 for *_, res in results if k in res and res[k][0] != "success") for k in names}
+    accepted_by_all = sum(1 for *_, res in results if _accepted(res, names))
+    picked: list = []
     for c in by_case:
-        # within a case, interleave elbow buckets so sin q2d ~ 0 and ~ ±1 are both represented
-        buckets: dict[str, list] = {}
-        for pr in by_case[c]:
-            buckets.setdefault(elbow_bucket(pr[1][1]), []).append(pr)
-        order = []
-        while any(buckets.values()):
-            for b in list(buckets):
-                if buckets[b]:
-                    order.append(buckets[b].pop(0))
-        picked += order[:per]
+        picked += _round_robin(by_case[c])[:per]
     picked = picked[:n] if len(picked) >= n else picked
-    stats = {"candidates": len(cand), "refused": refused, "accepted_by_all": accepted_by_all,
+    stats = {"candidates": len(results), "refused": refused, "accepted_by_all": accepted_by_all,
              "cases": {c: sum(1 for p in picked if p in by_case[c]) for c in by_case},
              "buckets": {b: sum(1 for p in picked if elbow_bucket(p[1][1]) == b) for b in ("sin~0", "mid", "sin~±1")}}
     return picked, stats
+
+
+def _accepted_by_case(results: list, names: list[str]) -> dict[int, list]:
+    """The pairs every strategy accepts, per Stage-2 case of the first strategy, in candidate order."""
+    by_case: dict[int, list] = {1: [], 2: [], 3: [], 4: []}
+    for start, goal, res in results:
+        if _accepted(res, names) and res[names[0]][1] in by_case:
+            by_case[res[names[0]][1]].append((start, goal))
+    return by_case
+
+
+def _accepted(res: dict, names: list[str]) -> bool:
+    return all(k in res and res[k][0] == "success" for k in names)
+
+
+def _buckets(pairs: list) -> dict[str, list]:
+    buckets: dict[str, list] = {}
+    for pr in pairs:
+        buckets.setdefault(elbow_bucket(pr[1][1]), []).append(pr)
+    return buckets
+
+
+def _round_robin(pairs: list) -> list:
+    """Within a case, interleave elbow buckets so sin q2d ~ 0 and ~ ±1 are both represented."""
+    buckets = _buckets(pairs)
+    order = []
+    while any(buckets.values()):
+        for b in list(buckets):
+            if buckets[b]:
+                order.append(buckets[b].pop(0))
+    return order
+
+
+def _settled(pairs: list, per: int) -> bool:
+    """The first per of this case's round robin cannot change with more candidates: all three buckets are there
+    (their order is that of first appearance) and none was empty at its turn before per were taken."""
+    sizes = [len(v) for v in _buckets(pairs).values()]
+    if len(sizes) < 3:
+        return False
+    taken = 0
+    for turn in range(per):
+        if sizes[turn % 3] <= turn // 3:
+            return False
+        taken += 1
+    return taken == per
 
 
 def with_changes(settings: ControllerSettings, **kw) -> ControllerSettings:
