@@ -242,7 +242,9 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
     ParamSpec("disturbance_adapt", "bool", False, "estimate the torque the belief misses (as a tilted base's "
               "gravity) while the joints slide, and take it into the belief"),
     ParamSpec("disturbance_limit", "double", 0.0, "fault when the missed torque exceeds this on link 2 (x F1/F2 on "
-              "link 1), N m: 'unmodelled torque ... identify the arm'; 0 = never", lo=0.0, hi=100.0),
+              "link 1), N m: 'unmodelled torque ... identify the arm'; with sensors that are not ideal (encoder "
+              "counts, noise), checked on link 2's own equation over each Stage-1a slide (slide_check.py); "
+              "0 = never", lo=0.0, hi=100.0),
     ParamSpec("disturbance_replan", "bool", False, "with disturbance_adapt, in a planned move: once the belief adopts "
               "a tilt in Stage 1, stop link 1 and plan the rest of the move again on the revised belief"),
     ParamSpec("stop_stiction", "double", 0.0, "inside the dead band: 0 coasts (the paper); a ratio >= 1 brakes to "

@@ -24,6 +24,7 @@ from typing import Any, Final
 
 import numpy as np
 
+from underact2r_ros.control.slide_check import SlideCheck
 from underact2r_ros.core.model import ArmParams, State, mass_matrix, tilt_of
 from underact2r_ros.core.plant import StickSlipPlant
 
@@ -173,25 +174,35 @@ class Adaptation:
     ``settle`` s of evidence, its belief takes the estimated gravity (adapt), and an unexplained torque beyond the
     limit is a reason to fault (limit > 0)."""
 
-    def __init__(self, model: ArmParams, adapt: bool, limit: float, settle: float = 0.3) -> None:
+    def __init__(self, model: ArmParams, adapt: bool, limit: float, settle: float = 0.3,
+                 slide_limit: float = 0.0) -> None:
         self.observer = DisturbanceObserver(model)
         self.adapt, self.limit, self.settle = adapt, limit, settle
+        self.slides = SlideCheck(slide_limit)
         self._adopted = believed_tilt(model)
 
     @classmethod
     def for_sensors(cls, model: ArmParams, settings: Any, exact: bool) -> Adaptation:
-        """As the settings ask, for sensors believed exact; off otherwise: per-period accelerations from quantised
-        or noisy positions are far too noisy to tell a tilt (docs/real_arm.md), and such an arm is identified."""
-        return cls(model, settings.disturbance_adapt and exact, settings.disturbance_limit if exact else 0.0)
+        """As the settings ask, for sensors believed exact. For others the observer is off (per-period
+        accelerations from quantised or noisy positions are far too noisy to tell a tilt, docs/real_arm.md), and the
+        limit is checked on link 2's own equation over each Stage-1a slide instead (slide_check.py)."""
+        limit = settings.disturbance_limit
+        return cls(model, settings.disturbance_adapt and exact, limit if exact else 0.0,
+                   slide_limit=0.0 if exact else limit)
 
     def start(self) -> None:
         self.observer.reset()
+        self.slides.start()
         self._adopted = believed_tilt(self.observer.model)
 
     def update(self, t: float, x: tuple[float, float, float, float], tau_held: float, belief: ArmParams,
-               evidence: bool = True) -> tuple[ArmParams, str]:
+               evidence: bool = True, measured: tuple[float, float] | None = None,
+               sliding: bool = False) -> tuple[ArmParams, str]:
         """The belief to use from now on, and why the move must fault ("" if it need not); a sample that is no
-        evidence (not evidence) changes neither."""
+        evidence (not evidence) changes neither. measured: the positions as measured (rad), for the slide check;
+        sliding: link 2 is driven (Stage 1a)."""
+        if measured is not None and self.slides.limit > 0.0:
+            return belief, self.slides.update(belief, t, measured[0], measured[1], x[3], sliding and evidence)
         if not (self.adapt or self.limit > 0.0):
             return belief, ""
         ob = self.observer

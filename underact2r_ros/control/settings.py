@@ -70,7 +70,9 @@ class ControllerSettings:
     disturbance_adapt: estimate the torque the belief misses while the joints slide, as a tilted base's gravity, and
         take it into the belief (:mod:`underact2r_ros.control.disturbance`).
     disturbance_limit: fault once the missed torque exceeds this on link 2 (N·m; this × F1/F2 on link 1), with the
-        reason "unmodelled torque ... identify the arm"; 0 = never.
+        reason "unmodelled torque ... identify the arm"; 0 = never. With sensors that are not ideal the observer is
+        off, and the limit is checked on link 2's own equation over each Stage-1a slide
+        (:mod:`underact2r_ros.control.slide_check`), on link 2 only.
     disturbance_replan: with disturbance_adapt, in a move started with a replanner (planned moves offline): once
         the belief adopts a tilt in Stage 1, link 1 is brought to rest and the rest of the move is planned again on
         the revised belief (:mod:`underact2r_ros.control.revision`).
