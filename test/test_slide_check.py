@@ -55,6 +55,27 @@ def test_the_slide_reads_the_gravity_the_belief_lacks_through_14_bit_counts(tilt
         assert abs(missed) > 0.01  # the check is not vacuous: this slide felt the tilt
 
 
+def test_the_slide_reads_the_same_from_stamps_that_jitter():
+    """A realtime loop's samples are not evenly spaced; the window's sums must not turn q2 itself into a torque."""
+    _, cfg = load_params_file(["config/params.yaml", "config/recommended.yaml"])
+    arm = cfg.arm.with_tilt(math.radians(0.5), 2.0, 2.0, 1.05)
+    traj = predict(START, GOAL, arm, cfg.settings, 1000.0).trajectory
+    i, j = _slide(traj)
+    rng = np.random.default_rng(3)
+    t = np.arange(traj.t[i] + 0.004, traj.t[j - 1] - 0.004, 0.004)
+    t = t + rng.uniform(-1.5e-3, 1.5e-3, len(t))  # 4 ms periods, each stamp up to 1.5 ms early or late
+    q1 = [round(float(np.interp(v, traj.t, traj.x[:, 0])) / COUNT) * COUNT for v in t]
+    q2 = [round(float(np.interp(v, traj.t, traj.x[:, 1])) / COUNT) * COUNT for v in t]
+    dq2 = [float(np.interp(v, traj.t, traj.x[:, 3])) for v in t]
+    g2 = np.array([gravity(arm, float(np.interp(v, traj.t, traj.x[:, 0])), float(np.interp(v, traj.t, traj.x[:, 1])))[1]
+                   for v in t])
+    w = np.sin(math.pi * (t - t[0]) / (t[-1] - t[0])) ** 2
+    dt = np.gradient(t)
+    missed = -float(np.sum(w * g2 * dt) / np.sum(w * dt))
+    assert abs(missed) > 0.01
+    assert missed_link2_torque(cfg.arm, [float(v) for v in t], q1, q2, dq2) == pytest.approx(missed, abs=3e-3)
+
+
 def _through_encoders(plant_arm, *, delay=0.0, lag=0.0):
     _, cfg = load_params_file(["config/params.yaml", "config/recommended.yaml", "config/real_arm.yaml"])
     settings = replace(cfg.settings, disturbance_limit=0.02)
