@@ -177,12 +177,7 @@ def _settled(pairs: list, per: int) -> bool:
     sizes = [len(v) for v in _buckets(pairs).values()]
     if len(sizes) < 3:
         return False
-    taken = 0
-    for turn in range(per):
-        if sizes[turn % 3] <= turn // 3:
-            return False
-        taken += 1
-    return taken == per
+    return all(sizes[turn % 3] > turn // 3 for turn in range(per))
 
 
 def with_changes(settings: ControllerSettings, **kw) -> ControllerSettings:

@@ -82,12 +82,12 @@ def _through_encoders(plant_arm, *, delay=0.0, lag=0.0):
     plant = make_arm(plant_arm, START, delay=delay, lag=lag, max_substep=4e-3)
     sensor = Sensor(settings.sensors(), np.random.default_rng(1))
     return rollout(plant, TwoStageController(cfg.arm, settings), GOAL, 250.0, record=False, delay=0.0,
-                   sensor=sensor).outcome, cfg
+                   sensor=sensor).outcome
 
 
 def test_through_encoders_a_tilt_the_belief_lacks_faults_early_naming_the_torque():
     _, cfg = load_params_file(["config/params.yaml"])
-    o, _ = _through_encoders(cfg.arm.with_tilt(math.radians(0.5), 2.0, 2.0, 1.05))
+    o = _through_encoders(cfg.arm.with_tilt(math.radians(0.5), 2.0, 2.0, 1.05))
     assert o.fault_kind is FaultKind.UNMODELLED_TORQUE, o.reason
     assert "on link 2 while it slid" in o.reason and "identify the arm" in o.reason
     assert o.stages[-1].name == "STAGE1A" and o.maneuver_time < 3.0  # early, not after a timeout
@@ -96,6 +96,6 @@ def test_through_encoders_a_tilt_the_belief_lacks_faults_early_naming_the_torque
 @pytest.mark.parametrize("delay, lag", [(0.0, 0.0), (0.004, 0.005)])
 def test_through_encoders_the_believed_arm_and_a_drive_the_belief_lacks_do_not_trip_it(delay, lag):
     _, cfg = load_params_file(["config/params.yaml"])
-    o, _ = _through_encoders(cfg.arm, delay=delay, lag=lag)
+    o = _through_encoders(cfg.arm, delay=delay, lag=lag)
     assert o.fault_kind is not FaultKind.UNMODELLED_TORQUE, o.reason
     assert o.outcome == "success", o.reason

@@ -131,7 +131,7 @@ class TwoStageController(MoveLifecycle):
         held = self._drive.applied(t, self._tau)  # the mean torque the joint felt over the last period
         # The torque the belief misses, adopted; not in a stop, whose brake at a sliding elbow the observer misreads.
         self.belief, why = self._adapt.update(t, est.x, held, self.belief, self.stage is not Stage.STOPPING,
-                                              (y[0], y[1]), self.stage is Stage.STAGE1A)
+                                              y, self.stage is Stage.STAGE1A)
         revise = "" if why else self._revision.due(self.stage in (Stage.STAGE1A, Stage.STAGE1B), self.model,
                                                     self.belief, self._adapt.observer)
         if revise:

@@ -24,7 +24,7 @@ from typing import Any, Final
 
 import numpy as np
 
-from underact2r_ros.control.slide_check import SlideCheck
+from underact2r_ros.control.slide_check import IDENTIFY, SlideCheck
 from underact2r_ros.core.model import ArmParams, State, mass_matrix, tilt_of
 from underact2r_ros.core.plant import StickSlipPlant
 
@@ -165,7 +165,7 @@ class DisturbanceObserver:
         for i, (d, lim) in enumerate(((self.d[0], limit2 * p.F1 / p.F2 if link1 else math.inf), (self.d[1], limit2))):
             if self.seen[i] >= self.time_constant and abs(d) > lim:
                 return (f"unmodelled torque {d:+.3g} N·m on link {i + 1} (above {lim:.3g} N·m; a tilted base, a "
-                        "payload or a cable?): identify the arm (identify, or the ~/identify service) and adopt it")
+                        f"payload or a cable?): {IDENTIFY}")
         return ""
 
 
@@ -196,11 +196,11 @@ class Adaptation:
         self._adopted = believed_tilt(self.observer.model)
 
     def update(self, t: float, x: tuple[float, float, float, float], tau_held: float, belief: ArmParams,
-               evidence: bool = True, measured: tuple[float, float] | None = None,
+               evidence: bool = True, measured: State | None = None,
                sliding: bool = False) -> tuple[ArmParams, str]:
         """The belief to use from now on, and why the move must fault ("" if it need not); a sample that is no
-        evidence (not evidence) changes neither. measured: the positions as measured (rad), for the slide check;
-        sliding: link 2 is driven (Stage 1a)."""
+        evidence (not evidence) changes neither. measured: the state as measured (its positions, rad, for the
+        slide check); sliding: link 2 is driven (Stage 1a)."""
         if measured is not None and self.slides.limit > 0.0:
             return belief, self.slides.update(belief, t, measured[0], measured[1], x[3], sliding and evidence)
         if not (self.adapt or self.limit > 0.0):
@@ -220,7 +220,7 @@ class Adaptation:
             g2 = ob.gravity()[1] - ob.model.g2
             if g2 > self.limit and ob.gravity_spread() < 0.3 * self.limit:
                 reason = (f"unmodelled gravity on link 2: {g2:.3g} N·m (above {self.limit:.3g} N·m; a tilted base?): "
-                          "identify the arm (identify, or the ~/identify service) and adopt it")
+                          f"{IDENTIFY}")
         if self.adapt and consistent and not reason:
             g = ob.gravity()
             old = self._adopted

@@ -29,6 +29,8 @@ from underact2r_ros.core.model import ArmParams, gravity, sliding_friction
 SLIDE_SPEED: Final = 0.1   # rad/s: link 2 (as estimated) slides one way faster than this through a window
 MIN_WINDOW: Final = 0.4    # s: a shorter stretch is not evaluated
 MAX_WINDOW: Final = 1.0    # s: a longer stretch is evaluated in pieces of this length (an early fault)
+# What every "unmodelled torque" fault asks of the user (here and in disturbance.py).
+IDENTIFY: Final = "identify the arm (identify, or the ~/identify service) and adopt it"
 
 
 def missed_link2_torque(model: ArmParams, t: list[float], q1: list[float], q2: list[float],
@@ -57,7 +59,7 @@ def missed_link2_torque(model: ArmParams, t: list[float], q1: list[float], q2: l
         g2 = 0.0 if model.textbook else gravity(model, q1[i], q2[i])[1]
         known = (-(dw * m12 - w * s3 * v2) * v1 + c2 * ddw * q2[i] + w * (s3 * v1 * v1 + friction + g2)
                  - b2 * dw * q2[i])
-        dt = 0.5 * (t[min(i + 1, n - 1)] - t[max(i - 1, 0)])  # the trapezoid's weight of row i
+        dt = 0.5 * h  # the trapezoid's weight of row i: half the span of its neighbours
         total += known * dt
         weight += w * dt
     return total / weight if weight > 0.0 else 0.0
@@ -68,7 +70,6 @@ class SlideCheck:
 
     def __init__(self, limit: float) -> None:
         self.limit = limit  # N·m; 0: off
-        self.last = 0.0     # the last evaluated missed torque, N·m
         self.start()
 
     def start(self) -> None:
@@ -100,9 +101,8 @@ class SlideCheck:
     def _evaluate(self, model: ArmParams) -> str:
         if len(self._t) < 3 or self._t[-1] - self._t[0] < MIN_WINDOW:
             return ""
-        self.last = d = missed_link2_torque(model, self._t, self._q1, self._q2, self._v)
+        d = missed_link2_torque(model, self._t, self._q1, self._q2, self._v)
         if abs(d) > self.limit:
             return (f"unmodelled torque {d:+.3g} N·m on link 2 while it slid for {self._t[-1] - self._t[0]:.2g} s "
-                    f"(above disturbance_limit={self.limit:g} N·m; a tilted base, a payload or a cable?): identify "
-                    "the arm (identify, or the ~/identify service) and adopt it")
+                    f"(above disturbance_limit={self.limit:g} N·m; a tilted base, a payload or a cable?): {IDENTIFY}")
         return ""
