@@ -37,3 +37,23 @@ def wait_until(pred, timeout: float, what: str) -> None:
         if time.monotonic() > deadline:
             raise AssertionError(f"timed out waiting for {what}")
         time.sleep(0.005)
+
+
+# What identify found on issue 21's combined arm through its 14-bit encoders (benchmarks/identified/combined_arm.yaml,
+# written out here so that the file may be made again), with those encoders, and no vetting.
+IDENTIFIED_COMBINED = {
+    "c1": 0.7246641155275952, "c2": 0.31782997369899046, "c3": 0.3146243095551662, "F1": 0.2594887628045651,
+    "F2": 0.11584303056993721, "b1": 0.6236862032166701, "b2": 0.12232542895725104, "g1": 0.17111435506665712,
+    "g2": 0.08968817697590947, "gravity_phase": -0.001832203747425665, "Fs1": 0.3141031878268511,
+    "drive_delay": 0.004039914990874047, "drive_lag": 0.004886389353913723, "encoder_counts": [16384, 16384],
+    "velocity_source": "difference", "vet_uncertainty": 0.0}
+
+
+def identified_combined_arm():
+    """(belief, settings): config/recommended.yaml with IDENTIFIED_COMBINED on top, as the study runs it."""
+    from underact2r_ros.config.files import read_stack
+    from underact2r_ros.config.nodes import controller_config
+    from underact2r_ros.config.table import CONTROLLER_NODE
+
+    cfg = controller_config({**read_stack(["config/recommended.yaml"])[CONTROLLER_NODE], **IDENTIFIED_COMBINED})
+    return cfg.arm, cfg.settings

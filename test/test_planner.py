@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from helpers import PAPER_GOAL, PAPER_START
+from helpers import PAPER_GOAL, PAPER_START, identified_combined_arm
 from underact2r_ros.config.files import load_params_file
 from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.control.settings import ControllerSettings
@@ -184,15 +184,21 @@ def test_on_a_tilted_belief_the_legs_are_searched_with_the_margin_they_run_with(
 
 
 def test_a_plan_whose_link_2_breaks_away_unseen_on_its_own_belief_is_not_accepted():
-    # A seeded pair (study seed 20061, goal 52) on a known 0.5 deg tilt, joint-1 static friction 1.2x and a 4 + 5 ms
-    # drive. The single maneuver's Stage 1b stops link 1 where gravity loads link 2 to 85% of its cone, and the
-    # Stribeck rise at the stop drags it: the move "succeeds" with a breakaway the belief's own plant counts.
-    belief = ARM.with_tilt(math.radians(0.5), 0.0, 2.0, 1.05).replace(Fs1=0.312)
-    s = replace(RECOMMENDED, drive_delay=0.004, drive_lag=0.005)
-    start, goal = (-3.086334776085795, -1.835068070248338), (-1.2489938009182697, -1.1140783906369718)
-    direct = predict(start, goal, belief, s, RATE).outcome
-    assert direct.succeeded and direct.plant_link2_slipped  # the mechanism is real on this belief
-    plan = plan_joint_goal(goal, PlanRequest(start, belief, s, RATE, budget=BUDGET))
-    assert plan.waypoints  # not the single maneuver
+    # A seeded pair (study seed 20061, goal 34) on what identify found on issue 21's combined arm (helpers). The
+    # search's 7-leg plan the long way round succeeds leg by leg, but predicted as one move its link 2 breaks away
+    # while held, by less than a count: a plan that "succeeds" with a breakaway only the belief's own plant counts.
+    belief, settings = identified_combined_arm()
+    s = replace(settings, disturbance_adapt=False, disturbance_limit=0.0)
+    start, goal = (-3.131466651381194, 0.11391925279023862), (1.4183014509999534, 2.29513925472249)
+    seven = (-0.1424535787877198, -0.39882641036567823, -0.9115720735215951, -1.424317736677512, -1.6806905682554705,
+             -1.9370633998334288)
+    o = predict(start, goal, belief, s, RATE, waypoints=seven).outcome
+    assert o.succeeded and o.plant_link2_slipped  # the mechanism is real on this belief
+    try:
+        plan = plan_joint_goal(goal, PlanRequest(start, belief, settings, RATE, budget=BUDGET))
+    except GoalRefused as exc:
+        assert "7-leg plan failed as one move: link 2 broke away while held (the plant's truth" in str(exc)
+        return
+    assert plan.waypoints != seven
     o = plan.prediction.outcome
     assert o.succeeded and not o.plant_link2_slipped and not o.link2_slipped

@@ -24,7 +24,7 @@ from typing import Final
 
 import numpy as np
 
-from underact2r_ros.core.model import ArmParams, mass_matrix, mode_dynamics
+from underact2r_ros.core.model import ArmParams, mass_matrix, mode_dynamics, sliding_friction
 from underact2r_ros.core.native import picklable
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import SensorModel
@@ -160,6 +160,10 @@ class _StuckTest:
         """Standard error of the slope of n readings, rad per sample (inf below 3 readings)."""
         n = self.n
         return self.std * math.sqrt(12.0 / (n * (n * n - 1.0))) if n >= 3 else math.inf
+
+    def speed_bound(self, h: float) -> float:
+        """The fastest creep the readings cannot rule out (rad/s; inf below 3 readings)."""
+        return (abs(self.slope) + 3.0 * self.slope_std()) / h
 
     def confirmed(self, decel: float, h: float) -> bool:
         """Stopped beyond doubt, given the least deceleration decel (rad/s²) friction puts on a creep."""
@@ -298,9 +302,11 @@ class ModelObserver(Estimator):
         x = p.x
         _, _, f1, f2 = mode_dynamics(self.model, x, self._tau, (0 if st[0] else 1, 0 if st[1] else 1))
         m11, _, m22 = mass_matrix(self.model, x[1])
-        # Half the friction the torque leaves over: the model's F may be a little high.
-        decel = (0.5 * (self.model.F1 - abs(f1)) / m11, 0.5 * (self.model.F2 - abs(f2)) / m22)
         tests = self._tests
+        # Half the friction the torque leaves over: the model's F may be a little high. A creep no faster than the
+        # readings allow meets at least the friction at that speed (above Coulomb where the belief has a rise).
+        level = sliding_friction(self.model, tests[0].speed_bound(self.h), tests[1].speed_bound(self.h))
+        decel = (0.5 * (level[0] - abs(f1)) / m11, 0.5 * (level[1] - abs(f2)) / m22)
         stuck = (st[0] and tests[0].confirmed(decel[0], self.h), st[1] and tests[1].confirmed(decel[1], self.h))
         return Estimate(x, stuck, released)
 

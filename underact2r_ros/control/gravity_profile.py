@@ -28,6 +28,8 @@ from underact2r_ros.core.model import ArmParams, centripetal, mass_matrix
 from underact2r_ros.core.native import picklable
 
 MAX_KNOTS = 20000
+# Where gravity on link 2 leaves the tracker's reserve no room, the most of the room left that is kept for it.
+RESERVE_SHARE = 0.5
 Accel = Callable[[float, float], float]  # (u, w) -> ü
 
 
@@ -112,8 +114,13 @@ def _trace(f: Accel, u0: float, g: float, dt: float, stop: Callable[[float, floa
     return knots
 
 
-def plan_with_gravity(p: ArmParams, s: float, q2d: float, margin: float, q10: float) -> PhaseProfile:
-    """The time-optimal Stage 2 from q10 by s (rad) with link 2 held at q2d against gravity; Unholdable if none."""
+def plan_with_gravity(p: ArmParams, s: float, q2d: float, margin: float, q10: float,
+                      reserve: float = 0.0) -> PhaseProfile:
+    """The time-optimal Stage 2 from q10 by s (rad) with link 2 held at q2d against gravity; Unholdable if none.
+
+    reserve (N·m): the cone's room kept for the tracker, but nowhere more than RESERVE_SHARE of what gravity on
+    link 2 leaves of F2 − c there: where gravity takes most of the cone the move still plans, and the tracker keeps
+    some room to correct everywhere (a move planned on the cone's very edge cannot shed a tracking error)."""
     case = stage2_case(s, q2d)
     if s == 0.0:
         return PhaseProfile(s=0.0, q2d=q2d, T=0.0, case=0)
@@ -125,11 +132,16 @@ def plan_with_gravity(p: ArmParams, s: float, q2d: float, margin: float, q10: fl
     def grav(u: float) -> float:
         return sg * p.g2 * math.cos(base + sg * u)
 
+    def edge(u: float) -> float:
+        if reserve <= 0.0:
+            return lim
+        return lim - min(reserve, RESERVE_SHARE * max(0.0, lim - abs(grav(u))))
+
     def up(u: float, w: float) -> float:
-        return (lim - kp * w * w - grav(u)) / m12
+        return (edge(u) - kp * w * w - grav(u)) / m12
 
     def down(u: float, w: float) -> float:
-        return (-lim - kp * w * w - grav(u)) / m12
+        return (-edge(u) - kp * w * w - grav(u)) / m12
 
     where = f"Stage 2 from q1 = {q10:.4f} rad by {s:.4f} rad with link 2 held at {q2d:.4f} rad"
     if up(0.0, 0.0) <= 0.0:
@@ -202,7 +214,9 @@ def stage2_on_tilt(p: ArmParams, s: float, q2d: float, margins: tuple[float, ...
     for margin in margins:
         try:
             if profile == "time_optimal":
-                return plan_with_gravity(p, s, q2d, margin, q10)
+                # After the reserve as a margin: the margin alone, with a reserve kept wherever gravity leaves room.
+                reserve = margins[0] - margin
+                return plan_with_gravity(p, s, q2d, margin, q10, reserve)
             grav = path_gravity(p, q10, s, q2d)
             if margin + grav < 0.9 * p.F2:
                 return plan_stage2(p, s, q2d, margin + grav, profile)

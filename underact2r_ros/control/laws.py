@@ -29,6 +29,9 @@ LAWS = ("paper", "bhat_bernstein")
 STOP_BAND: Final = 5.0
 # the stop torque pushes link 1 along its motion by at most this share of F1: it still decelerates
 STOP_PUSH: Final = 0.8
+# where the stop's room is too short for the friction range and the belief knows joint 1's static friction, the
+# share of that room the stop decelerates by (beyond the believed friction at its speed)
+STOP_SPARE: Final = 0.5
 
 
 def _sgn(x: float) -> float:
@@ -148,7 +151,14 @@ def stop_torque(p: ArmParams, q2d: float, dq1: float, lim: float, stop_friction:
     if dq1 == 0.0 and direction == 0.0:
         return hold
     sg = _sgn(dq1) if dq1 != 0.0 else _sgn(direction)
-    lowest = stop_friction - _stop_room(p, q2d, dq1, sg, lim, q1)
+    room = _stop_room(p, q2d, dq1, sg, lim, q1)
+    lowest = stop_friction - room
+    if lowest > STOP_PUSH * p.F1 and room > 0.0 and p.static1 > p.F1:
+        # Too little room for the whole friction range, and a belief that knows joint 1's rise as it stops: push
+        # along by the friction it believes at this speed, less half the room (so half the room to spare each way:
+        # a friction that much higher still keeps link 2, that much lower still stops link 1). At an estimated rest
+        # that is the breakaway level less the spare: a creep still stops gently, a link 1 at rest stays there.
+        return hold + sg * (sliding_friction(p, dq1, 0.0)[0] - STOP_SPARE * room) + p.b1 * dq1
     # At an estimated rest no push back (the least that is safe: a push against a creep just stopped would
     # start it the other way); where gravity on link 2 leaves room only for a push along, that push.
     su = max(-p.F1 if dq1 != 0.0 else 0.0, min(lowest, STOP_PUSH * p.F1))
