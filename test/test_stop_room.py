@@ -10,7 +10,7 @@ import pytest
 
 from underact2r_ros.control import laws
 from underact2r_ros.control.controller import TwoStageController
-from underact2r_ros.core.model import ArmParams
+from underact2r_ros.core.model import ArmParams, centripetal, gravity, mass_matrix, sliding_friction
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import Sensor
 from underact2r_ros.errors import GoalRefused
@@ -47,6 +47,33 @@ def test_the_stop_cover_is_the_friction_at_which_a_held_link_2_lets_go(dq1):
         for _ in range(1000):
             x = plant.x
             plant.step(laws.brake_torque(TILTED, q2, x[2], 0.0, 0.01, q1=x[0], stop_friction=1.5 * TILTED.F1), 1e-3)
+        broke[name] = plant.breakaways[1]
+        assert plant.x[2] == 0.0 or name == "over"  # link 1 stopped
+    assert broke["under"] == 0 and broke["over"] >= 1
+
+
+@pytest.mark.parametrize("dq1", [0.01, -0.01])
+def test_a_stop_that_follows_the_believed_rise_covers_that_rise_plus_the_room_it_spares(dq1):
+    # The belief knows joint 1's rise (Fs1 = 1.45 F1) where the room beyond the capped push is too short for it (and
+    # for the 1.5 F1 the stop allows for): the stop follows the rise, and its cover at a speed is the believed
+    # friction there plus half the room. The
+    # plant's rise ends 10% of that half under the cover at rest, then 10% over it: link 2 holds under, breaks over.
+    q1, q2, _ = _tight_attitude(dq1)
+    belief = TILTED.replace(Fs1=1.45 * TILTED.F1, stribeck_velocity=0.005)
+    lim, stop = TILTED.F2, 1.5 * TILTED.F1  # no margin: the cone is the plant's own
+    cover = laws.stop_cover(belief, q2, dq1, lim, q1=q1, stop_friction=stop, stop_lim=lim)
+    assert laws.stop_cover(belief, q2, dq1, lim, q1=q1) < belief.static1  # the capped push: not even the belief's
+    spare = cover - sliding_friction(belief, dq1, 0.0)[0]  # beyond the believed friction at this speed
+    m11, m12, _ = mass_matrix(belief, q2)
+    push = centripetal(belief, q2) * dq1 * dq1 + gravity(belief, q1, q2)[1]
+    room = (m11 / m12) * (lim + math.copysign(1.0, dq1) * push)
+    assert spare == pytest.approx((1.0 - laws.STOP_SPARE) * room, rel=1e-12)
+    broke = {}
+    for name, level in (("under", belief.static1 + 0.9 * spare), ("over", belief.static1 + 1.1 * spare)):
+        plant = StickSlipPlant(belief.replace(Fs1=level), (q1, q2), (dq1, 0.0))
+        for _ in range(3000):
+            x = plant.x
+            plant.step(laws.brake_torque(belief, q2, x[2], 0.0, 0.01, q1=x[0], stop_friction=stop), 1e-3)
         broke[name] = plant.breakaways[1]
         assert plant.x[2] == 0.0 or name == "over"  # link 1 stopped
     assert broke["under"] == 0 and broke["over"] >= 1

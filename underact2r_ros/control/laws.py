@@ -153,7 +153,7 @@ def stop_torque(p: ArmParams, q2d: float, dq1: float, lim: float, stop_friction:
     sg = _sgn(dq1) if dq1 != 0.0 else _sgn(direction)
     room = _stop_room(p, q2d, dq1, sg, lim, q1)
     lowest = stop_friction - room
-    if lowest > STOP_PUSH * p.F1 and room > 0.0 and p.static1 > p.F1:
+    if _follows_rise(p, room, stop_friction):
         # Too little room for the whole friction range, and a belief that knows joint 1's rise as it stops: push
         # along by the friction it believes at this speed, less half the room (so half the room to spare each way:
         # a friction that much higher still keeps link 2, that much lower still stops link 1). At an estimated rest
@@ -165,11 +165,28 @@ def stop_torque(p: ArmParams, q2d: float, dq1: float, lim: float, stop_friction:
     return hold + sg * su + p.b1 * dq1
 
 
-def stop_cover(p: ArmParams, q2d: float, dq1: float, lim: float, *, q1: float | None = None) -> float:
+def stop_cover(p: ArmParams, q2d: float, dq1: float, lim: float, *, q1: float | None = None,
+               stop_friction: float | None = None, stop_lim: float | None = None) -> float:
     """The highest joint-1 friction (N·m) for which the stop torque at dq1 (rad/s, nonzero) keeps the coupling on a
     link 2 held at q2d within ±lim (N·m): STOP_PUSH·F1 + (m11/m12)(lim + σ(h2 + G2)). Below the friction the stop
-    allows for (stop_friction), gravity on link 2 leaves the stop too little room (:func:`stop_torque`)."""
-    return STOP_PUSH * p.F1 + _stop_room(p, q2d, dq1, _sgn(dq1), lim, q1)
+    allows for (stop_friction), gravity on link 2 leaves the stop too little room (:func:`stop_torque`). Given
+    stop_friction and the stop's own bound stop_lim (N·m, F2 − c), a stop that then follows the belief's rise
+    covers the believed friction at dq1, less the spare it keeps within stop_lim, plus the room within lim."""
+    sg = _sgn(dq1)
+    room = _stop_room(p, q2d, dq1, sg, lim, q1)
+    if stop_friction is not None and stop_lim is not None:
+        own = _stop_room(p, q2d, dq1, sg, stop_lim, q1)
+        if _follows_rise(p, own, stop_friction):
+            return sliding_friction(p, dq1, 0.0)[0] - STOP_SPARE * own + room
+    return STOP_PUSH * p.F1 + room
+
+
+def _follows_rise(p: ArmParams, room: float, stop_friction: float) -> bool:
+    """Whether the stop follows joint 1's believed rise (Fs1 > F1) instead of allowing for the whole range up to
+    stop_friction (N·m): beyond a push of STOP_PUSH·F1 the room (N·m, :func:`_stop_room`) fits neither that range
+    nor even the believed breakaway level (where it fits the latter, the capped push keeps link 2 on the belief and
+    stops link 1 sooner)."""
+    return p.static1 > p.F1 and room > 0.0 and min(stop_friction, p.static1) - room > STOP_PUSH * p.F1
 
 
 def _stop_room(p: ArmParams, q2d: float, dq1: float, sg: float, lim: float, q1: float | None) -> float:

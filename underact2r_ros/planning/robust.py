@@ -142,7 +142,7 @@ def stop_reason(traj: Trajectory, model: ArmParams, settings: ControllerSettings
         if stage != "STAGE1B" or dq1 == 0.0 or abs(dq1) > band:
             continue
         q1, q2 = float(traj.x[k, 0]), float(traj.x[k, 1])
-        cover = laws.stop_cover(model, q2, dq1, lim, q1=q1)
+        cover = laws.stop_cover(model, q2, dq1, lim, q1=q1, stop_friction=need, stop_lim=model.F2 - settings.margin)
         if cover < need:
             return (f"loses link 2 on an arm whose joint-1 friction rises to stop_friction {need:.4g} N·m at its "
                     f"Stage-1b stop at q = ({q1:.4f}, {q2:.4f}) rad: gravity on link 2 leaves room for {cover:.4g} N·m")
