@@ -143,7 +143,9 @@ def stop_torque(p: ArmParams, q2d: float, dq1: float, lim: float, stop_friction:
     direction (±1) gives the sign of the motion last seen: an estimated rest may still be a creep below one count,
     so the torque is the least push along that motion the cone asks for (none where it asks none). It is safe
     either way: a creep cannot reverse under it, and a link 1 truly at rest stays there (|u| <= 0.8 F1 < its
-    static level), so link 2 then bears G2 alone.
+    static level), so link 2 then bears G2 alone. Where even the believed breakaway level Fs1 (> F1) exceeds what
+    the 0.8 F1 push leaves room for, σu is instead the friction the belief has at dq1 less STOP_SPARE of the room
+    (:func:`_follows_rise`): link 2 held and link 1 stopped for a friction that far either side of the belief's.
     """
     hold = 0.0
     if q1 is not None and not p.textbook:
@@ -154,10 +156,10 @@ def stop_torque(p: ArmParams, q2d: float, dq1: float, lim: float, stop_friction:
     room = _stop_room(p, q2d, dq1, sg, lim, q1)
     lowest = stop_friction - room
     if _follows_rise(p, room, stop_friction):
-        # Too little room for the whole friction range, and a belief that knows joint 1's rise as it stops: push
-        # along by the friction it believes at this speed, less half the room (so half the room to spare each way:
-        # a friction that much higher still keeps link 2, that much lower still stops link 1). At an estimated rest
-        # that is the breakaway level less the spare: a creep still stops gently, a link 1 at rest stays there.
+        # Too little room even for the rise the belief knows: push along by the friction it believes at this
+        # speed, less half the room, so half the room to spare each way (a friction that much higher still keeps
+        # link 2, that much lower still stops link 1). At an estimated rest that is the breakaway level less the
+        # spare: a creep still stops gently, and a link 1 at rest stays there.
         return hold + sg * (sliding_friction(p, dq1, 0.0)[0] - STOP_SPARE * room) + p.b1 * dq1
     # At an estimated rest no push back (the least that is safe: a push against a creep just stopped would
     # start it the other way); where gravity on link 2 leaves room only for a push along, that push.
