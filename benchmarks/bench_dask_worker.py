@@ -2,7 +2,8 @@
 directly in this process, one after another, and in a LocalCluster of one worker (with the study tool's worker
 environment), in tasks of BATCH runs as the study tool sends them. For the tasks it prints both the runs' own time,
 measured inside the worker, and the wall time from the first submit to the last result. The pairs run back to back,
-because this machine's speed drifts by more than the effect.
+because this machine's speed drifts by more than the effect, all on one worker (as a study's worker runs thousands
+of tasks).
 
     python benchmarks/bench_dask_worker.py [--pairs 4] [--runs 120]
 """
@@ -10,6 +11,7 @@ because this machine's speed drifts by more than the effect.
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
 
 from common import HERE, table
@@ -31,32 +33,37 @@ def _direct(runs: list[Run]) -> float:
     return time.perf_counter() - t0
 
 
-def _in_worker(runs: list[Run]) -> tuple[float, float]:
+def _in_worker(client, runs: list[Run]) -> tuple[float, float]:
     """(the runs' own time in the worker, wall time) for one task per BATCH runs (as the study tool), one worker."""
+    t0 = time.perf_counter()
+    futures = [client.submit(_timed, runs[i:i + BATCH], pure=False) for i in range(0, len(runs), BATCH)]
+    inside = sum(f.result() for f in futures)
+    return inside, time.perf_counter() - t0
+
+
+def run(pairs: int = 4, n_runs: int = 120) -> str:
     import dask
     from distributed import Client, LocalCluster
 
+    runs = load_study(str(HERE / "study.study.yaml")).runs[:n_runs]
+    execute(runs[0])  # this process's imports, before the clock
+    rows = []
+    # One worker for every pair, as a study's worker runs thousands of tasks: a fresh process per pair measured its
+    # cold start (its caches and first code paths), which a study pays once per worker.
     unset = {f"distributed.nanny.pre-spawn-environ.{k}": None for k in WORKER_ENV_UNSET}
     with dask.config.set(unset):
         cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
                                dashboard_address=None)
+    walls = []
     with cluster, Client(cluster) as client:
         client.submit(_timed, runs[:1], pure=False).result()  # the worker's imports, before the clock
-        t0 = time.perf_counter()
-        futures = [client.submit(_timed, runs[i:i + BATCH], pure=False) for i in range(0, len(runs), BATCH)]
-        inside = sum(f.result() for f in futures)
-        return inside, time.perf_counter() - t0
-
-
-def run(pairs: int = 4, n_runs: int = 120) -> str:
-    runs = load_study(str(HERE / "study.study.yaml")).runs[:n_runs]
-    execute(runs[0])  # this process's imports, before the clock
-    rows = []
-    for k in range(pairs):
-        direct = _direct(runs)
-        inside, wall = _in_worker(runs)
-        rows.append((k + 1, f"{direct:.2f}", f"{inside:.2f} ({100 * (inside / direct - 1):+.1f}%)",
-                     f"{wall:.2f} ({100 * (wall / direct - 1):+.1f}%)"))
+        for k in range(pairs):
+            direct = _direct(runs)
+            inside, wall = _in_worker(client, runs)
+            walls.append(100 * (wall / direct - 1))
+            rows.append((k + 1, f"{direct:.2f}", f"{inside:.2f} ({100 * (inside / direct - 1):+.1f}%)",
+                         f"{wall:.2f} ({walls[-1]:+.1f}%)"))
+    rows.append(("median", "", "", f"{statistics.median(walls):+.1f}%"))
     n = -(-len(runs) // BATCH)
     return table(("pair", "directly (s)", f"{n} tasks of {BATCH}: the runs' own time in the worker (s)",
                   f"{n} tasks of {BATCH}: wall (s)"), rows)
