@@ -160,7 +160,7 @@ def stop_torque(p: ArmParams, q2d: float, dq1: float, lim: float, stop_friction:
         # speed, less half the room, so half the room to spare each way (a friction that much higher still keeps
         # link 2, that much lower still stops link 1). At an estimated rest that is the breakaway level less the
         # spare: a creep still stops gently, and a link 1 at rest stays there.
-        return hold + sg * (sliding_friction(p, dq1, 0.0)[0] - STOP_SPARE * room) + p.b1 * dq1
+        return hold + sg * _rise_push(p, dq1, room) + p.b1 * dq1
     # At an estimated rest no push back (the least that is safe: a push against a creep just stopped would
     # start it the other way); where gravity on link 2 leaves room only for a push along, that push.
     su = max(-p.F1 if dq1 != 0.0 else 0.0, min(lowest, STOP_PUSH * p.F1))
@@ -179,7 +179,7 @@ def stop_cover(p: ArmParams, q2d: float, dq1: float, lim: float, *, q1: float | 
     if stop_friction is not None and stop_lim is not None:
         own = _stop_room(p, q2d, dq1, sg, stop_lim, q1)
         if _follows_rise(p, own, stop_friction):
-            return sliding_friction(p, dq1, 0.0)[0] - STOP_SPARE * own + room
+            return _rise_push(p, dq1, own) + room
     return STOP_PUSH * p.F1 + room
 
 
@@ -189,6 +189,12 @@ def _follows_rise(p: ArmParams, room: float, stop_friction: float) -> bool:
     nor even the believed breakaway level (where it fits the latter, the capped push keeps link 2 on the belief and
     stops link 1 sooner)."""
     return p.static1 > p.F1 and room > 0.0 and min(stop_friction, p.static1) - room > STOP_PUSH * p.F1
+
+
+def _rise_push(p: ArmParams, dq1: float, room: float) -> float:
+    """The push along the motion (N·m) of a stop that follows the believed rise (:func:`_follows_rise`): the friction
+    the belief has at dq1 (rad/s) less STOP_SPARE of the room (N·m). One home, for the torque and for its cover."""
+    return sliding_friction(p, dq1, 0.0)[0] - STOP_SPARE * room
 
 
 def _stop_room(p: ArmParams, q2d: float, dq1: float, sg: float, lim: float, q1: float | None) -> float:
