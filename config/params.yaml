@@ -94,6 +94,7 @@ underact2r_controller:
     goal_tolerance: 0.01           # m, default for /move_to_point
     stage1a_timeout: 30.0          # s
     stage1b_timeout: 10.0          # s
+    stop_grace: 2.0                # a stop still slowing steadily may go on to rest within this x stage1b_timeout
     settle_timeout: 2.0            # s
     wrap_joint1: true
     max_recoveries: 0

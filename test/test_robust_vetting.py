@@ -18,11 +18,13 @@ RECOMMENDED = load_params_file("config/recommended.yaml")[1].settings
 VETTED = replace(RECOMMENDED, vet_uncertainty=0.05)
 ARM = ArmParams()
 RATE = 250.0
-# Seeded random pairs (the studies' seed 20061, goals 11, 6 and 0). On the belief, the first is planned in two legs
-# across the fold that saturate the effort limit for ~150 periods; the second's single maneuver brakes for ~10 s,
-# at its Stage-1b limit; the third's single maneuver has room to spare.
+# Seeded random pairs (the studies' seed 20061, goals 11, 31 and 0). On the belief, the first is planned in two legs
+# across the fold that saturate the effort limit for ~150 periods; the second's single maneuver succeeds, and on an
+# arm with c3 5% lower reaches Stage 1b too fast to brake; the third's single maneuver has room to spare. (Goal 6,
+# whose single maneuver braked for ~10 s, at its Stage-1b limit, was the second until a stop still slowing was
+# allowed to go on past that limit: its perturbed arms now stop too.)
 ACROSS_THE_FOLD = ((1.1719267790534262, -1.2674837454732426), (1.4516874769581003, 1.2113655582608782))
-SLOW_BRAKE = ((1.291200129671351, 1.1092854481220913), (2.828962916799278, -0.4458978106090101))
+FRAGILE_BRAKE = ((1.7815485065785488, -0.0903907374258277), (-0.5084289929635717, 1.7620245428911305))
 EASY = ((0.2491144792645077, 1.6360181907253972), (1.6123540408491959, 1.474314993139811))
 
 
@@ -87,28 +89,28 @@ def test_a_plan_that_breaks_on_a_perturbed_arm_is_replaced_by_one_that_holds_on_
 
 
 def test_a_refusal_names_the_perturbation_that_breaks_the_plan_and_that_arm_does_break_it():
-    start, goal = SLOW_BRAKE
-    assert _plan(SLOW_BRAKE, RECOMMENDED, max_legs=1).prediction.outcome.succeeded
+    start, goal = FRAGILE_BRAKE
+    assert _plan(FRAGILE_BRAKE, RECOMMENDED, max_legs=1).prediction.outcome.succeeded
     with pytest.raises(GoalRefused) as refused:
-        _plan(SLOW_BRAKE, VETTED, max_legs=1)
+        _plan(FRAGILE_BRAKE, VETTED, max_legs=1)
     m = re.search(r"fails on an arm with (.+?): (.+)$", str(refused.value))
     assert m, str(refused.value)
     (p,) = [p for p in perturbations(ARM, VETTED, RATE) if p.name == m.group(1)]
     assert breaking_reason(p, start, goal, ARM, VETTED, RATE) == m.group(2)
     # Given legs, the planner finds a plan that holds on every perturbed arm instead.
-    plan = _plan(SLOW_BRAKE, VETTED)
-    assert plan.legs > 1 and _breaks(SLOW_BRAKE, plan) == {}
+    plan = _plan(FRAGILE_BRAKE, VETTED)
+    assert plan.legs > 1 and _breaks(FRAGILE_BRAKE, plan) == {}
 
 
 def test_under_prefer_the_plan_that_succeeds_on_the_belief_is_kept_and_marked_fragile():
     prefer = load_params_file(["config/params.yaml", "config/recommended.yaml", "config/robust.yaml"])[1].settings
     assert prefer == replace(VETTED, vet_policy="prefer")  # the shipped stack is this
-    plain = _plan(SLOW_BRAKE, RECOMMENDED, max_legs=1)
-    kept = _plan(SLOW_BRAKE, prefer, max_legs=1)  # no plan holds on every arm with a single leg: kept, fragile
+    plain = _plan(FRAGILE_BRAKE, RECOMMENDED, max_legs=1)
+    kept = _plan(FRAGILE_BRAKE, prefer, max_legs=1)  # no plan holds on every arm with a single leg: kept, fragile
     assert kept.waypoints == plain.waypoints and kept.vetted == 0
     assert kept.prediction.outcome.maneuver_time == plain.prediction.outcome.maneuver_time
     m = re.search(r"fails on an arm with (.+?): ", kept.fragile)
-    assert m and _breaks(SLOW_BRAKE, kept, prefer)[m.group(1)]
+    assert m and _breaks(FRAGILE_BRAKE, kept, prefer)[m.group(1)]
     # When a robust plan exists it is the one kept, exactly as under 'require'.
-    robust = _plan(SLOW_BRAKE, prefer)
-    assert robust.fragile == "" and robust.waypoints == _plan(SLOW_BRAKE, VETTED).waypoints
+    robust = _plan(FRAGILE_BRAKE, prefer)
+    assert robust.fragile == "" and robust.waypoints == _plan(FRAGILE_BRAKE, VETTED).waypoints

@@ -605,12 +605,12 @@ def test_a_tilt_nobody_identified_is_planned_again_at_the_node_and_the_goal_is_r
 
 
 def test_robust_vetting_through_the_move_service_names_the_arm_that_breaks_a_plan():
-    # A seeded pair whose single maneuver brakes for ~10 s, at its Stage-1b limit (test_robust_vetting.py): it
-    # succeeds on the belief but not on arms 5% off. With one leg allowed, 'require' refuses it naming the arm;
-    # 'prefer' accepts it (fragile) and the move runs.
+    # A seeded pair whose single maneuver succeeds on the belief, and on an arm with c3 5% lower reaches Stage 1b
+    # too fast to brake (test_robust_vetting.py's FRAGILE_BRAKE). With one leg allowed, 'require' refuses it naming
+    # the arm; 'prefer' accepts it (fragile) and the move runs.
     from underact2r_ros.config.files import read_stack
 
-    start, goal = (1.291200129671351, 1.1092854481220913), (2.828962916799278, -0.4458978106090101)
+    start, goal = (1.7815485065785488, -0.0903907374258277), (-0.5084289929635717, 1.7620245428911305)
     stack = [str(ROOT / p) for p in ("config/params.yaml", "config/recommended.yaml", "config/robust.yaml")]
     ctrl = dict(read_stack(stack)["underact2r_controller"])
     ctrl.update(plan_max_legs=1, vet_policy="require")

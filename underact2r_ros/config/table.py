@@ -263,7 +263,9 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
     ParamSpec("goal_tolerance", "double", 0.01,
               "default end-effector tolerance of /move_to_point when the request gives 0, m", lo=0.0, lo_open=True),
     ParamSpec("stage1a_timeout", "double", 30.0, "Stage-1a time limit, s", lo=0.0, lo_open=True),
-    ParamSpec("stage1b_timeout", "double", 10.0, "Stage-1b time limit, s", lo=0.0, lo_open=True),
+    ParamSpec("stage1b_timeout", "double", 10.0, "Stage-1b time limit, s (see stop_grace)", lo=0.0, lo_open=True),
+    ParamSpec("stop_grace", "double", 2.0, "once stage1b_timeout is spent, a brake to rest still slowing steadily "
+              "goes on while it would rest within this many times it; 1 = a fixed limit", lo=1.0, hi=10.0),
     ParamSpec("settle_timeout", "double", 2.0, "wait for rest after the Stage-2 profile ends, s", lo=0.0),
     ParamSpec("wrap_joint1", "bool", True, "move link 1 the shortest way round (Stage-2 distance wrapped)"),
     ParamSpec("max_recoveries", "int", 0, "slips after which Stage 1 is re-entered before FAULT", lo=0, hi=100),

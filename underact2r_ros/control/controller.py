@@ -31,7 +31,7 @@ from underact2r_ros.control.legs import Legs
 from underact2r_ros.control.lifecycle import MoveLifecycle, Stage
 from underact2r_ros.control.revision import REVISION_STOP_SPANS, Revision
 from underact2r_ros.control.settings import ControllerSettings
-from underact2r_ros.control.strategies import LastMotion, RecoveryPolicy, SlipMonitor, make_tracker
+from underact2r_ros.control.strategies import LastMotion, RecoveryPolicy, SlipMonitor, StopClock, make_tracker
 from underact2r_ros.core.interfaces import Replan
 from underact2r_ros.core.model import ArmParams, State, finite, held_link2_coupling, wrap_angle
 from underact2r_ros.core.native import mypyc_attr
@@ -70,6 +70,7 @@ class TwoStageController(MoveLifecycle):
         sensors = s.sensors()
         self._estimator = make_estimator(s.estimator, model, sensors, s.estimator_accel_noise)
         self._motion = LastMotion(estimated=self._estimator.name != "none")  # ideal sensors read an exact rest
+        self._stop_clock = StopClock(s.stop_grace)
         self._est = Estimate((0.0, 0.0, 0.0, 0.0))
         self._tau = 0.0
         self._adapt = Adaptation.for_sensors(model, s, sensors.ideal)
@@ -109,7 +110,7 @@ class TwoStageController(MoveLifecycle):
         self.belief = self.model
         self.recorder = Recorder(self.settings.law, (float(x[0]), float(x[1])), self.goal,
                                  self.settings.tolerances())
-        self._tau = 0.0
+        self._tau, self._stop_clock = 0.0, StopClock(self.settings.stop_grace)
         self._est = self._estimator.start(t, (float(x[0]), float(x[1]), float(x[2]), float(x[3])))
         self._adapt.start()
         self._revision.start(replan, self.settings.disturbance_replan)
@@ -247,11 +248,12 @@ class TwoStageController(MoveLifecycle):
 
     def _brake(self, t: float, q1: float, q2: float, dq1: float, kind: FaultKind, what: str,
                spans: float = 1.0) -> float:
-        """The Stage-1b brake at q2 (rad), or FAULT kind ("what within stage1b_timeout") once spans of it are spent."""
+        """The Stage-1b brake at q2 (rad), or FAULT kind once spans of it are spent and it is not slowing (StopClock)"""
         s, m = self.settings, self.belief
-        if t - self._t_stage > spans * s.stage1b_timeout:
+        if self._stop_clock.expired(t, dq1, self._t_stage, spans * s.stage1b_timeout):
             times = "" if spans == 1.0 else f"{spans:g} x "
-            return self._fault(t, kind, f"{what} within {times}stage1b_timeout={s.stage1b_timeout} s")
+            return self._fault(t, kind, f"{what} within {times}stage1b_timeout={s.stage1b_timeout} s"
+                                        f"{self._stop_clock.tail()}")
         sign = self._motion.direction(dq1, self._t_stage)  # an estimated rest may be a creep: brake it as one
         return laws.brake_torque(m, q2, dq1, s.margin, s.deadband, q1=q1, stop_friction=s.stop_friction(m),
                                  direction=sign)

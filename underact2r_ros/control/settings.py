@@ -47,6 +47,8 @@ class ControllerSettings:
         in Stages 1b/2 that counts as a slip.
     final_tolerance: largest final joint error (rad) for "success".
     stage1a_timeout, stage1b_timeout, settle_timeout: s.
+    stop_grace: once stage1b_timeout is spent, a brake to rest still slowing steadily goes on while it would rest
+        within this many times it (:class:`~underact2r_ros.control.strategies.StopClock`); 1 = a fixed limit.
     wrap_joint1: move link 1 the shortest way round (s wrapped to (−π, π]).
     max_recoveries: slips after which Stage 1 is re-entered before FAULT.
     recovery_factor: after a slip the controller believes F2 = factor × (F2 − c): the elbow let go
@@ -101,6 +103,7 @@ class ControllerSettings:
     final_tolerance: float = 1e-2
     stage1a_timeout: float = 30.0
     stage1b_timeout: float = 10.0
+    stop_grace: float = 2.0
     settle_timeout: float = 2.0
     wrap_joint1: bool = True
     max_recoveries: int = 0

@@ -316,6 +316,45 @@ class LastMotion:
         return self.sign
 
 
+STOP_WINDOW: Final = 0.25  # of the time allowed: the window over which a stop's recent deceleration is measured
+
+
+@dataclass
+class StopClock:
+    """When a brake to rest (Stage 1b, a recovery, a stop) has run out of time, in the stage that began at t_stage (s).
+
+    A fixed limit faults a stop that is merely slow: where gravity leaves link 2 little room, a stop decelerates by
+    half that room and may take all of ``stage1b_timeout`` on the belief, a little more on the arm. So once the time
+    allowed is spent, a stop that is still slowing goes on while, at half its deceleration over the last window
+    (``STOP_WINDOW`` of the time allowed), it would rest within ``grace`` times the time allowed (settings
+    ``stop_grace``; 1: a fixed limit). A stop that does not slow (a push the belief lacks, a limit cycle, a creep the
+    estimator cannot call a rest) faults when the time allowed is spent, as before. Speeds in rad/s, times in s."""
+
+    grace: float = 2.0
+    t_stage: float = -math.inf
+    t_mark: float = 0.0
+    v_mark: float = 0.0
+    slowing: float = 0.0  # rad/s²: how fast |dq1| fell over the last whole window (<= 0: not slowing)
+
+    def expired(self, t: float, dq1: float, t_stage: float, allowed: float) -> bool:
+        v = abs(dq1)
+        if t_stage != self.t_stage:
+            self.t_stage, self.t_mark, self.v_mark, self.slowing = t_stage, t, v, 0.0
+        if t - self.t_mark >= STOP_WINDOW * allowed:
+            self.slowing = (self.v_mark - v) / (t - self.t_mark)
+            self.t_mark, self.v_mark = t, v
+        elapsed = t - t_stage
+        if elapsed <= allowed:
+            return False
+        if elapsed > self.grace * allowed or self.slowing <= 0.0:
+            return True
+        return elapsed + 2.0 * v / self.slowing > self.grace * allowed
+
+    def tail(self) -> str:
+        """The end of a timed-out stop's reason."""
+        return f", nor on course to rest within {self.grace:g} x that" if self.grace > 1.0 else ""
+
+
 @dataclass(frozen=True)
 class RecoveryPolicy:
     """After a slip: believe F2 = factor · (F2 − c), since the elbow let go under at most the coupling
@@ -336,3 +375,4 @@ class RecoveryPolicy:
 
 picklable(RecoveryPolicy)
 picklable(LastMotion)
+picklable(StopClock)

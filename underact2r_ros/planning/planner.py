@@ -144,8 +144,10 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
     # so only legs braked exactly as the plan will brake them end where the next leg was searched from.
     margin = settings.margin if model.g2 or model.g1 else min(settings.margin + SEARCH_EXTRA_MARGIN * model.F2,
                                                               0.5 * model.F2)
+    # Legs are searched with a fixed Stage-1b limit: the wider margin slows their stops, and a search that let
+    # them run on would settle for slow legs (measured: moves of 10 s became 20 s on a level arm).
     search = replace(settings, stage1a_timeout=min(settings.stage1a_timeout, SEARCH_STAGE1A_TIMEOUT),
-                     margin=max(settings.margin, margin))
+                     margin=max(settings.margin, margin), stop_grace=1.0)
     goal = (float(goal[0]), float(goal[1]))
     if not all(math.isfinite(v) for v in goal):
         raise GoalRefused(f"goal ({goal[0]!r}, {goal[1]!r}) is not finite")

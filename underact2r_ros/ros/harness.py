@@ -229,8 +229,11 @@ class Harness:
     def _on_state(self, msg: JointState) -> None:
         if self.record:
             t = rc.from_stamp(msg.header.stamp)
+            if len(msg.position) < 2:
+                return
             v = msg.velocity[:2] if len(msg.velocity) >= 2 else (math.nan, math.nan)  # a sensor without velocity
-            row = (t, *msg.position[:2], *v, msg.effort[0] if msg.effort else 0.0)
+            row = (t, float(msg.position[0]), float(msg.position[1]), float(v[0]), float(v[1]),
+                   float(msg.effort[0]) if msg.effort else 0.0)
             with self._lock:
                 self.states.append(row)
 
