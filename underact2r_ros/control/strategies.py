@@ -327,8 +327,9 @@ class StopClock:
     half that room and may take all of ``stage1b_timeout`` on the belief, a little more on the arm. So once the time
     allowed is spent, a stop that is still slowing goes on while, at half its deceleration over the last window
     (``STOP_WINDOW`` of the time allowed), it would rest within ``grace`` times the time allowed (settings
-    ``stop_grace``; 1: a fixed limit). A stop that does not slow (a push the belief lacks, a limit cycle, a creep the
-    estimator cannot call a rest) faults when the time allowed is spent, as before. Speeds in rad/s, times in s."""
+    ``stop_grace``; 1: a fixed limit). A stop that does not slow (a push the belief lacks, a creep the estimator
+    cannot call a rest) faults when the time allowed is spent, as before, and none runs past grace times it (a limit
+    cycle, whose speed has no trend, may look like slowing at the window's marks). Speeds in rad/s, times in s."""
 
     grace: float = 2.0
     t_stage: float = -math.inf
