@@ -227,10 +227,8 @@ class Harness:
 
     # ------------------------------------------------------------ callbacks
     def _on_state(self, msg: JointState) -> None:
-        if self.record:
+        if self.record and len(msg.position) >= 2:
             t = rc.from_stamp(msg.header.stamp)
-            if len(msg.position) < 2:
-                return
             v = msg.velocity[:2] if len(msg.velocity) >= 2 else (math.nan, math.nan)  # a sensor without velocity
             row = (t, float(msg.position[0]), float(msg.position[1]), float(v[0]), float(v[1]),
                    float(msg.effort[0]) if msg.effort else 0.0)
