@@ -33,6 +33,10 @@ NOISE_FLOOR: Final = 1e-4  # N m: an exact model's misses are round-off; the RLS
 SIGNIFICANT: Final = 0.02  # of F2: a pull smaller than this is not adopted (the paper's arm: 2.3e-3 N m)
 # the misses' spread about the fitted tilt, below this share of the limit (or the tilt): a tilt
 CONSISTENT: Final = 0.15
+# An innovation beyond this many of its own standard deviations is clipped to it (a Huber step): a joint sticking
+# inside a period the model had still sliding misses by hundreds of them for one period, and a full RLS step on such
+# a miss threw a converged tilt far off (RESULTS §4s).
+GATE: Final = 5.0
 
 
 def _sign(v0: float, v1: float) -> int:
@@ -87,9 +91,11 @@ class DisturbanceObserver:
         for phi, y in rows:
             r = max(self.noise, NOISE_FLOOR) ** 2
             pp = self._P @ phi
-            gain = pp / (r + phi @ pp)
+            s2 = r + phi @ pp
+            gain = pp / s2
             err = float(y - phi @ self.theta)
-            self.theta = self.theta + gain * err
+            bound = GATE * math.sqrt(s2)
+            self.theta = self.theta + gain * max(-bound, min(bound, err))
             self._P = self._P - np.outer(gain, pp)
             self._P = 0.5 * (self._P + self._P.T)  # round-off must not break its symmetry
             self.noise += 0.05 * (min(abs(err), 10.0 * self.noise) - self.noise)
@@ -117,6 +123,9 @@ class DisturbanceObserver:
         events = sum(plant.transitions)
         pred = plant.step(tau_held, h)
         agree = all(_sign(x0[i], pred[i]) == mode[i - 2] for i in (2, 3))
+        # A joint not sliding throughout that one of the two ends at rest and the other not: the model let go (or
+        # held) where the arm held (or let go), a held elbow the model without the arm's gravity could not hold.
+        agree = agree and all(mode[i - 2] or (x[i] == 0.0) == (pred[i] == 0.0) for i in (2, 3))
         if sum(plant.transitions) != events or not agree:
             # The model has a joint stick or break away inside the period, or the arm did and the model not: a
             # miss there is the timing of an event, not a torque.
