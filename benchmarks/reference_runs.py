@@ -48,10 +48,13 @@ def runs() -> list[tuple[str, list[str]]]:
     return out
 
 
-def fingerprint(name: str, args: list[str], folder: str) -> str:
+def fingerprint(name: str, args: list[str], folder: str, without: tuple[str, ...] = ()) -> str:
     path = os.path.join(folder, name.replace("/", "_") + ".json")
     proc = subprocess.run(_simulate() + args + ["--json", path], capture_output=True, text=True, check=False)
     doc = json.load(open(path)) if os.path.exists(path) else {}
+    dropped = {k: doc.pop(k) for k in without if k in doc}
+    if dropped:  # shown, so that what the fingerprint leaves out is seen
+        print(f"{name}: left out {dropped}", file=sys.stderr)
     text = repr(proc.returncode) + "|" + repr(sorted(_flatten(doc)))
     return hashlib.sha256(text.encode()).hexdigest()[:16] + f" rc={proc.returncode} {doc.get('outcome', '?')}"
 
@@ -71,9 +74,12 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--save", metavar="FILE")
     p.add_argument("--check", metavar="FILE")
+    p.add_argument("--without", metavar="KEY", action="append", default=[],
+                   help="leave a top-level key of the outcome out (one a change added: the rest checked against a "
+                        "file saved before it); repeatable, and each value left out is printed")
     a = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as folder:
-        lines = [f"{name} {fingerprint(name, args, folder)}" for name, args in runs()]
+        lines = [f"{name} {fingerprint(name, args, folder, tuple(a.without))}" for name, args in runs()]
     print("\n".join(lines))
     if a.save:
         with open(a.save, "w") as f:

@@ -98,6 +98,7 @@ underact2r_controller:
     settle_timeout: 2.0            # s
     wrap_joint1: true
     max_recoveries: 0
+    max_releases: 0                # an infeasible Stage-1b brake: let link 2 go, stop link 1, place it again (0 = FAULT)
     recovery_factor: 0.8
     stage2_profile: paper          # or time_optimal
     feedforward: zoh               # or sampled_exact

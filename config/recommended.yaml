@@ -10,6 +10,7 @@ underact2r_controller:
     margin: 0.02                   # c, N m: tolerates F2 over-estimated by 10%
     settle_timeout: 5.0            # s: time for the feedback to beat stiction at the goal
     max_recoveries: 2
+    max_releases: 2                # an infeasible Stage-1b brake: let link 2 go, stop link 1, place it again
     stage2_profile: time_optimal
     feedforward: sampled_exact
     stage2_tracking: feedback

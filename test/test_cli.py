@@ -11,7 +11,7 @@ import pytest
 
 KEYS = {"law", "control_rate_hz", "start", "goal", "stages", "stage2_case", "q10", "alpha", "maneuver_time",
         "final_error", "peak_torque", "max_coupling_ratio", "link2_slipped", "plant_link2_slipped", "outcome",
-        "reason", "fault_kind", "legs", "t_origin", "final_state", "replans"}
+        "reason", "fault_kind", "legs", "t_origin", "final_state", "replans", "releases"}
 
 
 def run(*args):

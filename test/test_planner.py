@@ -36,7 +36,8 @@ def _plan(pair, settings=RECOMMENDED, **kw):
 @pytest.mark.parametrize("pair", [TWO_LEGS, FOUR_LEGS], ids=["two legs", "four legs"])
 def test_a_refused_goal_is_reached_by_legs_each_feasible_link_2_never_dragged(pair):
     start, goal = pair
-    assert not predict(start, goal, ARM, RECOMMENDED, RATE).outcome.succeeded  # the single maneuver fails
+    # The single maneuver fails as the planner judges it: without letting link 2 go (max_releases 0, planner.py).
+    assert not predict(start, goal, ARM, replace(RECOMMENDED, max_releases=0), RATE).outcome.succeeded
     plan = _plan(pair)
     assert plan.legs > 1
     plant = StickSlipPlant(ARM, start, max_substep=min(1.0 / RATE, 4e-3))

@@ -136,10 +136,14 @@ def test_a_controller_that_knows_the_tilt_or_learns_it_reaches_a_goal_the_textbo
         p = predict(start, goal, belief, settings, 250.0, plant_arm=tilted)
         x = p.trajectory.x[-1]
         outcomes[name] = (p.outcome.outcome, max(abs(x[0] - goal[0]), abs(x[1] - goal[1])),
-                          p.outcome.plant_link2_slipped)
+                          p.outcome.plant_link2_slipped, p.outcome.link2_slipped)
     for name in ("knows", "learns"):
         assert outcomes[name][0] == "success" and outcomes[name][1] <= 1e-2 and outcomes[name][2] is False, name
-    assert outcomes["textbook"][0] != "success" or outcomes["textbook"][1] > 1e-2
+        assert not outcomes[name][3], name
+    # The textbook belief loses it by the truth: a fault, the goal missed, or link 2 slipping while held (with the
+    # recommended releases it ends on the goal only after a slip it recovered from).
+    o, err, held, seen = outcomes["textbook"]
+    assert o != "success" or err > 1e-2 or held or seen
 
 
 def test_the_disturbance_observer_sees_nothing_on_the_believed_arm_and_a_tilts_gravity_on_a_tilted_one():

@@ -40,9 +40,14 @@ def run(*, replan, settings=SETTINGS):
 
 
 def test_the_plan_for_a_level_arm_fails_on_the_tilted_one_without_a_replan():
-    pred, _, _ = run(replan=None)
+    pred, _, _ = run(replan=None, settings=replace(SETTINGS, max_releases=0))
     assert pred.outcome.fault_kind is FaultKind.BRAKING_INFEASIBLE
     assert pred.outcome.replans == 0
+    # With releases (max_releases, recommended 2) the brake lets link 2 go there and places it again: not a fault.
+    pred, _, plant = run(replan=None)
+    o = pred.outcome
+    assert o.outcome == "success" and o.releases >= 1 and o.replans == 0 and o.plant_link2_slipped is False
+    assert abs(math.remainder(plant.x[0] - GOAL[0], 2 * math.pi)) <= SETTINGS.final_tolerance
 
 
 def test_the_move_planned_again_on_the_tilt_it_learnt_reaches_the_goal_with_link_2_held():

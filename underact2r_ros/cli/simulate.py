@@ -259,6 +259,9 @@ def summary_lines(o, settings) -> list[str]:
     lines.append(f"peak |tau| {o.peak_torque:.4f} N m; max coupling {o.max_coupling_ratio:.4f} F2; "
                  f"link 2 slipped: {'yes' if o.link2_slipped else 'no'}{truth}"
                  + (f" (recovered {o.recoveries}x)" if o.recoveries else ""))
+    if o.releases:
+        lines.append(f"link 2 let go on purpose {o.releases}x where the Stage-1b brake could not hold it, and placed "
+                     "again (max_releases)")
     if o.replans:
         lines.append(f"planned again {o.replans}x on the way, on a belief revised by what the arm did "
                      "(disturbance_replan)")

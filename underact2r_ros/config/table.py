@@ -269,6 +269,9 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
     ParamSpec("settle_timeout", "double", 2.0, "wait for rest after the Stage-2 profile ends, s", lo=0.0),
     ParamSpec("wrap_joint1", "bool", True, "move link 1 the shortest way round (Stage-2 distance wrapped)"),
     ParamSpec("max_recoveries", "int", 0, "slips after which Stage 1 is re-entered before FAULT", lo=0, hi=100),
+    ParamSpec("max_releases", "int", 0, "times a move may let link 2 go on purpose where the Stage-1b brake turns "
+              "infeasible or will not stop link 1 in time (link 1 stopped, the leg placed again) before FAULT; plans "
+              "never count on it", lo=0, hi=100),
     ParamSpec("recovery_factor", "double", 0.8, "after a slip the controller believes F2 = factor * (F2 - margin)",
               lo=0.0, hi=1.0, lo_open=True, hi_open=True),
     ParamSpec("stage2_profile", "string", "paper",

@@ -11,7 +11,9 @@ IDLE → STAGE1A (place link 2 at q2d by partial feedback linearisation)
 → STAGE1B (brake link 1, link 2 held by static friction) → STAGE2 (move link 1
 with link 2 held) → DONE, or FAULT (zero torque, with a reason). With
 ``max_recoveries`` > 0 a slip of link 2 leads to RECOVER (brake link 1 with a
-lowered coupling limit) and back to STAGE1A. ``cancel`` is a controlled stop:
+lowered coupling limit) and back to STAGE1A; with ``max_releases`` > 0 a Stage 1b whose
+brake cannot keep link 2 (or keeps it but will not stop link 1 in time) lets link 2 go on
+purpose: RECOVER brakes link 1 freely, then STAGE1A again. ``cancel`` is a controlled stop:
 STOPPING (brake link 1 inside the friction cone until both links rest) → CANCELLED;
 ``abort`` ends a move at once with zero torque (FAULT).
 """
@@ -52,16 +54,10 @@ def _finite(y: tuple[float, float, float, float], *, velocities: bool) -> bool:
 
 @mypyc_attr(allow_interpreted_subclasses=True)
 class TwoStageController(MoveLifecycle):
-    """State machine of the Mahindrakar–Rao–Banavar method over a model of the arm.
-
-    It decides the stage; the strategies chosen from the settings (:mod:`underact2r_ros.control.strategies`:
-    Stage-1a law, Stage-2 tracker, slip monitor, recovery policy) give the torque, and a
-    :class:`~underact2r_ros.core.outcome.Recorder` keeps the Outcome.
-
-    Args:
-        model: the controller's belief of the arm (may differ from the plant).
-        settings: tuning; checked by ``settings.validate(model)``.
-    """
+    """State machine of the Mahindrakar–Rao–Banavar method over ``model``, the controller's belief of the arm (it
+    may differ from the plant), tuned by ``settings`` (checked by ``settings.validate(model)``). It decides the stage;
+    the strategies the settings choose (:mod:`underact2r_ros.control.strategies`) give the torque, and a
+    :class:`~underact2r_ros.core.outcome.Recorder` keeps the Outcome."""
 
     def __init__(self, model: ArmParams, settings: ControllerSettings | None = None) -> None:
         s = settings or ControllerSettings()
@@ -85,9 +81,8 @@ class TwoStageController(MoveLifecycle):
         self.belief = model                  # the model in use: F2 lowered after each slip
         self._t_last: float | None = None
         self._h = 0.0                        # last sample interval, s (the period ahead is taken alike)
-        self._just_slipped = False
+        self._just_slipped, self._releasing = False, False  # releasing: link 2 let go on purpose (max_releases)
 
-    # ---------------------------------------------------------------- public
     def start(self, goal: tuple[float, float], t: float, x: State, ee_tolerance: float | None = None, *,
               waypoints: Sequence[float] = (), place_only: bool = False,
               leg_gains: Sequence[float] = (), replan: Replan | None = None) -> Outcome:
@@ -110,7 +105,7 @@ class TwoStageController(MoveLifecycle):
         self.belief = self.model
         self.recorder = Recorder(self.settings.law, (float(x[0]), float(x[1])), self.goal,
                                  self.settings.tolerances())
-        self._tau, self._stop_clock = 0.0, StopClock(self.settings.stop_grace)
+        self._tau, self._stop_clock, self._releasing = 0.0, StopClock(self.settings.stop_grace), False
         self._est = self._estimator.start(t, (float(x[0]), float(x[1]), float(x[2]), float(x[3])))
         self._adapt.start()
         self._revision.start(replan, self.settings.disturbance_replan)
@@ -200,9 +195,17 @@ class TwoStageController(MoveLifecycle):
                 return self._stage_torque(t, q1, q2, dq1, dq2)
             self._begin_stage2(t, q1, q2)
             return self._stage2_torque(t, q1, q2, dq1, dq2) if self.stage is Stage.STAGE2 else 0.0
-        if not laws.brake_feasible(m, q2_hold, dq1, s.margin, q1=q1):
-            reason = laws.brake_infeasible_reason(m, q2_hold, dq1, s.margin, q1=q1)
-            return self._fault(t, FaultKind.BRAKING_INFEASIBLE, reason)
+        # No brake keeps link 2 here, or the one that does won't stop link 1 in time: let it go (max_releases).
+        feasible = laws.brake_feasible(m, q2_hold, dq1, s.margin, q1=q1)
+        if (not feasible or self._stop_clock.expired(t, dq1, self._t_stage, s.stage1b_timeout)) and \
+                self._rec.outcome.releases < s.max_releases:
+            self._rec.release()
+            self._releasing = True
+            self._enter(Stage.RECOVER, t)
+            return self._recover_torque(t, q1, q2, dq1, dq2)
+        if not feasible:
+            return self._fault(t, FaultKind.BRAKING_INFEASIBLE, laws.brake_infeasible_reason(m, q2_hold, dq1, s.margin,
+                                                                                             q1=q1))
         return self._brake(t, q1, q2_hold, dq1, FaultKind.STAGE1B_TIMEOUT, "link 1 did not stop")
 
     def _stage2_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
@@ -214,15 +217,15 @@ class TwoStageController(MoveLifecycle):
         return self._tracker.torque(self.belief, tt, self._h, q1, dq1, at_rest, self._est.stuck[0])
 
     def _recover_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
-        """Bring link 1 to rest with the coupling at the lowered limit, then Stage 1 again."""
+        """Bring link 1 to rest (the coupling at the lowered limit, or link 2 let go: released), then Stage 1 again."""
         if self._at_rest(dq1, dq2):
+            self._releasing = False
             self._enter(Stage.STAGE1A, t)
             return self._stage_torque(t, q1, q2, dq1, dq2)
         return self._brake(t, q1, q2, dq1, FaultKind.RECOVERY_TIMEOUT, "recovery did not bring the arm to rest")
 
     def _stop_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
-        """Cancel: the Stage-1b brake at the current q2 (a sliding link 2 stops on its own friction, the coupling
-        staying below F2 - c), then CANCELLED once both links rest."""
+        """Cancel: the Stage-1b brake at the current q2 (a sliding link 2 stops on its friction), then CANCELLED."""
         if self._at_rest(dq1, dq2):
             if self._revision.pending:
                 return self._plan_again(t, q1, q2, dq1, dq2)
@@ -256,7 +259,7 @@ class TwoStageController(MoveLifecycle):
                                         f"{self._stop_clock.tail()}")
         sign = self._motion.direction(dq1, self._t_stage)  # an estimated rest may be a creep: brake it as one
         return laws.brake_torque(m, q2, dq1, s.margin, s.deadband, q1=q1, stop_friction=s.stop_friction(m),
-                                 direction=sign)
+                                 direction=sign, free=self._releasing)
 
     def _at_rest(self, dq1: float, dq2: float) -> bool:
         """Both links at rest: known stuck (the estimator's evidence), or slower than rest_velocity."""
@@ -298,6 +301,5 @@ class TwoStageController(MoveLifecycle):
             self.belief = lowered
             self._enter(Stage.RECOVER, t)
             return self._recover_torque(t, q1, q2, dq1, dq2)
-        drift = self._slip.drift(q2)
         return self._fault(t, FaultKind.LINK2_SLIPPED,
-                           f"link 2 slipped in {stage}: drift {drift:.3g} rad, dq2 {dq2:.3g} rad/s")
+                           f"link 2 slipped in {stage}: drift {self._slip.drift(q2):.3g} rad, dq2 {dq2:.3g} rad/s")

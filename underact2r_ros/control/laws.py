@@ -106,7 +106,8 @@ def held_push(p: ArmParams, q2d: float, dq1: float, q1: float | None) -> float:
 
 
 def brake_torque(p: ArmParams, q2d: float, dq1: float, margin: float, deadband: float, *,
-                 q1: float | None = None, stop_friction: float | None = None, direction: float = 0.0) -> float:
+                 q1: float | None = None, stop_friction: float | None = None, direction: float = 0.0,
+                 free: bool = False) -> float:
     """Stage 1b braking torque: stop link 1 with link 2 at rest at q2d.
 
     Puts the coupling torque m12 q̈1 + c3 sin(q2d) q̇1² (+ G2 given q1) at −sign(q̇1)(F2 − margin).
@@ -115,10 +116,11 @@ def brake_torque(p: ArmParams, q2d: float, dq1: float, margin: float, deadband: 
     below STOP_BAND dead bands, the torque (:func:`stop_torque`) keeps the coupling inside the cone for any friction
     in [F1, stop_friction], still decelerates link 1 at the least of them, and once it is still is held by the least
     of them. direction (±1, or 0): the sign of link 1's last motion seen, for an estimated rest
-    (:func:`stop_torque`).
+    (:func:`stop_torque`). free: link 2 let go on purpose (what pushes on it already exceeds F2 − margin, so no
+    brake keeps it): outside the band link 1 decelerates at (F2 − margin)/m12, as if nothing else pushed on link 2.
     """
     m12 = mass_matrix(p, q2d)[1]
-    h2 = held_push(p, q2d, dq1, q1)
+    h2 = 0.0 if free else held_push(p, q2d, dq1, q1)
     lim = p.F2 - margin
     band = STOP_BAND * deadband if stop_friction is not None else deadband
     if dq1 > band:

@@ -81,6 +81,7 @@ class Outcome:
     link2_slipped: bool = False
     plant_link2_slipped: bool | None = None
     recoveries: int = 0
+    releases: int = 0  # times link 2 was let go on purpose where the Stage-1b brake turned infeasible (max_releases)
     outcome: str = "running"
     reason: str = ""
     fault_kind: FaultKind | None = None
@@ -127,6 +128,7 @@ class Outcome:
             "reason": self.reason,
             "fault_kind": self.fault_kind.value if self.fault_kind is not None else None,
             "replans": self.replans,
+            "releases": self.releases,
             "legs": [{"index": g.index, "q2d": g.q2d, "t_start": rel(g.t_start), "t_end": rel(g.t_end),
                       "stages": [s.name for s in self.stages if s.t_start >= g.t_start
                                  and (g.t_end is None or s.t_start < g.t_end)]} for g in self.legs],
@@ -158,6 +160,10 @@ class Recorder:
         if legs and legs[-1].t_end is None:
             legs[-1].t_end = t
         legs.append(LegSpan(index, q2d, t))
+
+    def release(self) -> None:
+        """Link 2 let go on purpose: the Stage-1b brake could not keep it (the controller's max_releases)."""
+        self.outcome.releases += 1
 
     def replan(self) -> None:
         """The rest of the move was planned again (its next leg is recorded as a leg)."""

@@ -135,8 +135,9 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
 def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: list[Plan]) -> Plan:
     """plan_joint_goal's search; fallback receives the plan 'prefer' would keep."""
     start, model, settings, rate_hz = request.start, request.model, request.settings, request.rate_hz
-    # Rolled out on the belief itself, the disturbance observer finds nothing to adopt: spare its cost.
-    settings = replace(settings, disturbance_adapt=False, disturbance_limit=0.0)
+    # Rolled out on the belief itself, the disturbance observer finds nothing to adopt: spare its cost. A plan never
+    # counts on letting link 2 go (max_releases): the arm's fallback, not the plan's.
+    settings = replace(settings, disturbance_adapt=False, disturbance_limit=0.0, max_releases=0)
     start_velocity, max_legs, budget = request.start_velocity, request.max_legs, request.budget
     t0 = time.perf_counter()
     # Legs are searched with a wider friction margin than they run with: a leg found so has slack for model error.

@@ -22,7 +22,7 @@ Angles in rad, times in s, torques in N·m.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from underact2r_ros.control import laws
 from underact2r_ros.control.controller import TwoStageController
@@ -98,7 +98,8 @@ def breaking_reason(p: Perturbation, start: tuple[float, float], goal: tuple[flo
                     waypoints: Sequence[float] = (), leg_gains: Sequence[float] = ()) -> str:
     """Why the plan (waypoints, leg_gains: as TwoStageController.start) fails on the perturbed arm p, judged by its
     truth, or "" when it succeeds there. The controller believes model; the sensors are those the settings believe
-    (noise from seed 0, as predict's)."""
+    (noise from seed 0, as predict's). A plan that needs link 2 let go (max_releases) does not hold: run without."""
+    settings = replace(settings, max_releases=0)
     plant = lagged_arm(p.arm, start, start_velocity, lag=p.lag, max_substep=min(1.0 / rate_hz, 4e-3))
     sensors = settings.sensors()
     o = rollout(plant, TwoStageController(model, settings), goal, rate_hz, delay=p.delay, record=False,
