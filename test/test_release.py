@@ -110,3 +110,36 @@ def test_a_held_stop_that_will_not_end_in_time_is_released_where_it_would_have_f
     assert names[:3] == ["STAGE1A", "STAGE1B", "RECOVER"]
     assert o.stages[2].t_start == pytest.approx(o.stages[0].t_start + cut.maneuver_time, abs=1e-9)
     assert max(abs(e) for e in o.final_error[:2]) <= s0.final_tolerance
+
+
+def test_the_node_logic_shows_a_release_on_its_status_while_the_move_runs():
+    # Goal 73 of the seeded pairs on a base tilted 0.25° that the controller (level belief) does not know: its first
+    # Stage 1b begins too fast to brake with the arm's gravity on link 2 (RESULTS §4s).
+    from underact2r_ros.config.nodes import controller_config
+    from underact2r_ros.core.plant import StickSlipPlant
+    from underact2r_ros.node_logic.status import Phase, format_status
+    from underact2r_ros.node_logic.supervisor import MoveSupervisor
+    from underact2r_ros.node_logic.vetting import vet
+
+    keys = ("law", "gain", "margin", "settle_timeout", "max_recoveries", "max_releases", "stage2_profile",
+            "feedforward", "stage2_tracking", "tracking_reserve", "stop_stiction")
+    cfg = controller_config({**{k: getattr(SETTINGS, k) for k in keys}, "plan_budget": 60.0})
+    start, goal = (-2.76386537175622, -0.107333037056464), (-1.44336459878521, -1.61965396143929)
+    plant = StickSlipPlant(ARM.with_tilt(0.0043633, 0.0, 2.0, 1.05), start, max_substep=1.0 / RATE)
+    now = [0.0]
+    sup = MoveSupervisor(cfg, clock=lambda: now[0])
+    sup.on_state(0.0, plant.x)
+    job = sup.begin("joints", *goal)
+    sup.complete(job, vet(job))
+    h, shown = 1.0 / RATE, set()
+    t = h
+    tau = sup.on_state(t, plant.x)
+    while sup.phase is Phase.RUNNING and t < 120.0:
+        shown.add(format_status(sup.snapshot())[2].get("releases"))
+        plant.step(tau, h)
+        t += h
+        now[0] = t
+        tau = sup.on_state(t, plant.x)
+    assert "1" in shown and "0" in shown  # counted live, from the first state of the move
+    o = sup.ctrl.outcome
+    assert o is not None and o.releases >= 1

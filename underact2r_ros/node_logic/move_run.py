@@ -148,6 +148,7 @@ class MoveRun:
             out["leg"] = (ctrl.leg + 1, ctrl.legs)
         if o is not None:
             out["recoveries"] = o.recoveries
+            out["releases"] = o.releases
             if ctrl.stage in ENDED:
                 out["outcome"] = o.to_dict()
         return out

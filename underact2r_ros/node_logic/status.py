@@ -44,6 +44,7 @@ class StatusSnapshot:
     legs: int | None = None
     leg: tuple[int, int] | None = None  # (k, n): leg k of n, while a move runs
     recoveries: int | None = None
+    releases: int | None = None  # link 2 let go on purpose where the brake could not keep it (max_releases)
     outcome: dict | None = None
     refusal: str = ""
     refusals: int = 0
@@ -73,6 +74,8 @@ def format_status(s: StatusSnapshot) -> tuple[int, str, dict[str, str]]:
         values["leg"] = f"{s.leg[0]} of {s.leg[1]}"
     if s.recoveries is not None:
         values["recoveries"] = str(s.recoveries)
+    if s.releases is not None:
+        values["releases"] = str(s.releases)
     if s.outcome is not None:
         values["outcome_json"] = json.dumps(s.outcome)
     values["refusal"] = s.refusal
