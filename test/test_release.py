@@ -143,3 +143,22 @@ def test_the_node_logic_shows_a_release_on_its_status_while_the_move_runs():
     assert "1" in shown and "0" in shown  # counted live, from the first state of the move
     o = sup.ctrl.outcome
     assert o is not None and o.releases >= 1
+
+
+def test_a_release_whose_own_stop_does_not_end_faults_with_the_mechanism_it_stood_in_for():
+    # The paper's Stage 1b given 1/2.5 of its 3.55 s: released at the limit, and the free brake, no faster there
+    # (nothing else pushes on link 2), does not rest within the same limit either.
+    from underact2r_ros.control.settings import ControllerSettings
+    from underact2r_ros.core.model import ArmParams
+    from underact2r_ros.planning.rollout import predict
+
+    arm, s0 = ArmParams(), ControllerSettings()
+    start, goal = (math.pi / 5, math.pi / 4), (math.pi, math.pi / 6)
+    free = predict(start, goal, arm, replace(s0, stage1b_timeout=1e3), RATE).outcome
+    span = next(s for s in free.stages if s.name == "STAGE1B")
+    short = (span.t_end - span.t_start) / 2.5
+    o = predict(start, goal, arm, replace(s0, stage1b_timeout=short, max_releases=1), RATE).outcome
+    assert o.releases == 1 and o.fault_kind is FaultKind.STAGE1B_TIMEOUT  # the mechanism, not "recovery timeout"
+    first, _, second = o.reason.partition("; link 2 let go to stop link 1, and the arm did not rest")
+    assert first == f"link 1 did not stop within stage1b_timeout={short} s, nor on course to rest within 2 x that"
+    assert second.startswith(f" within stage1b_timeout={short} s")

@@ -67,8 +67,7 @@ class TwoStageController(MoveLifecycle):
         self._estimator = make_estimator(s.estimator, model, sensors, s.estimator_accel_noise)
         self._motion = LastMotion(estimated=self._estimator.name != "none")  # ideal sensors read an exact rest
         self._stop_clock = StopClock(s.stop_grace)
-        self._est = Estimate((0.0, 0.0, 0.0, 0.0))
-        self._tau = 0.0
+        self._est, self._tau = Estimate((0.0, 0.0, 0.0, 0.0)), 0.0
         self._adapt = Adaptation.for_sensors(model, s, sensors.ideal)
         self._revision = Revision()
         self._drive = DrivePredictor(model, s.drive_delay, s.drive_lag)
@@ -81,13 +80,13 @@ class TwoStageController(MoveLifecycle):
         self.belief = model                  # the model in use: F2 lowered after each slip
         self._t_last: float | None = None
         self._h = 0.0                        # last sample interval, s (the period ahead is taken alike)
-        self._just_slipped, self._releasing = False, False  # releasing: link 2 let go on purpose (max_releases)
+        self._just_slipped = False
+        self._released: tuple[FaultKind, str] | None = None  # link 2 let go on purpose: the fault it stands in for
 
     def start(self, goal: tuple[float, float], t: float, x: State, ee_tolerance: float | None = None, *,
               waypoints: Sequence[float] = (), place_only: bool = False,
               leg_gains: Sequence[float] = (), replan: Replan | None = None) -> Outcome:
-        """Begin a move from measured state x = [q1, q2, dq1, dq2] at time t (s) to goal (q1d, q2d) rad.
-
+        """Begin a move from measured state x = [q1, q2, dq1, dq2] at time t (s) to goal (q1d, q2d) rad;
         ee_tolerance (m), when given, is also required of the final end-effector error for success.
         waypoints, place_only, leg_gains: a planned move's legs (:meth:`~underact2r_ros.control.legs.Legs.of`).
         replan: plans the rest of the move again on a revised belief (settings ``disturbance_replan``; revision.py).
@@ -105,7 +104,7 @@ class TwoStageController(MoveLifecycle):
         self.belief = self.model
         self.recorder = Recorder(self.settings.law, (float(x[0]), float(x[1])), self.goal,
                                  self.settings.tolerances())
-        self._tau, self._stop_clock, self._releasing = 0.0, StopClock(self.settings.stop_grace), False
+        self._tau, self._stop_clock, self._released = 0.0, StopClock(self.settings.stop_grace), None
         self._est = self._estimator.start(t, (float(x[0]), float(x[1]), float(x[2]), float(x[3])))
         self._adapt.start()
         self._revision.start(replan, self.settings.disturbance_replan)
@@ -141,8 +140,7 @@ class TwoStageController(MoveLifecycle):
         self._drive.sent(t, tau)
         if not self.busy:
             return 0.0
-        # The coupling ratio counts while link 2 is meant to be held, not on the sample a slip was seen;
-        # |coupling| / F2 (of the model as configured) predicted for tau with link 2 still.
+        # |coupling| / F2 (configured model) predicted for tau while link 2 is meant held, not on a slip's sample
         holding = self.stage in (Stage.STAGE1B, Stage.STAGE2) and not self._just_slipped
         ratio = abs(held_link2_coupling(self.belief, q2, dq1, tau)) / self.model.F2 if holding else None
         self._rec.torque(tau, ratio)
@@ -180,9 +178,8 @@ class TwoStageController(MoveLifecycle):
 
     def _stage1b_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
         s, m, q2_hold = self.settings, self.belief, self._slip.q2_hold
-        # Both links at rest (link 2 may still coast on what Stage 1a left it, <= dq2_tolerance), and link 1 not
-        # creeping against the coming move: Stage 2's feed-forward takes its friction as opposing the move, and a
-        # creep the other way would get 2 F1 too much torque for a moment, enough to drag link 2.
+        # Both links at rest (link 2 may still coast on what Stage 1a left it, <= dq2_tolerance), link 1 not creeping
+        # against the coming move: Stage 2 takes its friction as opposing it, 2 F1 too much, enough to drag link 2.
         creeping_back = dq1 * self._stage2_distance(q1) < 0.0
         if self._at_rest(dq1, dq2) and not creeping_back:
             if self._place_only and self.leg == self._legs.count - 1:  # place_only: done where link 1 stopped
@@ -197,15 +194,17 @@ class TwoStageController(MoveLifecycle):
             return self._stage2_torque(t, q1, q2, dq1, dq2) if self.stage is Stage.STAGE2 else 0.0
         # No brake keeps link 2 here, or the one that does won't stop link 1 in time: let it go (max_releases).
         feasible = laws.brake_feasible(m, q2_hold, dq1, s.margin, q1=q1)
-        if (not feasible or self._stop_clock.expired(t, dq1, self._t_stage, s.stage1b_timeout)) and \
-                self._rec.outcome.releases < s.max_releases:
+        late = feasible and self._stop_clock.expired(t, dq1, self._t_stage, s.stage1b_timeout)
+        if not feasible or late:
+            kind = FaultKind.STAGE1B_TIMEOUT if late else FaultKind.BRAKING_INFEASIBLE
+            why = self._stop_clock.reason("link 1 did not stop", 1.0, s.stage1b_timeout) if late else \
+                laws.brake_infeasible_reason(m, q2_hold, dq1, s.margin, q1=q1)
+            if self._rec.outcome.releases >= s.max_releases:
+                return self._fault(t, kind, why)
             self._rec.release()
-            self._releasing = True
+            self._released = (kind, why)
             self._enter(Stage.RECOVER, t)
             return self._recover_torque(t, q1, q2, dq1, dq2)
-        if not feasible:
-            return self._fault(t, FaultKind.BRAKING_INFEASIBLE, laws.brake_infeasible_reason(m, q2_hold, dq1, s.margin,
-                                                                                             q1=q1))
         return self._brake(t, q1, q2_hold, dq1, FaultKind.STAGE1B_TIMEOUT, "link 1 did not stop")
 
     def _stage2_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
@@ -219,9 +218,12 @@ class TwoStageController(MoveLifecycle):
     def _recover_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
         """Bring link 1 to rest (the coupling at the lowered limit, or link 2 let go: released), then Stage 1 again."""
         if self._at_rest(dq1, dq2):
-            self._releasing = False
+            self._released = None
             self._enter(Stage.STAGE1A, t)
             return self._stage_torque(t, q1, q2, dq1, dq2)
+        if self._released is not None:  # named for the fault it stood in for, and that its own stop did not end
+            kind, why = self._released
+            return self._brake(t, q1, q2, dq1, kind, f"{why}; link 2 let go to stop link 1, and the arm did not rest")
         return self._brake(t, q1, q2, dq1, FaultKind.RECOVERY_TIMEOUT, "recovery did not bring the arm to rest")
 
     def _stop_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
@@ -254,12 +256,10 @@ class TwoStageController(MoveLifecycle):
         """The Stage-1b brake at q2 (rad), or FAULT kind once spans of it are spent and it is not slowing (StopClock)"""
         s, m = self.settings, self.belief
         if self._stop_clock.expired(t, dq1, self._t_stage, spans * s.stage1b_timeout):
-            times = "" if spans == 1.0 else f"{spans:g} x "
-            return self._fault(t, kind, f"{what} within {times}stage1b_timeout={s.stage1b_timeout} s"
-                                        f"{self._stop_clock.tail()}")
+            return self._fault(t, kind, self._stop_clock.reason(what, spans, s.stage1b_timeout))
         sign = self._motion.direction(dq1, self._t_stage)  # an estimated rest may be a creep: brake it as one
         return laws.brake_torque(m, q2, dq1, s.margin, s.deadband, q1=q1, stop_friction=s.stop_friction(m),
-                                 direction=sign, free=self._releasing)
+                                 direction=sign, free=self._released is not None)
 
     def _at_rest(self, dq1: float, dq2: float) -> bool:
         """Both links at rest: known stuck (the estimator's evidence), or slower than rest_velocity."""

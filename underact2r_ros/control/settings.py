@@ -54,8 +54,8 @@ class ControllerSettings:
     max_releases: times a move may let link 2 go on purpose where the Stage-1b brake turns infeasible (what already
         pushes on link 2 uses up F2 − c, so stopping link 1 drags it whatever the brake does) or, holding link 2,
         will not stop link 1 in time (stop_grace): link 1 is stopped (RECOVER) and the leg placed again from Stage 1a.
-        0 = FAULT (braking_infeasible, stage1b_timeout) at once. A plan never counts on it: the planner's rollouts run
-        with 0.
+        0 = FAULT (braking_infeasible, stage1b_timeout) at once; a release whose stop does not end faults so too. A plan
+        never counts on it: the planner's rollouts run with 0.
     recovery_factor: after a slip the controller believes F2 = factor × (F2 − c): the elbow let go
         under at most the coupling F2 − c it was asked to bear. Every later stage uses that F2.
     stage2_profile: "paper" (constant ±α) or "time_optimal" (coupling at the bound throughout).

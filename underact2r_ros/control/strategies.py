@@ -355,6 +355,11 @@ class StopClock:
         """The end of a timed-out stop's reason."""
         return f", nor on course to rest within {self.grace:g} x that" if self.grace > 1.0 else ""
 
+    def reason(self, what: str, spans: float, timeout: float) -> str:
+        """A timed-out stop's fault reason: what did not happen within spans times timeout (s, stage1b_timeout)."""
+        times = "" if spans == 1.0 else f"{spans:g} x "
+        return f"{what} within {times}stage1b_timeout={timeout} s{self.tail()}"
+
 
 @dataclass(frozen=True)
 class RecoveryPolicy:
