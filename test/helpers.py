@@ -49,6 +49,20 @@ IDENTIFIED_COMBINED = {
     "velocity_source": "difference", "vet_uncertainty": 0.0}
 
 
+def unknown_tilt_arm(tilt: float, moments: tuple[float, float] = (2.0, 1.05)):
+    """(config, arm): the controller config of params.yaml + recommended.yaml + unknown_tilt.yaml (a level belief, the
+    disturbance observer on), and its arm on a base tilted by tilt (rad) nobody identified, with mass moments
+    (m1 r1 + m2 l1, m2 r2) in kg m, downhill along phase 0."""
+    from pathlib import Path
+
+    from underact2r_ros.config.files import load_params_file
+
+    root = Path(__file__).resolve().parent.parent
+    _, cfg = load_params_file([str(root / "config" / f) for f in ("params.yaml", "recommended.yaml",
+                                                                  "unknown_tilt.yaml")])
+    return cfg, cfg.arm.with_tilt(tilt, 0.0, *moments)
+
+
 def identified_combined_arm():
     """(belief, settings): config/recommended.yaml with IDENTIFIED_COMBINED on top, as the study runs it."""
     from underact2r_ros.config.files import read_stack

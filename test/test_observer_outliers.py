@@ -8,24 +8,20 @@ and the move faulted "unmodelled gravity". Judged against the closed form of the
 g2 = (m2 r2)·g·sin(tilt), and the exact plant's truth."""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from underact2r_ros.config.files import load_params_file
+from helpers import unknown_tilt_arm
 from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.control.disturbance import GATE, DisturbanceObserver
 from underact2r_ros.core.drive import make_arm
 from underact2r_ros.planning.planner import PlanRequest, plan_joint_goal, replanner
 from underact2r_ros.planning.rollout import rollout
 
-ROOT = Path(__file__).resolve().parent.parent
-_, CFG = load_params_file([str(ROOT / "config" / f) for f in ("params.yaml", "recommended.yaml",
-                                                               "unknown_tilt.yaml")])
-BELIEF, SETTINGS = CFG.arm, CFG.settings
 TILT, MOMENTS = math.radians(0.5), (2.0, 1.05)  # kg m: m1 r1 + m2 l1 and m2 r2
-ARM = BELIEF.with_tilt(TILT, 0.0, *MOMENTS)
+CFG, ARM = unknown_tilt_arm(TILT, MOMENTS)
+BELIEF, SETTINGS = CFG.arm, CFG.settings
 G2 = MOMENTS[1] * 9.81 * math.sin(TILT)  # N m, the most gravity pulls on link 2
 RATE = 250.0
 # Goals 44 and 59 of the 100 seeded pairs: both faulted "unmodelled gravity on link 2" (0.355 and 1.16 N m).

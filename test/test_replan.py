@@ -5,11 +5,10 @@ where the plan was made again, and no breakaway of a held link 2."""
 
 import math
 from dataclasses import replace
-from pathlib import Path
 
 import pytest
 
-from underact2r_ros.config.files import load_params_file
+from helpers import unknown_tilt_arm
 from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.control.revision import REVISION_SPREAD
 from underact2r_ros.core.drive import make_arm
@@ -18,12 +17,9 @@ from underact2r_ros.errors import GoalRefused
 from underact2r_ros.planning.planner import PlanRequest, plan_joint_goal, replanner
 from underact2r_ros.planning.rollout import rollout
 
-ROOT = Path(__file__).resolve().parent.parent
-_, CFG = load_params_file([str(ROOT / "config" / f) for f in ("params.yaml", "recommended.yaml",
-                                                               "unknown_tilt.yaml")])
-BELIEF, SETTINGS = CFG.arm, CFG.settings
 TILT, MOMENTS = math.radians(0.5), (2.0, 1.05)  # kg m: m1 r1 + m2 l1 and m2 r2
-ARM = BELIEF.with_tilt(TILT, 0.0, *MOMENTS)
+CFG, ARM = unknown_tilt_arm(TILT, MOMENTS)
+BELIEF, SETTINGS = CFG.arm, CFG.settings
 # Goal 14 of the 100 seeded pairs (RESULTS §4n): its plan for a level arm faults "braking infeasible" on this arm.
 START, GOAL = (-0.920392067970674, -1.02167804243), (1.6183761984093, -1.28145187010598)
 RATE = 250.0
