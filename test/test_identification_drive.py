@@ -102,3 +102,18 @@ def test_without_dither_only_the_drives_total_latency_is_claimed():
     assert fx is not None and not fx.drive.split
     assert abs(fx.drive.delay + fx.drive.lag - delay - lag) <= 1e-3
     assert any("not told apart" in line for line in fx.lines())
+
+
+def test_both_static_levels_are_found_where_each_moves_the_others_breakaway():
+    # Both joints stick well above Coulomb, so link 2's breakaway changes joint 1's motion after its own and the
+    # other way round. Each level fitted once behind the other's first guess (Coulomb on joint 2) came out 13% high
+    # and 16% low on this arm; fitted behind each other to their fixed point they are exact with exact positions.
+    truth = ArmParams(c1=0.697, c2=0.334, c3=0.390, F1=0.337, F2=0.117, b1=0.524, b2=0.147).with_tilt(
+        math.radians(0.8), 1.62, 2.0, 1.05).replace(Fs1=1.23 * 0.337, Fs2=1.3 * 0.117)
+    rec = experiment(make_arm(truth, (0.3, 0.5), delay=0.0027, lag=0.0053),
+                     Excitation(ExcitationSettings(duration=60.0), ArmParams()), RATE)
+    fx = fit(rec, ArmParams(), FitSettings()).effects
+    assert fx is not None
+    assert fx.Fs1 == pytest.approx(truth.static1, rel=0.005) and fx.Fs2 == pytest.approx(truth.static2, rel=0.005)
+    assert fx.breakaways >= 3 and fx.breakaways2 >= 3
+    assert fx.static_above_coulomb and fx.static2_above_coulomb

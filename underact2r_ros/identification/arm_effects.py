@@ -18,6 +18,9 @@ from underact2r_ros.identification.effects import DriveFit
 from underact2r_ros.identification.recording import Recording
 from underact2r_ros.identification.settings import FitSettings
 
+ROUNDS = 12       # at most this many rounds of the two static levels fitted behind each other
+SETTLED = 1e-3    # the rounds end when neither level moves by more than this fraction of itself
+
 
 def effects_of(rec: Recording, theta: np.ndarray, cov: np.ndarray, drive: DriveFit, fs: FitSettings,
              seven: dict[str, float]) -> Effects:
@@ -41,13 +44,30 @@ def effects_of(rec: Recording, theta: np.ndarray, cov: np.ndarray, drive: DriveF
     def taken(found: tuple[float, float, int]) -> float:
         return found[0] if math.isfinite(found[0]) else 0.0
 
-    # Each joint's breakaway moves the other's motion after it: joint 1's is fitted with Coulomb on joint 2 first,
-    # joint 2's behind it, and when joint 2's lies above Coulomb both are fitted once more behind each other.
+    # Each joint's breakaway moves the other's motion after it, so each level is fitted behind the other's last
+    # estimate until neither moves: a fixed point of joint 2's level, from Coulomb. One pass behind the other's first
+    # guess left errors of 13% and 16% where both joints stick above Coulomb, and each round shrank them by only
+    # about 30% on the worst arm traced; so once three rounds shrink at a steady rate, the level jumps to where
+    # that rate leads (Aitken's extrapolation, Steffensen's method on this one unknown).
     j1 = level(arm, 0)
     j2 = level(arm.replace(Fs1=taken(j1)), 1)
-    if adopted(*j2, arm.F2):
-        j1 = level(arm.replace(Fs2=taken(j2)), 0)
-        j2 = level(arm.replace(Fs1=taken(j1)), 1)
+    guess = taken(j2)
+    seen = [guess]
+    for _ in range(ROUNDS):
+        n1 = level(arm.replace(Fs2=guess), 0)
+        n2 = level(arm.replace(Fs1=taken(n1)), 1)
+        settled = (abs(taken(n2) - guess) <= SETTLED * max(taken(n2), guess)
+                   and abs(taken(n1) - taken(j1)) <= SETTLED * max(taken(n1), taken(j1)))
+        j1, j2 = n1, n2
+        if settled:
+            break
+        seen.append(taken(j2))
+        guess = seen[-1]
+        if len(seen) >= 3:
+            d1, d2 = seen[-2] - seen[-3], seen[-1] - seen[-2]
+            if d1 != 0.0 and 0.0 < d2 / d1 < 0.95 and seen[-1] - d2 * d2 / (d2 - d1) >= arm.F2:
+                guess = seen[-1] - d2 * d2 / (d2 - d1)
+                seen = [guess]
     return Effects(g1, g2, phi, g1_se, g2_se, phi_se, significant, *j1, seven["F1"], drive, *j2, seven["F2"])
 
 

@@ -8,8 +8,9 @@ parameters, gravity and drive) is run from the rest under the recorded command, 
 compared with its joint 1 over the window from the last samples at rest until the joint has moved MOVED (or
 SPAN has passed). The offset within the count is free (the mean difference is removed). The least squared
 difference wins; its curvature, with the residual as the noise, gives the breakaway's standard error, and the
-breakaways combine by inverse variance after those more than REJECT standard errors from their weighted median
-are dropped (a segment whose torque starts with a step dates nothing: its cost is flat on one side).
+breakaways combine by inverse variance after those more than REJECT spreads from their weighted median are dropped
+(the spread: the standard error and the breakaways' own scatter; a segment whose torque starts with a step dates
+nothing: its cost is flat on one side).
 
 Times in s, angles in rad, torques in N·m.
 """
@@ -119,7 +120,11 @@ def static_friction_fit(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.nd
     order = np.argsort(levels)
     cum = np.cumsum(w[order])
     median = float(levels[order][int(np.searchsorted(cum, 0.5 * cum[-1]))])
-    keep = np.abs(levels - median) <= REJECT * np.sqrt(1.0 / w + 1.0 / np.sum(w))
+    # A breakaway's standard error counts only the noise in its window. With fine sensors that is far below what
+    # the identified arm's own small errors move a breakaway by, and a rejection on it alone kept one or two of
+    # six breakaways agreeing to 0.05%. So the scatter counts too, as a normal spread from the median deviation.
+    scatter = 1.4826 * float(np.median(np.abs(levels - median)))
+    keep = np.abs(levels - median) <= REJECT * np.sqrt(1.0 / w + 1.0 / np.sum(w) + scatter ** 2)
     levels, w = levels[keep], w[keep]
     mean = float(np.sum(w * levels) / np.sum(w))
     se = math.sqrt(1.0 / float(np.sum(w)))
