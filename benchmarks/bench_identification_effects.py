@@ -2,11 +2,12 @@
 friction and the drive's delay and lag, beside the seven parameters.
 
 20 random arms: the seven parameters within ±30% of the paper's, a tilt up to 1° towards a uniform direction (mass
-moments [2.0, 1.05] kg m, each ±30%), Fs1 1.0–1.5 F1 and Fs2 1.0–1.5 F2, a delay of 0–8 ms and a lag of 0–10 ms;
-each identified from a 60 s excitation at 250 Hz through 2^14-count encoders, and again through ideal position
-sensors. Targets (issue 20): the seven within 3%; g1, g2 within 5% (or 2e-3 N m if smaller); φ within 3° where
-g2 > 0.1 F2; Fs within 5%; delay within 1 ms; lag within 2 ms; the identified arm predicts a held-out excitation
->= 5x better (RMS) than the nominal belief.
+moments [2.0, 1.05] kg m, each ±30%), Fs1 1.0–1.5 F1 and Fs2 1.0–1.5 F2, a delay of 0–8 ms and a lag of 0–10 ms,
+a Stribeck velocity of 0.004–0.025 rad/s (log-uniform); each identified from a 60 s excitation at 250 Hz through
+2^14-count encoders, and again through ideal position sensors. Targets (issue 20): the seven within 3%; g1, g2
+within 5% (or 2e-3 N m if smaller); φ within 3° where g2 > 0.1 F2; Fs within 5%; the Stribeck velocity where the
+data support it (counted here: within 10%); delay within 1 ms; lag within 2 ms; the identified arm predicts a
+held-out excitation >= 5x better (RMS) than the nominal belief.
 
     python benchmarks/bench_identification_effects.py [--quick]
 """
@@ -47,8 +48,10 @@ def random_case(k: int) -> tuple[ArmParams, float, float]:
     arm = arm.with_tilt(tilt, rng.uniform(-math.pi, math.pi), *moments)
     arm = arm.replace(Fs1=arm.F1 * rng.uniform(1.0, 1.5))
     delay, lag = float(rng.uniform(0.0, 0.008)), float(rng.uniform(0.0, 0.010))
-    # Joint 2's static friction is drawn last, so the arms' other values are those of the runs before it was.
-    return arm.replace(Fs2=arm.F2 * rng.uniform(1.0, 1.5)), delay, lag
+    # Joint 2's static friction and then the Stribeck velocity are drawn last, so the arms' other values are those
+    # of the runs before they were.
+    arm = arm.replace(Fs2=arm.F2 * rng.uniform(1.0, 1.5))
+    return arm.replace(stribeck_velocity=float(np.exp(rng.uniform(math.log(0.004), math.log(0.025))))), delay, lag
 
 
 def one(args: tuple[int, bool]) -> dict:
@@ -77,6 +80,7 @@ def one(args: tuple[int, bool]) -> dict:
             "Fs1_adopted": fx.static_above_coulomb,
             "Fs2": abs(fx.Fs2 / truth.static2 - 1.0) if math.isfinite(fx.Fs2) else math.inf,
             "delay": abs(fx.drive.delay - delay) * 1e3,
+            "vs": abs(fx.stribeck_velocity / truth.stribeck_velocity - 1.0) if fx.stribeck_supported else None,
             "lag": abs(fx.drive.lag - lag) * 1e3, "sum": abs(fx.drive.delay + fx.drive.lag - delay - lag) * 1e3,
             "ratio": ratio, "fit_s": wall}
 
@@ -95,13 +99,15 @@ def main() -> int:
         col = {key: [r[key] for r in rs] for key in ("seven", "g", "Fs1", "Fs2", "delay", "lag", "sum")}
         phis = [r["phi"] for r in rs if r["phi"] is not None]
         ratios = [r["ratio"] for r in rs]
+        vs = [r["vs"] for r in rs if r["vs"] is not None]
         body.append(["2^14 encoders" if enc else "ideal positions", share(col["seven"], 0.03), share(col["g"], 0.05),
                      share(phis, 3.0), share(col["Fs1"], 0.05), share(col["Fs2"], 0.05), share(col["delay"], 1.0),
-                     share(col["lag"], 2.0),
+                     share(col["lag"], 2.0), f"{len(vs)}/{len(rs)}", share(vs, 0.1),
                      share(col["sum"], 1.0), f"{sum(x >= 5 for x in ratios)}/{len(ratios)} (min {min(ratios):.3g})",
                      f"{np.median([r['fit_s'] for r in rs]):.2f}"])
     print(table(["sensors", "seven within 3%", "g1, g2 within 5%", "phase within 3 deg", "Fs1 within 5%",
-                 "Fs2 within 5%", "delay within 1 ms", "lag within 2 ms", "delay + lag within 1 ms",
+                 "Fs2 within 5%", "delay within 1 ms", "lag within 2 ms", "vs supported",
+                 "supported vs within 10%", "delay + lag within 1 ms",
                  "held-out >= 5x better", "fit s (median)"], body))
     return 0
 

@@ -4,6 +4,7 @@ level."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -93,6 +94,13 @@ def test_through_encoders_the_dither_splits_the_drive_and_the_breakaways_give_bo
     assert fx.static_above_coulomb and ident.arm.static1 == fx.Fs1
     assert fx.Fs2 == pytest.approx(_real_arm().static2, rel=0.05) and fx.breakaways2 >= 2
     assert fx.static2_above_coulomb and ident.arm.static2 == fx.Fs2
+    # The breakaways under different torque rises tell the Stribeck velocity (0.01 rad/s) from the levels here.
+    assert fx.stribeck_supported and fx.stribeck_velocity == pytest.approx(0.01, rel=0.1)
+    assert fx.stribeck_se <= 0.2 * fx.stribeck_velocity and ident.arm.stribeck_velocity == fx.stribeck_velocity
+    # Where they do not (its standard error above 20%), the belief's stands and the fit says so.
+    vague = dataclasses.replace(fx, stribeck_velocity=0.02, stribeck_se=0.01, stribeck_supported=False)
+    assert "stribeck_velocity" not in vague.arm_changes() and "stribeck_velocity" in fx.arm_changes()
+    assert any("Stribeck velocity 0.02" in line and "left out" in line for line in vague.lines())
 
 
 def test_without_dither_only_the_drives_total_latency_is_claimed():
@@ -104,16 +112,20 @@ def test_without_dither_only_the_drives_total_latency_is_claimed():
     assert any("not told apart" in line for line in fx.lines())
 
 
-def test_both_static_levels_are_found_where_each_moves_the_others_breakaway():
+def test_both_static_levels_and_the_stribeck_velocity_are_found_where_each_moves_the_others_breakaway():
     # Both joints stick well above Coulomb, so link 2's breakaway changes joint 1's motion after its own and the
     # other way round. Each level fitted once behind the other's first guess (Coulomb on joint 2) came out 13% high
-    # and 16% low on this arm; fitted behind each other to their fixed point they are exact with exact positions.
+    # and 16% low on this arm; fitted behind each other to their fixed point, and then together with the Stribeck
+    # velocity (0.004 rad/s here, the belief's 0.01), all three are found with exact positions.
     truth = ArmParams(c1=0.697, c2=0.334, c3=0.390, F1=0.337, F2=0.117, b1=0.524, b2=0.147).with_tilt(
-        math.radians(0.8), 1.62, 2.0, 1.05).replace(Fs1=1.23 * 0.337, Fs2=1.3 * 0.117)
+        math.radians(0.8), 1.62, 2.0, 1.05).replace(Fs1=1.23 * 0.337, Fs2=1.3 * 0.117, stribeck_velocity=0.004)
     rec = experiment(make_arm(truth, (0.3, 0.5), delay=0.0027, lag=0.0053),
                      Excitation(ExcitationSettings(duration=60.0), ArmParams()), RATE)
-    fx = fit(rec, ArmParams(), FitSettings()).effects
+    ident = fit(rec, ArmParams(), FitSettings())
+    fx = ident.effects
     assert fx is not None
-    assert fx.Fs1 == pytest.approx(truth.static1, rel=0.005) and fx.Fs2 == pytest.approx(truth.static2, rel=0.005)
+    assert fx.Fs1 == pytest.approx(truth.static1, rel=0.02) and fx.Fs2 == pytest.approx(truth.static2, rel=0.02)
     assert fx.breakaways >= 3 and fx.breakaways2 >= 3
     assert fx.static_above_coulomb and fx.static2_above_coulomb
+    assert fx.stribeck_supported and fx.stribeck_velocity == pytest.approx(0.004, rel=0.05)
+    assert ident.arm.stribeck_velocity == fx.stribeck_velocity

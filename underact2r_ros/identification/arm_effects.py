@@ -8,6 +8,7 @@ Torques in N·m, angles in rad, times in s.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,6 +18,7 @@ from underact2r_ros.identification.breakaway import static_friction_fit
 from underact2r_ros.identification.effects import DriveFit
 from underact2r_ros.identification.recording import Recording
 from underact2r_ros.identification.settings import FitSettings
+from underact2r_ros.identification.stribeck import stribeck_fit
 
 ROUNDS = 12       # at most this many rounds of the two static levels fitted behind each other
 SETTLED = 1e-3    # the rounds end when neither level moves by more than this fraction of itself
@@ -24,7 +26,8 @@ SETTLED = 1e-3    # the rounds end when neither level moves by more than this fr
 
 def effects_of(rec: Recording, theta: np.ndarray, cov: np.ndarray, drive: DriveFit, fs: FitSettings,
              seven: dict[str, float]) -> Effects:
-    """Gravity (g1, g2, φ) from the four linear columns, and joint 1's static friction from its breakaways."""
+    """Gravity (g1, g2, φ) from the four linear columns, both joints' static friction from their breakaways, and
+    the Stribeck velocity where the breakaways support it."""
     g1, g2, phi = tilt_of(*(float(v) for v in theta[7:11]))
     u = np.array([math.cos(phi), math.sin(phi)])
     # Standard errors of the projections onto the common direction (and of φ across it).
@@ -37,38 +40,56 @@ def effects_of(rec: Recording, theta: np.ndarray, cov: np.ndarray, drive: DriveF
     arm = ArmParams().replace(**seven, **({"g1": g1, "g2": g2, "gravity_phase": phi} if significant else {}))
     count = fs.resolution if fs.resolution > 0.0 else 1e-6
 
-    def level(a: ArmParams, joint: int) -> tuple[float, float, int]:
+    def level(a: ArmParams, joint: int) -> Level:
         return static_friction_fit(a, rec.t, rec.tau, rec.q, delay=drive.delay, lag=drive.lag, count=count,
                                    joint=joint)
 
-    def taken(found: tuple[float, float, int]) -> float:
-        return found[0] if math.isfinite(found[0]) else 0.0
+    j1, j2 = _fixed_point(level, arm)
+    sv = stribeck_fit(arm.replace(Fs1=_taken(j1), Fs2=_taken(j2)), rec.t, rec.tau, rec.q, rests=(j1[3], j2[3]),
+                      delay=drive.delay, lag=drive.lag, count=count)
+    l1, l2 = j1[:3], j2[:3]
+    if math.isfinite(sv.Fs1_se) and math.isfinite(sv.Fs2_se):
+        # The three fitted together replace the fixed point's levels, with the larger of the two errors.
+        l1 = (sv.Fs1, max(sv.Fs1_se, j1[1]), j1[2])
+        l2 = (sv.Fs2, max(sv.Fs2_se, j2[1]), j2[2])
+    return Effects(g1, g2, phi, g1_se, g2_se, phi_se, significant, *l1, seven["F1"], drive, *l2, seven["F2"],
+                   sv.velocity, sv.se, sv.supported)
 
-    # Each joint's breakaway moves the other's motion after it, so each level is fitted behind the other's last
-    # estimate until neither moves: a fixed point of joint 2's level, from Coulomb. One pass behind the other's first
-    # guess left errors of 13% and 16% where both joints stick above Coulomb, and each round shrank them by only
-    # about 30% on the worst arm traced; so once three rounds shrink at a steady rate, the level jumps to where
-    # that rate leads (Aitken's extrapolation, Steffensen's method on this one unknown).
+
+Level = tuple[float, float, int, tuple[tuple[int, int], ...]]
+
+
+def _taken(found: Level) -> float:
+    return found[0] if math.isfinite(found[0]) else 0.0
+
+
+def _fixed_point(level: Callable[[ArmParams, int], Level], arm: ArmParams) -> tuple[Level, Level]:
+    """Both static levels, each fitted behind the other's last estimate until neither moves.
+
+    Each joint's breakaway moves the other's motion after it: a fixed point of joint 2's level, from Coulomb. One
+    pass behind the other's first guess left errors of 13% and 16% where both joints stick above Coulomb, and each
+    round shrank them by only about 30% on the worst arm traced; so once three rounds shrink at a steady rate, the
+    level jumps to where that rate leads (Aitken's extrapolation, Steffensen's method on this one unknown)."""
     j1 = level(arm, 0)
-    j2 = level(arm.replace(Fs1=taken(j1)), 1)
-    guess = taken(j2)
+    j2 = level(arm.replace(Fs1=_taken(j1)), 1)
+    guess = _taken(j2)
     seen = [guess]
     for _ in range(ROUNDS):
         n1 = level(arm.replace(Fs2=guess), 0)
-        n2 = level(arm.replace(Fs1=taken(n1)), 1)
-        settled = (abs(taken(n2) - guess) <= SETTLED * max(taken(n2), guess)
-                   and abs(taken(n1) - taken(j1)) <= SETTLED * max(taken(n1), taken(j1)))
+        n2 = level(arm.replace(Fs1=_taken(n1)), 1)
+        settled = (abs(_taken(n2) - guess) <= SETTLED * max(_taken(n2), guess)
+                   and abs(_taken(n1) - _taken(j1)) <= SETTLED * max(_taken(n1), _taken(j1)))
         j1, j2 = n1, n2
         if settled:
             break
-        seen.append(taken(j2))
+        seen.append(_taken(j2))
         guess = seen[-1]
         if len(seen) >= 3:
             d1, d2 = seen[-2] - seen[-3], seen[-1] - seen[-2]
             if d1 != 0.0 and 0.0 < d2 / d1 < 0.95 and seen[-1] - d2 * d2 / (d2 - d1) >= arm.F2:
                 guess = seen[-1] - d2 * d2 / (d2 - d1)
                 seen = [guess]
-    return Effects(g1, g2, phi, g1_se, g2_se, phi_se, significant, *j1, seven["F1"], drive, *j2, seven["F2"])
+    return j1, j2
 
 
 def adopted(level: float, se: float, breakaways: int, coulomb: float) -> bool:
@@ -82,7 +103,9 @@ def adopted(level: float, se: float, breakaways: int, coulomb: float) -> bool:
 class Effects:
     """The real-arm effects found: gravity g1, g2 (N·m), φ (rad) with standard errors and whether they are
     significant (3 standard errors); joint 1's breakaway level Fs1 (N·m, NaN if no breakaway was usable), its
-    standard error and how many breakaways gave it; the drive (delay, lag); the same for joint 2 (Fs2)."""
+    standard error and how many breakaways gave it; the drive (delay, lag); the same for joint 2 (Fs2); the
+    Stribeck velocity (rad/s), its standard error and whether the data support it (identification/stribeck.py:
+    then the levels are those fitted with it)."""
 
     g1: float
     g2: float
@@ -100,6 +123,9 @@ class Effects:
     Fs2_se: float = math.nan
     breakaways2: int = 0
     F2: float = math.nan
+    stribeck_velocity: float = 0.01
+    stribeck_se: float = math.inf
+    stribeck_supported: bool = False
 
     @property
     def static_above_coulomb(self) -> bool:
@@ -120,6 +146,8 @@ class Effects:
             out["Fs1"] = self.Fs1
         if self.static2_above_coulomb:
             out["Fs2"] = self.Fs2
+        if self.stribeck_supported:
+            out["stribeck_velocity"] = self.stribeck_velocity
         return out
 
     def lines(self) -> list[str]:
@@ -131,9 +159,11 @@ class Effects:
              + ("" if self.static_above_coulomb else " (left out: not above F1 beyond doubt, or not known to 5%)"))
         s2 = (f"static friction Fs2 {self.Fs2:.4g} ± {self.Fs2_se:.2g} N m from {self.breakaways2} breakaways"
               + ("" if self.static2_above_coulomb else " (left out: not above F2 beyond doubt, or not known to 5%)"))
+        vs = (f"Stribeck velocity {self.stribeck_velocity:.4g} ± {self.stribeck_se:.2g} rad/s"
+              + ("" if self.stribeck_supported else " (left out: not known to 20%; the belief's stands)"))
         drive = (f"drive delay {1e3 * d.delay:.2f} ± {1e3 * d.delay_se:.2f} ms, lag {1e3 * d.lag:.2f} ± "
                  f"{1e3 * d.lag_se:.2f} ms")
         if not d.split:
             drive += (f" (not told apart: the recording has no dither; their sum {1e3 * (d.delay + d.lag):.2f} ms "
                       "is what it fixes)")
-        return [g, s, s2, drive]
+        return [g, s, s2, vs, drive]

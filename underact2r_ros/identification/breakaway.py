@@ -40,26 +40,25 @@ def _start(tau: np.ndarray, k0: int, kb: int) -> int | None:
     return int(k0 + zero[-1]) if len(zero) else None
 
 
-def _angles(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, ks: int, ke: int, joint: int, *,
-            delay: float, lag: float) -> np.ndarray:
-    """The joint's angle at samples ks..ke (rad) of the arm run from rest at the measured angles of sample ks."""
+def run_from_rest(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, ks: int, ke: int, *,
+                  delay: float, lag: float) -> np.ndarray:
+    """Both joints' angles at samples ks..ke (rad), (ke − ks + 1, 2), of the arm run from rest at the measured
+    angles of sample ks under the recorded command."""
     plant = make_arm(arm, (float(q[ks, 0]), float(q[ks, 1])), delay=delay, lag=lag, t0=float(t[ks]))
-    out = np.empty(ke - ks + 1)
+    out = np.empty((ke - ks + 1, 2))
     for k in range(ks, ke + 1):
-        out[k - ks] = plant.x[joint]
+        x = plant.x
+        out[k - ks, 0], out[k - ks, 1] = x[0], x[1]
         if k < ke:
             plant.step(float(tau[k]), float(t[k + 1] - t[k]))
     return out
 
 
-def one_breakaway(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, k0: int, kb: int, *,
-                  delay: float, lag: float, count: float, joint: int = 0) -> tuple[float, float] | None:
-    """(Fs of the joint, its standard error) in N·m from the breakaway that ends the rest [k0, kb) of joint 1, or
-    None if it dates nothing (no zero command to start from, the joint does not move within SPAN of the first
-    moved sample, or the least cost at the candidates' edge). joint 1 (index 1): link 2 breaks away once the
-    coupling of link 1's start reaches its static level; the arm must hold joint 1's own."""
-    from scipy.optimize import minimize_scalar
-
+def window(t: np.ndarray, tau: np.ndarray, q: np.ndarray, k0: int, kb: int, *, count: float,
+           joint: int) -> tuple[int, int, int] | None:
+    """(ks, lo, ke): the run starts at ks (the rest's last zero command) and the joint's angle is compared over
+    samples lo..ke, from BEFORE samples before its first moved one until it has moved MOVED (or SPAN has passed).
+    None if the command never was zero in the rest or the joint does not move within SPAN."""
     ks = _start(tau, k0, kb)
     if ks is None:
         return None
@@ -72,13 +71,27 @@ def one_breakaway(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray,
     ke = first
     while ke < len(t) - 1 and abs(q[ke, joint] - q[k0, joint]) < MOVED and (ke - first) * h < SPAN:
         ke += 1
-    lo = max(ks, first - BEFORE)
+    return ks, max(ks, first - BEFORE), ke
+
+
+def one_breakaway(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, k0: int, kb: int, *,
+                  delay: float, lag: float, count: float, joint: int = 0) -> tuple[float, float] | None:
+    """(Fs of the joint, its standard error) in N·m from the breakaway that ends the rest [k0, kb) of joint 1, or
+    None if it dates nothing (no zero command to start from, the joint does not move within SPAN of the first
+    moved sample, or the least cost at the candidates' edge). joint 1 (index 1): link 2 breaks away once the
+    coupling of link 1's start reaches its static level; the arm must hold joint 1's own."""
+    from scipy.optimize import minimize_scalar
+
+    span = window(t, tau, q, k0, kb, count=count, joint=joint)
+    if span is None:
+        return None
+    ks, lo, ke = span
     measured = q[lo:ke + 1, joint] - q[ks, joint]
     coulomb = arm.F2 if joint else arm.F1
     name = "Fs2" if joint else "Fs1"
 
     def cost(level: float) -> float:
-        s = _angles(arm.replace(**{name: level}), t, tau, q, ks, ke, joint, delay=delay, lag=lag)
+        s = run_from_rest(arm.replace(**{name: level}), t, tau, q, ks, ke, delay=delay, lag=lag)[:, joint]
         d = measured - (s[lo - ks:] - s[0])
         return float(np.sum((d - d.mean()) ** 2))
 
@@ -101,22 +114,25 @@ def one_breakaway(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray,
 
 
 def static_friction_fit(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, *, delay: float,
-                        lag: float, count: float, joint: int = 0) -> tuple[float, float, int]:
-    """A joint's breakaway level from a recording's rests: (Fs N·m, its standard error, breakaways used); NaN and 0
-    if none dates it. arm: the identified arm (the fitted joint's static level is ignored; for joint 2, index 1, it
-    must hold joint 1's); delay, lag: the identified drive (s); tau: the command per sample (N·m); count: the
-    position resolution (rad)."""
+                        lag: float, count: float, joint: int = 0
+                        ) -> tuple[float, float, int, tuple[tuple[int, int], ...]]:
+    """A joint's breakaway level from a recording's rests: (Fs N·m, its standard error, breakaways used, their
+    rests (k0, kb)); NaN, 0 and none if none dates it. arm: the identified arm (the fitted joint's static level
+    is ignored; for joint 2, index 1, it must hold joint 1's); delay, lag: the identified drive (s); tau: the
+    command per sample (N·m); count: the position resolution (rad)."""
     found: list[tuple[float, float]] = []
+    rests: list[tuple[int, int]] = []
     if not (arm.F2 if joint else arm.F1) > 0.0:
-        return math.nan, math.nan, 0  # the candidates are multiples of the Coulomb level
+        return math.nan, math.nan, 0, ()  # the candidates are multiples of the Coulomb level
     for k0, kb in breakaway_starts(q, t, tau, count):
         got = one_breakaway(arm, t, tau, q, k0, kb, delay=delay, lag=lag, count=count, joint=joint)
         if got is not None and math.isfinite(got[1]) and got[1] > 0.0:
             found.append(got)
+            rests.append((k0, kb))
     if not found:
-        return math.nan, math.nan, 0
-    levels = np.array([f for f, _ in found])
-    w = 1.0 / np.array([se for _, se in found]) ** 2
+        return math.nan, math.nan, 0, ()
+    levels = np.array([f[0] for f in found])
+    w = 1.0 / np.array([f[1] for f in found]) ** 2
     order = np.argsort(levels)
     cum = np.cumsum(w[order])
     median = float(levels[order][int(np.searchsorted(cum, 0.5 * cum[-1]))])
@@ -132,4 +148,4 @@ def static_friction_fit(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.nd
         # Scatter beyond the standard errors widens the combined one.
         chi2 = float(np.sum(w * (levels - mean) ** 2)) / (len(levels) - 1)
         se *= math.sqrt(max(1.0, chi2))
-    return mean, se, len(levels)
+    return mean, se, len(levels), tuple(r for r, k in zip(rests, keep, strict=True) if k)

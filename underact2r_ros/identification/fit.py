@@ -359,7 +359,7 @@ def controller_yaml(ident: Identified, header: str = "") -> str:
         a = ident.arm
         d = fx.drive
         values.update(g1=a.g1, g2=a.g2, gravity_phase=a.gravity_phase, tilt=0.0, Fs1=a.Fs1, Fs2=a.Fs2,
-                      drive_delay=float(d.delay),
+                      stribeck_velocity=a.stribeck_velocity, drive_delay=float(d.delay),
                       drive_lag=float(d.lag))
         notes += fx.lines()
     doc = {"underact2r_controller": {"ros__parameters": values}}

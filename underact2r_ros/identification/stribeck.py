@@ -1,0 +1,106 @@
+"""The Stribeck velocity from the breakaways' motion, where the data support it (ROS-free).
+
+A joint's friction falls from its static level Fs to Coulomb's F as it speeds up, over the Stribeck velocity vs:
+F + (Fs − F)·exp(−(v/vs)²). That happens in the first hundredths of a radian after a breakaway, the windows the
+static levels are fitted on (identification/breakaway.py), and in one window vs and Fs trade off. Across
+breakaways under different torque rises the trade differs, so one fit of the three (Fs1, Fs2, vs) to every kept
+breakaway's windows of both joints at once tells them apart where the positions are fine enough: each breakaway's
+run from rest (identification/breakaway.py) is compared with both joints' measured angles, an offset within the
+count free per window, and the summed squared differences are minimised (Nelder–Mead, from the static levels'
+fixed point and the belief's vs). The curvature of the sum, with the residual per sample as the noise (at least a
+count's quantisation), gives the standard errors. The data support vs when it is known to SUPPORT (relative);
+otherwise the belief's vs and the fixed point's levels stand, and the fit says so. Through 14-bit encoders the
+sum hardly changes with vs (docs/real_arm.md).
+
+Velocities in rad/s, torques in N·m, angles in rad, times in s.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from underact2r_ros.core.model import ArmParams
+from underact2r_ros.identification.breakaway import run_from_rest, window
+
+SUPPORT = 0.2           # the largest relative standard error at which vs is taken
+VS_RANGE = (1e-3, 0.2)  # rad/s, where vs is searched
+
+
+@dataclass(frozen=True)
+class StribeckFit:
+    """vs (rad/s), its standard error (rad/s), whether the data support it, the static levels fitted with it and
+    their standard errors (N·m), and how many windows (of both joints) the fit compared."""
+
+    velocity: float
+    se: float
+    supported: bool
+    Fs1: float
+    Fs1_se: float
+    Fs2: float
+    Fs2_se: float
+    windows: int
+
+
+def stribeck_fit(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, *, rests: tuple[tuple[
+        tuple[int, int], ...], tuple[tuple[int, int], ...]], delay: float, lag: float, count: float) -> StribeckFit:
+    """Fs1, Fs2 and the Stribeck velocity fitted together. arm: the identified arm holding the static levels'
+    fixed point (the start); rests: each joint's kept breakaways (k0, kb) from identification/breakaway.py;
+    delay, lag: the identified drive (s); tau: the command per sample (N·m); count: the position resolution
+    (rad)."""
+    from scipy.optimize import minimize
+
+    runs: dict[int, list[tuple[int, int, int]]] = {}
+    for joint, kept in enumerate(rests):
+        for k0, kb in kept:
+            span = window(t, tau, q, k0, kb, count=count, joint=joint)
+            if span is not None:
+                runs.setdefault(span[0], []).append((joint, span[1], span[2]))
+    n_windows = sum(len(v) for v in runs.values())
+    none = StribeckFit(arm.stribeck_velocity, math.inf, False, arm.static1, math.inf, arm.static2, math.inf,
+                       n_windows)
+    if not runs or not all(any(j == joint for v in runs.values() for j, _, _ in v) for joint in (0, 1)):
+        return none  # both levels need a window of their own joint
+    samples = sum(ke - lo + 1 for v in runs.values() for _, lo, ke in v)
+    f1, f2, vs0 = arm.F1, arm.F2, arm.stribeck_velocity
+
+    def cost(p: np.ndarray) -> float:
+        # p: Fs1/F1, Fs2/F2, ln vs; a level below Coulomb is Coulomb's.
+        vs = math.exp(min(max(float(p[2]), math.log(VS_RANGE[0])), math.log(VS_RANGE[1])))
+        a = arm.replace(Fs1=f1 * max(float(p[0]), 1.0), Fs2=f2 * max(float(p[1]), 1.0), stribeck_velocity=vs)
+        total = 0.0
+        for ks, spans in runs.items():
+            ke = max(e for _, _, e in spans)
+            s = run_from_rest(a, t, tau, q, ks, ke, delay=delay, lag=lag)
+            for joint, lo, e in spans:
+                d = (q[lo:e + 1, joint] - q[ks, joint]) - (s[lo - ks:e - ks + 1, joint] - s[0, joint])
+                total += float(np.sum((d - d.mean()) ** 2))
+        return total
+
+    start = np.array([arm.static1 / f1, arm.static2 / f2, math.log(vs0)])
+    # Stop once the simplex spans 0.1% (of F, of vs) and its costs differ by a millionth of the start's.
+    best = minimize(cost, start, method="Nelder-Mead",
+                    options={"initial_simplex": start + np.vstack([np.zeros(3), np.diag([0.02, 0.02, 0.3])]),
+                             "xatol": 1e-3, "fatol": 1e-6 * cost(start), "maxiter": 600})
+    x, j0 = best.x, float(best.fun)
+    steps = np.array([2e-3, 2e-3, 0.05])
+    hess = np.empty((3, 3))
+    for i in range(3):
+        for k in range(3):
+            ei, ek = np.eye(3)[i] * steps[i], np.eye(3)[k] * steps[k]
+            hess[i, k] = (cost(x + ei + ek) - cost(x + ei - ek) - cost(x - ei + ek)
+                          + cost(x - ei - ek)) / (4.0 * steps[i] * steps[k])
+    sigma2 = max(j0 / max(samples - n_windows - 3, 1), count * count / 12.0)
+    try:
+        cov = 2.0 * sigma2 * np.linalg.inv(hess)
+        se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        if not np.all(np.diag(cov) > 0.0):
+            return none
+    except np.linalg.LinAlgError:
+        return none
+    vs = math.exp(float(x[2]))
+    return StribeckFit(vs, vs * float(se[2]), float(se[2]) <= SUPPORT and VS_RANGE[0] < vs < VS_RANGE[1],
+                       f1 * max(float(x[0]), 1.0), f1 * float(se[0]), f2 * max(float(x[1]), 1.0), f2 * float(se[1]),
+                       n_windows)
