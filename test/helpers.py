@@ -39,8 +39,9 @@ def wait_until(pred, timeout: float, what: str) -> None:
         time.sleep(0.005)
 
 
-# What identify found on issue 21's combined arm through its 14-bit encoders (benchmarks/identified/combined_arm.yaml,
-# written out here so that the file may be made again), with those encoders, and no vetting.
+# What identify found on issue 21's combined arm through its 14-bit encoders (benchmarks/identified/combined_arm.yaml
+# before commit adfc72f; written out here so that the file may be made again: it now holds Fs1 0.3156), with those
+# encoders, and no vetting.
 IDENTIFIED_COMBINED = {
     "c1": 0.7246641155275952, "c2": 0.31782997369899046, "c3": 0.3146243095551662, "F1": 0.2594887628045651,
     "F2": 0.11584303056993721, "b1": 0.6236862032166701, "b2": 0.12232542895725104, "g1": 0.17111435506665712,
