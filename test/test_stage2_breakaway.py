@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import IDENTIFIED_COMBINED
 from underact2r_ros.control import laws
 from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.control.profiles import plan_time_optimal
@@ -86,15 +87,19 @@ def test_the_identified_combined_arm_starts_a_stage_2_the_cone_alone_could_not_a
     never broken away (the plant's count)."""
     study = spec.load_study(str(ROOT / "benchmarks" / "real_arm_combined_split.study.yaml"))
     run = next(r for r in study.runs if r.strategy == "recommended + identified, no vetting" and r.goal_index == 26)
-    p = plan_joint_goal(run.goal, PlanRequest(run.start, run.model, run.settings, run.rate_hz, budget=math.inf))
+    # The fit this goal was traced on (helpers.IDENTIFIED_COMBINED); identify made the file again since, and with
+    # its Fs1 (0.5% higher) this goal's plan differs.
+    model = run.model.replace(Fs1=IDENTIFIED_COMBINED["Fs1"])
+    assert model.c1 == IDENTIFIED_COMBINED["c1"] and model.g2 == IDENTIFIED_COMBINED["g2"]
+    p = plan_joint_goal(run.goal, PlanRequest(run.start, model, run.settings, run.rate_hz, budget=math.inf))
     plant = spec.make_arm(run.plant, run.start, lag=run.lag, max_substep=min(1.0 / run.rate_hz, 4e-3))
-    res = rollout(plant, TwoStageController(run.model, run.settings), run.goal, run.rate_hz, delay=run.delay,
+    res = rollout(plant, TwoStageController(model, run.settings), run.goal, run.rate_hz, delay=run.delay,
                   sensor=Sensor(run.sensors, np.random.default_rng(run.seed)), waypoints=p.waypoints,
                   leg_gains=p.gains)
     tr = res.trajectory
     k = tr.stage.index("STAGE2")
     q1, q2 = tr.x[k, 0], tr.x[k, 1]
-    m, arm = run.model, run.plant
+    m, arm = model, run.plant
     m11, m12, _ = mass_matrix(m, q2)
     along = math.copysign(1.0, wrap_angle(run.goal[0] - q1)) * math.copysign(1.0, m12)
     room = m11 * (m.F2 - run.settings.margin - along * gravity(m, q1, q2)[1]) / abs(m12)
