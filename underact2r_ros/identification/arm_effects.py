@@ -63,6 +63,10 @@ def _taken(found: Level) -> float:
     return found[0] if math.isfinite(found[0]) else 0.0
 
 
+def _close(a: float, b: float) -> bool:
+    return abs(a - b) <= SETTLED * max(a, b)
+
+
 def _fixed_point(level: Callable[[ArmParams, int], Level], arm: ArmParams) -> tuple[Level, Level]:
     """Both static levels, each fitted behind the other's last estimate until neither moves.
 
@@ -77,8 +81,7 @@ def _fixed_point(level: Callable[[ArmParams, int], Level], arm: ArmParams) -> tu
     for _ in range(ROUNDS):
         n1 = level(arm.replace(Fs2=guess), 0)
         n2 = level(arm.replace(Fs1=_taken(n1)), 1)
-        settled = (abs(_taken(n2) - guess) <= SETTLED * max(_taken(n2), guess)
-                   and abs(_taken(n1) - _taken(j1)) <= SETTLED * max(_taken(n1), _taken(j1)))
+        settled = _close(_taken(n2), guess) and _close(_taken(n1), _taken(j1))
         j1, j2 = n1, n2
         if settled:
             break

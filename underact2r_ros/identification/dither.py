@@ -28,7 +28,7 @@ import math
 import numpy as np
 
 from underact2r_ros.core.model import ArmParams
-from underact2r_ros.identification.effects import OVERSAMPLE, DriveFit, fine_torque
+from underact2r_ros.identification.effects import OVERSAMPLE, DriveFit, curvature_covariance, fine_torque
 
 HIGH_PASS = 5.0     # Hz: below the dither's lowest frequency, above the excitation's own motion
 SLIDE = 0.15        # rad/s: a joint slides (low-passed speed) above this, well above the dither's own speeds
@@ -144,20 +144,9 @@ def split_drive(h: float, tau: np.ndarray, q: np.ndarray, arm: ArmParams, total:
 
     best = minimize(cost_ms, start, method="Nelder-Mead", options={"xatol": 0.01, "fatol": 0.0, "maxiter": 200})
     d, g = (max(float(v), 0.0) for v in best.x)
-    # Curvature at the minimum (per ms²), the residual per usable row as the noise.
-    e = 0.2
-    j0 = float(best.fun)
-    hess = np.empty((2, 2))
-    for i in range(2):
-        for k in range(2):
-            ei, ek = np.eye(2)[i] * e, np.eye(2)[k] * e
-            p = np.array([d, g])
-            hess[i, k] = (cost_ms(p + ei + ek) - cost_ms(p + ei - ek) - cost_ms(p - ei + ek)
-                          + cost_ms(p - ei - ek)) / (4.0 * e * e)
-    sigma2 = j0 / max(1, len(r.measured) - 2)
-    try:
-        cov = 2.0 * sigma2 * np.linalg.inv(hess)
-        dse, gse = (math.sqrt(max(float(cov[i, i]), 0.0)) * ms for i in (0, 1))
-    except np.linalg.LinAlgError:
-        dse = gse = math.inf
+    # Curvature at the minimum (steps of 0.2 ms), the residual per usable row as the noise.
+    sigma2 = float(best.fun) / max(1, len(r.measured) - 2)
+    cov = curvature_covariance(cost_ms, np.array([d, g]), np.array([0.2, 0.2]), sigma2)
+    dse, gse = ((math.sqrt(max(float(cov[i, i]), 0.0)) * ms for i in (0, 1)) if cov is not None
+                else (math.inf, math.inf))
     return DriveFit(d * ms, g * ms, dse, gse, total.table, split=True)

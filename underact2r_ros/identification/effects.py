@@ -16,6 +16,7 @@ Times in s, angles in rad, torques in N·m.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -88,6 +89,24 @@ class DriveFit:
     lag_se: float
     table: tuple[tuple[float, float, float], ...]
     split: bool = False
+
+
+def curvature_covariance(cost: Callable[[np.ndarray], float], x: np.ndarray, steps: np.ndarray,
+                         sigma2: float) -> np.ndarray | None:
+    """The covariance 2σ²·H⁻¹ of a least-squares fit whose summed squared misfit is cost, at its minimum x, with H
+    the Hessian by central differences of the given steps (one per coordinate, each pair evaluated once); sigma2:
+    the noise per residual. None if H is singular."""
+    n = len(x)
+    hess = np.empty((n, n))
+    for i in range(n):
+        for k in range(i, n):
+            ei, ek = np.eye(n)[i] * steps[i], np.eye(n)[k] * steps[k]
+            hess[i, k] = hess[k, i] = (cost(x + ei + ek) - cost(x + ei - ek) - cost(x - ei + ek)
+                                       + cost(x - ei - ek)) / (4.0 * steps[i] * steps[k])
+    try:
+        return 2.0 * sigma2 * np.linalg.inv(hess)
+    except np.linalg.LinAlgError:
+        return None
 
 
 def _refine(xs: tuple[float, ...], costs: list[float], i: int) -> tuple[float, float]:

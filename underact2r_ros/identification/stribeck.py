@@ -9,7 +9,8 @@ run from rest (identification/breakaway.py) is compared with both joints' measur
 count free per window, and the summed squared differences are minimised (Nelder–Mead, from the static levels'
 fixed point and the belief's vs). The curvature of the sum, with the residual per sample as the noise (at least a
 count's quantisation), gives the standard errors. The data support vs when it is known to SUPPORT (relative);
-otherwise the belief's vs and the fixed point's levels stand, and the fit says so. Through 14-bit encoders the
+otherwise the belief's vs stands and the fit says so (the levels fitted with it replace the fixed point's either
+way, identification/arm_effects.py). Through 14-bit encoders the
 sum hardly changes with vs (docs/real_arm.md).
 
 Velocities in rad/s, torques in N·m, angles in rad, times in s.
@@ -24,6 +25,7 @@ import numpy as np
 
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.identification.breakaway import run_from_rest, window
+from underact2r_ros.identification.effects import curvature_covariance
 
 SUPPORT = 0.2           # the largest relative standard error at which vs is taken
 VS_RANGE = (1e-3, 0.2)  # rad/s, where vs is searched
@@ -84,22 +86,12 @@ def stribeck_fit(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, 
     best = minimize(cost, start, method="Nelder-Mead",
                     options={"initial_simplex": start + np.vstack([np.zeros(3), np.diag([0.02, 0.02, 0.3])]),
                              "xatol": 1e-3, "fatol": 1e-6 * cost(start), "maxiter": 600})
-    x, j0 = best.x, float(best.fun)
-    steps = np.array([2e-3, 2e-3, 0.05])
-    hess = np.empty((3, 3))
-    for i in range(3):
-        for k in range(3):
-            ei, ek = np.eye(3)[i] * steps[i], np.eye(3)[k] * steps[k]
-            hess[i, k] = (cost(x + ei + ek) - cost(x + ei - ek) - cost(x - ei + ek)
-                          + cost(x - ei - ek)) / (4.0 * steps[i] * steps[k])
-    sigma2 = max(j0 / max(samples - n_windows - 3, 1), count * count / 12.0)
-    try:
-        cov = 2.0 * sigma2 * np.linalg.inv(hess)
-        se = np.sqrt(np.maximum(np.diag(cov), 0.0))
-        if not np.all(np.diag(cov) > 0.0):
-            return none
-    except np.linalg.LinAlgError:
+    x = best.x
+    sigma2 = max(float(best.fun) / max(samples - n_windows - 3, 1), count * count / 12.0)
+    cov = curvature_covariance(cost, x, np.array([2e-3, 2e-3, 0.05]), sigma2)
+    if cov is None or not np.all(np.diag(cov) > 0.0):
         return none
+    se = np.sqrt(np.diag(cov))
     vs = math.exp(float(x[2]))
     return StribeckFit(vs, vs * float(se[2]), float(se[2]) <= SUPPORT and VS_RANGE[0] < vs < VS_RANGE[1],
                        f1 * max(float(x[0]), 1.0), f1 * float(se[0]), f2 * max(float(x[1]), 1.0), f2 * float(se[1]),
