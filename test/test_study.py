@@ -387,7 +387,10 @@ def test_oversized_or_bad_goal_sets_are_refused_at_once(tmp_path, capsys, goals,
     assert time.monotonic() - t0 < 30.0  # refused before expanding anything, not after minutes
 
 
-def test_an_unreachable_scheduler_is_one_line(tmp_path, capsys):
+def test_an_unreachable_scheduler_is_one_line(tmp_path, capsys, monkeypatch):
+    import underact2r_ros.study.cli as study_cli
+
+    monkeypatch.setattr(study_cli, "SCHEDULER_TIMEOUT_S", 1)  # the same path as 10 s of retries, in one
     f = tmp_path / "twins.yaml"
     f.write_text(TWINS)
     assert study_main(["run", str(f), "--db", str(tmp_path / "r.sqlite"), "--scheduler", "tcp://127.0.0.1:1"]) == 2

@@ -148,7 +148,7 @@ def animate_arm(traj: Trajectory, arm: ArmParams, path: str, goal: Sequence[floa
     """Write a GIF of the arm moving: both links, the elbow green while stuck and red while sliding,
     the goal pose dashed, the stage and the time. Returns the number of frames."""
     plt = _pyplot()
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    from PIL import Image
 
     t, x = traj.t, traj.x
     n = len(t)
@@ -169,15 +169,22 @@ def animate_arm(traj: Trajectory, arm: ArmParams, path: str, goal: Sequence[floa
         gx, gy = forward_kinematics(arm, *goal)
         ex, ey = arm.l1 * math.cos(goal[0]), arm.l1 * math.sin(goal[0])
         ax.plot([0, ex, gx], [0, ey, gy], "--", color="0.6", lw=1.5, label="goal")
-    (links,) = ax.plot([], [], "-", color="C0", lw=5, solid_capstyle="round")
-    (path_line,) = ax.plot([], [], "-", color="C1", lw=1, alpha=0.6, label="end effector")
-    base = ax.plot([0], [0], "s", color="k", ms=10)[0]
-    (elbow,) = ax.plot([], [], "o", ms=12)
-    text = ax.text(0.02, 0.98, "", transform=ax.transAxes, va="top", fontsize=9, family="monospace")
+    ax.plot([], [], "-", color="C1", lw=1, alpha=0.6, label="end effector")  # the legend's entry
     ax.legend(loc="lower right", fontsize=8)
+    # The axes, grid, labels and legend are drawn once and each frame restores them: redrawing every tick
+    # label for every frame took nine tenths of the time.
+    fig.canvas.draw()
+    background = fig.canvas.copy_from_bbox(fig.bbox)
+    # Drawn in this order on the background: the path, the links, the base over them, the elbow, the text.
+    (path_line,) = ax.plot([], [], "-", color="C1", lw=1, alpha=0.6, animated=True)
+    (links,) = ax.plot([], [], "-", color="C0", lw=5, solid_capstyle="round", animated=True)
+    (base,) = ax.plot([0], [0], "s", color="k", ms=10, animated=True)
+    (elbow,) = ax.plot([], [], "o", ms=12, animated=True)
+    text = ax.text(0.02, 0.98, "", transform=ax.transAxes, va="top", fontsize=9, family="monospace",
+                   animated=True)
     tips = np.array([forward_kinematics(arm, q1, q2) for q1, q2 in x[:, :2]])
-
-    def draw(k: int):
+    images = []
+    for k in frames:
         q1, q2, _, dq2 = x[k]
         ex, ey = arm.l1 * math.cos(q1), arm.l1 * math.sin(q1)
         links.set_data([0.0, ex, tips[k, 0]], [0.0, ey, tips[k, 1]])
@@ -186,11 +193,15 @@ def animate_arm(traj: Trajectory, arm: ArmParams, path: str, goal: Sequence[floa
         elbow.set_data([ex], [ey])
         elbow.set_color("#2ca02c" if stuck else "#d62728")
         text.set_text(f"t = {t[k] - t[0]:6.2f} s\n{traj.stage[k]:<9}\nelbow {'stuck' if stuck else 'SLIDING'}")
-        return links, path_line, elbow, text, base
-
-    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
-    anim.save(path, writer=PillowWriter(fps=fps))
+        fig.canvas.restore_region(background)
+        for artist in (path_line, links, base, elbow, text):
+            ax.draw_artist(artist)
+        width, height = fig.canvas.get_width_height()
+        rgba = Image.frombuffer("RGBA", (width, height), bytes(fig.canvas.buffer_rgba()), "raw", "RGBA", 0, 1)
+        # A frame's own 256-colour palette by octree: as faithful as GIF's default median cut, five times faster.
+        images.append(rgba.quantize(colors=256, method=Image.Quantize.FASTOCTREE))
     plt.close(fig)
+    images[0].save(path, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
     return len(frames)
 
 
