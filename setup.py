@@ -60,7 +60,9 @@ setup(
     extras_require={
         # rosbags writes and reads rosbag2 (MCAP, sqlite3) without a ROS install; mcap + mcap-ros2-support is an
         # independent reader the tests check simulate --bag's files with.
-        "test": ["pytest", "dask[distributed]", "rosbags>=0.10", "mcap>=1.1", "mcap-ros2-support>=0.5"],
+        # pytest-xdist: README's test command runs the suite on two workers (CI's two cores).
+        "test": ["pytest", "pytest-xdist>=3.5", "dask[distributed]", "rosbags>=0.10", "mcap>=1.1",
+                 "mcap-ros2-support>=0.5"],
         "bag": ["rosbags>=0.10"],
         "plot": ["matplotlib"],
         "ros": ROS_WHEELS,

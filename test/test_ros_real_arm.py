@@ -150,9 +150,13 @@ class Probe:
 
         from underact2r_ros.ros import convert as rc
 
-        self.cmds, self.states, self.status = [], [], {}
-        self.node.create_subscription(Float64MultiArray, "/effort_controller/commands",
-                                      lambda m: self.cmds.append(list(m.data)), 100)
+        self.cmds, self.answers, self.states, self.status = [], [], [], {}
+
+        def command(m) -> None:
+            self.cmds.append(list(m.data))
+            self.answers.append(rc.command_answers(m))
+
+        self.node.create_subscription(Float64MultiArray, "/effort_controller/commands", command, 100)
         self.node.create_subscription(DiagnosticStatus, "/underact2r_controller/status",
                                       lambda m: self.status.update(rc.diagnostic_values(m)), 10)
         self.node.create_subscription(JointState, "/joint_states", self.states.append, 100)
@@ -236,11 +240,15 @@ def test_a_killed_and_restarted_plant_is_usable_at_once(cpu_hog):
         plant.send_signal(signal.SIGKILL)
         plant.communicate(timeout=10)
         seen = len(probe.states)
+        answered = len(probe.answers)
         plant = _node_process("plant_node", *lockstep)
         # In lockstep the restarted plant advances only on the controller's answers: three new stamps mean the
         # controller is in the loop with it (discovery between two processes takes its time on a loaded host).
-        wait_until(lambda: len({m.header.stamp.nanosec for m in probe.states[seen:]}) >= 3, 60,
-                   "the controller answering the restarted plant")
+        try:
+            wait_until(lambda: len({m.header.stamp.nanosec for m in probe.states[seen:]}) >= 3, 60,
+                       "the controller answering the restarted plant")
+        except AssertionError:
+            raise AssertionError(_restart_report(probe, seen, answered, ctrl, plant)) from None
         # At the restarted plant's first state the arm is usable: the first goal is accepted, not refused as
         # "two sources" (the killed publisher stays in the graph for 18-37 s). The answer's time is vetting's.
         resp = probe.move(1.2, 0.9)  # a near goal: a short move
@@ -252,6 +260,29 @@ def test_a_killed_and_restarted_plant_is_usable_at_once(cpu_hog):
         assert probe.status["phase"] == "DONE", probe.status.get("end_reason")
     finally:
         _end(probe, ctrl, plant)
+
+
+def _restart_report(probe, seen: int, answered: int, ctrl, plant) -> str:
+    """What the probe saw after the restart, and both processes' last words (they are stopped for them)."""
+    stamps = sorted({_stamp_ns(m.header.stamp) for m in probe.states[seen:]})
+    answers = probe.answers[answered:]
+    lines = [f"no three stamps from the restarted plant within 60 s: {len(probe.states) - seen} states, stamps (ns) "
+             f"{stamps[:5]}; {len(answers)} commands answering {sorted(set(map(str, answers)))[:5]}; controller "
+             f"status {dict((k, probe.status.get(k)) for k in ('phase', 'has_state', 'sources'))}"]
+    for name, p in (("controller", ctrl), ("plant", plant)):
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+        try:
+            _, err = p.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            _, err = p.communicate()
+        lines.append(f"{name} stderr (last 1500 characters): {err[-1500:]}")
+    return "\n".join(lines)
+
+
+def _stamp_ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def test_an_exception_in_the_loop_faults_the_move_with_zero_torque():
