@@ -191,6 +191,41 @@ def test_cancel_brakes_the_arm_to_rest_inside_the_friction_cone(paper_arm, law):
     assert o.maneuver_time == pytest.approx(t, abs=1.5 * h)
 
 
+def test_a_cancel_where_no_brake_holds_link_2_slows_link_1_and_never_speeds_it_up(paper_arm):
+    """Cancelled in Stage 1a where what pushes on link 2 besides link 1's acceleration (c3 sin q2 q̇1², against the
+    motion) already fills the cone: holding link 2 would take speeding link 1 up, and that push grows with q̇1², so
+    the held brake ran away to the effort limit (4.4 rad/s from 0.70). Link 1 now slows from the first period on, and
+    the arm comes to rest: link 2 slides (no torque could keep it) and stops on its friction."""
+    settings = ControllerSettings(law="bhat_bernstein")
+    start, goal = (-0.39388612394609357, 2.2508058319151143), (2.564263286468031, -1.3895463186383938)
+    ctrl = TwoStageController(paper_arm, settings)
+    plant = StickSlipPlant(paper_arm, start)
+    h = 1.0 / 250.0
+    lim = paper_arm.F2 - settings.margin
+
+    def unbrakable(t: float) -> bool:
+        q1, q2, dq1, _ = plant.x
+        push = laws.held_push(paper_arm, q2, dq1, q1)
+        return t >= 0.2 and dq1 * push < 0.0 and abs(push) >= lim and abs(dq1) > 0.1
+
+    ctrl.start(goal, 0.0, plant.x)
+    t, _, _ = _run_until(ctrl, plant, h, 0.0, lambda t: unbrakable(t) or t > 5.0)
+    assert ctrl.stage is Stage.STAGE1A and unbrakable(t)
+    assert not laws.brake_feasible(paper_arm, plant.x[1], plant.x[2], settings.margin, q1=plant.x[0])
+    speed = abs(plant.x[2])
+    ctrl.cancel(t, "cancelled on request")
+    t_cancel = t
+    t, taus, xs = _run_until(ctrl, plant, h, t, lambda t: not ctrl.busy or t > t_cancel + 30.0)
+    assert ctrl.stage is Stage.CANCELLED and plant.x[2] == 0.0 and plant.x[3] == 0.0
+    speeds = [abs(y[2]) for y in xs]
+    assert max(speeds) <= speed and all(b <= a for a, b in zip(speeds[:-1], speeds[1:], strict=True))  # never faster
+    assert max(abs(u) for u in taus) < settings.effort_limit
+    # Outside the dead band at least the free brake's deceleration (F2 - c)/m12, m12 <= c2 + c3: link 1 reaches the
+    # band no later than that stop would.
+    k = next(k for k, v in enumerate(speeds) if v <= settings.deadband)
+    assert k * h <= speed * (paper_arm.c2 + paper_arm.c3) / lim + 2 * h
+
+
 def test_cancel_while_stopping_keeps_stopping(paper_arm):
     ctrl = TwoStageController(paper_arm, ControllerSettings())
     ctrl.start(PAPER_GOAL, 0.0, (*PAPER_START, 0.0, 0.0))

@@ -118,10 +118,15 @@ def brake_torque(p: ArmParams, q2d: float, dq1: float, margin: float, deadband: 
     of them. direction (±1, or 0): the sign of link 1's last motion seen, for an estimated rest
     (:func:`stop_torque`). free: link 2 let go on purpose (what pushes on it already exceeds F2 − margin, so no
     brake keeps it): outside the band link 1 decelerates at (F2 − margin)/m12, as if nothing else pushed on link 2.
+    Where no brake keeps link 2 (:func:`brake_feasible` false) the brake is free whatever ``free`` says: holding
+    link 2 there would take speeding link 1 up, and the centripetal push grows with q̇1², so a stop (a cancel, a
+    recovery) ran away to the effort limit. Link 2 then slides, as it would under any torque that stops link 1.
     """
     m12 = mass_matrix(p, q2d)[1]
     h2 = 0.0 if free else held_push(p, q2d, dq1, q1)
     lim = p.F2 - margin
+    if dq1 * h2 < 0.0 and abs(h2) >= lim:  # brake_feasible's test: the push against the motion fills the cone
+        h2 = 0.0
     band = STOP_BAND * deadband if stop_friction is not None else deadband
     if dq1 > band:
         return joint1_torque(p, q2d, dq1, 0.0, -(lim + h2) / m12, 0.0, 1.0, q1=q1)
