@@ -203,3 +203,32 @@ def test_a_plan_whose_link_2_breaks_away_unseen_on_its_own_belief_is_not_accepte
     assert plan.waypoints != seven
     o = plan.prediction.outcome
     assert o.succeeded and not o.plant_link2_slipped and not o.link2_slipped
+
+
+def test_a_prediction_riding_the_effort_limit_ends_once_its_stage_1a_has_spent_the_planners_limit_there():
+    """A direct maneuver whose Stage 1a saturates until its 30 s timeout (link 2 whirling) ends, under the planner's
+    saturation limit, at the first period that takes its time at the effort limit past the limit: the same run up to
+    there, a Stage-1a timeout that names the limit. A run that spends less time there is not touched."""
+    from underact2r_ros.core.outcome import FaultKind
+    from underact2r_ros.planning.planner import SATURATION_LIMIT
+
+    start, goal = (-1.1336699395032062, -1.5747546119115017), (-1.6339916827759509, -2.36666807143259)
+    full = predict(start, goal, ARM, RECOMMENDED, RATE)
+    cut = predict(start, goal, ARM, RECOMMENDED, RATE, saturation_limit=SATURATION_LIMIT)
+    assert full.outcome.fault_kind is FaultKind.STAGE1A_TIMEOUT and "stage1a_timeout=30" in full.outcome.reason
+    assert cut.outcome.fault_kind is FaultKind.STAGE1A_TIMEOUT and "effort limit" in cut.outcome.reason
+    n = len(cut.trajectory.t)
+    assert n < len(full.trajectory.t)
+    assert np.array_equal(cut.trajectory.x, full.trajectory.x[:n]) and np.array_equal(cut.trajectory.tau,
+                                                                                      full.trajectory.tau[:n])
+
+    def saturated(pred, upto: int) -> float:
+        tr, edge = pred.trajectory, 0.999 * RECOMMENDED.effort_limit
+        return sum(1.0 / RATE for k in range(upto) if tr.stage[k] == "STAGE1A" and abs(tr.tau[k]) >= edge)
+
+    assert SATURATION_LIMIT < saturated(cut, n) <= SATURATION_LIMIT + 1.0 / RATE
+    assert saturated(full, n - 1) <= SATURATION_LIMIT  # not a period earlier
+    # A run that spends less than the limit there (the paper's move) is not touched.
+    a = predict(PAPER_START, PAPER_GOAL, ARM, RECOMMENDED, RATE)
+    b = predict(PAPER_START, PAPER_GOAL, ARM, RECOMMENDED, RATE, saturation_limit=SATURATION_LIMIT)
+    assert a.outcome.succeeded and np.array_equal(a.trajectory.x, b.trajectory.x)

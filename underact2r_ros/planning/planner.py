@@ -9,17 +9,19 @@ goal. Stage 1 does not depend on q1 (the arm is horizontal: q1 is cyclic), so on
 matters. Two paths are tried: the short way round and the long way (which avoids the fold q2 = ±π, where
 m12 = c2 + c3 cos q2 is smallest).
 
-Search, per path: legs are predicted one at a time against the controller's model, each from the rest state
-the previous one ends in (Stage 1 does not depend on q1, so a leg is a few seconds of rollout). A leg that
-fails for a reason shorter legs cure (braking infeasible, a Stage-1a or Stage-1b timeout, link 2 slipping) is
-halved and the search goes on from that leg; with max_legs legs, a failing leg gets its Stage-1a gain doubled
-(up to MAX_GAIN times) instead. With the exact (Bhat-Bernstein) law a search leg is stopped at SEARCH_SLACK
-times its known settling time plus 1 s: past that its torque is saturating. The path that stays off the fold
-is searched first; the other only if the first needed more than two legs, and only with fewer legs. The plan
-found is then predicted as one move with the settings' own limits; that prediction is the plan. The direct
-maneuver is always predicted first and kept when it succeeds, so a plan never slows a goal the direct
-maneuver handles. Refused (GoalRefused, with each path's last reason) when no plan is found within max_legs
-legs and the planning budget.
+Search, per path: legs are predicted one at a time against the controller's model, each from the rest state the
+previous one ends in (Stage 1 does not depend on q1, so a leg is a few seconds of rollout). A leg that fails for a
+reason shorter legs cure (braking infeasible, a Stage-1a or Stage-1b timeout, link 2 slipping) is halved and the
+search goes on from that leg; with max_legs legs, a failing leg gets its Stage-1a gain doubled (up to MAX_GAIN
+times) instead. With the exact (Bhat-Bernstein) law a search leg is stopped at SEARCH_SLACK times its known settling
+time plus 1 s: past that its torque is saturating. Any maneuver predicted, the direct one and a whole plan too,
+fails as a Stage-1a timeout once its Stage 1a has spent SATURATION_LIMIT s at the effort limit (no effort margin:
+such a maneuver breaks under any perturbation, and costs ten times a normal one to predict). The path that stays off
+the fold is searched first; the other only if the first needed more than two legs, and only with fewer legs. The
+plan found is then predicted as one move with the settings' own limits; that prediction is the plan. The direct
+maneuver is always predicted first and kept when it succeeds, so a plan never slows a goal the direct maneuver
+handles. Refused (GoalRefused, with each path's last reason) when no plan is found within max_legs legs and the
+planning budget.
 
 Every whole move predicted on the belief, the direct maneuver and each plan, is judged by the belief plant's truth
 (robust.truth_reason): a held breakaway its plant counts below what the sensors see, a recovered slip, or a true
@@ -71,6 +73,11 @@ SEARCH_SLACK = 1.5
 # the fold link 1 gathers speed against link 2's friction (F2 / m12 per second) for as long as Stage 1a
 # lasts, however short the leg.
 MAX_GAIN = 4.0
+# Every maneuver the planner predicts is judged failed (a Stage-1a timeout: legs split, gains rise) once its Stage 1a
+# has commanded the effort limit for this long in all (s). On the 1,600 pairs of bench_planner.py (recommended,
+# 250 Hz) a Stage 1a that succeeds spends at most 4.0 s there, one that runs to its 30 s timeout at least 10.4 s; so
+# no plan changes, and a hopeless saturating maneuver (link 2 whirling, ten accuracy substeps a period) ends early.
+SATURATION_LIMIT = 6.0
 # The longest leg of the long way round (a leg longer than π would be taken the other way by Stage 1a).
 MAX_LEG = 0.9 * math.pi
 
@@ -170,7 +177,7 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
                 t1a = laws.stage1a_time(wrap_angle(target[1] - at[1]), settings.a, g)
                 s = replace(search, stage1a_timeout=min(search.stage1a_timeout, SEARCH_SLACK * t1a + 1.0))
         return predict(at, target, model, s, rate_hz, start_velocity=velocity, waypoints=tuple(wps),
-                       place_only=place_only, leg_gains=tuple(gains))
+                       place_only=place_only, leg_gains=tuple(gains), saturation_limit=SATURATION_LIMIT)
 
     wall_hit = False
 

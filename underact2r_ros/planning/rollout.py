@@ -50,6 +50,7 @@ def rollout(
     place_only: bool = False,
     leg_gains: Sequence[float] = (),
     replan: Replan | None = None,
+    saturation_limit: float = 0.0,
 ) -> Prediction:
     """Run controller against plant at rate_hz (zero-order hold) until the move ends.
 
@@ -61,6 +62,9 @@ def rollout(
     observe returns (encoder counts, noise, velocity source) at its jittered sample times; the
     trajectory keeps the true states at those times. waypoints: elbow angles of a planned move's
     first legs, place_only, leg_gains, replan: see TwoStageController.start (a planned move, planner.py).
+    saturation_limit (s, 0: none): the move is aborted as a Stage-1a timeout once its Stage 1a has commanded the
+    effort limit for longer than this in all (the planner's judgement of a maneuver with no effort margin; a
+    controller on the arm has no such limit).
     """
     if not (rate_hz > 0.0 and math.isfinite(rate_hz)):
         raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
@@ -104,6 +108,9 @@ def rollout(
     ctrl = controller if isinstance(controller, TwoStageController) else None
     update, step = controller.update, plant.step
     direct = observe is None and sensor is None
+    # (a controller of another kind may have no settings: asked only with a limit, which only the planner sets)
+    edge = 0.999 * controller.settings.effort_limit if saturation_limit > 0.0 else math.inf
+    saturated = 0.0  # s of Stage 1a at the effort limit
     while True:
         x = arm.x if arm is not None else plant.x
         y = x if direct else measure(t, x)
@@ -121,6 +128,12 @@ def rollout(
         if t - t0 > t_max:
             controller.abort(t, f"move did not end within {t_max:.1f} s", FaultKind.MOVE_TIMEOUT)
             break
+        if saturation_limit > 0.0 and stage is Stage.STAGE1A and abs(tau) >= edge:
+            saturated += h
+            if saturated > saturation_limit:
+                controller.abort(t, f"stage 1a at the effort limit for more than {saturation_limit:g} s in all (the "
+                                    "planner's limit: a maneuver with no effort margin)", FaultKind.STAGE1A_TIMEOUT)
+                break
         applied = actuate(t, tau) if actuate else tau
         breakaways = counts[1] if counts is not None else 0
         if sensor is None or sensor.model.sample_jitter == 0.0:
@@ -171,6 +184,7 @@ def predict(
     place_only: bool = False,
     leg_gains: Sequence[float] = (),
     t0: float = 0.0,
+    saturation_limit: float = 0.0,
 ) -> Prediction:
     """Predicted outcome and trajectory of a move from start (rad) to goal (rad).
 
@@ -182,7 +196,7 @@ def predict(
     ``drive_lag``; none by default). max_substep (s) defaults to
     one RK4 step per control period, at most 4 ms: stick/slip events are still
     located exactly, and on the paper's arm the result agrees with a 0.5 ms
-    substep to about 1e-11 rad at a fifth of the cost.
+    substep to about 1e-11 rad at a fifth of the cost. saturation_limit: see :func:`rollout`.
     """
     if max_substep is None:
         max_substep = min(1.0 / rate_hz, 4e-3)
@@ -193,4 +207,5 @@ def predict(
     sensors = settings.sensors() if sensors is None else sensors
     sensor = None if sensors.ideal else Sensor(sensors, seed)
     return rollout(plant, TwoStageController(model, settings), goal, rate_hz, sensor=sensor, waypoints=waypoints,
-                   place_only=place_only, leg_gains=leg_gains, delay=settings.drive_delay)
+                   place_only=place_only, leg_gains=leg_gains, delay=settings.drive_delay,
+                   saturation_limit=saturation_limit)
