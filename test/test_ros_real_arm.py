@@ -264,7 +264,9 @@ def test_a_killed_and_restarted_plant_is_usable_at_once(cpu_hog):
 
 def _restart_report(probe, seen: int, answered: int, ctrl, plant) -> str:
     """What the probe saw after the restart, and both processes' last words (they are stopped for them)."""
-    stamps = sorted({_stamp_ns(m.header.stamp) for m in probe.states[seen:]})
+    from underact2r_ros.ros.convert import stamp_ns
+
+    stamps = sorted({stamp_ns(m.header.stamp) for m in probe.states[seen:]})
     answers = probe.answers[answered:]
     lines = [f"no three stamps from the restarted plant within 60 s: {len(probe.states) - seen} states, stamps (ns) "
              f"{stamps[:5]}; {len(answers)} commands answering {sorted(set(map(str, answers)))[:5]}; controller "
@@ -279,10 +281,6 @@ def _restart_report(probe, seen: int, answered: int, ctrl, plant) -> str:
             _, err = p.communicate()
         lines.append(f"{name} stderr (last 1500 characters): {err[-1500:]}")
     return "\n".join(lines)
-
-
-def _stamp_ns(stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def test_an_exception_in_the_loop_faults_the_move_with_zero_torque():

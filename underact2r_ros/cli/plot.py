@@ -183,6 +183,7 @@ def animate_arm(traj: Trajectory, arm: ArmParams, path: str, goal: Sequence[floa
     text = ax.text(0.02, 0.98, "", transform=ax.transAxes, va="top", fontsize=9, family="monospace",
                    animated=True)
     tips = np.array([forward_kinematics(arm, q1, q2) for q1, q2 in x[:, :2]])
+    width, height = fig.canvas.get_width_height()
     images = []
     for k in frames:
         q1, q2, _, dq2 = x[k]
@@ -196,9 +197,9 @@ def animate_arm(traj: Trajectory, arm: ArmParams, path: str, goal: Sequence[floa
         fig.canvas.restore_region(background)
         for artist in (path_line, links, base, elbow, text):
             ax.draw_artist(artist)
-        width, height = fig.canvas.get_width_height()
         rgba = Image.frombuffer("RGBA", (width, height), bytes(fig.canvas.buffer_rgba()), "raw", "RGBA", 0, 1)
-        # A frame's own 256-colour palette by octree: as faithful as GIF's default median cut, five times faster.
+        # A frame's own 256-colour palette by octree: five times faster than GIF's default median cut, and the
+        # frames look the same side by side.
         images.append(rgba.quantize(colors=256, method=Image.Quantize.FASTOCTREE))
     plt.close(fig)
     images[0].save(path, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)

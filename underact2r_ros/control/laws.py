@@ -125,7 +125,7 @@ def brake_torque(p: ArmParams, q2d: float, dq1: float, margin: float, deadband: 
     m12 = mass_matrix(p, q2d)[1]
     h2 = 0.0 if free else held_push(p, q2d, dq1, q1)
     lim = p.F2 - margin
-    if dq1 * h2 < 0.0 and abs(h2) >= lim:  # brake_feasible's test: the push against the motion fills the cone
+    if not _brakes(dq1, h2, lim):
         h2 = 0.0
     band = STOP_BAND * deadband if stop_friction is not None else deadband
     if dq1 > band:
@@ -226,10 +226,12 @@ def brake_feasible(p: ArmParams, q2d: float, dq1: float, margin: float, *, q1: f
     It fails when sign(q̇1)(c3 sin q2d q̇1² + G2) <= −(F2 − margin): what pushes on link 2 besides link 1's
     acceleration (the centripetal term, and gravity given q1) already uses up static friction.
     """
-    push = held_push(p, q2d, dq1, q1)
-    if dq1 * push >= 0.0:
-        return True
-    return abs(push) < p.F2 - margin
+    return _brakes(dq1, held_push(p, q2d, dq1, q1), p.F2 - margin)
+
+
+def _brakes(dq1: float, push: float, lim: float) -> bool:
+    """brake_feasible's test on the push (N·m) besides link 1's acceleration and the cone's limit lim (N·m)."""
+    return dq1 * push >= 0.0 or abs(push) < lim
 
 
 def _on_curve(a: float, _t: float, y: Sequence[float]) -> float:

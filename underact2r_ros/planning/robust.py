@@ -35,7 +35,7 @@ from underact2r_ros.core.outcome import Outcome
 from underact2r_ros.core.sensors import Sensor
 from underact2r_ros.core.trajectory import Trajectory
 from underact2r_ros.errors import ConfigError
-from underact2r_ros.planning.rollout import rollout
+from underact2r_ros.planning.rollout import AT_LIMIT, rollout
 
 # The parameters every belief perturbs (relative), in the order they are tried: the held joint's friction and the
 # coupling first, as those break plans most often (the cone's edge is F2 − c, its lever m12 = c2 + c3 cos q2).
@@ -151,9 +151,9 @@ def stop_reason(traj: Trajectory, model: ArmParams, settings: ControllerSettings
 
 
 def saturated_periods(taus: Sequence[float], limit: float) -> int:
-    """The longest run of periods whose command is at the effort limit (N·m; within 0.1%)."""
+    """The longest run of periods whose command is at the effort limit (N·m; within rollout.AT_LIMIT of it)."""
     longest = run = 0
-    edge = 0.999 * limit
+    edge = AT_LIMIT * limit
     for tau in taus:
         run = run + 1 if abs(tau) >= edge else 0
         longest = max(longest, run)

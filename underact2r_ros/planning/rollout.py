@@ -25,6 +25,9 @@ from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import Sensor, SensorModel
 from underact2r_ros.core.trajectory import Prediction, Trajectory
 
+# A command this close to the effort limit (a fraction of it) is at the limit.
+AT_LIMIT = 0.999
+
 Observe = Callable[[float, State], State]
 Actuate = Callable[[float, float], float]
 
@@ -109,7 +112,7 @@ def rollout(
     update, step = controller.update, plant.step
     direct = observe is None and sensor is None
     # (a controller of another kind may have no settings: asked only with a limit, which only the planner sets)
-    edge = 0.999 * controller.settings.effort_limit if saturation_limit > 0.0 else math.inf
+    edge = AT_LIMIT * controller.settings.effort_limit if saturation_limit > 0.0 else math.inf
     saturated = 0.0  # s of Stage 1a at the effort limit
     while True:
         x = arm.x if arm is not None else plant.x
@@ -128,7 +131,7 @@ def rollout(
         if t - t0 > t_max:
             controller.abort(t, f"move did not end within {t_max:.1f} s", FaultKind.MOVE_TIMEOUT)
             break
-        if saturation_limit > 0.0 and stage is Stage.STAGE1A and abs(tau) >= edge:
+        if abs(tau) >= edge and stage is Stage.STAGE1A:  # (never with no limit: the edge is then infinite)
             saturated += h
             if saturated > saturation_limit:
                 controller.abort(t, f"stage 1a at the effort limit for more than {saturation_limit:g} s in all (the "
