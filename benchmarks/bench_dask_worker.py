@@ -1,7 +1,8 @@
 """Where a Dask worker's time goes (issue 19's overhead row): the same runs of benchmarks/study.study.yaml called
 directly in this process, one after another, and in a LocalCluster of one worker (with the study tool's worker
 environment), in tasks of BATCH runs as the study tool sends them. For the tasks it prints both the runs' own time,
-measured inside the worker, and the wall time from the first submit to the last result. The pairs run back to back,
+measured inside the worker, and the wall time from the first submit to the last result; and both sides' CPU time
+(the running thread's own), which what other jobs take from this machine does not move. The pairs run back to back,
 because this machine's speed drifts by more than the effect, all on one worker (as a study's worker runs thousands
 of tasks).
 
@@ -20,25 +21,28 @@ from underact2r_ros.study.cli import BATCH, WORKER_ENV_UNSET
 from underact2r_ros.study.spec import Run, execute, execute_batch, load_study
 
 
-def _timed(runs: list[Run]) -> float:
-    t0 = time.perf_counter()
+def _timed(runs: list[Run]) -> tuple[float, float]:
+    """(wall s, CPU s of this thread) of the runs."""
+    t0, c0 = time.perf_counter(), time.thread_time()
     execute_batch(runs)
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.thread_time() - c0
 
 
-def _direct(runs: list[Run]) -> float:
-    t0 = time.perf_counter()
+def _direct(runs: list[Run]) -> tuple[float, float]:
+    t0, c0 = time.perf_counter(), time.thread_time()
     for r in runs:
         execute(r)
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.thread_time() - c0
 
 
-def _in_worker(client, runs: list[Run]) -> tuple[float, float]:
-    """(the runs' own time in the worker, wall time) for one task per BATCH runs (as the study tool), one worker."""
+def _in_worker(client, runs: list[Run]) -> tuple[float, float, float]:
+    """(the runs' own wall time in the worker, their CPU time there, wall time) for one task per BATCH runs (as the
+    study tool), one worker. The CPU time is the task thread's own: what another job on the machine takes from the
+    worker does not count in it, so it tells a slower worker from a busier machine."""
     t0 = time.perf_counter()
     futures = [client.submit(_timed, runs[i:i + BATCH], pure=False) for i in range(0, len(runs), BATCH)]
-    inside = sum(f.result() for f in futures)
-    return inside, time.perf_counter() - t0
+    got = [f.result() for f in futures]
+    return sum(g[0] for g in got), sum(g[1] for g in got), time.perf_counter() - t0
 
 
 def run(pairs: int = 4, n_runs: int = 120) -> str:
@@ -54,19 +58,22 @@ def run(pairs: int = 4, n_runs: int = 120) -> str:
     with dask.config.set(unset):
         cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
                                dashboard_address=None)
-    walls = []
+    walls, cpus = [], []
     with cluster, Client(cluster) as client:
         client.submit(_timed, runs[:1], pure=False).result()  # the worker's imports, before the clock
         for k in range(pairs):
-            direct = _direct(runs)
-            inside, wall = _in_worker(client, runs)
+            direct, direct_cpu = _direct(runs)
+            inside, inside_cpu, wall = _in_worker(client, runs)
             walls.append(100 * (wall / direct - 1))
+            cpus.append(100 * (inside_cpu / direct_cpu - 1))
             rows.append((k + 1, f"{direct:.2f}", f"{inside:.2f} ({100 * (inside / direct - 1):+.1f}%)",
-                         f"{wall:.2f} ({walls[-1]:+.1f}%)"))
-    rows.append(("median", "", "", f"{statistics.median(walls):+.1f}%"))
+                         f"{wall:.2f} ({walls[-1]:+.1f}%)", f"{direct_cpu:.2f}",
+                         f"{inside_cpu:.2f} ({cpus[-1]:+.1f}%)"))
+    rows.append(("median", "", "", f"{statistics.median(walls):+.1f}%", "", f"{statistics.median(cpus):+.1f}%"))
     n = -(-len(runs) // BATCH)
     return table(("pair", "directly (s)", f"{n} tasks of {BATCH}: the runs' own time in the worker (s)",
-                  f"{n} tasks of {BATCH}: wall (s)"), rows)
+                  f"{n} tasks of {BATCH}: wall (s)", "directly: CPU (s)", "in the worker: the runs' CPU (s)"),
+                 rows)
 
 
 if __name__ == "__main__":

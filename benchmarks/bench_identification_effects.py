@@ -7,9 +7,11 @@ a Stribeck velocity of 0.004–0.025 rad/s (log-uniform); each identified from a
 2^14-count encoders, and again through ideal position sensors. Targets (issue 20): the seven within 3%; g1, g2
 within 5% (or 2e-3 N m if smaller); φ within 3° where g2 > 0.1 F2; Fs within 5%; the Stribeck velocity where the
 data support it (counted here: within 10%); delay within 1 ms; lag within 2 ms; the identified arm predicts a
-held-out excitation >= 5x better (RMS) than the nominal belief.
+held-out excitation >= 5x better (RMS) than the nominal belief. A second table says what the identified arm takes:
+how many static levels are adopted, how many of those are more than 5% off (a wrong belief), and the breakaways
+each joint used; --detail prints each arm's levels, their errors and the Stribeck velocity.
 
-    python benchmarks/bench_identification_effects.py [--quick]
+    python benchmarks/bench_identification_effects.py [--quick] [--detail]
 """
 
 from __future__ import annotations
@@ -77,8 +79,14 @@ def one(args: tuple[int, bool]) -> dict:
     ratio = max(before.rms_error) / max(max(after.rms_error), 1e-12)
     return {"k": k, "encoders": encoders, "seven": seven, "g": g_err, "phi": math.degrees(dphi) if phi_due else None,
             "Fs1": abs(fx.Fs1 / truth.static1 - 1.0) if math.isfinite(fx.Fs1) else math.inf,
-            "Fs1_adopted": fx.static_above_coulomb,
+            "Fs1_adopted": fx.static_above_coulomb, "Fs2_adopted": fx.static2_above_coulomb,
+            "breakaways": (fx.breakaways, fx.breakaways2),
             "Fs2": abs(fx.Fs2 / truth.static2 - 1.0) if math.isfinite(fx.Fs2) else math.inf,
+            # --detail: k, Fs1/F1, Fs2/F2, vs (truth, fitted, its standard error), each level's error and relative
+            # standard error
+            "detail": (k, truth.static1 / truth.F1, truth.static2 / truth.F2, truth.stribeck_velocity,
+                       fx.stribeck_velocity, fx.stribeck_se, fx.Fs1 / truth.static1 - 1.0, fx.Fs1_se / fx.Fs1,
+                       fx.Fs2 / truth.static2 - 1.0, fx.Fs2_se / fx.Fs2),
             "delay": abs(fx.drive.delay - delay) * 1e3,
             "vs": abs(fx.stribeck_velocity / truth.stribeck_velocity - 1.0) if fx.stribeck_supported else None,
             "lag": abs(fx.drive.lag - lag) * 1e3, "sum": abs(fx.drive.delay + fx.drive.lag - delay - lag) * 1e3,
@@ -89,7 +97,8 @@ def main() -> int:
     quick = "--quick" in sys.argv
     n = 4 if quick else 20
     rows = pool_map(one, [(k, enc) for enc in (True, False) for k in range(n)])
-    body = []
+    body: list[list[str]] = []
+    adoption: list[list[str]] = []
 
     def share(v: list, tol: float) -> str:
         return f"{sum(x <= tol for x in v)}/{len(v)} (max {max(v):.3g})" if v else "–"
@@ -105,10 +114,23 @@ def main() -> int:
                      share(col["lag"], 2.0), f"{len(vs)}/{len(rs)}", share(vs, 0.1),
                      share(col["sum"], 1.0), f"{sum(x >= 5 for x in ratios)}/{len(ratios)} (min {min(ratios):.3g})",
                      f"{np.median([r['fit_s'] for r in rs]):.2f}"])
+        # What the identified arm takes: a level adopted more than 5% off is a wrong belief, worse than Coulomb's.
+        taken = {j: [r for r in rs if r[f"Fs{j}_adopted"]] for j in (1, 2)}
+        adoption.append(["2^14 encoders" if enc else "ideal positions"]
+                        + [f"{len(taken[j])}/{len(rs)}, {sum(r[f'Fs{j}'] > 0.05 for r in taken[j])}" for j in (1, 2)]
+                        + [" ".join(f"{a}/{b}" for a, b in (r["breakaways"] for r in rs))])
     print(table(["sensors", "seven within 3%", "g1, g2 within 5%", "phase within 3 deg", "Fs1 within 5%",
                  "Fs2 within 5%", "delay within 1 ms", "lag within 2 ms", "vs supported",
                  "supported vs within 10%", "delay + lag within 1 ms",
                  "held-out >= 5x better", "fit s (median)"], body))
+    if "--detail" in sys.argv:
+        for r in rows:
+            print("enc" if r["encoders"] else "ideal", " ".join(f"{v:.4g}" if isinstance(v, float) else str(v)
+                                                             for v in r["detail"]), r["Fs1_adopted"], r["Fs2_adopted"],
+                  r["breakaways"])
+    print()
+    print(table(["sensors", "Fs1 adopted, of them > 5% off", "Fs2 adopted, of them > 5% off",
+                 "breakaways used (joint 1/joint 2), arm by arm"], adoption))
     return 0
 
 

@@ -129,3 +129,21 @@ def test_both_static_levels_and_the_stribeck_velocity_are_found_where_each_moves
     assert fx.static_above_coulomb and fx.static2_above_coulomb
     assert fx.stribeck_supported and fx.stribeck_velocity == pytest.approx(0.004, rel=0.05)
     assert ident.arm.stribeck_velocity == fx.stribeck_velocity
+
+
+def test_a_static_level_fitted_at_a_stribeck_velocity_the_data_did_not_fit_reports_what_that_velocity_moves_it_by():
+    # An arm of bench_identification_effects.py (arm 16, rounded) through 14-bit encoders: its Stribeck velocity is
+    # twice the belief's, and the joint fit of the levels with vs has no covariance here, so the levels are the fixed
+    # point's, fitted at the belief's vs. Fs2 then comes out about 6% high. Its standard error counted the noise
+    # alone (0.2%), and the level was adopted: a belief that link 2 holds more than it does. The error now includes
+    # what halving and doubling vs moves the level by: it covers the true error, and the level is left out.
+    truth = ArmParams(c1=0.607, c2=0.307, c3=0.287, F1=0.2724, F2=0.1101, b1=0.618, b2=0.1544, Fs1=0.274,
+                      Fs2=0.1586, stribeck_velocity=0.0204, g1=0.2216, g2=0.1180, gravity_phase=-0.913)
+    rec = experiment(make_arm(truth, (0.3, 0.5), delay=0.0059, lag=0.0057),
+                     Excitation(ExcitationSettings(duration=60.0), ArmParams()), RATE, Sensor(ENCODERS, 32))
+    ident = fit(rec, ArmParams(), FitSettings(resolution=ENCODERS.resolution(0)))
+    fx = ident.effects
+    assert fx is not None and not math.isfinite(fx.stribeck_se) and not fx.stribeck_supported
+    assert abs(fx.Fs2 - truth.static2) <= 2.0 * fx.Fs2_se
+    assert abs(fx.Fs1 - truth.static1) <= 2.0 * fx.Fs1_se
+    assert not fx.static2_above_coulomb and ident.arm.static2 == ident.arm.F2

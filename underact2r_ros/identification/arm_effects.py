@@ -52,11 +52,41 @@ def effects_of(rec: Recording, theta: np.ndarray, cov: np.ndarray, drive: DriveF
         # The three fitted together replace the fixed point's levels, with the larger of the two errors.
         l1 = (sv.Fs1, max(sv.Fs1_se, j1[1]), j1[2])
         l2 = (sv.Fs2, max(sv.Fs2_se, j2[1]), j2[2])
+    if not math.isfinite(sv.se):
+        # The joint fit gave nothing (no window of one joint, or a flat cost): the levels are the fixed point's, at
+        # the belief's vs, with errors that know nothing of it.
+        l1, l2 = _unsure_of_vs(level, arm, l1, l2, sv.velocity)
     return Effects(g1, g2, phi, g1_se, g2_se, phi_se, significant, *l1, seven["F1"], drive, *l2, seven["F2"],
                    sv.velocity, sv.se, sv.supported)
 
 
 Level = tuple[float, float, int, tuple[tuple[int, int], ...]]
+
+
+def _unsure_of_vs(level: Callable[[ArmParams, int], Level], arm: ArmParams, l1: tuple[float, float, int],
+                  l2: tuple[float, float, int], vs: float) -> tuple[tuple[float, float, int], tuple[float, float, int]]:
+    """Both levels' standard errors widened by what the Stribeck velocity, which the data did not fit, moves them.
+
+    A breakaway's window fixes a level only together with vs (the friction falls over vs), so a level fitted at the
+    belief's vs is known only as well as that vs is. Where the joint fit of the three has a covariance, it carries
+    that trade; where it has none, the fixed point's errors count the noise alone. On one of the bench's arms
+    through 14-bit encoders (vs twice the belief's) Fs2 came out 5.9% high with a standard error of 0.2%, and was
+    adopted: link 2 believed to hold more than it does. So each level is fitted again, once behind the other, with
+    vs halved and doubled, and half the spread of the three joins its standard error."""
+    found = [(l1[0], l2[0])]
+    for factor in (0.5, 2.0):
+        a = arm.replace(stribeck_velocity=vs * factor, Fs2=_taken((l2[0], 0.0, 0, ())))
+        n1 = _taken(level(a, 0))
+        n2 = _taken(level(a.replace(Fs1=n1), 1))
+        found.append((n1, n2))
+    out = []
+    for j, lv in enumerate((l1, l2)):
+        vals = [f[j] for f in found if f[j] > 0.0]
+        if not math.isfinite(lv[0]) or len(vals) < 2:
+            out.append(lv)
+            continue
+        out.append((lv[0], math.hypot(lv[1], 0.5 * (max(vals) - min(vals))), lv[2]))
+    return out[0], out[1]
 
 
 def _taken(found: Level) -> float:
