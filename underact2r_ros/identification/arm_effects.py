@@ -52,7 +52,7 @@ def effects_of(rec: Recording, theta: np.ndarray, cov: np.ndarray, drive: DriveF
         # The three fitted together replace the fixed point's levels, with the larger of the two errors.
         l1 = (sv.Fs1, max(sv.Fs1_se, j1[1]), j1[2])
         l2 = (sv.Fs2, max(sv.Fs2_se, j2[1]), j2[2])
-    if not math.isfinite(sv.se):
+    else:
         # The joint fit gave nothing (no window of one joint, or a flat cost): the levels are the fixed point's, at
         # the belief's vs, with errors that know nothing of it.
         l1, l2 = _unsure_of_vs(level, arm, l1, l2, sv.velocity)
@@ -75,7 +75,7 @@ def _unsure_of_vs(level: Callable[[ArmParams, int], Level], arm: ArmParams, l1: 
     vs halved and doubled, and half the spread of the three joins its standard error."""
     found = [(l1[0], l2[0])]
     for factor in (0.5, 2.0):
-        a = arm.replace(stribeck_velocity=vs * factor, Fs2=_taken((l2[0], 0.0, 0, ())))
+        a = arm.replace(stribeck_velocity=vs * factor, Fs2=l2[0] if math.isfinite(l2[0]) else 0.0)
         n1 = _taken(level(a, 0))
         n2 = _taken(level(a.replace(Fs1=n1), 1))
         found.append((n1, n2))
