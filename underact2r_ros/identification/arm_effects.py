@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from underact2r_ros.core.model import ArmParams, tilt_of
-from underact2r_ros.identification.breakaway import static_friction_fit
+from underact2r_ros.identification.breakaway import Level, static_friction_fit
 from underact2r_ros.identification.effects import DriveFit
 from underact2r_ros.identification.recording import Recording
 from underact2r_ros.identification.settings import FitSettings
@@ -40,9 +40,9 @@ def effects_of(rec: Recording, theta: np.ndarray, cov: np.ndarray, drive: DriveF
     arm = ArmParams().replace(**seven, **({"g1": g1, "g2": g2, "gravity_phase": phi} if significant else {}))
     count = fs.resolution if fs.resolution > 0.0 else 1e-6
 
-    def level(a: ArmParams, joint: int) -> Level:
+    def level(a: ArmParams, joint: int, hint: Level | None = None) -> Level:
         return static_friction_fit(a, rec.t, rec.tau, rec.q, delay=drive.delay, lag=drive.lag, count=count,
-                                   joint=joint)
+                                   joint=joint, hints=hint[4] if hint else None)
 
     j1, j2 = _fixed_point(level, arm)
     sv = stribeck_fit(arm.replace(Fs1=_taken(j1), Fs2=_taken(j2)), rec.t, rec.tau, rec.q, rests=(j1[3], j2[3]),
@@ -55,16 +55,17 @@ def effects_of(rec: Recording, theta: np.ndarray, cov: np.ndarray, drive: DriveF
     else:
         # The joint fit gave nothing (no window of one joint, or a flat cost): the levels are the fixed point's, at
         # the belief's vs, with errors that know nothing of it.
-        l1, l2 = _unsure_of_vs(level, arm, l1, l2, sv.velocity)
+        l1, l2 = _unsure_of_vs(level, arm, l1, l2, sv.velocity, hints=(j1, j2))
     return Effects(g1, g2, phi, g1_se, g2_se, phi_se, significant, *l1, seven["F1"], drive, *l2, seven["F2"],
                    sv.velocity, sv.se, sv.supported)
 
 
-Level = tuple[float, float, int, tuple[tuple[int, int], ...]]
+Fitter = Callable[[ArmParams, int, Level | None], Level]
 
 
-def _unsure_of_vs(level: Callable[[ArmParams, int], Level], arm: ArmParams, l1: tuple[float, float, int],
-                  l2: tuple[float, float, int], vs: float) -> tuple[tuple[float, float, int], tuple[float, float, int]]:
+def _unsure_of_vs(level: Fitter, arm: ArmParams, l1: tuple[float, float, int], l2: tuple[float, float, int],
+                  vs: float, *, hints: tuple[Level, Level]
+                  ) -> tuple[tuple[float, float, int], tuple[float, float, int]]:
     """Both levels' standard errors widened by what the Stribeck velocity, which the data did not fit, moves them.
 
     A breakaway's window fixes a level only together with vs (the friction falls over vs), so a level fitted at the
@@ -72,12 +73,13 @@ def _unsure_of_vs(level: Callable[[ArmParams, int], Level], arm: ArmParams, l1: 
     that trade; where it has none, the fixed point's errors count the noise alone. On one of the bench's arms
     through 14-bit encoders (vs twice the belief's) Fs2 came out 5.9% high with a standard error of 0.2%, and was
     adopted: link 2 believed to hold more than it does. So each level is fitted again, once behind the other, with
-    vs halved and doubled, and half the spread of the three joins its standard error."""
+    vs halved and doubled, and half the spread of the three joins its standard error. hints: the fixed point's
+    two fits, where each rest's level is searched first."""
     found = [(l1[0], l2[0])]
     for factor in (0.5, 2.0):
         a = arm.replace(stribeck_velocity=vs * factor, Fs2=l2[0] if math.isfinite(l2[0]) else 0.0)
-        n1 = _taken(level(a, 0))
-        n2 = _taken(level(a.replace(Fs1=n1), 1))
+        n1 = _taken(level(a, 0, hints[0]))
+        n2 = _taken(level(a.replace(Fs1=n1), 1, hints[1]))
         found.append((n1, n2))
     out = []
     for j, lv in enumerate((l1, l2)):
@@ -97,20 +99,21 @@ def _close(a: float, b: float) -> bool:
     return abs(a - b) <= SETTLED * max(a, b)
 
 
-def _fixed_point(level: Callable[[ArmParams, int], Level], arm: ArmParams) -> tuple[Level, Level]:
+def _fixed_point(level: Fitter, arm: ArmParams) -> tuple[Level, Level]:
     """Both static levels, each fitted behind the other's last estimate until neither moves.
 
     Each joint's breakaway moves the other's motion after it: a fixed point of joint 2's level, from Coulomb. One
     pass behind the other's first guess left errors of 13% and 16% where both joints stick above Coulomb, and each
     round shrank them by only about 30% on the worst arm traced; so once three rounds shrink at a steady rate, the
     level jumps to where that rate leads (Aitken's extrapolation, Steffensen's method on this one unknown)."""
-    j1 = level(arm, 0)
-    j2 = level(arm.replace(Fs1=_taken(j1)), 1)
+    j1 = level(arm, 0, None)
+    j2 = level(arm.replace(Fs1=_taken(j1)), 1, None)
     guess = _taken(j2)
     seen = [guess]
     for _ in range(ROUNDS):
-        n1 = level(arm.replace(Fs2=guess), 0)
-        n2 = level(arm.replace(Fs1=_taken(n1)), 1)
+        # Each rest's level of the round before is where this round's is searched first (breakaway._least).
+        n1 = level(arm.replace(Fs2=guess), 0, j1)
+        n2 = level(arm.replace(Fs1=_taken(n1)), 1, j2)
         settled = _close(_taken(n2), guess) and _close(_taken(n1), _taken(j1))
         j1, j2 = n1, n2
         if settled:

@@ -18,6 +18,7 @@ Times in s, angles in rad, torques in N·m.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -31,6 +32,9 @@ BEFORE = 3          # samples at rest before the first moved one that enter the 
 LEVELS = (1.0, 2.5)  # the candidates' range, in F1
 GRID = 31
 REJECT = 3.0
+# With a hint (the same rest's level in the previous round of a fixed point), the grid is searched this many points
+# either side of it first, and in full only when its least cost lies at that window's edge.
+NEAR = 3
 
 
 def _start(tau: np.ndarray, k0: int, kb: int) -> int | None:
@@ -75,11 +79,14 @@ def window(t: np.ndarray, tau: np.ndarray, q: np.ndarray, k0: int, kb: int, *, c
 
 
 def one_breakaway(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, k0: int, kb: int, *,
-                  delay: float, lag: float, count: float, joint: int = 0) -> tuple[float, float] | None:
+                  delay: float, lag: float, count: float, joint: int = 0,
+                  near: float | None = None) -> tuple[float, float] | None:
     """(Fs of the joint, its standard error) in N·m from the breakaway that ends the rest [k0, kb) of joint 1, or
     None if it dates nothing (no zero command to start from, the joint does not move within SPAN of the first
     moved sample, or the least cost at the candidates' edge). joint 1 (index 1): link 2 breaks away once the
-    coupling of link 1's start reaches its static level; the arm must hold joint 1's own."""
+    coupling of link 1's start reaches its static level; the arm must hold joint 1's own. near: a level (N·m) the
+    least cost is expected close to; the result is the full grid's wherever its least cost lies inside the window
+    searched around it."""
     from scipy.optimize import minimize_scalar
 
     span = window(t, tau, q, k0, kb, count=count, joint=joint)
@@ -96,8 +103,7 @@ def one_breakaway(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray,
         return float(np.sum((d - d.mean()) ** 2))
 
     grid = coulomb * np.linspace(*LEVELS, GRID)
-    costs = [cost(float(g)) for g in grid]
-    i = int(np.argmin(costs))
+    i = _least(cost, grid, near)
     if i == GRID - 1:
         return None
     best = minimize_scalar(cost, bounds=(float(grid[max(i - 1, 0)]), float(grid[i + 1])), method="bounded",
@@ -113,24 +119,47 @@ def one_breakaway(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray,
     return level, se
 
 
+def _least(cost: Callable[[float], float], grid: np.ndarray, near: float | None) -> int:
+    """The grid point of least cost (the first of equals). Each cost is a rollout, and a fixed point's rounds move a
+    breakaway's level by a fraction of a grid step, so with a hint the NEAR points either side of it are tried first;
+    a least cost inside them is the full grid's where the cost has one valley around its least (a valley beyond a
+    ridge elsewhere is found by the first, full, round's hint only)."""
+    if near is not None and math.isfinite(near):
+        c = int(np.argmin(np.abs(grid - near)))
+        lo, hi = max(c - NEAR, 0), min(c + NEAR, len(grid) - 1)
+        local = [cost(float(g)) for g in grid[lo:hi + 1]]
+        i = lo + int(np.argmin(local))
+        if (i > lo or lo == 0) and (i < hi or hi == len(grid) - 1):
+            return i
+    return int(np.argmin([cost(float(g)) for g in grid]))
+
+
+Rest = tuple[int, int]
+# (Fs N·m, its standard error, breakaways used, their rests, every rest's own level as a hint for the next fit)
+Level = tuple[float, float, int, tuple[Rest, ...], Mapping[Rest, float]]
+
+
 def static_friction_fit(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, *, delay: float,
-                        lag: float, count: float, joint: int = 0
-                        ) -> tuple[float, float, int, tuple[tuple[int, int], ...]]:
+                        lag: float, count: float, joint: int = 0, hints: Mapping[Rest, float] | None = None
+                        ) -> Level:
     """A joint's breakaway level from a recording's rests: (Fs N·m, its standard error, breakaways used, their
-    rests (k0, kb)); NaN, 0 and none if none dates it. arm: the identified arm (the fitted joint's static level
-    is ignored; for joint 2, index 1, it must hold joint 1's); delay, lag: the identified drive (s); tau: the
-    command per sample (N·m); count: the position resolution (rad)."""
+    rests (k0, kb), each rest's own level); NaN, 0 and none if none dates it. arm: the identified arm (the fitted
+    joint's static level is ignored; for joint 2, index 1, it must hold joint 1's); delay, lag: the identified drive
+    (s); tau: the command per sample (N·m); count: the position resolution (rad); hints: each rest's level from a
+    fit of the same recording on a nearby arm (its last element), where to search first."""
     found: list[tuple[float, float]] = []
-    rests: list[tuple[int, int]] = []
+    rests: list[Rest] = []
     if not (arm.F2 if joint else arm.F1) > 0.0:
-        return math.nan, math.nan, 0, ()  # the candidates are multiples of the Coulomb level
+        return math.nan, math.nan, 0, (), {}  # the candidates are multiples of the Coulomb level
     for k0, kb in breakaway_starts(q, t, tau, count):
-        got = one_breakaway(arm, t, tau, q, k0, kb, delay=delay, lag=lag, count=count, joint=joint)
+        got = one_breakaway(arm, t, tau, q, k0, kb, delay=delay, lag=lag, count=count, joint=joint,
+                            near=(hints or {}).get((k0, kb)))
         if got is not None and math.isfinite(got[1]) and got[1] > 0.0:
             found.append(got)
             rests.append((k0, kb))
     if not found:
-        return math.nan, math.nan, 0, ()
+        return math.nan, math.nan, 0, (), {}
+    each = {r: f[0] for r, f in zip(rests, found, strict=True)}
     levels = np.array([f[0] for f in found])
     w = 1.0 / np.array([f[1] for f in found]) ** 2
     order = np.argsort(levels)
@@ -148,4 +177,4 @@ def static_friction_fit(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.nd
         # Scatter beyond the standard errors widens the combined one.
         chi2 = float(np.sum(w * (levels - mean) ** 2)) / (len(levels) - 1)
         se *= math.sqrt(max(1.0, chi2))
-    return mean, se, len(levels), tuple(r for r, k in zip(rests, keep, strict=True) if k)
+    return mean, se, len(levels), tuple(r for r, k in zip(rests, keep, strict=True) if k), each
