@@ -147,3 +147,26 @@ def test_a_static_level_fitted_at_a_stribeck_velocity_the_data_did_not_fit_repor
     assert abs(fx.Fs2 - truth.static2) <= 2.0 * fx.Fs2_se
     assert abs(fx.Fs1 - truth.static1) <= 2.0 * fx.Fs1_se
     assert not fx.static2_above_coulomb and ident.arm.static2 == ident.arm.F2
+
+
+def test_a_hinted_breakaway_search_finds_the_full_grids_least_and_searches_it_all_when_the_hint_is_far():
+    """A fixed point's later rounds search a breakaway's level near the round before's (breakaway._least): where
+    the cost has one valley the hinted search lands on the full grid's point with fewer costs, and a hint far from
+    the valley (its window's least at an edge) falls back to every point."""
+    from underact2r_ros.identification.breakaway import GRID, NEAR, _least
+
+    grid = np.linspace(1.0, 2.5, GRID)
+    calls: list[float] = []
+
+    def cost(level: float) -> float:
+        calls.append(level)
+        return (level - 1.62) ** 2
+
+    full = _least(cost, grid, None)
+    assert len(calls) == GRID and abs(grid[full] - 1.62) <= 0.5 * (grid[1] - grid[0])
+    calls.clear()
+    assert _least(cost, grid, 1.6) == full
+    assert len(calls) == 2 * NEAR + 1
+    calls.clear()
+    assert _least(cost, grid, 2.3) == full  # the window's least at its lower edge: the whole grid
+    assert len(calls) == 2 * NEAR + 1 + GRID
