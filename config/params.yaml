@@ -84,6 +84,7 @@ underact2r_controller:
     disturbance_limit: 0.0         # N m on link 2: fault "unmodelled torque ... identify the arm" above it; 0 = never
     disturbance_replan: false      # true: a planned move stops once a tilt is adopted in Stage 1 and plans again
     stop_stiction: 0.0             # 0: coast inside the dead band (the paper); >= 1: brake to rest, stiction-proof
+    steady_brake: false            # true: a brake whose torque does not fall as link 1 slows (a drive not identified)
     effort_limit: 10.0             # N m
     q2_tolerance: 0.0001           # Stage-1a exit, rad
     dq2_tolerance: 0.001           # Stage-1a exit, rad/s

@@ -16,3 +16,4 @@ underact2r_controller:
     stage2_tracking: feedback
     tracking_reserve: 0.3          # feedback only: 30% of the coupling bound kept for corrections
     stop_stiction: 1.5             # brake to rest, not coast: link 2 stays held if joint 1's friction rises 1.5x
+    steady_brake: true             # a brake whose torque does not fall as link 1 slows: a drive not known can follow

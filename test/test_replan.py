@@ -176,14 +176,16 @@ def test_an_unknown_drive_lag_read_as_a_tilt_does_not_stop_the_move():
 
 def test_a_revision_stop_where_gravity_takes_most_of_the_cone_may_outlast_stage1b_timeout():
     # Goal 19 of the seeded pairs on the 0.5° arm: the tilt becomes known where gravity on link 2 leaves the brake
-    # little room, and link 1 takes longer than stage1b_timeout to stop (REVISION_STOP_SPANS allows twice that).
+    # little room, and link 1 takes longer than stage1b_timeout to stop (REVISION_STOP_SPANS allows twice that). With
+    # the brake at the cone's edge (steady_brake false): the steady one, recommended since, stops this arm in 9.9 s.
     from underact2r_ros.control.revision import REVISION_STOP_SPANS
 
+    settings = replace(SETTINGS, steady_brake=False)
     start, goal = (2.30743095424882, -1.23281815753541), (2.99157157141766, 1.4693639897228)
-    request = PlanRequest(start, BELIEF, SETTINGS, RATE, budget=math.inf)
+    request = PlanRequest(start, BELIEF, settings, RATE, budget=math.inf)
     plan = plan_joint_goal(goal, request)
     plant = make_arm(ARM, start, max_substep=1.0 / RATE)
-    pred = rollout(plant, TwoStageController(BELIEF, SETTINGS), goal, RATE, waypoints=plan.waypoints,
+    pred = rollout(plant, TwoStageController(BELIEF, settings), goal, RATE, waypoints=plan.waypoints,
                    leg_gains=plan.gains, replan=replanner(goal, request))
     o = pred.outcome
     stop = next(s for s in o.stages if s.name == "STOPPING")

@@ -392,7 +392,7 @@ def test_real_arm_sensors_through_ros_match_the_offline_rollout():
     fields = {f.name: getattr(ctrl_cfg.settings, f.name) for f in dataclasses.fields(ctrl_cfg.settings)}
     ctrl = {k: v for k, v in fields.items()
             if k in ("law", "gain", "margin", "settle_timeout", "max_recoveries", "stage2_profile", "feedforward",
-                     "stage2_tracking", "tracking_reserve", "sampled_law", "estimator", "stop_stiction",
+                     "stage2_tracking", "tracking_reserve", "sampled_law", "estimator", "stop_stiction", "steady_brake",
                      "disturbance_adapt", "disturbance_limit")}
     with harness(plant={**sensors, "max_substep": 5e-4}, controller={**ctrl, **sensors}) as h:
         r = h.move_to_joints(*PAPER_GOAL)

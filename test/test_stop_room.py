@@ -3,6 +3,7 @@ against the exact plant's own breakaway of link 2, and robust vetting holding a 
 (planning.robust.stop_reason)."""
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -83,17 +84,26 @@ def test_vetting_refuses_a_move_whose_stop_gravity_leaves_too_little_room_and_th
     """Goal 52 of benchmarks/real_arm_combined.study.yaml, a belief identified without joint-1's static friction
     (test/data/combined_arm_without_fs1.yaml; the arm's is 1.2 F1), vetting required. The single maneuver succeeds
     on the belief, but its stop holds link 2 only for less friction than stop_stiction allows for; the planner finds
-    no plan whose stops do and refuses, naming that. On the arm the single maneuver loses link 2 unseen."""
+    no plan whose stops do and refuses, naming that. On the arm the single maneuver loses link 2 unseen. All that
+    with the brake at the cone's edge (steady_brake false); the steady brake recommended since reaches the stop
+    with the room, and on the arm link 2 stays held."""
     study = spec.load_study(str(ROOT / "test" / "data" / "stop_room.study.yaml"))
     strategy = "recommended + identified (vetting, require)"
     run = next(r for r in study.runs if r.strategy == strategy and r.goal_index == 52)
     assert run.settings.vet_uncertainty > 0.0 and run.settings.vet_policy == "require"
-    direct = predict(run.start, run.goal, run.model, run.settings, run.rate_hz)
-    assert direct.outcome.outcome == "success" and not direct.outcome.plant_link2_slipped
-    assert "gravity on link 2 leaves room for" in stop_reason(direct.trajectory, run.model, run.settings)
-    with pytest.raises(GoalRefused, match="direct: succeeds on the belief but loses link 2 on an arm whose joint-1"):
-        plan_joint_goal(run.goal, PlanRequest(run.start, run.model, run.settings, run.rate_hz, budget=math.inf))
-    plant = spec.make_arm(run.plant, run.start, lag=run.lag, max_substep=min(1.0 / run.rate_hz, 4e-3))
-    res = rollout(plant, TwoStageController(run.model, run.settings), run.goal, run.rate_hz, delay=run.delay,
-                  sensor=Sensor(run.sensors, np.random.default_rng(run.seed)))
-    assert res.outcome.outcome == "success" and res.outcome.plant_link2_slipped  # what the refusal spared
+    on_arm = {}
+    for steady in (False, True):
+        settings = replace(run.settings, steady_brake=steady)
+        direct = predict(run.start, run.goal, run.model, settings, run.rate_hz)
+        assert direct.outcome.outcome == "success" and not direct.outcome.plant_link2_slipped
+        why = stop_reason(direct.trajectory, run.model, settings)
+        assert ("gravity on link 2 leaves room for" in why) == (not steady), why
+        if not steady:
+            with pytest.raises(GoalRefused, match="direct: succeeds on the belief but loses link 2 on an arm whose"):
+                plan_joint_goal(run.goal, PlanRequest(run.start, run.model, settings, run.rate_hz, budget=math.inf))
+        plant = spec.make_arm(run.plant, run.start, lag=run.lag, max_substep=min(1.0 / run.rate_hz, 4e-3))
+        res = rollout(plant, TwoStageController(run.model, settings), run.goal, run.rate_hz, delay=run.delay,
+                      sensor=Sensor(run.sensors, np.random.default_rng(run.seed)))
+        assert res.outcome.outcome == "success"
+        on_arm[steady] = res.outcome.plant_link2_slipped
+    assert on_arm == {False: True, True: False}  # what the refusal spared; and what the steady brake does not risk

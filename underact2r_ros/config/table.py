@@ -250,6 +250,8 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
     ParamSpec("stop_stiction", "double", 0.0, "inside the dead band: 0 coasts (the paper); a ratio >= 1 brakes to "
               "rest keeping link 2 held while joint 1's friction rises up to this x F1 as it stops", lo=0.0,
               hi=10.0),
+    ParamSpec("steady_brake", "bool", False, "the Stage-1b brake decelerates link 1 only as hard as it can down to "
+              "rest, so its torque does not fall as link 1 slows: for a drive (lag, delay) the belief does not know"),
     ParamSpec("effort_limit", "double", 10.0, "largest |torque| commanded, N m", lo=0.0, hi=MAX_EFFORT,
               lo_open=True),
     ParamSpec("q2_tolerance", "double", 1e-4, "Stage-1a exit: |q2 - q2d|, rad", lo=0.0, lo_open=True),

@@ -259,7 +259,7 @@ class TwoStageController(MoveLifecycle):
             return self._fault(t, kind, self._stop_clock.reason(what, spans, s.stage1b_timeout))
         sign = self._motion.direction(dq1, self._t_stage)  # an estimated rest may be a creep: brake it as one
         return laws.brake_torque(m, q2, dq1, s.margin, s.deadband, q1=q1, stop_friction=s.stop_friction(m),
-                                 direction=sign, free=self._released is not None)
+                                 direction=sign, free=self._released is not None, steady=s.steady_brake)
 
     def _at_rest(self, dq1: float, dq2: float) -> bool:
         """Both links at rest: known stuck (the estimator's evidence), or slower than rest_velocity."""

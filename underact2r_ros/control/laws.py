@@ -107,7 +107,7 @@ def held_push(p: ArmParams, q2d: float, dq1: float, q1: float | None) -> float:
 
 def brake_torque(p: ArmParams, q2d: float, dq1: float, margin: float, deadband: float, *,
                  q1: float | None = None, stop_friction: float | None = None, direction: float = 0.0,
-                 free: bool = False) -> float:
+                 free: bool = False, steady: bool = False) -> float:
     """Stage 1b braking torque: stop link 1 with link 2 at rest at q2d.
 
     Puts the coupling torque m12 q̈1 + c3 sin(q2d) q̇1² (+ G2 given q1) at −sign(q̇1)(F2 − margin).
@@ -121,12 +121,16 @@ def brake_torque(p: ArmParams, q2d: float, dq1: float, margin: float, deadband: 
     Where no brake keeps link 2 (:func:`brake_feasible` false) the brake is free whatever ``free`` says: holding
     link 2 there would take speeding link 1 up, and the centripetal push grows with q̇1², so a stop (a cancel, a
     recovery) ran away to the effort limit. Link 2 then slides, as it would under any torque that stops link 1.
+    steady: never count on a centripetal push that helps the brake (:func:`steady_push`), so that the torque does
+    not fall as link 1 slows and a drive the belief does not know cannot over-brake it.
     """
     m12 = mass_matrix(p, q2d)[1]
     h2 = 0.0 if free else held_push(p, q2d, dq1, q1)
     lim = p.F2 - margin
     if not _brakes(dq1, h2, lim):
         h2 = 0.0
+    elif steady and not free:
+        h2 = steady_push(p, q2d, dq1, q1, h2, lim)
     band = STOP_BAND * deadband if stop_friction is not None else deadband
     if dq1 > band:
         return joint1_torque(p, q2d, dq1, 0.0, -(lim + h2) / m12, 0.0, 1.0, q1=q1)
@@ -135,6 +139,23 @@ def brake_torque(p: ArmParams, q2d: float, dq1: float, margin: float, deadband: 
     if stop_friction is None:
         return 0.0
     return stop_torque(p, q2d, dq1, lim, stop_friction, q1=q1, direction=direction)
+
+
+def steady_push(p: ArmParams, q2d: float, dq1: float, q1: float | None, h2: float, lim: float) -> float:
+    """The push on link 2 (N·m) a steady brake decelerates link 1 against, in place of what pushes now (h2).
+
+    The brake puts the coupling at −sign(q̇1)·lim, so where the centripetal push c3 sin q2d q̇1² points along the
+    brake it decelerates link 1 harder, and its torque then falls with q̇1² as link 1 slows: a drive that lags or
+    delays it (§4v of the results: 9 ms unknown to the belief) applies more than asked, and link 2 broke away unseen.
+    The steady brake decelerates only as hard as the push at rest (gravity alone) allows, the same deceleration down
+    to rest, so its torque hardly changes; where the push points against the brake nothing changes, and its torque
+    rises as link 1 slows, which a late drive only softens. The push taken is moved no further than keeps the
+    coupling within ±lim (a centripetal push beyond 2·lim), nor where link 2 cannot be held at rest at all."""
+    rest = held_push(p, q2d, 0.0, q1)
+    sg = _sgn(dq1)
+    if sg * (h2 - rest) <= 0.0 or lim + sg * rest <= 0.0:
+        return h2
+    return h2 - sg * min(sg * (h2 - rest), 2.0 * lim)
 
 
 def stop_torque(p: ArmParams, q2d: float, dq1: float, lim: float, stop_friction: float, *,

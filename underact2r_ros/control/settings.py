@@ -40,6 +40,9 @@ class ControllerSettings:
         a torque that keeps link 2 held while joint 1's friction rises up to stop_stiction × F1 as it stops (or
         to the belief's static level Fs1, if higher), and holds link 1 against gravity there
         (:func:`~underact2r_ros.control.laws.stop_torque`).
+    steady_brake: the Stage-1b brake (and a stop's) decelerates link 1 only as hard as it can down to rest, never
+        counting on a centripetal push that vanishes as link 1 slows, so its torque does not fall
+        (:func:`~underact2r_ros.control.laws.steady_push`): for a drive the belief does not know.
     effort_limit: largest |τ| commanded (N·m).
     q2_tolerance, dq2_tolerance: Stage-1a exit, |q2 − q2d| (rad) and |q̇2| (rad/s).
     rest_velocity: |q̇1| (rad/s) under which link 1 counts as at rest.
@@ -99,6 +102,7 @@ class ControllerSettings:
     margin: float = 0.01
     deadband: float = 0.01
     stop_stiction: float = 0.0
+    steady_brake: bool = False
     effort_limit: float = 10.0
     q2_tolerance: float = 1e-4
     dq2_tolerance: float = 1e-3
@@ -205,6 +209,8 @@ class ControllerSettings:
         sm = self.sensors()
         if self.stop_stiction:
             text += f" stop_stiction={self.stop_stiction:g}"
+        if self.steady_brake:
+            text += " steady_brake=true"
         if self.drive_delay or self.drive_lag:
             text += f" drive_delay={self.drive_delay:g} drive_lag={self.drive_lag:g}"
         if self.vet_uncertainty:
