@@ -461,6 +461,13 @@ def test_a_second_plant_on_the_topic_faults_the_move_quickly():
             assert not r.accepted and "two sources" in r.reason
         finally:
             h.executor.remove_node(second)
+            # Destroyed only once the spinning thread has built its wait set again without it: a node destroyed while
+            # that thread adds its event handlers to a wait set raised there (InvalidHandle, rclpy's executor), seen
+            # beside two CPU hogs. A task runs in that thread's next turn; two in a row, and the turn after removal
+            # is over.
+            for _ in range(2):
+                turn = h.executor.create_task(lambda: None)
+                wait_until(turn.done, 5, "the executor's next turn")
             second.destroy_node()
 
 
