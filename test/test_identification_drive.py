@@ -152,7 +152,7 @@ def test_a_static_level_fitted_at_a_stribeck_velocity_the_data_did_not_fit_repor
 def test_a_hinted_breakaway_search_finds_the_full_grids_least_and_searches_it_all_when_the_hint_is_far():
     """A fixed point's later rounds search a breakaway's level near the round before's (breakaway._least): where
     the cost has one valley the hinted search lands on the full grid's point with fewer costs, and a hint far from
-    the valley (its window's least at an edge) falls back to every point."""
+    the valley (its window's least at an edge) falls back to every point, running none of the window's again."""
     from underact2r_ros.identification.breakaway import GRID, NEAR, _least
 
     grid = np.linspace(1.0, 2.5, GRID)
@@ -169,4 +169,4 @@ def test_a_hinted_breakaway_search_finds_the_full_grids_least_and_searches_it_al
     assert len(calls) == 2 * NEAR + 1
     calls.clear()
     assert _least(cost, grid, 2.3) == full  # the window's least at its lower edge: the whole grid
-    assert len(calls) == 2 * NEAR + 1 + GRID
+    assert len(calls) == GRID and len(set(calls)) == GRID  # each point once: the window's costs not run again

@@ -40,7 +40,7 @@ def effects_of(rec: Recording, theta: np.ndarray, cov: np.ndarray, drive: DriveF
     arm = ArmParams().replace(**seven, **({"g1": g1, "g2": g2, "gravity_phase": phi} if significant else {}))
     count = fs.resolution if fs.resolution > 0.0 else 1e-6
 
-    def level(a: ArmParams, joint: int, hint: Level | None = None) -> Level:
+    def level(a: ArmParams, joint: int, hint: Level | None) -> Level:
         return static_friction_fit(a, rec.t, rec.tau, rec.q, delay=drive.delay, lag=drive.lag, count=count,
                                    joint=joint, hints=hint[4] if hint else None)
 

@@ -124,14 +124,16 @@ def _least(cost: Callable[[float], float], grid: np.ndarray, near: float | None)
     breakaway's level by a fraction of a grid step, so with a hint the NEAR points either side of it are tried first;
     a least cost inside them is the full grid's where the cost has one valley around its least (a valley beyond a
     ridge elsewhere is found by the first, full, round's hint only)."""
+    known: dict[int, float] = {}
     if near is not None and math.isfinite(near):
         c = int(np.argmin(np.abs(grid - near)))
         lo, hi = max(c - NEAR, 0), min(c + NEAR, len(grid) - 1)
-        local = [cost(float(g)) for g in grid[lo:hi + 1]]
-        i = lo + int(np.argmin(local))
+        known = {k: cost(float(grid[k])) for k in range(lo, hi + 1)}
+        i = lo + int(np.argmin([known[k] for k in range(lo, hi + 1)]))
         if (i > lo or lo == 0) and (i < hi or hi == len(grid) - 1):
             return i
-    return int(np.argmin([cost(float(g)) for g in grid]))
+    # The full grid, the window's costs not run again.
+    return int(np.argmin([known[k] if k in known else cost(float(g)) for k, g in enumerate(grid)]))
 
 
 Rest = tuple[int, int]
