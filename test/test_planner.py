@@ -232,3 +232,26 @@ def test_a_prediction_riding_the_effort_limit_ends_once_its_stage_1a_has_spent_t
     a = predict(PAPER_START, PAPER_GOAL, ARM, RECOMMENDED, RATE)
     b = predict(PAPER_START, PAPER_GOAL, ARM, RECOMMENDED, RATE, saturation_limit=SATURATION_LIMIT)
     assert a.outcome.succeeded and np.array_equal(a.trajectory.x, b.trajectory.x)
+
+
+@pytest.mark.parametrize("case", ["paper move", "saturating fault", "place-only leg", "aborted at the limit"])
+def test_an_unrecorded_run_keeps_only_its_last_row_which_is_the_recorded_runs_last(case):
+    """The planner's searched legs are not recorded (only their end and outcome are read): such a run's trajectory is
+    the one row a recorded run ends with, its outcome the same, on a move that succeeds, one that faults, a waypoint
+    leg (place only) and one ended by the planner's saturation limit."""
+    from underact2r_ros.planning.planner import SATURATION_LIMIT
+
+    saturating = (-1.1336699395032062, -1.5747546119115017), (-1.6339916827759509, -2.36666807143259)
+    start, goal, kw = {
+        "paper move": (PAPER_START, PAPER_GOAL, {}),
+        "saturating fault": (*saturating, {}),
+        "place-only leg": (TWO_LEGS[0], (0.0, TWO_LEGS[0][1] - 0.5), {"place_only": True}),
+        "aborted at the limit": (*saturating, {"saturation_limit": SATURATION_LIMIT}),
+    }[case]
+    full = predict(start, goal, ARM, RECOMMENDED, RATE, **kw)
+    end = predict(start, goal, ARM, RECOMMENDED, RATE, record=False, **kw)
+    assert len(full.trajectory.t) > 100 and len(end.trajectory.t) == 1
+    assert end.trajectory.t[0] == full.trajectory.t[-1] and end.trajectory.tau[0] == full.trajectory.tau[-1]
+    assert np.array_equal(end.trajectory.x[0], full.trajectory.x[-1])
+    assert end.trajectory.stage == full.trajectory.stage[-1:]
+    assert end.outcome == full.outcome

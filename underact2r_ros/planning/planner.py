@@ -169,6 +169,7 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
             gains: Sequence[float] = ()) -> Prediction:
         nonlocal count
         count += 1
+        searched = s is None  # a searched leg's end and outcome are all the search reads: its path is not recorded
         if s is None:
             s = search
             if settings.law == "bhat_bernstein" and not wps:
@@ -177,7 +178,8 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
                 t1a = laws.stage1a_time(wrap_angle(target[1] - at[1]), settings.a, g)
                 s = replace(search, stage1a_timeout=min(search.stage1a_timeout, SEARCH_SLACK * t1a + 1.0))
         return predict(at, target, model, s, rate_hz, start_velocity=velocity, waypoints=tuple(wps),
-                       place_only=place_only, leg_gains=tuple(gains), saturation_limit=SATURATION_LIMIT)
+                       place_only=place_only, leg_gains=tuple(gains), saturation_limit=SATURATION_LIMIT,
+                       record=not searched)
 
     wall_hit = False
 

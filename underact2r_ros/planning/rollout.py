@@ -65,6 +65,8 @@ def rollout(
     observe returns (encoder counts, noise, velocity source) at its jittered sample times; the
     trajectory keeps the true states at those times. waypoints: elbow angles of a planned move's
     first legs, place_only, leg_gains, replan: see TwoStageController.start (a planned move, planner.py).
+    record: keep every period's sample; without it the trajectory holds the last one alone (a recorded run's last
+    row: the end state), which is all a search needs, at about four fifths of the cost.
     saturation_limit (s, 0: none): the move is aborted as a Stage-1a timeout once its Stage 1a has commanded the
     effort limit for longer than this in all (the planner's judgement of a maneuver with no effort margin; a
     controller on the arm has no such limit).
@@ -161,6 +163,8 @@ def rollout(
             true_slip = true_slip or (counts[1] > breakaways and controller.stage.value in held)  # (rare: a slip)
         k += 1
         t = t_next
+    if not record:  # the end alone: where the move left the arm, as a recorded run's last row
+        ts, taus, xs, stages = [t], [tau], [x], [stage.value]
     controller.set_measured_rate(rate_hz)
     controller.set_plant_truth(true_slip)
     # fromiter over the flattened states: np.array on a list of tuples spends as long discovering their shape.
@@ -188,6 +192,7 @@ def predict(
     leg_gains: Sequence[float] = (),
     t0: float = 0.0,
     saturation_limit: float = 0.0,
+    record: bool = True,
 ) -> Prediction:
     """Predicted outcome and trajectory of a move from start (rad) to goal (rad).
 
@@ -199,7 +204,7 @@ def predict(
     ``drive_lag``; none by default). max_substep (s) defaults to
     one RK4 step per control period, at most 4 ms: stick/slip events are still
     located exactly, and on the paper's arm the result agrees with a 0.5 ms
-    substep to about 1e-11 rad at a fifth of the cost. saturation_limit: see :func:`rollout`.
+    substep to about 1e-11 rad at a fifth of the cost. saturation_limit, record: see :func:`rollout`.
     """
     if max_substep is None:
         max_substep = min(1.0 / rate_hz, 4e-3)
@@ -211,4 +216,4 @@ def predict(
     sensor = None if sensors.ideal else Sensor(sensors, seed)
     return rollout(plant, TwoStageController(model, settings), goal, rate_hz, sensor=sensor, waypoints=waypoints,
                    place_only=place_only, leg_gains=leg_gains, delay=settings.drive_delay,
-                   saturation_limit=saturation_limit)
+                   saturation_limit=saturation_limit, record=record)
