@@ -28,6 +28,9 @@ Every whole move predicted on the belief, the direct maneuver and each plan, is 
 final error beyond final_tolerance fails it. A searched leg whose link 2 broke away so is split, and a plan that
 failed only so is searched again from twice its legs.
 
+On a tilted belief, where those paths find no plan, route.py searches legs whose brakes each land link 2 held, from
+a start that holds it; each route found is predicted and judged as a plan.
+
 Robust vetting (settings.vet_uncertainty > 0, robust.py): a plan that succeeds on the belief is also run on
 perturbed arms; a fragile one (it fails on one of them) is searched again along its path from twice its legs.
 With no robust plan, vet_policy 'require' refuses the goal naming the arm that broke the last plan, and 'prefer'
@@ -54,6 +57,7 @@ from underact2r_ros.errors import GoalRefused
 from underact2r_ros.planning.goals import holding_reason
 from underact2r_ros.planning.robust import breaking_reason, perturbations, stop_reason, truth_reason
 from underact2r_ros.planning.rollout import predict
+from underact2r_ros.planning.route import on_tilt, routes
 
 # Faults that a shorter elbow leg can cure.
 SPLITTABLE = (FaultKind.BRAKING_INFEASIBLE, FaultKind.STAGE1A_TIMEOUT, FaultKind.STAGE1B_TIMEOUT,
@@ -320,6 +324,24 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
                 least[name] = 2 * (len(wps) + 1)
                 retry.append(name)
         paths = [p for p in paths if p[0] in retry and least[p[0]] <= max_legs and not spent()]
+    # On a tilted belief, from a rest that holds link 2: legs whose brakes each land it held (route.py).
+    if on_tilt(model) and not holding_reason(model, start) and start_velocity == (0.0, 0.0) and not spent():
+        def step(at: tuple[float, float], target: tuple[float, float], place: bool) -> Prediction:
+            return leg(at, (0.0, 0.0), target, place_only=place)
+
+        tried = 0
+        for wps in routes(start, goal, model=model, margin=settings.margin, leg=step, spent=spent):
+            if len(wps) + 1 > max_legs or spent():
+                continue
+            tried += 1
+            pred = leg(start, start_velocity, goal, wps, s=settings)
+            why = verdict(pred) or fragile(pred, wps, ())
+            if not why:
+                return Plan(goal, wps, pred, count, time.perf_counter() - t0, (), len(vets))
+            if prefer and not fallback and pred.outcome.succeeded and not verdict(pred):
+                fallback.append(Plan(goal, wps, pred, count, 0.0, fragile=f"the {len(wps) + 1}-leg route {why}"))
+        notes.append(f"routes over held rests: {tried} found, none succeeded as one move" if tried else
+                     "routes over held rests: none found")
     raise GoalRefused("no plan found: " + "; ".join(notes), rollouts=count)
 
 
