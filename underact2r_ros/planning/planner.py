@@ -57,7 +57,7 @@ from underact2r_ros.errors import GoalRefused
 from underact2r_ros.planning.goals import holding_reason
 from underact2r_ros.planning.robust import breaking_reason, perturbations, stop_reason, truth_reason
 from underact2r_ros.planning.rollout import predict
-from underact2r_ros.planning.route import on_tilt, routes
+from underact2r_ros.planning.route import held, on_tilt, routes
 
 # Faults that a shorter elbow leg can cure.
 SPLITTABLE = (FaultKind.BRAKING_INFEASIBLE, FaultKind.STAGE1A_TIMEOUT, FaultKind.STAGE1B_TIMEOUT,
@@ -251,7 +251,7 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
         gains: list[float] = [1.0] * n  # per leg, the factor on the Stage-1a gain
         legs: list[Prediction] = []  # predicted legs of the current points, a valid prefix
         while True:
-            while len(legs) < len(points) - 1 and (not legs or _held(legs[-1])):
+            while len(legs) < len(points) - 1 and (not legs or held(legs[-1])):
                 if spent():
                     break
                 k = len(legs)
@@ -260,10 +260,10 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
                 target = goal if final else (float(x[0]), points[k + 1])
                 legs.append(leg((float(x[0]), float(x[1])), (float(x[2]), float(x[3])), target,
                                 place_only=not final, gains=(gains[k],)))
-            if legs and len(legs) == len(points) - 1 and _held(legs[-1]):
+            if legs and len(legs) == len(points) - 1 and held(legs[-1]):
                 notes.append(f"{name}: {len(legs)} legs")
                 return tuple(points[1:-1]), tuple(gains), sum(p.outcome.maneuver_time for p in legs)
-            if spent() or not legs or _held(legs[-1]):
+            if spent() or not legs or held(legs[-1]):
                 notes.append(f"{name}: " + (
                     f"the planning wall-time limit of {budget:g} s was hit before the budget of "
                     f"{request.max_rollouts} rollouts (the machine is slow or loaded)" if wall_hit else
@@ -335,20 +335,16 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
                 continue
             tried += 1
             pred = leg(start, start_velocity, goal, wps, s=settings)
-            why = verdict(pred) or fragile(pred, wps, ())
+            if verdict(pred):
+                continue
+            why = fragile(pred, wps, ())
             if not why:
                 return Plan(goal, wps, pred, count, time.perf_counter() - t0, (), len(vets))
-            if prefer and not fallback and pred.outcome.succeeded and not verdict(pred):
+            if prefer and not fallback:
                 fallback.append(Plan(goal, wps, pred, count, 0.0, fragile=f"the {len(wps) + 1}-leg route {why}"))
         notes.append(f"routes over held rests: {tried} found, none succeeded as one move" if tried else
                      "routes over held rests: none found")
     raise GoalRefused("no plan found: " + "; ".join(notes), rollouts=count)
-
-
-def _held(pred: Prediction) -> bool:
-    """A searched leg that succeeded with link 2 held throughout (the belief plant's count): a leg whose link 2
-    broke away unseen is split like a failed one, since shorter legs brake from lower speeds."""
-    return pred.outcome.succeeded and not pred.outcome.plant_link2_slipped
 
 
 def plan_point_goal(point: tuple[float, float], request: PlanRequest) -> Plan:

@@ -57,7 +57,7 @@ def routes(start: tuple[float, float], goal: tuple[float, float], *, model: ArmP
         for rest, wps in frontier:
             if spent():
                 return
-            if _held(leg(rest, goal, False)):
+            if held(leg(rest, goal, False)):
                 yield wps
             if depth == DEPTH:
                 continue
@@ -67,7 +67,7 @@ def routes(start: tuple[float, float], goal: tuple[float, float], *, model: ArmP
                 pred = leg(rest, (rest[0], rest[1] + step), True)
                 x = pred.trajectory.x[-1]
                 end = (float(x[0]), float(x[1]))
-                if _held(pred) and abs(gravity(model, *end)[1]) <= room:
+                if held(pred) and abs(gravity(model, *end)[1]) <= room:
                     found.append((end, (*wps, rest[1] + step)))
         found.sort(key=lambda r: (_side(model, r[0][0] + r[0][1]) != side, abs(wrap_angle(goal[1] - r[0][1]))))
         frontier = found[:KEEP]
@@ -88,6 +88,8 @@ def _side(model: ArmParams, theta: float) -> bool:
     return math.sin(theta - model.gravity_phase) < 0.0
 
 
-def _held(pred: Prediction) -> bool:
-    """A leg that succeeded with link 2 held throughout (the belief plant's count)."""
+def held(pred: Prediction) -> bool:
+    """A predicted leg that succeeded with link 2 held throughout (the belief plant's count); the leg search of
+    planner.py splits one whose link 2 broke away unseen like a failed one, since shorter legs brake from lower
+    speeds."""
     return pred.outcome.succeeded and not pred.outcome.plant_link2_slipped
