@@ -3,7 +3,9 @@
 Checked against what the physics and the sensor's definition say, not against earlier output.
 """
 
+import copy
 import math
+import pickle
 from dataclasses import replace
 from pathlib import Path
 
@@ -13,7 +15,7 @@ import pytest
 from underact2r_ros.config.files import load_params_file
 from underact2r_ros.config.nodes import controller_config, plant_config
 from underact2r_ros.control.controller import TwoStageController
-from underact2r_ros.control.estimation import CUSUM_H, CUSUM_K, ModelObserver, WindowedLsq, kalman_gains
+from underact2r_ros.control.estimation import CUSUM_H, CUSUM_K, Estimate, ModelObserver, WindowedLsq, kalman_gains
 from underact2r_ros.control.settings import ControllerSettings, SensorTerms
 from underact2r_ros.control.strategies import FiniteTimeLaw
 from underact2r_ros.core.model import ArmParams
@@ -245,3 +247,17 @@ def test_real_arm_file_and_sensor_parameters_validate():
         plant_config({"encoder_counts": [-4, 0]})
     with pytest.raises(ConfigError, match="sample_jitter"):
         plant_config({"sample_jitter": 0.003})  # above half of the 4 ms publish period
+
+
+def test_an_estimate_is_a_value_that_cannot_be_changed_and_survives_a_pickle():
+    # Estimate is a plain class (a dataclass's generated __init__ runs as Python even compiled): it must still
+    # behave as the frozen value it was, in whichever implementation runs here.
+    e = Estimate((0.1, 0.2, 0.0, -0.3), (True, False), (False, True))
+    same = Estimate((0.1, 0.2, 0.0, -0.3), (True, False), (False, True))
+    assert e == same and hash(e) == hash(same)
+    assert e != Estimate((0.1, 0.2, 0.0, -0.3)) and e != (0.1, 0.2, 0.0, -0.3)
+    assert Estimate((0.0, 0.0, 0.0, 0.0)).stuck == (False, False) == Estimate((0.0, 0.0, 0.0, 0.0)).released
+    with pytest.raises(AttributeError):
+        e.x = (0.0, 0.0, 0.0, 0.0)  # type: ignore[misc]
+    assert pickle.loads(pickle.dumps(e)) == e and copy.deepcopy(e) == e
+    assert repr(e) == "Estimate(x=(0.1, 0.2, 0.0, -0.3), stuck=(True, False), released=(False, True))"

@@ -18,14 +18,12 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
 from functools import lru_cache
 from typing import Final
 
 import numpy as np
 
 from underact2r_ros.core.model import ArmParams, mass_matrix, mode_dynamics, sliding_friction
-from underact2r_ros.core.native import picklable
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.core.sensors import SensorModel
 
@@ -44,16 +42,42 @@ SLOPE_Z: Final = 5.0
 MAX_FIT: Final = 200
 
 
-@dataclass(frozen=True)
 class Estimate:
     """x = (q1, q2, dq1, dq2) estimated; stuck[i]: joint i is held by static friction (known to be
     exactly still: the model holds it and its readings have confirmed it); released[i]: joint i was
     stuck and this sample showed it moving. A joint with velocity exactly 0 that is not stuck has just
-    stopped in the model, unconfirmed: which way it may still creep is unknown."""
+    stopped in the model, unconfirmed: which way it may still creep is unknown. Immutable, compared by value:
+    not a dataclass, whose generated __init__ runs as Python even compiled (one a period: a tenth of a rollout)."""
 
-    x: tuple[float, float, float, float]
-    stuck: tuple[bool, bool] = (False, False)
-    released: tuple[bool, bool] = (False, False)
+    def __init__(self, x: tuple[float, float, float, float], stuck: tuple[bool, bool] = (False, False),
+                 released: tuple[bool, bool] = (False, False)) -> None:
+        self._x, self._stuck, self._released = x, stuck, released
+
+    @property
+    def x(self) -> tuple[float, float, float, float]:
+        return self._x
+
+    @property
+    def stuck(self) -> tuple[bool, bool]:
+        return self._stuck
+
+    @property
+    def released(self) -> tuple[bool, bool]:
+        return self._released
+
+    def _key(self) -> tuple[tuple[float, float, float, float], tuple[bool, bool], tuple[bool, bool]]:
+        return self._x, self._stuck, self._released
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Estimate) and self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(self._key())
+
+    def __repr__(self) -> str:
+        return f"Estimate(x={self._x!r}, stuck={self._stuck!r}, released={self._released!r})"
+
+    def __reduce__(self) -> tuple[type, tuple[object, ...]]:
+        return Estimate, self._key()
 
 
 @lru_cache(maxsize=256)
@@ -267,7 +291,7 @@ class ModelObserver(Estimator):
                 x[2 + i] = (yi - test.mean()) / (n * self.h)
                 x[i] = yi
                 continue
-            kq, kv, _, _ = self.gains[i]
+            kq, kv = self.gains[i][0], self.gains[i][1]
             e = yi - x[i]
             # A reading says only that the joint is inside its count's cell: a prediction inside it
             # is consistent and left alone; one outside is pulled towards the cell (set membership).
@@ -300,8 +324,9 @@ class ModelObserver(Estimator):
         if not (st[0] or st[1]):
             return Estimate(p.x, (False, False), released)
         x = p.x
-        _, _, f1, f2 = mode_dynamics(self.model, x, self._tau, (0 if st[0] else 1, 0 if st[1] else 1))
-        m11, _, m22 = mass_matrix(self.model, x[1])
+        d = mode_dynamics(self.model, x, self._tau, (0 if st[0] else 1, 0 if st[1] else 1))
+        m = mass_matrix(self.model, x[1])
+        f1, f2, m11, m22 = d[2], d[3], m[0], m[2]
         tests = self._tests
         # Half the friction the torque leaves over: the model's F may be a little high. A creep no faster than the
         # readings allow meets at least the friction at that speed (above Coulomb where the belief has a rise).
@@ -373,5 +398,3 @@ def make_estimator(name: str, model: ArmParams, sensors: SensorModel,
         return WindowedLsq(sensors)
     raise ValueError(f"estimator must be one of {ESTIMATORS}, got {name!r}")
 
-
-picklable(Estimate)

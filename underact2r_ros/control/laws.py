@@ -40,7 +40,8 @@ def _sgn(x: float) -> float:
 
 def _spow(x: float, p: float) -> float:
     """sign(x)·|x|^p."""
-    return math.copysign(abs(x) ** p, x) if x != 0.0 else 0.0
+    # math.pow is the C pow that `**` calls for a positive base; compiled it stays unboxed (`**` is typed Any).
+    return math.copysign(math.pow(abs(x), p), x) if x != 0.0 else 0.0
 
 
 def paper_v2(e: float, de: float, gain: float = 1.0) -> float:
@@ -84,8 +85,8 @@ def pfl_torque(p: ArmParams, q2: float, dq1: float, dq2: float, v2: float, *,
     the commanded motion (v2 for joint 2, the resulting q̈1 for joint 1).
     Given q1 (rad), an arm with real-arm effects is linearised with its gravity, ripple and Stribeck friction.
     """
-    _, m12, m22 = mass_matrix(p, q2)
-    _, h2 = bias(p, q2, dq1, dq2)
+    m = mass_matrix(p, q2)  # indexed, not unpacked into `_`: compiled, `_` boxes what it takes
+    m12, m22, h2 = m[1], m[2], bias(p, q2, dq1, dq2)[1]
     sg2 = _sgn(dq2) if dq2 != 0.0 else _sgn(v2)
     f2 = p.F2
     if q1 is not None and not p.textbook:
@@ -228,8 +229,8 @@ def _rise_push(p: ArmParams, dq1: float, room: float) -> float:
 def _stop_room(p: ArmParams, q2d: float, dq1: float, sg: float, lim: float, q1: float | None) -> float:
     """(m11/m12)(lim + sg(h2 + G2)), N·m: how far joint 1's friction may exceed the stop's push along motion sg
     before the coupling on link 2 leaves ±lim. The one home of the stop's bound, for the torque and for its check."""
-    m11, m12, _ = mass_matrix(p, q2d)
-    return (m11 / m12) * (lim + sg * held_push(p, q2d, dq1, q1))
+    m = mass_matrix(p, q2d)
+    return (m[0] / m[1]) * (lim + sg * held_push(p, q2d, dq1, q1))
 
 
 def brake_infeasible_reason(p: ArmParams, q2d: float, dq1: float, margin: float, *, q1: float | None = None) -> str:

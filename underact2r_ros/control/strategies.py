@@ -51,11 +51,12 @@ class FiniteTimeLaw:
         lam, a, p = self.gain, self.a, self.p
         w = de / lam
         phi = e + self.k * _chord(w, 2.0 - a, 0.0)
+        # (math.pow, not `**`: the same C pow on these positive bases, unboxed when compiled.)
         # w: w_{k+1} = w_k − h λ sign(w)|w|^a overshoots below (h λ)^(1/(1−a)); the chord at twice that halves w.
-        w0 = (2.0 * h * lam) ** (1.0 / (1.0 - a))
+        w0 = math.pow(2.0 * h * lam, 1.0 / (1.0 - a))
         # φ moves by dφ/dė · h · v per period, dφ/dė = |w|^(1−a)/λ; its term λ²|φ|^p overshoots below φ0.
-        g = max(abs(w), w0) ** (1.0 - a) / lam
-        phi0 = max((2.0 * lam * lam * h * g) ** (1.0 / (1.0 - p)), (lam * h) ** (2.0 / (1.0 - p)))
+        g = math.pow(max(abs(w), w0), 1.0 - a) / lam
+        phi0 = max(math.pow(2.0 * lam * lam * h * g, 1.0 / (1.0 - p)), math.pow(lam * h, 2.0 / (1.0 - p)))
         return -lam * lam * (_chord(w, a, w0) + _chord(phi, p, phi0))
 
 
@@ -63,7 +64,7 @@ def _chord(x: float, p: float, x0: float) -> float:
     """sign(x)|x|^p, replaced below |x| = x0 by the line through 0 and (x0, x0^p)."""
     if abs(x) >= x0:
         return laws._spow(x, p)
-    y: float = x * x0 ** (p - 1.0)
+    y: float = x * math.pow(x0, p - 1.0)
     return y
 
 
@@ -175,8 +176,9 @@ class FeedbackTracker(OpenLoopTracker):
             # Integrate while link 1 approaches slower than half the PD's own pace (stuck or creeping).
             if dq1 * math.copysign(1.0, e) < 0.5 * wn * abs(e) and h > 0.0:
                 self.integral += e * h
-            a_cmd += wn ** 3 * self.integral
-        m11, m12, _ = mass_matrix(m, self.q2_hold)
+            a_cmd += math.pow(wn, 3.0) * self.integral
+        mm = mass_matrix(m, self.q2_hold)  # indexed, not unpacked into `_`: compiled, `_` boxes what it takes
+        m11, m12 = mm[0], mm[1]
         cent = laws.held_push(m, self.q2_hold, dq1, q1)  # centripetal, and gravity at the measured attitude
         lim = m.F2 - self.margin
         a_free = a_cmd

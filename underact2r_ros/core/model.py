@@ -200,8 +200,8 @@ def joint1_torque(p: ArmParams, q2: float, dq1: float, dq2: float, ddq1: float, 
     real-arm effects adds its gravity G1(q1, q2), takes away its ripple, and uses its Stribeck friction level at
     q̇1 (the breakaway level at rest).
     """
-    m11, m12, _ = mass_matrix(p, q2)
-    h1, _ = bias(p, q2, dq1, dq2)
+    m = mass_matrix(p, q2)  # indexed, not unpacked into `_`: compiled, `_` boxes what it takes
+    m11, m12, h1 = m[0], m[1], bias(p, q2, dq1, dq2)[0]
     f1 = p.F1
     extra = 0.0
     if q1 is not None and not p.textbook:
@@ -268,8 +268,10 @@ def sliding_friction(p: ArmParams, dq1: float, dq2: float) -> tuple[float, float
     """The Coulomb-plus-Stribeck friction level of each joint at its speed (N·m): F_i + (Fs_i − F_i)
     exp(−(q̇_i/v_s)²); at rest, the breakaway level."""
     vs = p.stribeck_velocity
-    return (p.F1 + (p.static1 - p.F1) * math.exp(-(dq1 / vs) ** 2),
-            p.F2 + (p.static2 - p.F2) * math.exp(-(dq2 / vs) ** 2))
+    # math.pow(|r|, 2.0) is exactly `r ** 2` (the C pow of |r|, as float's ** takes it), unboxed when compiled; r * r
+    # is not (pow's rounding differs from the product's in about one case in a thousand).
+    return (p.F1 + (p.static1 - p.F1) * math.exp(-math.pow(abs(dq1 / vs), 2.0)),
+            p.F2 + (p.static2 - p.F2) * math.exp(-math.pow(abs(dq2 / vs), 2.0)))
 
 
 def gravity(p: ArmParams, q1: float, q2: float) -> tuple[float, float]:

@@ -178,7 +178,8 @@ class StickSlipPlant:
     def _deriv(self, x: Full, tau: float, mode: Mode) -> Deriv:
         if self._lagged:
             tau = x[6]
-        a1, a2, _, _ = self._dynamics(x, tau, mode)
+        acc = self._dynamics(x, tau, mode)  # indexed, not unpacked into `_`: compiled, `_` boxes what it takes
+        a1, a2 = acc[0], acc[1]
         p = self.params
         dq1 = x[2] if mode[0] else 0.0
         dq2 = x[3] if mode[1] else 0.0
@@ -213,8 +214,8 @@ class StickSlipPlant:
 
     def _event_margins(self, x: Full, tau: float, mode: Mode) -> tuple[bool, float, list[float]]:
         """(holds, g, stuck) of :func:`mode_margins` at x under this plant's dynamics."""
-        _, _, f1, f2 = self._dynamics(x, tau, mode)
-        return mode_margins(self.params, mode, x[2], x[3], f1, f2)
+        d = self._dynamics(x, tau, mode)
+        return mode_margins(self.params, mode, x[2], x[3], d[2], d[3])
 
     def _select_mode(self, x: Full, tau: float) -> Mode:
         """The mode the set-valued friction law picks at x, under this plant's own dynamics (consistent_mode)."""
@@ -267,7 +268,7 @@ class StickSlipPlant:
             b = remaining
             if holds:
                 inside = None
-                if g1 and min(g1) <= self._near:
+                if g1 and _least(g1) <= self._near:
                     # The start's margins only matter when the end is near the limit too: at the start the
                     # mode was just chosen (or held through the last substep), so it holds there.
                     trial, value = self._probes(x0, tau, mode)
@@ -324,6 +325,16 @@ class StickSlipPlant:
         return self.x
 
 
+def _least(values: list[float]) -> float:
+    """min(values) as the builtin takes it (the first of equals, a NaN where it comes first): compiled, no generic
+    call and no boxing of the comparison."""
+    lo = values[0]
+    for v in values:
+        if v < lo:
+            lo = v
+    return lo
+
+
 def accuracy_pieces(k4: Deriv, k5: Deriv, h: float, pos_tol: float, vel_tol: float) -> int:
     """Into how many equal pieces an RK4 substep h must be cut to meet the error tolerance (rad, rad/s).
 
@@ -331,10 +342,21 @@ def accuracy_pieces(k4: Deriv, k5: Deriv, h: float, pos_tol: float, vel_tol: flo
     end point (weights 1/6, 1/3, 1/3, 0, 1/6): y4 − y3 = h/6 (k4 − f(y1)), k5 = f(y1). It overstates RK4's own
     error, is free (f(y1) is the next step's k1), and scales as h⁴, so n pieces cut it by n⁴.
     """
-    ratio = max(abs(k4[i] - k5[i]) * h / 6.0 / (pos_tol if i < 2 else vel_tol) for i in range(4))
+    # Written out, the largest as max() takes it (the first of equals, a NaN where it comes first): compiled, a
+    # generator over the components boxed every float, and `**` (typed Any) boxed the rest: a third of a rollout.
+    ratio = abs(k4[0] - k5[0]) * h / 6.0 / pos_tol
+    r = abs(k4[1] - k5[1]) * h / 6.0 / pos_tol
+    if r > ratio:
+        ratio = r
+    r = abs(k4[2] - k5[2]) * h / 6.0 / vel_tol
+    if r > ratio:
+        ratio = r
+    r = abs(k4[3] - k5[3]) * h / 6.0 / vel_tol
+    if r > ratio:
+        ratio = r
     if ratio <= 1.0:
         return 1
-    pieces: int = min(1000, math.ceil(1.2 * ratio ** 0.25))
+    pieces: int = min(1000, math.ceil(1.2 * math.pow(ratio, 0.25)))  # math.pow: the C pow that `**` calls
     return pieces
 
 
