@@ -16,8 +16,8 @@ import pytest
 
 from underact2r_ros.errors import ConfigError
 from underact2r_ros.study import db as study_db
+from underact2r_ros.study.cli import FIRST, TASK_S, run_study, task_size
 from underact2r_ros.study.cli import main as study_main
-from underact2r_ros.study.cli import run_study
 from underact2r_ros.study.spec import execute, load_study
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -405,3 +405,11 @@ def test_a_bad_batch_size_is_refused_before_anything_runs(tmp_path, study_file, 
     err = capsys.readouterr().err
     assert "batch" in err and "[1, 10000]" in err
     assert not db.exists()
+
+
+def test_a_task_holds_about_task_s_of_runs_once_their_cost_is_known_and_never_more_than_the_cap():
+    assert task_size(0, 0.0, 64) == FIRST and task_size(0, 0.0, 1) == 1  # nothing returned yet
+    assert task_size(100, 100 * 0.01, 64) == round(TASK_S / 0.01)       # 10 ms runs: TASK_S of them
+    assert task_size(100, 100 * 0.001, 64) == 64                        # the cap
+    assert task_size(3, 3 * 5.0, 64) == 1                               # a run longer than TASK_S goes alone
+    assert task_size(5, 0.0, 10) == 10                                  # runs that took no time: the cap

@@ -16,6 +16,7 @@ file, 130 interrupted (what finished is kept).
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import os
 import sys
@@ -38,8 +39,26 @@ SCHEDULER_TIMEOUT_S = 10
 # runs' many small short-lived arrays cost 17% more even in a plain process (RESULTS §4e).
 # The thread counts stay (one BLAS thread per worker is what a plain single-threaded run uses anyway).
 WORKER_ENV_UNSET = ("MALLOC_TRIM_THRESHOLD_",)
-# Runs per task (see _run). A run lost with its worker costs its batch's rerun, no more.
-BATCH = 8
+# The most runs per task (see task_size). A run lost with its worker costs its batch's rerun, no more.
+BATCH = 64
+# A task is about TASK_S s of runs once the first results tell what a run costs (the first tasks: FIRST runs each).
+# Dask's scheduling and the database's transaction cost a few ms a task, which short runs (10-50 ms on the compiled
+# loop) share out; long runs go few to a task, so that a study's last tasks end together.
+TASK_S = 0.5
+FIRST = 8
+# The LocalCluster has no dashboard, so nobody reads its workers' profiler (a sample every 10 ms) or system monitor
+# (every 0.5 s); the event loop's tick (every 20 ms) only watches for a blocked loop. Each wakes a worker's event loop,
+# which takes the GIL from the runs (RESULTS §4y).
+QUIET_WORKERS = {"distributed.worker.profile.enabled": False, "distributed.admin.system-monitor.interval": "5s",
+                 "distributed.admin.tick.interval": "1s"}
+
+
+def task_size(runs: int, seconds: float, most: int) -> int:
+    """Runs in the next task, given `runs` runs returned so far that took `seconds` s of their own in all: about
+    TASK_S s of them, FIRST before any has returned, between 1 and `most`."""
+    if runs <= 0:
+        return max(1, min(FIRST, most))
+    return max(1, min(most, round(TASK_S * runs / max(seconds, 1e-6))))
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -54,7 +73,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="LocalCluster worker processes (default: the CPU count)")
     r.add_argument("--quiet", action="store_true", help="no progress line")
     r.add_argument("--batch", type=int, default=BATCH,
-                   help=f"runs per Dask task, written in one transaction (default {BATCH}; 1 to 10000)")
+                   help=f"the most runs per Dask task, written in one transaction (default {BATCH}; 1 to 10000); "
+                        f"tasks are sized to about {TASK_S:g} s of runs")
     r.add_argument("--replace", action="store_true",
                    help="this file replaces a different study stored under the same name (its results are kept)")
     g = sub.add_parser("report", help="render tables and a heat map from a results database")
@@ -89,7 +109,8 @@ def run_study(path: str, db: str, scheduler: str | None = None, workers: int = 1
               stats: dict | None = None, *, replace: bool = False, batch: int = BATCH) -> int:
     """The ``run`` command as a function: returns the exit code. stats (if given) gets ``runs`` (run now),
     ``cluster_s`` (time to a ready cluster) and ``runs_s`` (from then until the last run was written).
-    replace: the study file replaces a different study stored under the same name. batch: runs per task."""
+    replace: the study file replaces a different study stored under the same name. batch: the most runs per task
+    (see task_size)."""
     t_begin = time.monotonic()
     held: list[Any] = []  # the database and its lock: closed on every way out of this function
     try:
@@ -150,24 +171,26 @@ def _run(path: str, db: str, scheduler: str | None, workers: int, quiet: bool, s
 
             # None unsets a variable of the nanny's (see WORKER_ENV_UNSET); a value the user exported still wins.
             unset = {f"distributed.nanny.pre-spawn-environ.{k}": None for k in WORKER_ENV_UNSET}
-            with dask.config.set(unset):
+            with dask.config.set({**unset, **QUIET_WORKERS}):
                 cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                                        dashboard_address=None)
             client = Client(cluster)
         n_workers = max(1, len(client.scheduler_info().get("workers", {})) or workers)
         t_ready = time.monotonic()
         window = max(8, 4 * n_workers)  # batches in flight: enough to keep every worker busy, few to lose
-        # A task is `batch` runs (a run takes 10-50 ms on the compiled loop, and one task a run spent about as long
-        # again in scheduling and in the database's sync per row): written in one transaction when it returns.
-        pending = iter([todo[i:i + batch] for i in range(0, len(todo), batch)])
+        cost = [0, 0.0]  # runs returned, their own wall time in all (s)
+        left = iter(todo)
         progress = Progress(len(distinct), len(distinct) - len(todo), quiet)
 
-        def submit(batch):
+        def cut() -> list:
+            return list(itertools.islice(left, task_size(int(cost[0]), cost[1], batch)))
+
+        def submit(chunk):
             # The batch's identity is its task key: a resubmitted batch is the same task, not a second one.
-            return client.submit(execute_batch, batch, key=f"runs-{batch[0].run_id}-{len(batch)}", pure=False,
+            return client.submit(execute_batch, chunk, key=f"runs-{chunk[0].run_id}-{len(chunk)}", pure=False,
                                  retries=3)
 
-        first = [submit(r) for _, r in zip(range(window), pending, strict=False)]
+        first = [submit(b) for b in (cut() for _ in range(window)) if b]
         queue = as_completed(first, with_results=False)
         for fut in queue:
             try:
@@ -178,9 +201,11 @@ def _run(path: str, db: str, scheduler: str | None, workers: int, quiet: bool, s
             else:
                 study_db.write_many(conn, rows)
                 progress.done += len(rows)
+                cost[0] += len(rows)
+                cost[1] += sum(float(r.get("wall_time") or 0.0) for r in rows)
             fut.release()
-            nxt = next(pending, None)
-            if nxt is not None:
+            nxt = cut()
+            if nxt:
                 queue.add(submit(nxt))
             progress.tick()
         progress.tick(force=True)
