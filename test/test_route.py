@@ -57,6 +57,32 @@ def test_a_goal_across_link_2s_gravity_is_reached_by_legs_whose_brakes_each_hold
         assert abs(gravity(TILTED, q1, q2)[1]) <= room + 1e-9
 
 
+def test_an_arm_let_go_where_link_2_cannot_rest_is_caught_by_the_routes_first_leg(monkeypatch):
+    """A start where gravity on link 2 exceeds F2 (link 2 falls as soon as the arm is let go: goal 69 of the same
+    study) and a goal that holds it: the leg search alone finds no plan; the route's first leg catches link 2 at a
+    rest inside its share of F2 - c, and the plan, run on the tilted plant, reaches the goal with link 2 never broken
+    away while held (the plant's own count)."""
+    start, goal = (-2.788399654837339, -1.212031288313626), (0.8480138873735692, -2.059040889817634)
+    assert abs(gravity(TILTED, *start)[1]) > TILTED.F2 > abs(gravity(TILTED, *goal)[1])
+    request = PlanRequest(start, TILTED, RECOMMENDED, RATE, budget=60.0)
+    with monkeypatch.context() as m:
+        m.setattr(route, "DEPTH", -1)
+        with pytest.raises(GoalRefused, match="routes over held rests: none found"):
+            plan_joint_goal(goal, request)
+    plan = plan_joint_goal(goal, request)
+    assert plan.legs >= 2
+    plant = StickSlipPlant(TILTED, start, max_substep=min(1.0 / RATE, 4e-3))
+    pred = rollout(plant, TwoStageController(TILTED, RECOMMENDED), goal, RATE, waypoints=plan.waypoints,
+                   leg_gains=plan.gains)
+    assert pred.outcome.succeeded and pred.outcome.plant_link2_slipped is False, pred.outcome.reason
+    x = plant.x
+    assert max(abs(wrap_angle(x[0] - goal[0])), abs(wrap_angle(x[1] - goal[1]))) <= RECOMMENDED.final_tolerance
+    first = pred.outcome.legs[0]
+    q1, q2, dq1, dq2 = pred.trajectory.x[int(round((first.t_end - pred.trajectory.t[0]) * RATE))]
+    assert dq1 == 0.0 and dq2 == 0.0
+    assert abs(gravity(TILTED, q1, q2)[1]) <= route.BAND_SHARE * (TILTED.F2 - RECOMMENDED.margin) + 1e-9
+
+
 def test_the_elbow_steps_go_the_short_way_nearest_the_goal_first_and_only_a_tilt_searches_routes():
     for remaining in (0.1, -1.3, 2.9, -3.1):
         steps = route._steps(remaining)

@@ -29,7 +29,8 @@ final error beyond final_tolerance fails it. A searched leg whose link 2 broke a
 failed only so is searched again from twice its legs.
 
 On a tilted belief, where those paths find no plan, route.py searches legs whose brakes each land link 2 held, from
-a start that holds it; each route found is predicted and judged as a plan.
+rest (where link 2 cannot rest at the start, the first leg catches it); each route found is predicted and judged as
+a plan.
 
 Robust vetting (settings.vet_uncertainty > 0, robust.py): a plan that succeeds on the belief is also run on
 perturbed arms; a fragile one (it fails on one of them) is searched again along its path from twice its legs.
@@ -324,8 +325,9 @@ def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: 
                 least[name] = 2 * (len(wps) + 1)
                 retry.append(name)
         paths = [p for p in paths if p[0] in retry and least[p[0]] <= max_legs and not spent()]
-    # On a tilted belief, from a rest that holds link 2: legs whose brakes each land it held (route.py).
-    if on_tilt(model) and not holding_reason(model, start) and start_velocity == (0.0, 0.0) and not spent():
+    # On a tilted belief, from rest: legs whose brakes each land link 2 held (route.py). A start where it cannot rest
+    # (an arm let go there) is one Stage 1a starts from with link 2 already sliding: the first leg catches it.
+    if on_tilt(model) and start_velocity == (0.0, 0.0) and not spent():
         def step(at: tuple[float, float], target: tuple[float, float], place: bool) -> Prediction:
             return leg(at, (0.0, 0.0), target, place_only=place)
 

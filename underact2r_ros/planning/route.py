@@ -7,8 +7,9 @@ inside the goal's own (Stage 2 moves θ with link 1 and cannot cross between ban
 depends on where link 1 starts it: gravity acts through Stage 1a. Evenly split legs rarely manage all of that at a
 known 1° tilt (RESULTS §4x), so where the leg search of planner.py refuses, this search looks for such rests:
 
-- breadth first from the start, up to DEPTH legs deep, the KEEP rests nearest the goal's elbow kept per level (those
-  on the goal's side of link 2's gravity first);
+- breadth first from the start (at rest; where link 2 cannot rest there, the first leg's Stage 1a starts with it
+  sliding and its brake must catch it), up to DEPTH legs deep, the KEEP rests nearest the goal's elbow kept per
+  level (those on the goal's side of link 2's gravity first);
 - from each rest, the final leg to the goal first; then legs to elbow steps of a grid (STEP, the short way round,
   as Stage 1a turns) and to fractions of the way to the goal's elbow, nearest the goal's first, each kept only if
   its brake leaves link 2 held by the belief plant's count with |G2| within BAND_SHARE of F2 − c.
