@@ -178,12 +178,12 @@ def _run(path: str, db: str, scheduler: str | None, workers: int, quiet: bool, s
         n_workers = max(1, len(client.scheduler_info().get("workers", {})) or workers)
         t_ready = time.monotonic()
         window = max(8, 4 * n_workers)  # batches in flight: enough to keep every worker busy, few to lose
-        cost = [0, 0.0]  # runs returned, their own wall time in all (s)
         left = iter(todo)
         progress = Progress(len(distinct), len(distinct) - len(todo), quiet)
+        run_s = 0.0  # the own wall time of the runs returned so far (s)
 
         def cut() -> list:
-            return list(itertools.islice(left, task_size(int(cost[0]), cost[1], batch)))
+            return list(itertools.islice(left, task_size(progress.done - progress.start_done, run_s, batch)))
 
         def submit(chunk):
             # The batch's identity is its task key: a resubmitted batch is the same task, not a second one.
@@ -201,8 +201,7 @@ def _run(path: str, db: str, scheduler: str | None, workers: int, quiet: bool, s
             else:
                 study_db.write_many(conn, rows)
                 progress.done += len(rows)
-                cost[0] += len(rows)
-                cost[1] += sum(float(r.get("wall_time") or 0.0) for r in rows)
+                run_s += sum(float(r.get("wall_time") or 0.0) for r in rows)
             fut.release()
             nxt = cut()
             if nxt:
