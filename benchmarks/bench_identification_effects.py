@@ -9,9 +9,12 @@ within 5% (or 2e-3 N m if smaller); φ within 3° where g2 > 0.1 F2; Fs within 5
 data support it (counted here: within 10%); delay within 1 ms; lag within 2 ms; the identified arm predicts a
 held-out excitation >= 5x better (RMS) than the nominal belief. A second table says what the identified arm takes:
 how many static levels are adopted, how many of those are more than 5% off (a wrong belief), and the breakaways
-each joint used; --detail prints each arm's levels, their errors and the Stribeck velocity.
+each joint used; --detail prints each arm's levels, their errors and the Stribeck velocity. --issue-arms draws no
+Stribeck velocity (the arms keep the belief's 0.01 rad/s): the issue's own list of what its 20 arms vary, which
+leaves it out; the default draws it as well, a harder test (through encoders a breakaway fixes a combination of
+the static level and vs).
 
-    python benchmarks/bench_identification_effects.py [--quick] [--detail]
+    python benchmarks/bench_identification_effects.py [--quick] [--detail] [--issue-arms]
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ ENCODERS = SensorModel(encoder_counts=(2 ** 14, 2 ** 14), velocity_source="diffe
 EXCITATION = ExcitationSettings(duration=60.0)
 
 
-def random_case(k: int) -> tuple[ArmParams, float, float]:
+def random_case(k: int, draw_vs: bool = True) -> tuple[ArmParams, float, float]:
     rng = np.random.default_rng(1000 + k)
     base = ArmParams()
     while True:
@@ -53,12 +56,14 @@ def random_case(k: int) -> tuple[ArmParams, float, float]:
     # Joint 2's static friction and then the Stribeck velocity are drawn last, so the arms' other values are those
     # of the runs before they were.
     arm = arm.replace(Fs2=arm.F2 * rng.uniform(1.0, 1.5))
+    if not draw_vs:
+        return arm, delay, lag
     return arm.replace(stribeck_velocity=float(np.exp(rng.uniform(math.log(0.004), math.log(0.025))))), delay, lag
 
 
-def one(args: tuple[int, bool]) -> dict:
-    k, encoders = args
-    truth, delay, lag = random_case(k)
+def one(args: tuple[int, bool, bool]) -> dict:
+    k, encoders, draw_vs = args
+    truth, delay, lag = random_case(k, draw_vs)
     sensors = ENCODERS if encoders else None
     recs = []
     for j, settings in enumerate((EXCITATION, held_out(EXCITATION))):
@@ -96,7 +101,8 @@ def one(args: tuple[int, bool]) -> dict:
 def main() -> int:
     quick = "--quick" in sys.argv
     n = 4 if quick else 20
-    rows = pool_map(one, [(k, enc) for enc in (True, False) for k in range(n)])
+    draw_vs = "--issue-arms" not in sys.argv
+    rows = pool_map(one, [(k, enc, draw_vs) for enc in (True, False) for k in range(n)])
     body: list[list[str]] = []
     adoption: list[list[str]] = []
 

@@ -170,3 +170,21 @@ def test_a_hinted_breakaway_search_finds_the_full_grids_least_and_searches_it_al
     calls.clear()
     assert _least(cost, grid, 2.3) == full  # the window's least at its lower edge: the whole grid
     assert len(calls) == GRID and len(set(calls)) == GRID  # each point once: the window's costs not run again
+
+
+def test_where_encoders_hardly_tell_the_stribeck_velocity_a_weak_prior_keeps_it_and_the_levels_from_roaming():
+    # An arm of bench_identification_effects.py --issue-arms (arm 13, its values as drawn: rounded to four digits
+    # the fit lands elsewhere) through 14-bit encoders. Its Stribeck velocity is the belief's, which the issue's arms
+    # do not vary. The joint fit of (Fs1, Fs2, vs) by the misfit alone let vs wander to 1.8 times the belief's (the
+    # misfit hardly changes with it) and took Fs2 with it, 5.2% low, adopted. With the belief's vs known to a factor
+    # of 2.5, vs stays nearer it and Fs2 within 5%.
+    truth = ArmParams(c1=0.8531044181581917, c2=0.2375945444080736, c3=0.3473015840286559, F1=0.2518206871517958,
+                      F2=0.13076309916413642, b1=0.5261390151474284, b2=0.1240559193770418, Fs1=0.26227052186565286,
+                      Fs2=0.18349034137344128, g1=0.22598696011236918, g2=0.10549370929597114,
+                      gravity_phase=-0.025334149947700446)
+    rec = experiment(make_arm(truth, (0.3, 0.5), delay=0.007929184322393692, lag=0.007459311772314228),
+                     Excitation(ExcitationSettings(duration=60.0), ArmParams()), RATE, Sensor(ENCODERS, 26))
+    fx = fit(rec, ArmParams(), FitSettings(resolution=ENCODERS.resolution(0))).effects
+    assert fx is not None and fx.static2_above_coulomb
+    assert fx.Fs2 == pytest.approx(truth.static2, rel=0.05)
+    assert abs(math.log(fx.stribeck_velocity / truth.stribeck_velocity)) <= math.log(2.5)

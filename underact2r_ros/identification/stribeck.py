@@ -7,11 +7,13 @@ breakaways under different torque rises the trade differs, so one fit of the thr
 breakaway's windows of both joints at once tells them apart where the positions are fine enough: each breakaway's
 run from rest (identification/breakaway.py) is compared with both joints' measured angles, an offset within the
 count free per window, and the summed squared differences are minimised (Nelder–Mead, from the static levels'
-fixed point and the belief's vs). The curvature of the sum, with the residual per sample as the noise (at least a
-count's quantisation), gives the standard errors. The data support vs when it is known to SUPPORT (relative);
-otherwise the belief's vs stands and the fit says so (the levels fitted with it replace the fixed point's either
-way, identification/arm_effects.py). Through 14-bit encoders the
-sum hardly changes with vs (docs/real_arm.md).
+fixed point and the belief's vs). Through 14-bit encoders the sum hardly changes with vs (docs/real_arm.md), and a
+fit free to roam there carries the levels with it: so the sum is joined by a weak prior, the belief's vs known to a
+factor of PRIOR_FACTOR (one standard deviation of ln vs, in units of the residual per sample). Where the data fix
+vs it hardly matters; where they do not, vs stays near the belief's and the levels with it. The curvature of the
+whole, with the residual per sample as the noise (at least a count's quantisation), gives the standard errors.
+The data support vs when it is known to SUPPORT (relative); otherwise the belief's vs stands and the fit says so
+(the levels fitted with it replace the fixed point's either way, identification/arm_effects.py).
 
 Velocities in rad/s, torques in N·m, angles in rad, times in s.
 """
@@ -29,6 +31,9 @@ from underact2r_ros.identification.effects import curvature_covariance
 
 SUPPORT = 0.2           # the largest relative standard error at which vs is taken
 VS_RANGE = (1e-3, 0.2)  # rad/s, where vs is searched
+# The belief's vs is known to this factor (one standard deviation of ln vs): a real joint's 0.004-0.025 rad/s about
+# the belief's 0.01 lies within it (set before any fit was run with it; RESULTS §4aa).
+PRIOR_FACTOR = 2.5
 
 
 @dataclass(frozen=True)
@@ -68,7 +73,7 @@ def stribeck_fit(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, 
     samples = sum(ke - lo + 1 for v in runs.values() for _, lo, ke in v)
     f1, f2, vs0 = arm.F1, arm.F2, arm.stribeck_velocity
 
-    def cost(p: np.ndarray) -> float:
+    def misfit(p: np.ndarray) -> float:
         # p: Fs1/F1, Fs2/F2, ln vs; a level below Coulomb is Coulomb's.
         vs = math.exp(min(max(float(p[2]), math.log(VS_RANGE[0])), math.log(VS_RANGE[1])))
         a = arm.replace(Fs1=f1 * max(float(p[0]), 1.0), Fs2=f2 * max(float(p[1]), 1.0), stribeck_velocity=vs)
@@ -82,12 +87,19 @@ def stribeck_fit(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, 
         return total
 
     start = np.array([arm.static1 / f1, arm.static2 / f2, math.log(vs0)])
+    dof = max(samples - n_windows - 3, 1)
+    # The prior's weight: the residual per sample at the start (the fixed point's levels fit well already).
+    weight = max(misfit(start) / dof, count * count / 12.0) / math.log(PRIOR_FACTOR) ** 2
+
+    def cost(p: np.ndarray) -> float:
+        return misfit(p) + weight * (float(p[2]) - math.log(vs0)) ** 2
+
     # Stop once the simplex spans 0.1% (of F, of vs) and its costs differ by a millionth of the start's.
     best = minimize(cost, start, method="Nelder-Mead",
                     options={"initial_simplex": start + np.vstack([np.zeros(3), np.diag([0.02, 0.02, 0.3])]),
                              "xatol": 1e-3, "fatol": 1e-6 * cost(start), "maxiter": 600})
     x = best.x
-    sigma2 = max(float(best.fun) / max(samples - n_windows - 3, 1), count * count / 12.0)
+    sigma2 = max(misfit(x) / dof, count * count / 12.0)
     cov = curvature_covariance(cost, x, np.array([2e-3, 2e-3, 0.05]), sigma2)
     if cov is None or not np.all(np.diag(cov) > 0.0):
         return none
