@@ -9,8 +9,9 @@ run from rest (identification/breakaway.py) is compared with both joints' measur
 count free per window, and the summed squared differences are minimised (Nelder–Mead, from the static levels'
 fixed point and the belief's vs). Through 14-bit encoders the sum hardly changes with vs (docs/real_arm.md), and a
 fit free to roam there carries the levels with it: so the sum is joined by a weak prior, the belief's vs known to a
-factor of PRIOR_FACTOR (one standard deviation of ln vs, in units of the residual per sample). Where the data fix
-vs it hardly matters; where they do not, vs stays near the belief's and the levels with it. The curvature of the
+factor of PRIOR_FACTOR (one standard deviation of ln vs, weighed against the sum by the residual per sample: a
+maximum a posteriori fit). Where the data fix vs it hardly matters; where they do not, vs stays near the belief's
+and the levels with it. The curvature of the
 whole, with the residual per sample as the noise (at least a count's quantisation), gives the standard errors.
 The data support vs when it is known to SUPPORT (relative); otherwise the belief's vs stands and the fit says so
 (the levels fitted with it replace the fixed point's either way, identification/arm_effects.py).
