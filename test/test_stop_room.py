@@ -98,9 +98,10 @@ def test_vetting_refuses_a_move_whose_stop_gravity_leaves_too_little_room_and_th
         assert direct.outcome.outcome == "success" and not direct.outcome.plant_link2_slipped
         why = stop_reason(direct.trajectory, run.model, settings)
         assert ("gravity on link 2 leaves room for" in why) == (not steady), why
-        if not steady:
+        if not steady:  # (the pre-moves of premove.py are left out: one of them finds a plan whose stops hold)
             with pytest.raises(GoalRefused, match="direct: succeeds on the belief but loses link 2 on an arm whose"):
-                plan_joint_goal(run.goal, PlanRequest(run.start, run.model, settings, run.rate_hz, budget=math.inf))
+                plan_joint_goal(run.goal, PlanRequest(run.start, run.model, settings, run.rate_hz, budget=math.inf,
+                                                      premove=False))
         plant = spec.make_arm(run.plant, run.start, lag=run.lag, max_substep=min(1.0 / run.rate_hz, 4e-3))
         res = rollout(plant, TwoStageController(run.model, settings), run.goal, run.rate_hz, delay=run.delay,
                       sensor=Sensor(run.sensors, np.random.default_rng(run.seed)))

@@ -307,6 +307,7 @@ def main(argv: list[str] | None = None) -> int:
                           max_rollouts=ctrl_cfg.plan_rollouts)
     waypoints: tuple[float, ...] = ()
     gains: tuple[float, ...] = ()
+    via: float | None = None
     plan: Plan | None = None
     try:
         # The move services' own checks (finite, within 100 rad or 1000 m): the same goal, the same answer.
@@ -316,12 +317,12 @@ def main(argv: list[str] | None = None) -> int:
             check_joint_goal(*args.goal)
         if args.goal_point:
             plan = plan_point_goal(tuple(args.goal_point), request)
-            goal, waypoints, gains = plan.goal, plan.waypoints, plan.gains
+            goal, waypoints, gains, via = plan.goal, plan.waypoints, plan.gains, plan.via
         else:
             goal = tuple(args.goal) if args.goal else PAPER_GOAL
             if not args.force:
                 plan = plan_joint_goal(goal, request)
-                waypoints, gains = plan.waypoints, plan.gains
+                waypoints, gains, via = plan.waypoints, plan.gains, plan.via
     except GoalRefused as exc:
         hint = "" if args.goal_point or "out of range" in str(exc) else " (--force runs it anyway)"
         print(f"refused: {exc}{hint}", file=sys.stderr)
@@ -329,6 +330,9 @@ def main(argv: list[str] | None = None) -> int:
     if waypoints and plan is not None:
         print(f"planned: {len(waypoints) + 1} legs, elbow waypoints "
               + ", ".join(f"{w:.4f}" for w in waypoints) + f" rad (planned in {plan.planning_time:.2f} s)")
+    if via is not None:
+        print(f"planned: link 1 first moved to q1 = {via:.4f} rad with the elbow held (a pre-move: gravity on link 2 "
+              f"then aids the brakes)")
     if plan is not None and plan.vetted:
         print(f"vetted: the plan also succeeds on {plan.vetted} perturbed arms (vet_uncertainty "
               f"{settings.vet_uncertainty:g}; planned in {plan.planning_time:.2f} s)")
@@ -347,7 +351,7 @@ def main(argv: list[str] | None = None) -> int:
     # A planned move may plan its rest again on a belief revised on the way (under disturbance_replan).
     again = replanner(goal, request) if plan is not None else None
     pred = rollout(arm, TwoStageController(ctrl_cfg.arm, settings), goal, args.rate, sensor=sensor,
-                   waypoints=waypoints, leg_gains=gains, replan=again)
+                   waypoints=waypoints, leg_gains=gains, replan=again, via=via)
     o = pred.outcome
     print("\n".join(summary_lines(o, settings)))
     title = (f"law {o.law}, {o.control_rate_hz:g} Hz: ({o.start[0]:.3f}, {o.start[1]:.3f}) -> "

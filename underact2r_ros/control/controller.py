@@ -85,16 +85,16 @@ class TwoStageController(MoveLifecycle):
 
     def start(self, goal: tuple[float, float], t: float, x: State, ee_tolerance: float | None = None, *,
               waypoints: Sequence[float] = (), place_only: bool = False,
-              leg_gains: Sequence[float] = (), replan: Replan | None = None) -> Outcome:
+              leg_gains: Sequence[float] = (), replan: Replan | None = None, via: float | None = None) -> Outcome:
         """Begin a move from measured state x = [q1, q2, dq1, dq2] at time t (s) to goal (q1d, q2d) rad;
         ee_tolerance (m), when given, is also required of the final end-effector error for success.
-        waypoints, place_only, leg_gains: a planned move's legs (:meth:`~underact2r_ros.control.legs.Legs.of`).
+        waypoints, place_only, leg_gains, via: a planned move's legs (:meth:`~underact2r_ros.control.legs.Legs.of`).
         replan: plans the rest of the move again on a revised belief (settings ``disturbance_replan``; revision.py).
         """
         q1d, q2d = float(goal[0]), float(goal[1])
         if not (math.isfinite(q1d) and math.isfinite(q2d)):
             raise ValueError(f"goal must be finite, got {goal!r}")
-        legs = Legs.of(waypoints, leg_gains, place_only)
+        legs = Legs.of(waypoints, leg_gains, place_only, via)
         if self.busy:
             raise RuntimeError(f"controller is busy in {self.stage.value}")
         self.goal = (q1d, q2d)
@@ -109,6 +109,7 @@ class TwoStageController(MoveLifecycle):
         self._adapt.start()
         self._revision.start(replan, self.settings.disturbance_replan)
         self._drive.reset(t)
+        self._via, self._via_q2 = legs.via, float(x[1])
         self._begin_leg(t, 0)
         return self._rec.outcome
 
@@ -211,8 +212,7 @@ class TwoStageController(MoveLifecycle):
         tt = t - self._t_stage
         at_rest = self._at_rest(dq1, dq2)
         if self._tracker.done(tt, q1, at_rest):
-            self._finish(t, q1, q2)
-            return 0.0
+            return self._stage_torque(t, q1, q2, dq1, dq2) if self._end_stage2(t, q1, q2) else 0.0
         return self._tracker.torque(self.belief, tt, self._h, q1, dq1, at_rest, self._est.stuck[0])
 
     def _recover_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
@@ -246,7 +246,7 @@ class TwoStageController(MoveLifecycle):
         if legs is None:  # planned off the loop (the node's worker): link 1 is held at rest until the plan comes
             return self._brake(t, q1, q2, dq1, FaultKind.REPLAN_REFUSED, f"{self._stop_reason}: no plan came",
                                REVISION_STOP_SPANS)
-        self._legs = legs
+        self._legs, self._via = legs, None
         self._rec.replan()
         self._begin_leg(t, 0)
         return self._stage_torque(t, q1, q2, dq1, dq2)
@@ -283,7 +283,7 @@ class TwoStageController(MoveLifecycle):
         self._tracker.begin(prof, q1, self._slip.q2_hold)
         self._tracker.velocity_band = VELOCITY_BAND * self._estimator.velocity_std(0)
         if prof.T == 0.0 and not self._tracker.feedback:
-            self._finish(t, q1, q2)
+            self._end_stage2(t, q1, q2)
             return
         self._enter(Stage.STAGE2, t)
         peak = prof.peak_torque(m)

@@ -20,21 +20,25 @@ from underact2r_ros.core.outcome import FaultKind
 @dataclass(frozen=True)
 class Legs:
     """waypoints: elbow angles (rad) of the legs before the last; gains: per leg, a factor on the Stage-1a
-    law's gain; place_all: the last leg ends after Stage 1b too (link 1 wherever it stopped)."""
+    law's gain; place_all: the last leg ends after Stage 1b too (link 1 wherever it stopped); via: q1 (rad) that a
+    Stage 2 of its own moves link 1 to first, the elbow held where the move starts (None: no such pre-move)."""
 
     waypoints: tuple[float, ...] = ()
     gains: tuple[float, ...] = (1.0,)
     place_all: bool = False
+    via: float | None = None
 
     @classmethod
-    def of(cls, waypoints: Sequence[float], leg_gains: Sequence[float], place_only: bool) -> Legs:
+    def of(cls, waypoints: Sequence[float], leg_gains: Sequence[float], place_only: bool,
+           via: float | None = None) -> Legs:
         """Checked legs (ValueError naming the argument): finite waypoints, one gain > 0 per leg (default 1).
 
         waypoints: elbow angles q2 (rad) to place link 2 at first, one leg each: Stage 1a to the waypoint, Stage 1b
         brakes link 1 wherever it is, then the next leg; the last leg is the two-stage move to the goal (see
         planner.py). place_only: the last leg too ends after Stage 1b, link 1 wherever it stopped (the goal's q1 is
         then ignored; the planner predicts legs so). leg_gains: per leg, a factor on the Stage-1a law's gain: a
-        quicker Stage 1a builds up less link-1 speed against link 2's friction near the fold.
+        quicker Stage 1a builds up less link-1 speed against link 2's friction near the fold. via: q1 (rad) for a
+        pre-move before the first leg (a two-stage move with the elbow where it starts: only Stage 2 moves).
         """
         wps = tuple(float(w) for w in waypoints)
         if not all(math.isfinite(w) for w in wps):
@@ -42,7 +46,9 @@ class Legs:
         gains = tuple(float(g) for g in leg_gains) or (1.0,) * (len(wps) + 1)
         if len(gains) != len(wps) + 1 or not all(math.isfinite(g) and g > 0.0 for g in gains):
             raise ValueError(f"leg_gains must be {len(wps) + 1} factors > 0, got {leg_gains!r}")
-        return cls(wps, gains, bool(place_only))
+        if via is not None and not math.isfinite(via):
+            raise ValueError(f"via must be finite, got {via!r}")
+        return cls(wps, gains, bool(place_only), None if via is None else float(via))
 
     @property
     def count(self) -> int:

@@ -51,6 +51,9 @@ class MoveLifecycle:
         self.leg = 0  # index of the leg under way (0 .. len(waypoints))
         self._legs = Legs()
         self._law = self._leg_law(0)
+        # A pre-move under way (Legs.via): link 1 to this q1 (rad), the elbow held at _via_q2 (rad), then leg 0.
+        self._via: float | None = None
+        self._via_q2 = 0.0
 
     @property
     def _rec(self) -> Recorder:
@@ -103,15 +106,17 @@ class MoveLifecycle:
 
     @property
     def _place_only(self) -> bool:
-        return self._legs.place_only(self.leg)
+        return self._via is None and self._legs.place_only(self.leg)
 
     @property
     def _leg_q2(self) -> float:
         """The elbow angle the current leg places link 2 at (rad)."""
-        return self._legs.q2(self.leg, self._target[1])
+        return self._via_q2 if self._via is not None else self._legs.q2(self.leg, self._target[1])
 
     def _stage2_distance(self, q1: float) -> float:
         """Signed Stage-2 distance from q1 to the goal (rad); 0 in a leg that has no Stage 2."""
+        if self._via is not None:
+            return stage2_distance(self._via, q1, self.settings.wrap_joint1)
         return 0.0 if self._place_only else stage2_distance(self._target[0], q1, self.settings.wrap_joint1)
 
     def _leg_law(self, leg: int) -> FiniteTimeLaw:
@@ -125,6 +130,15 @@ class MoveLifecycle:
         self._law = self._leg_law(leg)
         self._enter(Stage.STAGE1A, t)
         self._rec.leg(len(self._rec.outcome.legs), t, self._leg_q2)
+
+    def _end_stage2(self, t: float, q1: float, q2: float) -> bool:
+        """Stage 2 has ended at rest: a pre-move's, and the planned legs begin (True); the move's own, judged."""
+        if self._via is None:
+            self._finish(t, q1, q2)
+            return False
+        self._via = None
+        self._begin_leg(t, 0)
+        return True
 
     def _enter(self, stage: Stage, t: float) -> None:
         self.stage = stage

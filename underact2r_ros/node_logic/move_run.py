@@ -44,7 +44,8 @@ class MoveRun:
         self.move_id = 0
         self.dropped = 0
         self.accepted: Accepted | None = None
-        self._pending: tuple[tuple[float, float], float | None, tuple[float, ...], tuple[float, ...]] | None = None
+        self._pending: tuple[tuple[float, float], float | None, tuple[float, ...], tuple[float, ...],
+                             float | None] | None = None
         self._job: VetJob | None = None
         self.replanner: NodeReplanner | None = None  # the running move's (disturbance_replan)
         self._samples = (0.0, 0)  # (stamp of the first state, states since)
@@ -53,7 +54,7 @@ class MoveRun:
     def accept(self, plan: Plan, job: VetJob) -> Accepted:
         """The vetted plan becomes the next move, to start at the next state."""
         goal, pred = plan.goal, plan.prediction
-        self._pending = (goal, job.ee_tolerance, plan.waypoints, plan.gains)
+        self._pending = (goal, job.ee_tolerance, plan.waypoints, plan.gains, plan.via)
         self._job = job
         self.move_id += 1
         self.accepted = Accepted(goal, pred, job.t_request, self.move_id, plan.waypoints, plan.gains)
@@ -70,12 +71,13 @@ class MoveRun:
         """Start the accepted move at state x, stamp t."""
         if self._pending is None:  # pragma: no cover - the supervisor starts only an accepted move
             raise RuntimeError("no accepted move to start")
-        goal, ee_tol, waypoints, gains = self._pending
+        goal, ee_tol, waypoints, gains, via = self._pending
         self._pending = None
         job = self._job
         # Asked only under disturbance_replan (the controller's one gate).
         self.replanner = NodeReplanner(job, goal) if job is not None else None
-        self.ctrl.start(goal, t, x, ee_tolerance=ee_tol, waypoints=waypoints, leg_gains=gains, replan=self.replanner)
+        self.ctrl.start(goal, t, x, ee_tolerance=ee_tol, waypoints=waypoints, leg_gains=gains, replan=self.replanner,
+                        via=via)
         self._samples = (t, 0)
         self.t_end = None
 

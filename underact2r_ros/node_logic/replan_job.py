@@ -34,6 +34,9 @@ class NodeReplanner:
         if result is not None:
             if isinstance(result, Exception):
                 raise result if isinstance(result, GoalRefused) else GoalRefused(f"planning failed: {result!r}")
+            if result.via is not None:  # (the controller's legs have no place for a pre-move mid-move)
+                raise GoalRefused("the rest of the move needs a pre-move of link 1 first, which a plan made again "
+                                  "on the way cannot carry")
             return result.waypoints, result.gains
         if self._asked is None:
             self._asked = self._queued = replace(self._template, start=(start[0], start[1], 0.0, 0.0), arm=belief)

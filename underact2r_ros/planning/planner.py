@@ -45,7 +45,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 from underact2r_ros.control import laws
 from underact2r_ros.control.settings import ControllerSettings
@@ -56,6 +56,11 @@ from underact2r_ros.core.outcome import FaultKind
 from underact2r_ros.core.trajectory import Prediction
 from underact2r_ros.errors import GoalRefused
 from underact2r_ros.planning.goals import holding_reason
+
+# Defined in plans.py (premove.py needs them too); the planner's own API, as before.
+from underact2r_ros.planning.plans import Plan as Plan
+from underact2r_ros.planning.plans import PlanRequest as PlanRequest
+from underact2r_ros.planning.premove import wanted, with_premove
 from underact2r_ros.planning.robust import breaking_reason, perturbations, stop_reason, truth_reason
 from underact2r_ros.planning.rollout import predict
 from underact2r_ros.planning.route import held, on_tilt, routes
@@ -87,46 +92,6 @@ SATURATION_LIMIT = 6.0
 MAX_LEG = 0.9 * math.pi
 
 
-@dataclass(frozen=True)
-class PlanRequest:
-    """Where a plan starts and what it may use: start (q1, q2) rad at start_velocity (rad/s), the
-    controller's model and settings, the control rate (Hz), at most max_legs legs. The budget is
-    deterministic: at most max_rollouts rollouts (each predicted leg or plan is one), so the same goal gets
-    the same plan or the same refusal on any machine under any load. budget (s of wall time) is only an
-    outer safety limit; a refusal that hit it says so."""
-
-    start: tuple[float, float]
-    model: ArmParams
-    settings: ControllerSettings
-    rate_hz: float
-    start_velocity: tuple[float, float] = (0.0, 0.0)
-    max_legs: int = 24
-    budget: float = 30.0
-    max_rollouts: int = 300
-
-
-@dataclass
-class Plan:
-    """waypoints: the elbow angles of the legs before the last (rad, along the path: unwrapped); gains:
-    per leg, the factor on the Stage-1a law's gain (empty: 1 for every leg);
-    prediction: the whole planned move against the controller's model; rollouts: predictions made;
-    planning_time: wall time spent (s); vetted: the perturbed arms it also succeeds on (robust.py; 0: vetted on the
-    belief only); fragile: why it is not robust ("" when it is: kept under vet_policy 'prefer' when no plan is)."""
-
-    goal: tuple[float, float]
-    waypoints: tuple[float, ...]
-    prediction: Prediction
-    rollouts: int
-    planning_time: float
-    gains: tuple[float, ...] = ()
-    vetted: int = 0
-    fragile: str = ""
-
-    @property
-    def legs(self) -> int:
-        return len(self.waypoints) + 1
-
-
 def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
     """The quickest plan found to the joint goal (rad), or GoalRefused with the reasons.
 
@@ -139,9 +104,11 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
     try:
         return _plan_joint_goal(goal, request, fallback)
     except GoalRefused as exc:
-        if not fallback:
+        if fallback:
+            return replace(fallback[0], rollouts=exc.rollouts, planning_time=time.perf_counter() - t0)
+        if not (request.premove and wanted(request.model, request.start, request.start_velocity, goal)):
             raise
-        return replace(fallback[0], rollouts=exc.rollouts, planning_time=time.perf_counter() - t0)
+        return with_premove(goal, request, exc, t0, plan_from=plan_joint_goal, saturation_limit=SATURATION_LIMIT)
 
 
 def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: list[Plan]) -> Plan:
@@ -389,7 +356,9 @@ def replanner(goal: tuple[float, float], request: PlanRequest) -> Replan:
     the arm stopped, on the belief as revised."""
 
     def again(start: tuple[float, float], belief: ArmParams) -> tuple[Sequence[float], Sequence[float]]:
-        p = plan_joint_goal(goal, replace(request, start=start, model=belief, start_velocity=(0.0, 0.0)))
+        # (A pre-move is a move of its own: the rest of a move is planned without one.)
+        p = plan_joint_goal(goal, replace(request, start=start, model=belief, start_velocity=(0.0, 0.0),
+                                          premove=False))
         return p.waypoints, p.gains
 
     return again

@@ -95,8 +95,8 @@ def perturbations(model: ArmParams, settings: ControllerSettings, rate_hz: float
 
 def breaking_reason(p: Perturbation, start: tuple[float, float], goal: tuple[float, float], model: ArmParams,
                     settings: ControllerSettings, rate_hz: float, *, start_velocity: tuple[float, float] = (0.0, 0.0),
-                    waypoints: Sequence[float] = (), leg_gains: Sequence[float] = ()) -> str:
-    """Why the plan (waypoints, leg_gains: as TwoStageController.start) fails on the perturbed arm p, judged by its
+                    waypoints: Sequence[float] = (), leg_gains: Sequence[float] = (), via: float | None = None) -> str:
+    """Why the plan (waypoints, leg_gains, via: as TwoStageController.start) fails on the perturbed arm p, judged by its
     truth, or "" when it succeeds there. The controller believes model; the sensors are those the settings believe
     (noise from seed 0, as predict's). A plan that needs link 2 let go (max_releases) does not hold: run without."""
     settings = replace(settings, max_releases=0)
@@ -104,7 +104,7 @@ def breaking_reason(p: Perturbation, start: tuple[float, float], goal: tuple[flo
     sensors = settings.sensors()
     o = rollout(plant, TwoStageController(model, settings), goal, rate_hz, delay=p.delay, record=False,
                 sensor=None if sensors.ideal else Sensor(sensors, 0), waypoints=waypoints,
-                leg_gains=leg_gains).outcome
+                leg_gains=leg_gains, via=via).outcome
     return truth_reason(o, plant.x, goal, model, settings)
 
 

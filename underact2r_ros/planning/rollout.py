@@ -54,6 +54,7 @@ def rollout(
     leg_gains: Sequence[float] = (),
     replan: Replan | None = None,
     saturation_limit: float = 0.0,
+    via: float | None = None,
 ) -> Prediction:
     """Run controller against plant at rate_hz (zero-order hold) until the move ends.
 
@@ -64,7 +65,7 @@ def rollout(
     what the controller commanded. sensor (:class:`~underact2r_ros.core.sensors.Sensor`) measures what
     observe returns (encoder counts, noise, velocity source) at its jittered sample times; the
     trajectory keeps the true states at those times. waypoints: elbow angles of a planned move's
-    first legs, place_only, leg_gains, replan: see TwoStageController.start (a planned move, planner.py).
+    first legs, place_only, leg_gains, replan, via: see TwoStageController.start (a planned move, planner.py).
     record: keep every period's sample; without it the trajectory holds the last one alone (a recorded run's last
     row: the end state), which is all a search needs, at about four fifths of the cost.
     saturation_limit (s, 0: none): the move is aborted as a Stage-1a timeout once its Stage 1a has commanded the
@@ -94,11 +95,11 @@ def rollout(
         sensor.reset()
         sensor.model.check_period(h, "control period")
     x: State = plant.x  # (boxed once each period below, recorded and measured)
-    if replan is None:  # (a controller that cannot replan need not take the argument)
+    if replan is None and via is None:  # (a controller that cannot replan need not take the arguments)
         controller.start(goal, t0, measure(t0, x), waypoints=waypoints, place_only=place_only, leg_gains=leg_gains)
     else:
         controller.start(goal, t0, measure(t0, x), waypoints=waypoints, place_only=place_only, leg_gains=leg_gains,
-                         replan=replan)
+                         replan=replan, via=via)
     held = {Stage.STAGE1B.value, Stage.STAGE2.value}
     # A simulator that counts breakaways (the exact plant) tells the truth about link 2; others cannot.
     counts = getattr(plant, "breakaways", None)
@@ -193,6 +194,7 @@ def predict(
     t0: float = 0.0,
     saturation_limit: float = 0.0,
     record: bool = True,
+    via: float | None = None,
 ) -> Prediction:
     """Predicted outcome and trajectory of a move from start (rad) to goal (rad).
 
@@ -204,7 +206,7 @@ def predict(
     ``drive_lag``; none by default). max_substep (s) defaults to
     one RK4 step per control period, at most 4 ms: stick/slip events are still
     located exactly, and on the paper's arm the result agrees with a 0.5 ms
-    substep to about 1e-11 rad at a fifth of the cost. saturation_limit, record: see :func:`rollout`.
+    substep to about 1e-11 rad at a fifth of the cost. saturation_limit, record, via: see :func:`rollout`.
     """
     if max_substep is None:
         max_substep = min(1.0 / rate_hz, 4e-3)
@@ -216,4 +218,4 @@ def predict(
     sensor = None if sensors.ideal else Sensor(sensors, seed)
     return rollout(plant, TwoStageController(model, settings), goal, rate_hz, sensor=sensor, waypoints=waypoints,
                    place_only=place_only, leg_gains=leg_gains, delay=settings.drive_delay,
-                   saturation_limit=saturation_limit, record=record)
+                   saturation_limit=saturation_limit, record=record, via=via)

@@ -338,6 +338,7 @@ def execute(run: Run) -> dict[str, Any]:
     rng = np.random.default_rng(run.seed)
     waypoints: tuple[float, ...] = ()
     gains: tuple[float, ...] = ()
+    via: float | None = None
     outcome: tuple[str, str, str] | None = None
     again = None
     if run.plan:
@@ -348,7 +349,7 @@ def execute(run: Run) -> dict[str, Any]:
         again = replanner(run.goal, request)  # used only under disturbance_replan (the controller's one gate)
         try:
             p = plan_joint_goal(run.goal, request)
-            waypoints, gains = p.waypoints, p.gains
+            waypoints, gains, via = p.waypoints, p.gains, p.via
         except GoalRefused as exc:
             outcome = ("refused", "refused", str(exc))
     row: dict[str, Any] = {"run_id": run.run_id, "study": run.study, "strategy": run.strategy,
@@ -366,7 +367,7 @@ def execute(run: Run) -> dict[str, Any]:
                 return tau + float(rng.normal(0.0, sd))
         o = rollout(plant, TwoStageController(run.model, run.settings), run.goal, run.rate_hz, actuate=actuate,
                     record=False, delay=run.delay, sensor=sensor, waypoints=waypoints, leg_gains=gains,
-                    replan=again).outcome
+                    replan=again, via=via).outcome
         x = plant.x
         err = final_error(run.model, run.settings, run.goal, x[0], x[1])  # as the move counts it, on the truth
         e1, e2 = abs(err[0]), abs(err[1])

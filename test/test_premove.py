@@ -1,0 +1,71 @@
+"""Pre-moves on a tilted base (planning/premove.py): link 1 moved alone first, the elbow held, so that gravity on
+link 2 aids the brakes of the planned move instead of taking their room."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import pytest
+
+from underact2r_ros.config.files import load_params_file
+from underact2r_ros.control.controller import TwoStageController
+from underact2r_ros.control.legs import Legs
+from underact2r_ros.core.model import ArmParams, gravity, wrap_angle
+from underact2r_ros.core.plant import StickSlipPlant
+from underact2r_ros.errors import GoalRefused
+from underact2r_ros.planning.planner import PlanRequest, plan_joint_goal
+from underact2r_ros.planning.rollout import predict, rollout
+
+RECOMMENDED = load_params_file("config/recommended.yaml")[1].settings
+RATE = 250.0
+# A known 1 deg tilt of the real-arm studies (g2 = 0.18 N m, 1.55 F2) and a seeded pair of
+# real_arm_tilt_known.study.yaml (goal 83): start and goal both hold link 2, in the same band, both uphill of its
+# centre. The elbow must move -0.45 rad; Stage 1a then speeds link 1 up the way that carries the attitude further
+# uphill, and every brake's room, F2 - c - |G2|, runs out.
+TILTED = ArmParams().with_tilt(0.0174533, 0.0, 2.0, 1.05)
+START, GOAL = (-2.6732919768640713, -1.815103874860092), (-2.1330286671947656, -2.2672553747161257)
+
+
+def test_a_goal_whose_brakes_gravity_starves_is_reached_after_link_1_moves_alone_first():
+    for q in (START, GOAL):
+        assert abs(gravity(TILTED, *q)[1]) < TILTED.F2 - RECOMMENDED.margin
+    request = PlanRequest(START, TILTED, RECOMMENDED, RATE, budget=120.0)
+    with pytest.raises(GoalRefused):
+        plan_joint_goal(GOAL, replace(request, premove=False))
+    plan = plan_joint_goal(GOAL, request)
+    assert plan.via is not None and not plan.fragile
+    # The pre-move's rest holds link 2 too.
+    assert abs(gravity(TILTED, plan.via, START[1])[1]) < TILTED.F2
+    plant = StickSlipPlant(TILTED, START, max_substep=min(1.0 / RATE, 4e-3))
+    pred = rollout(plant, TwoStageController(TILTED, RECOMMENDED), GOAL, RATE, waypoints=plan.waypoints,
+                   leg_gains=plan.gains, via=plan.via)
+    o = pred.outcome
+    assert o.succeeded and o.plant_link2_slipped is False, o.reason
+    x = plant.x
+    assert max(abs(wrap_angle(x[0] - GOAL[0])), abs(wrap_angle(x[1] - GOAL[1]))) <= RECOMMENDED.final_tolerance
+    # The first leg is the pre-move: the elbow held where it started while link 1 went to the via, at rest there.
+    first = o.legs[0]
+    k = int(round((first.t_end - pred.trajectory.t[0]) * RATE))
+    q1, q2, dq1, dq2 = pred.trajectory.x[k]
+    assert q2 == pytest.approx(START[1], abs=1e-9) and abs(q1 - plan.via) <= RECOMMENDED.final_tolerance
+    assert len(o.legs) == plan.legs + 1
+
+
+def test_a_pre_move_alone_moves_only_link_1_and_then_runs_the_move():
+    # On a level arm too: a via with the goal at the start's elbow is two Stage 2s in turn, the elbow never moving.
+    arm = ArmParams()
+    start, goal = (0.3, 0.8), (1.2, 0.8)
+    pred = predict(start, goal, arm, RECOMMENDED, RATE, via=-0.4)
+    o = pred.outcome
+    assert o.succeeded, o.reason
+    q2 = pred.trajectory.x[:, 1]
+    assert float(abs(q2 - 0.8).max()) <= 1e-12
+    q1 = pred.trajectory.x[:, 0]
+    assert float(q1.min()) == pytest.approx(-0.4, abs=RECOMMENDED.final_tolerance)
+    assert abs(float(q1[-1]) - 1.2) <= RECOMMENDED.final_tolerance
+
+
+def test_a_via_that_is_not_finite_is_refused_naming_it():
+    with pytest.raises(ValueError, match="via must be finite"):
+        Legs.of((), (), False, math.nan)

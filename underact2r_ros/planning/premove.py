@@ -1,0 +1,99 @@
+"""Pre-moves on a tilted base (ROS-free, pure): link 1 moved alone first, the elbow held, then the planned move.
+
+Stage 1a accelerates link 1 against link 2's friction in the direction the elbow's motion sets, so a Stage-1b brake
+pulls link 2 the way the elbow moved in Stage 1a. Where gravity on link 2 pulls that way too (link 2 was moved
+uphill from its band's centre), the brake has F2 − c − |G2| of room, and less as link 1 carries the attitude
+θ = q1 + q2 further uphill; where gravity pulls the other way it has F2 − c + |G2|. A move of link 1 alone first
+(a two-stage move whose elbow stays where it is: only its Stage 2 moves), carrying θ across its band's centre,
+turns the one into the other (RESULTS §4aa).
+
+Where every other search of planner.py refuses a goal on a tilted belief from a start at rest that holds link 2,
+the pre-moves of STEPS are tried in turn, each to a rest that holds link 2: the pre-move is predicted on the
+belief, the goal is planned as ever from the rest it ends in, and the whole move (pre-move and plan as one
+prediction, the controller's ``via``) is judged like any plan. Angles in rad.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import replace
+
+from underact2r_ros.core.model import ArmParams
+from underact2r_ros.errors import GoalRefused
+from underact2r_ros.planning.goals import holding_reason
+from underact2r_ros.planning.plans import Plan, PlanRequest
+from underact2r_ros.planning.robust import breaking_reason, perturbations, stop_reason, truth_reason
+from underact2r_ros.planning.rollout import predict
+from underact2r_ros.planning.route import on_tilt
+
+# The pre-moves of link 1 tried (rad, from the start's q1, in turn): within a band's half-width at a known 1° tilt
+# first, then a full radian either way.
+STEPS = (-0.6, -0.4, -0.2, 0.2, 0.4, 0.6, -1.0, 1.0)
+
+
+def wanted(model: ArmParams, start: tuple[float, float], start_velocity: tuple[float, float],
+           goal: tuple[float, float]) -> bool:
+    """Whether pre-moves are searched: a tilted belief, a start at rest that holds link 2, a goal that does."""
+    return (on_tilt(model) and start_velocity == (0.0, 0.0) and not holding_reason(model, start)
+            and not holding_reason(model, goal))
+
+
+def vias(model: ArmParams, start: tuple[float, float]) -> Iterator[float]:
+    """The q1 (rad) of each pre-move to try from start, in turn: those whose rest holds link 2."""
+    for step in STEPS:
+        via = float(start[0]) + step
+        if not holding_reason(model, (via, float(start[1]))):
+            yield via
+
+
+def with_premove(goal: tuple[float, float], request: PlanRequest, refused: GoalRefused, t0: float, *,
+                 plan_from: Callable[[tuple[float, float], PlanRequest], Plan], saturation_limit: float) -> Plan:
+    """The first pre-move (premove.py) from whose rest a plan is found and whose whole move succeeds and is vetted
+    like any plan (under 'prefer' the first that succeeds on the belief, marked fragile); else GoalRefused with the
+    reasons. plan_from: the planner (planner.plan_joint_goal), asked without pre-moves from each pre-move's rest
+    with the request's budgets (the rollouts add up); refused: its refusal from the start; t0: when planning began
+    (time.perf_counter(), s); saturation_limit: as the planner's (s)."""
+    model, start, rate_hz = request.model, request.start, request.rate_hz
+    settings = replace(request.settings, disturbance_adapt=False, disturbance_limit=0.0, max_releases=0)
+    used, notes = refused.rollouts, []
+    vets = perturbations(model, request.settings, rate_hz)
+    for via in vias(model, start):
+        left = request.budget - (time.perf_counter() - t0)
+        if left <= 0.0:
+            notes.append(f"the planning budget of {request.budget:g} s was spent")
+            break
+        pre = predict(start, (via, start[1]), model, settings, rate_hz, saturation_limit=saturation_limit,
+                      record=False)
+        used += 1
+        x = pre.trajectory.x[-1]
+        why = truth_reason(pre.outcome, x, (via, start[1]), model, request.settings)
+        if why:
+            notes.append(f"q1 -> {via:.3f}: {why}")
+            continue
+        try:
+            plan = plan_from(goal, replace(request, start=(float(x[0]), float(x[1])), budget=left,
+                                                 premove=False))
+        except GoalRefused as exc:
+            used += exc.rollouts
+            notes.append(f"q1 -> {via:.3f}: refused from there")
+            continue
+        used += plan.rollouts
+        whole = predict(start, goal, model, settings, rate_hz, waypoints=plan.waypoints, leg_gains=plan.gains, via=via,
+                        saturation_limit=saturation_limit)
+        used += 1
+        why = truth_reason(whole.outcome, whole.trajectory.x[-1], goal, model, request.settings)
+        if not why:
+            why = stop_reason(whole.trajectory, model, request.settings) if vets else ""
+            for p in vets if not why else ():
+                used += 1
+                why = breaking_reason(p, start, goal, model, request.settings, rate_hz, waypoints=plan.waypoints,
+                                      leg_gains=plan.gains, via=via)
+                if why:
+                    why = f"fails on an arm with {p.name}: {why}"
+                    break
+            if not why or request.settings.vet_policy == "prefer":
+                return Plan(goal, plan.waypoints, whole, used, time.perf_counter() - t0, plan.gains,
+                            0 if why else len(vets), f"the move after a pre-move {why}" if why else "", via)
+        notes.append(f"q1 -> {via:.3f} then {plan.legs} legs: {why}")
+    raise GoalRefused(f"{refused}; pre-moves of link 1: " + ("; ".join(notes) or "none holds link 2"), rollouts=used)
