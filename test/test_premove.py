@@ -33,6 +33,8 @@ def test_a_goal_whose_brakes_gravity_starves_is_reached_after_link_1_moves_alone
     request = PlanRequest(START, TILTED, RECOMMENDED, RATE, budget=120.0)
     with pytest.raises(GoalRefused):
         plan_joint_goal(GOAL, replace(request, premove=False))
+    with pytest.raises(GoalRefused):  # a request for the single maneuver gets no pre-move either
+        plan_joint_goal(GOAL, replace(request, max_legs=1))
     plan = plan_joint_goal(GOAL, request)
     assert plan.via is not None and not plan.fragile
     # The pre-move's rest holds link 2 too.

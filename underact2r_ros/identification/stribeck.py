@@ -89,8 +89,9 @@ def stribeck_fit(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, 
 
     start = np.array([arm.static1 / f1, arm.static2 / f2, math.log(vs0)])
     dof = max(samples - n_windows - 3, 1)
+    at_start = misfit(start)  # the cost's too: the prior adds nothing at the belief's vs
     # The prior's weight: the residual per sample at the start (the fixed point's levels fit well already).
-    weight = max(misfit(start) / dof, count * count / 12.0) / math.log(PRIOR_FACTOR) ** 2
+    weight = max(at_start / dof, count * count / 12.0) / math.log(PRIOR_FACTOR) ** 2
 
     def cost(p: np.ndarray) -> float:
         return misfit(p) + weight * (float(p[2]) - math.log(vs0)) ** 2
@@ -98,7 +99,7 @@ def stribeck_fit(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, 
     # Stop once the simplex spans 0.1% (of F, of vs) and its costs differ by a millionth of the start's.
     best = minimize(cost, start, method="Nelder-Mead",
                     options={"initial_simplex": start + np.vstack([np.zeros(3), np.diag([0.02, 0.02, 0.3])]),
-                             "xatol": 1e-3, "fatol": 1e-6 * cost(start), "maxiter": 600})
+                             "xatol": 1e-3, "fatol": 1e-6 * at_start, "maxiter": 600})
     x = best.x
     sigma2 = max(misfit(x) / dof, count * count / 12.0)
     cov = curvature_covariance(cost, x, np.array([2e-3, 2e-3, 0.05]), sigma2)

@@ -24,7 +24,8 @@ class NodeReplanner:
 
     def __init__(self, job: VetJob, goal: tuple[float, float]) -> None:
         # The joint goal the plan reaches (a point goal's elbow was chosen when it was vetted).
-        self._template = replace(job, kind="joints", target=goal, ee_tolerance=None)
+        # (A pre-move is a move of its own: the controller's legs have no place for one mid-move.)
+        self._template = replace(job, kind="joints", target=goal, ee_tolerance=None, premove=False)
         self._queued: VetJob | None = None
         self._asked: VetJob | None = None
         self._result: Plan | Exception | None = None
@@ -34,9 +35,6 @@ class NodeReplanner:
         if result is not None:
             if isinstance(result, Exception):
                 raise result if isinstance(result, GoalRefused) else GoalRefused(f"planning failed: {result!r}")
-            if result.via is not None:  # (the controller's legs have no place for a pre-move mid-move)
-                raise GoalRefused("the rest of the move needs a pre-move of link 1 first, which a plan made again "
-                                  "on the way cannot carry")
             return result.waypoints, result.gains
         if self._asked is None:
             self._asked = self._queued = replace(self._template, start=(start[0], start[1], 0.0, 0.0), arm=belief)

@@ -42,6 +42,7 @@ class VetJob:
     max_legs: int = 1
     budget: float = 30.0
     max_rollouts: int = 300
+    premove: bool = True  # PlanRequest.premove: False for the rest of a move planned again on the way
 
 
 def vet(job: VetJob) -> Plan:
@@ -53,7 +54,7 @@ def vet(job: VetJob) -> Plan:
         v = (0.0, 0.0)
     request = PlanRequest((job.start[0], job.start[1]), job.arm, job.settings, job.rate_hz,
                           start_velocity=(v[0], v[1]), max_legs=job.max_legs, budget=job.budget,
-                          max_rollouts=job.max_rollouts)
+                          max_rollouts=job.max_rollouts, premove=job.premove)
     if job.kind == "joints":
         plan = plan_joint_goal(job.target, request)
     else:

@@ -106,7 +106,7 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
     except GoalRefused as exc:
         if fallback:
             return replace(fallback[0], rollouts=exc.rollouts, planning_time=time.perf_counter() - t0)
-        if not (request.premove and wanted(request.model, request.start, request.start_velocity, goal)):
+        if not wanted(request, goal):
             raise
         return with_premove(goal, request, exc, t0, plan_from=plan_joint_goal, saturation_limit=SATURATION_LIMIT)
 

@@ -32,11 +32,13 @@ from underact2r_ros.planning.route import on_tilt
 STEPS = (-0.6, -0.4, -0.2, 0.2, 0.4, 0.6, -1.0, 1.0)
 
 
-def wanted(model: ArmParams, start: tuple[float, float], start_velocity: tuple[float, float],
-           goal: tuple[float, float]) -> bool:
-    """Whether pre-moves are searched: a tilted belief, a start at rest that holds link 2, a goal that does."""
-    return (on_tilt(model) and start_velocity == (0.0, 0.0) and not holding_reason(model, start)
-            and not holding_reason(model, goal))
+def wanted(request: PlanRequest, goal: tuple[float, float]) -> bool:
+    """Whether pre-moves are searched: asked for (request.premove), in a planned move (more than one leg allowed:
+    a request for the single maneuver, or a point goal's first round over its elbows, gets none), on a tilted belief,
+    from a start at rest that holds link 2, to a goal that does."""
+    model = request.model
+    return (request.premove and request.max_legs > 1 and on_tilt(model) and request.start_velocity == (0.0, 0.0)
+            and not holding_reason(model, request.start) and not holding_reason(model, goal))
 
 
 def vias(model: ArmParams, start: tuple[float, float]) -> Iterator[float]:
