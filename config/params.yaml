@@ -130,6 +130,7 @@ underact2r_controller:
     identify_duration: 50.0        # s
     identify_segments: 8           # each starts with a dwell at rest, so both joints stick and break away
     identify_dwell: 1.5            # s
+    identify_rest_wait: 2.0        # s, most a dwell waits beyond that for both joints to rest
     identify_speed_limit: 4.0      # rad/s, either joint; beyond it zero torque and FAULT
     identify_seed: 0               # multisine phases
     identify_dither: 3.0           # N m, peak of the 8-34 Hz torque that tells the drive's delay from its lag

@@ -40,7 +40,7 @@ def wait_until(pred, timeout: float, what: str) -> None:
 
 
 # What identify found on issue 21's combined arm through its 14-bit encoders (benchmarks/identified/combined_arm.yaml
-# before commit adfc72f; written out here so that the file may be made again: it now holds Fs1 0.3156), with those
+# before commit adfc72f; written out here so that the file may be made again: it now holds Fs1 0.3144), with those
 # encoders, and no vetting.
 IDENTIFIED_COMBINED = {
     "c1": 0.7246641155275952, "c2": 0.31782997369899046, "c3": 0.3146243095551662, "F1": 0.2594887628045651,

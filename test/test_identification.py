@@ -77,10 +77,15 @@ def test_the_excitation_slides_both_joints_both_ways_sticks_and_keeps_its_limits
         assert np.mean(v[:, i] == 0.0) > 0.1, f"joint {i + 1} sticks (exactly still in the plant)"
     assert np.max(np.abs(v)) < s.speed_limit
     assert np.max(np.abs(paper_run.tau)) <= s.effort_limit
-    # Zero torque in every dwell: each segment starts from rest.
-    length = s.duration / s.segments
-    in_dwell = ((paper_run.t - paper_run.t[0]) % length) < s.dwell
-    assert np.all(paper_run.tau[in_dwell] == 0.0)
+    # Every segment's motion follows at least a dwell of zero torque, the first one's exactly one.
+    tau, h = paper_run.tau, float(paper_run.t[1] - paper_run.t[0])
+    starts = [k for k in range(1, len(tau)) if tau[k - 1] == 0.0 and tau[k] != 0.0]
+    assert len(starts) >= s.segments - 1
+    for k in starts:
+        moved = np.flatnonzero(tau[:k] != 0.0)
+        zeros = k - (int(moved[-1]) + 1 if len(moved) else 0)
+        assert zeros * h >= s.dwell - h
+    assert starts[0] * h == pytest.approx(s.dwell, abs=h)
     # Link 2 sweeps most of its circle while it slides (30° bins).
     assert fit(paper_run, ArmParams()).q2_coverage >= 0.75
     assert np.ptp(paper_run.x[:, 1]) > math.pi
@@ -133,6 +138,7 @@ def test_validation_is_exact_for_the_true_arm_and_worse_for_a_wrong_one():
 def test_the_speed_limit_stops_the_excitation_with_zero_torque():
     ex = Excitation(ExcitationSettings(speed_limit=1.0), ArmParams())
     ex.start(0.0)
+    assert ex.update(1.0, (0.0, 0.0, 0.0, 0.0)) == 0.0  # the dwell: the arm at rest since
     assert ex.update(2.0, (0.0, 0.0, 0.5, 0.2)) != 0.0
     assert ex.update(2.004, (0.0, 0.0, 0.5, 1.2)) == 0.0
     assert "speed_limit" in ex.fault

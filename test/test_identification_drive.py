@@ -131,22 +131,25 @@ def test_both_static_levels_and_the_stribeck_velocity_are_found_where_each_moves
     assert ident.arm.stribeck_velocity == fx.stribeck_velocity
 
 
-def test_a_static_level_fitted_at_a_stribeck_velocity_the_data_did_not_fit_reports_what_that_velocity_moves_it_by():
-    # An arm of bench_identification_effects.py (arm 16, rounded) through 14-bit encoders: its Stribeck velocity is
-    # twice the belief's, and the joint fit of the levels with vs has no covariance here, so the levels are the fixed
-    # point's, fitted at the belief's vs. Fs2 then comes out about 6% high. Its standard error counted the noise
-    # alone (0.2%), and the level was adopted: a belief that link 2 holds more than it does. The error now includes
-    # what halving and doubling vs moves the level by: it covers the true error, and the level is left out.
+def test_a_level_at_coulombs_leaves_the_joint_fit_its_covariance_and_the_stribeck_velocity_is_found():
+    # An arm of bench_identification_effects.py (arm 16, rounded) through 14-bit encoders, fixed dwells: joint 1's
+    # static level is only 0.6% above Coulomb's, its Stribeck velocity twice the belief's. The joint fit of the two
+    # levels with vs ends with Fs1 within two of its curvature steps of the clamp at F1, where the cost is flat on
+    # one side; the Hessian came out indefinite, the fit had no covariance, and the levels were the fixed point's at
+    # the belief's vs: Fs2 6% high, its error widened by what vs might be, left out. The curvature is now taken
+    # where the stencil is above the clamp: vs is found, and Fs2 with it.
     truth = ArmParams(c1=0.607, c2=0.307, c3=0.287, F1=0.2724, F2=0.1101, b1=0.618, b2=0.1544, Fs1=0.274,
                       Fs2=0.1586, stribeck_velocity=0.0204, g1=0.2216, g2=0.1180, gravity_phase=-0.913)
     rec = experiment(make_arm(truth, (0.3, 0.5), delay=0.0059, lag=0.0057),
-                     Excitation(ExcitationSettings(duration=60.0), ArmParams()), RATE, Sensor(ENCODERS, 32))
+                     Excitation(ExcitationSettings(duration=60.0, rest_wait=0.0), ArmParams()), RATE,
+                     Sensor(ENCODERS, 32))
     ident = fit(rec, ArmParams(), FitSettings(resolution=ENCODERS.resolution(0)))
     fx = ident.effects
-    assert fx is not None and not math.isfinite(fx.stribeck_se) and not fx.stribeck_supported
-    assert abs(fx.Fs2 - truth.static2) <= 2.0 * fx.Fs2_se
+    assert fx is not None and fx.stribeck_supported
+    assert fx.stribeck_velocity == pytest.approx(truth.stribeck_velocity, rel=0.1)
+    assert fx.Fs2 == pytest.approx(truth.static2, rel=0.02) and fx.static2_above_coulomb
     assert abs(fx.Fs1 - truth.static1) <= 2.0 * fx.Fs1_se
-    assert not fx.static2_above_coulomb and ident.arm.static2 == ident.arm.F2
+    assert not fx.static_above_coulomb  # 0.6% above F1 is not above it beyond doubt
 
 
 def test_a_hinted_breakaway_search_finds_the_full_grids_least_and_searches_it_all_when_the_hint_is_far():
@@ -188,3 +191,63 @@ def test_where_encoders_hardly_tell_the_stribeck_velocity_a_weak_prior_keeps_it_
     assert fx is not None and fx.static2_above_coulomb
     assert fx.Fs2 == pytest.approx(truth.static2, rel=0.05)
     assert abs(math.log(fx.stribeck_velocity / truth.stribeck_velocity)) <= math.log(2.5)
+
+
+def _motion_starts(rec) -> list[int]:
+    """The samples where a segment's motion begins: the command leaves a stretch of exact zeros."""
+    return [k for k in range(1, len(rec.tau)) if rec.tau[k - 1] == 0.0 and rec.tau[k] != 0.0]
+
+
+def _at_rest_before(rec, k: int, seconds: float) -> bool:
+    n = int(round(seconds * RATE))
+    return bool(np.all(rec.x[k - n:k + 1, 2:] == 0.0))
+
+
+def test_a_dwell_that_ends_in_motion_waits_for_rest_and_one_that_ends_at_rest_changes_nothing():
+    from underact2r_ros.identification.effects import breakaway_starts
+
+    # Gravity on link 1 above its static level at most attitudes (1.5 deg): under zero torque link 1 swings on, and
+    # a fixed 1.5 s dwell often ends with it moving, so that segment's start dates no breakaway.
+    tilted = ArmParams().with_tilt(math.radians(1.5), 0.4, 2.0, 1.05).replace(Fs1=0.3)
+    assert tilted.g1 > tilted.static1
+    runs = {}
+    for wait in (0.0, 2.0):
+        settings = ExcitationSettings(duration=60.0, rest_wait=wait)
+        runs[wait] = experiment(make_arm(tilted, (0.3, 0.5)), Excitation(settings, ArmParams()), RATE)
+    fixed, waited = runs[0.0], runs[2.0]
+    assert len(fixed.t) == len(waited.t)  # the waits do not lengthen the experiment
+    moving = [k for k in _motion_starts(fixed) if not _at_rest_before(fixed, k, 0.5)]
+    assert moving, "the fixed dwells must leave a segment starting in motion for this test to mean anything"
+    # With the wait every segment starts after 0.5 s of rest, or after the longest wait (dwell + 2 s of zeros).
+    for k in _motion_starts(waited):
+        zeros = k - int(np.flatnonzero(waited.tau[:k] != 0.0)[-1]) - 1 if np.any(waited.tau[:k] != 0.0) else k
+        assert _at_rest_before(waited, k, 0.5) or zeros * (1.0 / RATE) >= 1.5 + 2.0 - 2.0 / RATE
+    starts = {w: len(breakaway_starts(r.q, r.t, r.tau, 1e-6)) for w, r in runs.items()}
+    assert starts[2.0] > starts[0.0]
+    # With 3 s dwells the level paper arm rests within every one (with 1.5 s, link 2 still whirls after each spin):
+    # the same experiment, sample for sample.
+    level = {w: experiment(make_arm(ArmParams(), (0.3, 0.5)),
+                           Excitation(ExcitationSettings(dwell=3.0, rest_wait=w), ArmParams()), RATE)
+             for w in (0.0, 2.0)}
+    assert all(_at_rest_before(level[0.0], k, 0.5) for k in _motion_starts(level[0.0]))
+    np.testing.assert_array_equal(level[0.0].tau, level[2.0].tau)
+    np.testing.assert_array_equal(level[0.0].x, level[2.0].x)
+
+
+def test_on_the_true_arm_with_exact_positions_the_dithers_misfit_is_least_at_the_true_drive():
+    from underact2r_ros.identification.dither import DitherResponse
+    from underact2r_ros.identification.fit import _uniform
+
+    # An arm of bench_identification_effects.py (arm 17, rounded, level, no static friction above Coulomb). The
+    # predicted response is the arm's own, so only the rows it is compared on can move the least misfit off the
+    # truth. With rows 0.15 s from a stick, stop or reversal it lay 0.6 ms of lag off (the delay as much the other
+    # way): the fit's high-pass carries what friction does at those events further than that into the rows.
+    truth = ArmParams(c1=0.907, c2=0.379, c3=0.404, F1=0.2755, F2=0.0860, b1=0.592, b2=0.1305)
+    delay, lag = 0.00644, 0.00326
+    rec = experiment(make_arm(truth, (0.3, 0.5), delay=delay, lag=lag),
+                     Excitation(ExcitationSettings(duration=60.0), ArmParams()), RATE)
+    h, _, q, tau = _uniform(rec)
+    response = DitherResponse(h, tau, q, truth)
+    lags = np.arange(lag - 2e-3, lag + 2e-3 + 1e-9, 1e-4)
+    costs = [response.cost(delay + lag - g, g) for g in lags]
+    assert abs(float(lags[int(np.argmin(costs))]) - lag) <= 1.5e-4

@@ -3,6 +3,7 @@ stopping inside the velocity band. The tracker's extra push is checked against i
 it could put on link 2 at a breakaway), its push against a known motion against the friction that forbids a
 reversal, and one move of the identified combined arm against the plant's own breakaway count."""
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -87,13 +88,14 @@ def test_the_identified_combined_arm_starts_a_stage_2_the_cone_alone_could_not_a
     never broken away (the plant's count)."""
     study = spec.load_study(str(ROOT / "benchmarks" / "real_arm_combined_split.study.yaml"))
     run = next(r for r in study.runs if r.strategy == "recommended + identified, no vetting" and r.goal_index == 26)
-    # The fit this goal was traced on (helpers.IDENTIFIED_COMBINED); identify made the file again since, and with
-    # its Fs1 (0.5% higher) this goal's plan differs.
-    model = run.model.replace(Fs1=IDENTIFIED_COMBINED["Fs1"])
-    assert model.c1 == IDENTIFIED_COMBINED["c1"] and model.g2 == IDENTIFIED_COMBINED["g2"]
-    p = plan_joint_goal(run.goal, PlanRequest(run.start, model, run.settings, run.rate_hz, budget=math.inf))
+    # The fit this goal was traced on (helpers.IDENTIFIED_COMBINED); identify has made the file again since.
+    fitted = ("c1", "c2", "c3", "F1", "F2", "b1", "b2", "g1", "g2", "gravity_phase", "Fs1")
+    model = run.model.replace(**{n: IDENTIFIED_COMBINED[n] for n in fitted})
+    settings = dataclasses.replace(run.settings, drive_delay=IDENTIFIED_COMBINED["drive_delay"],
+                                   drive_lag=IDENTIFIED_COMBINED["drive_lag"])
+    p = plan_joint_goal(run.goal, PlanRequest(run.start, model, settings, run.rate_hz, budget=math.inf))
     plant = spec.make_arm(run.plant, run.start, lag=run.lag, max_substep=min(1.0 / run.rate_hz, 4e-3))
-    res = rollout(plant, TwoStageController(model, run.settings), run.goal, run.rate_hz, delay=run.delay,
+    res = rollout(plant, TwoStageController(model, settings), run.goal, run.rate_hz, delay=run.delay,
                   sensor=Sensor(run.sensors, np.random.default_rng(run.seed)), waypoints=p.waypoints,
                   leg_gains=p.gains)
     tr = res.trajectory
@@ -102,7 +104,7 @@ def test_the_identified_combined_arm_starts_a_stage_2_the_cone_alone_could_not_a
     m, arm = model, run.plant
     m11, m12, _ = mass_matrix(m, q2)
     along = math.copysign(1.0, wrap_angle(run.goal[0] - q1)) * math.copysign(1.0, m12)
-    room = m11 * (m.F2 - run.settings.margin - along * gravity(m, q1, q2)[1]) / abs(m12)
+    room = m11 * (m.F2 - settings.margin - along * gravity(m, q1, q2)[1]) / abs(m12)
     assert room < arm.static1 - arm.F1  # the premise: inside the cone link 1 would never break away
     o = res.outcome
     assert o.outcome == "success" and not o.plant_link2_slipped

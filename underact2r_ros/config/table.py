@@ -337,6 +337,9 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
     ParamSpec("identify_segments", "int", 8, "segments of the excitation (each starts at rest)", lo=1, hi=1000),
     ParamSpec("identify_dwell", "double", 1.5, "zero-torque rest at the start of each segment, s; shorter than "
               "a segment", lo=0.0, hi=60.0),
+    ParamSpec("identify_rest_wait", "double", 2.0, "longest a dwell waits, beyond identify_dwell, for both joints "
+              "to come to rest, s (0 = never): a segment that starts at rest dates a breakaway; the waits shorten "
+              "the experiment's last segment", lo=0.0, hi=60.0),
     ParamSpec("identify_speed_limit", "double", 4.0,
               "largest joint speed of the excitation, rad/s (beyond it: zero torque and FAULT)", lo=0.05, hi=100.0),
     ParamSpec("identify_seed", "int", 0, "seed of the excitation's multisine phases", lo=0, hi=2 ** 31 - 1),

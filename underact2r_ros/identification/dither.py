@@ -32,7 +32,10 @@ from underact2r_ros.identification.effects import OVERSAMPLE, DriveFit, curvatur
 
 HIGH_PASS = 5.0     # Hz: below the dither's lowest frequency, above the excitation's own motion
 SLIDE = 0.15        # rad/s: a joint slides (low-passed speed) above this, well above the dither's own speeds
-GUARD = 0.15        # s: rows this close to a stick, stop or reversal of either joint are left out
+GUARD = 0.3         # s: rows this close to a stick, stop or reversal of either joint are left out (below)
+# The guard is twice the high-pass's reach: near a stick or stop friction grabs, and the response there is not the
+# sliding arm's. With 0.15 s the filter carried that into the rows compared, and on the true arm with exact positions
+# the least misfit lay 0.3-0.6 ms of lag off the truth (the delay as much the other way); with 0.3 s, within 0.1 ms.
 MIN_DITHER = 0.05   # N·m: the high-passed command's RMS over the usable rows below which there is no dither
 MIN_ROWS = 500      # usable rows, at least
 LAG_MAX = 0.015     # s: the lags searched along the low-frequency sum

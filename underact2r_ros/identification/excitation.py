@@ -2,7 +2,8 @@
 in both directions, stick, and link 2 sweeps its whole circle.
 
 The experiment is a sequence of segments. Each starts with a dwell at zero torque (the arm coasts to
-rest and both joints stick, so that every segment begins with a breakaway), then link 1 follows a
+rest and both joints stick, so that every segment begins with a breakaway; a dwell whose end finds a joint still
+moving waits up to ``rest_wait`` longer for rest, and the rest of the experiment moves later), then link 1 follows a
 velocity reference: a windowed multisine (Schroeder phases, frequencies spread over a decade) or a
 spin-and-stop (link 1 runs up one way and stops hard, which throws link 2 round). The torque is a
 velocity-tracking law on the model the controller holds, inside the effort limit; what identification
@@ -112,6 +113,12 @@ DITHER_RATE = 0.2
 # joint 1's static friction, before the stop. It fades in and out over DITHER_FADE of the window.
 DITHER_SPAN = (0.25, 0.95)
 DITHER_FADE = 0.05
+# A dwell's end finds the arm at rest once both measured angles have stayed within STILL_SPAN of where they were
+# STILL_TIME ago: the rest a breakaway is dated from (effects.breakaway_starts asks 0.5 s of it, the segment's
+# first samples of motion included). STILL_SPAN is above a count of a 14-bit encoder, so that a count flickering
+# at its edge is still.
+STILL_TIME = 0.5
+STILL_SPAN = 5e-4
 
 
 def dither_wave(freqs: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray, float]:
@@ -154,6 +161,39 @@ class Excitation:
         self._ratio: dict[str, float] = {}
         self._period = math.inf
         self._wave: tuple[np.ndarray, np.ndarray, float] | None = None
+        # The reference runs _waited s behind the experiment's clock; segments whose dwell has ended.
+        self._waited = 0.0
+        self._released = -1
+        self._began: float | None = None
+        self._still: tuple[float, float, float] | None = None
+
+    def _stillness(self, t: float, y) -> float:
+        """How long (s) both measured angles have stayed within STILL_SPAN of where that stretch began."""
+        q1, q2 = float(y[0]), float(y[1])
+        a = self._still
+        if a is None or not (abs(q1 - a[1]) <= STILL_SPAN and abs(q2 - a[2]) <= STILL_SPAN):
+            self._still = a = (t, q1, q2)
+        return t - a[0]
+
+    def _reference_time(self, t: float, u: float, y) -> tuple[float, bool]:
+        """(the reference's time for u s into the experiment, whether a dwell's wait for rest holds it). At a dwell's
+        end a segment is released at once if the arm has been still for STILL_TIME, so that an arm that comes to rest
+        in its dwells gets the same experiment as without the wait; else the reference stops at the dwell's end
+        until it is, or for rest_wait at most."""
+        still = self._stillness(t, y)
+        ref = self.reference
+        ur = u - self._waited
+        k = ref.segment(ur)
+        if k <= self._released or ref.moving_fraction(ur) < 0.0:
+            return ur, False
+        if self._began is None:
+            self._began = u
+        if still >= STILL_TIME or u - self._began >= self.settings.rest_wait:
+            self._released, self._began = k, None
+            return ur, False
+        end = k * ref.length + self.settings.dwell
+        self._waited = u - end
+        return end, True
 
     def _dither(self, t: float, u: float) -> float:
         """The dither at time t, u s into the experiment (N·m): its frequencies are chosen by the control period
@@ -211,6 +251,7 @@ class Excitation:
         if u >= s.duration:
             self.done = True
             return 0.0
+        u, waiting = self._reference_time(t, u, y)
         k = self.reference.segment(u)
         if k != self._segment:
             self._next_segment(k)
@@ -219,7 +260,7 @@ class Excitation:
             # Near the limit: coast (zero torque) to the end of the segment; friction slows both links.
             self.gain = 0.0
         r, dr, moving = self.reference(u)
-        if not moving or self.gain == 0.0:
+        if waiting or not moving or self.gain == 0.0:
             return 0.0
         r, dr = self.gain * r, self.gain * dr
         m11 = mass_matrix(m, float(y[1]))[0]

@@ -14,7 +14,9 @@ class ExcitationSettings:
     effort_limit: largest |τ| (N·m); segments: number of segments; dwell: zero-torque rest at each
     segment start (s); bandwidth: velocity-tracking bandwidth (rad/s); seed: the multisine phases;
     dither: peak of the high-frequency torque added in mid-segment (N·m, 0 = none), which tells the drive's
-    delay from its lag."""
+    delay from its lag; rest_wait: the most a dwell is lengthened (s, 0 = never) while either joint still moves at
+    its end, so that the segment starts from rest and dates a breakaway (the experiment's length stays duration:
+    the waits shorten its last segment)."""
 
     duration: float = 50.0
     speed_limit: float = 4.0
@@ -25,6 +27,7 @@ class ExcitationSettings:
     speed_margin: float = 0.6
     seed: int = 0
     dither: float = 3.0
+    rest_wait: float = 2.0
 
     def __post_init__(self) -> None:
         checks = (
@@ -35,6 +38,7 @@ class ExcitationSettings:
             ("bandwidth", self.bandwidth, 0.1, 200.0),
             ("speed_margin", self.speed_margin, 0.05, 0.95),
             ("dither", self.dither, 0.0, 1e6),
+            ("rest_wait", self.rest_wait, 0.0, 60.0),
         )
         for name, v, lo, hi in checks:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (lo <= v <= hi):

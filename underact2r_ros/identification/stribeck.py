@@ -102,7 +102,14 @@ def stribeck_fit(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, 
                              "xatol": 1e-3, "fatol": 1e-6 * at_start, "maxiter": 600})
     x = best.x
     sigma2 = max(misfit(x) / dof, count * count / 12.0)
-    cov = curvature_covariance(cost, x, np.array([2e-3, 2e-3, 0.05]), sigma2)
+    steps = np.array([2e-3, 2e-3, 0.05])
+    # A level near Coulomb's (a joint without static friction above it) lies within the stencil's reach (two steps
+    # either side on the diagonal) of the clamp, where the cost is flat on one side: the curvature seen there was
+    # half or less, and the Hessian indefinite (Fs2 = F2 on a tilted arm: no covariance, so the levels' errors were
+    # widened by what vs might be, and Fs1 1.5 F1 was left out). It is taken where the whole stencil is above it.
+    at = x.copy()
+    at[:2] = np.maximum(at[:2], 1.0 + 2.0 * steps[:2])
+    cov = curvature_covariance(cost, at, steps, sigma2)
     if cov is None or not np.all(np.diag(cov) > 0.0):
         return none
     se = np.sqrt(np.diag(cov))
