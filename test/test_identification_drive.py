@@ -251,3 +251,35 @@ def test_on_the_true_arm_with_exact_positions_the_dithers_misfit_is_least_at_the
     lags = np.arange(lag - 2e-3, lag + 2e-3 + 1e-9, 1e-4)
     costs = [response.cost(delay + lag - g, g) for g in lags]
     assert abs(float(lags[int(np.argmin(costs))]) - lag) <= 1.5e-4
+
+
+def test_a_level_fitted_at_a_stribeck_velocity_the_data_did_not_fit_reports_what_that_velocity_moves_it_by():
+    from underact2r_ros.identification.arm_effects import _fixed_point, _unsure_of_vs, adopted
+    from underact2r_ros.identification.breakaway import static_friction_fit
+
+    # The fallback where the joint fit of the levels with vs has no covariance: the levels are the fixed point's at
+    # the belief's vs. Arm 16 of the bench (vs twice the belief's) through 14-bit encoders, its levels fitted so:
+    # Fs2 comes out about 6% high with a standard error that counts the noise alone, a belief that link 2 holds more
+    # than it does. The error then includes what halving and doubling vs moves each level by: it covers the true
+    # error, and the level is left out.
+    truth = ArmParams(c1=0.607, c2=0.307, c3=0.287, F1=0.2724, F2=0.1101, b1=0.618, b2=0.1544, Fs1=0.274,
+                      Fs2=0.1586, stribeck_velocity=0.0204, g1=0.2216, g2=0.1180, gravity_phase=-0.913)
+    rec = experiment(make_arm(truth, (0.3, 0.5), delay=0.0059, lag=0.0057),
+                     Excitation(ExcitationSettings(duration=60.0, rest_wait=0.0), ArmParams()), RATE,
+                     Sensor(ENCODERS, 32))
+    count = ENCODERS.resolution(0)
+    ident = fit(rec, ArmParams(), FitSettings(resolution=count))
+    assert ident.effects is not None
+    drive = ident.effects.drive
+    arm = ident.arm.replace(Fs1=0.0, Fs2=0.0, stribeck_velocity=0.01)  # the fit's arm at the belief's vs
+
+    def level(a, joint, hint):
+        return static_friction_fit(a, rec.t, rec.tau, rec.q, delay=drive.delay, lag=drive.lag, count=count,
+                                   joint=joint, hints=hint[4] if hint else None)
+
+    j1, j2 = _fixed_point(level, arm)
+    assert j2[0] - truth.static2 > 3.0 * j2[1]  # at the belief's vs: off by far more than its noise says
+    l1, l2 = _unsure_of_vs(level, arm, j1[:3], j2[:3], 0.01, hints=(j1, j2))
+    assert l2[0] == j2[0] and l2[1] > j2[1] and l1[1] >= j1[1]
+    assert abs(l2[0] - truth.static2) <= 2.0 * l2[1]
+    assert not adopted(*l2, arm.F2)
