@@ -72,3 +72,17 @@ def identified_combined_arm():
 
     cfg = controller_config({**read_stack(["config/recommended.yaml"])[CONTROLLER_NODE], **IDENTIFIED_COMBINED})
     return cfg.arm, cfg.settings
+
+
+def motion_starts(tau) -> list[int]:
+    """The samples of an excitation's command (N m per sample) where a segment's motion begins: the command leaves a
+    stretch of exact zeros."""
+    return [k for k in range(1, len(tau)) if tau[k - 1] == 0.0 and tau[k] != 0.0]
+
+
+def zeros_before(tau, k: int) -> int:
+    """How many samples of exact zero command come just before sample k."""
+    n = 0
+    while n < k and tau[k - 1 - n] == 0.0:
+        n += 1
+    return n

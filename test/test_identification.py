@@ -9,6 +9,7 @@ import re
 import numpy as np
 import pytest
 
+from helpers import motion_starts, zeros_before
 from underact2r_ros.cli.identify import main as identify_main
 from underact2r_ros.config.files import read_sections
 from underact2r_ros.config.nodes import controller_config
@@ -79,12 +80,10 @@ def test_the_excitation_slides_both_joints_both_ways_sticks_and_keeps_its_limits
     assert np.max(np.abs(paper_run.tau)) <= s.effort_limit
     # Every segment's motion follows at least a dwell of zero torque, the first one's exactly one.
     tau, h = paper_run.tau, float(paper_run.t[1] - paper_run.t[0])
-    starts = [k for k in range(1, len(tau)) if tau[k - 1] == 0.0 and tau[k] != 0.0]
+    starts = motion_starts(tau)
     assert len(starts) >= s.segments - 1
     for k in starts:
-        moved = np.flatnonzero(tau[:k] != 0.0)
-        zeros = k - (int(moved[-1]) + 1 if len(moved) else 0)
-        assert zeros * h >= s.dwell - h
+        assert zeros_before(tau, k) * h >= s.dwell - h
     assert starts[0] * h == pytest.approx(s.dwell, abs=h)
     # Link 2 sweeps most of its circle while it slides (30° bins).
     assert fit(paper_run, ArmParams()).q2_coverage >= 0.75

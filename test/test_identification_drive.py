@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pytest
 
+from helpers import motion_starts, zeros_before
 from underact2r_ros.core.drive import make_arm
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.sensors import Sensor, SensorModel
@@ -131,19 +132,26 @@ def test_both_static_levels_and_the_stribeck_velocity_are_found_where_each_moves
     assert ident.arm.stribeck_velocity == fx.stribeck_velocity
 
 
-def test_a_level_at_coulombs_leaves_the_joint_fit_its_covariance_and_the_stribeck_velocity_is_found():
+@pytest.fixture(scope="module")
+def arm16():
+    """(truth, recording, fit) of the bench's arm 16 (rounded) through 14-bit encoders, fixed dwells: joint 1's static
+    level only 0.6% above Coulomb's, its Stribeck velocity twice the belief's."""
+    truth = ArmParams(c1=0.607, c2=0.307, c3=0.287, F1=0.2724, F2=0.1101, b1=0.618, b2=0.1544, Fs1=0.274,
+                      Fs2=0.1586, stribeck_velocity=0.0204, g1=0.2216, g2=0.1180, gravity_phase=-0.913)
+    rec = experiment(make_arm(truth, (0.3, 0.5), delay=0.0059, lag=0.0057),
+                     Excitation(ExcitationSettings(duration=60.0, rest_wait=0.0), ArmParams()), RATE,
+                     Sensor(ENCODERS, 32))
+    return truth, rec, fit(rec, ArmParams(), FitSettings(resolution=ENCODERS.resolution(0)))
+
+
+def test_a_level_at_coulombs_leaves_the_joint_fit_its_covariance_and_the_stribeck_velocity_is_found(arm16):
     # An arm of bench_identification_effects.py (arm 16, rounded) through 14-bit encoders, fixed dwells: joint 1's
     # static level is only 0.6% above Coulomb's, its Stribeck velocity twice the belief's. The joint fit of the two
     # levels with vs ends with Fs1 within two of its curvature steps of the clamp at F1, where the cost is flat on
     # one side; the Hessian came out indefinite, the fit had no covariance, and the levels were the fixed point's at
     # the belief's vs: Fs2 6% high, its error widened by what vs might be, left out. The curvature is now taken
     # where the stencil is above the clamp: vs is found, and Fs2 with it.
-    truth = ArmParams(c1=0.607, c2=0.307, c3=0.287, F1=0.2724, F2=0.1101, b1=0.618, b2=0.1544, Fs1=0.274,
-                      Fs2=0.1586, stribeck_velocity=0.0204, g1=0.2216, g2=0.1180, gravity_phase=-0.913)
-    rec = experiment(make_arm(truth, (0.3, 0.5), delay=0.0059, lag=0.0057),
-                     Excitation(ExcitationSettings(duration=60.0, rest_wait=0.0), ArmParams()), RATE,
-                     Sensor(ENCODERS, 32))
-    ident = fit(rec, ArmParams(), FitSettings(resolution=ENCODERS.resolution(0)))
+    truth, _, ident = arm16
     fx = ident.effects
     assert fx is not None and fx.stribeck_supported
     assert fx.stribeck_velocity == pytest.approx(truth.stribeck_velocity, rel=0.1)
@@ -193,11 +201,6 @@ def test_where_encoders_hardly_tell_the_stribeck_velocity_a_weak_prior_keeps_it_
     assert abs(math.log(fx.stribeck_velocity / truth.stribeck_velocity)) <= math.log(2.5)
 
 
-def _motion_starts(rec) -> list[int]:
-    """The samples where a segment's motion begins: the command leaves a stretch of exact zeros."""
-    return [k for k in range(1, len(rec.tau)) if rec.tau[k - 1] == 0.0 and rec.tau[k] != 0.0]
-
-
 def _at_rest_before(rec, k: int, seconds: float) -> bool:
     n = int(round(seconds * RATE))
     return bool(np.all(rec.x[k - n:k + 1, 2:] == 0.0))
@@ -216,12 +219,11 @@ def test_a_dwell_that_ends_in_motion_waits_for_rest_and_one_that_ends_at_rest_ch
         runs[wait] = experiment(make_arm(tilted, (0.3, 0.5)), Excitation(settings, ArmParams()), RATE)
     fixed, waited = runs[0.0], runs[2.0]
     assert len(fixed.t) == len(waited.t)  # the waits do not lengthen the experiment
-    moving = [k for k in _motion_starts(fixed) if not _at_rest_before(fixed, k, 0.5)]
+    moving = [k for k in motion_starts(fixed.tau) if not _at_rest_before(fixed, k, 0.5)]
     assert moving, "the fixed dwells must leave a segment starting in motion for this test to mean anything"
     # With the wait every segment starts after 0.5 s of rest, or after the longest wait (dwell + 2 s of zeros).
-    for k in _motion_starts(waited):
-        zeros = k - int(np.flatnonzero(waited.tau[:k] != 0.0)[-1]) - 1 if np.any(waited.tau[:k] != 0.0) else k
-        assert _at_rest_before(waited, k, 0.5) or zeros * (1.0 / RATE) >= 1.5 + 2.0 - 2.0 / RATE
+    for k in motion_starts(waited.tau):
+        assert _at_rest_before(waited, k, 0.5) or zeros_before(waited.tau, k) / RATE >= 1.5 + 2.0 - 2.0 / RATE
     starts = {w: len(breakaway_starts(r.q, r.t, r.tau, 1e-6)) for w, r in runs.items()}
     assert starts[2.0] > starts[0.0]
     # With 3 s dwells the level paper arm rests within every one (with 1.5 s, link 2 still whirls after each spin):
@@ -229,7 +231,7 @@ def test_a_dwell_that_ends_in_motion_waits_for_rest_and_one_that_ends_at_rest_ch
     level = {w: experiment(make_arm(ArmParams(), (0.3, 0.5)),
                            Excitation(ExcitationSettings(dwell=3.0, rest_wait=w), ArmParams()), RATE)
              for w in (0.0, 2.0)}
-    assert all(_at_rest_before(level[0.0], k, 0.5) for k in _motion_starts(level[0.0]))
+    assert all(_at_rest_before(level[0.0], k, 0.5) for k in motion_starts(level[0.0].tau))
     np.testing.assert_array_equal(level[0.0].tau, level[2.0].tau)
     np.testing.assert_array_equal(level[0.0].x, level[2.0].x)
 
@@ -253,7 +255,7 @@ def test_on_the_true_arm_with_exact_positions_the_dithers_misfit_is_least_at_the
     assert abs(float(lags[int(np.argmin(costs))]) - lag) <= 1.5e-4
 
 
-def test_a_level_fitted_at_a_stribeck_velocity_the_data_did_not_fit_reports_what_that_velocity_moves_it_by():
+def test_a_level_fitted_at_a_stribeck_velocity_the_data_did_not_fit_reports_what_that_velocity_moves_it_by(arm16):
     from underact2r_ros.identification.arm_effects import _fixed_point, _unsure_of_vs, adopted
     from underact2r_ros.identification.breakaway import static_friction_fit
 
@@ -262,13 +264,8 @@ def test_a_level_fitted_at_a_stribeck_velocity_the_data_did_not_fit_reports_what
     # Fs2 comes out about 6% high with a standard error that counts the noise alone, a belief that link 2 holds more
     # than it does. The error then includes what halving and doubling vs moves each level by: it covers the true
     # error, and the level is left out.
-    truth = ArmParams(c1=0.607, c2=0.307, c3=0.287, F1=0.2724, F2=0.1101, b1=0.618, b2=0.1544, Fs1=0.274,
-                      Fs2=0.1586, stribeck_velocity=0.0204, g1=0.2216, g2=0.1180, gravity_phase=-0.913)
-    rec = experiment(make_arm(truth, (0.3, 0.5), delay=0.0059, lag=0.0057),
-                     Excitation(ExcitationSettings(duration=60.0, rest_wait=0.0), ArmParams()), RATE,
-                     Sensor(ENCODERS, 32))
+    truth, rec, ident = arm16
     count = ENCODERS.resolution(0)
-    ident = fit(rec, ArmParams(), FitSettings(resolution=count))
     assert ident.effects is not None
     drive = ident.effects.drive
     arm = ident.arm.replace(Fs1=0.0, Fs2=0.0, stribeck_velocity=0.01)  # the fit's arm at the belief's vs
