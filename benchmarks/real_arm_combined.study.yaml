@@ -1,6 +1,6 @@
 # Issue 21's last row: 14-bit encoders + joint-1 static friction 1.2x + a 5 ms lag + one period (4 ms) of delay + a
 # 0.5 deg tilt, controlled with what `identify` found on that arm through its encoders (identified/combined_arm.yaml:
-# the seven, gravity, and the drive as a 9 ms delay; it writes vet_uncertainty 0.0246, so robust vetting is on), and
+# the seven, gravity, static friction and the drive; it writes a vet_uncertainty, so robust vetting is on), and
 # with the textbook belief for comparison. 250 Hz, the planner on, the 100 seeded pairs of real_arm.study.yaml.
 #   underact2r_study run real_arm_combined.study.yaml --db real_arm_combined.sqlite --workers 2
 study:

@@ -85,6 +85,7 @@ underact2r_controller:
     disturbance_replan: false      # true: a planned move stops once a tilt is adopted in Stage 1 and plans again
     stop_stiction: 0.0             # 0: coast inside the dead band (the paper); >= 1: brake to rest, stiction-proof
     steady_brake: false            # true: a brake whose torque does not fall as link 1 slows (a drive not identified)
+    settle_start: true             # a start where link 2 cannot rest (tilted belief): let it swing to rest first
     effort_limit: 10.0             # N m
     q2_tolerance: 0.0001           # Stage-1a exit, rad
     dq2_tolerance: 0.001           # Stage-1a exit, rad/s
@@ -133,7 +134,7 @@ underact2r_controller:
     identify_rest_wait: 2.0        # s, most a dwell waits beyond that for both joints to rest
     identify_speed_limit: 4.0      # rad/s, either joint; beyond it zero torque and FAULT
     identify_seed: 0               # multisine phases
-    identify_dither: 3.0           # N m, peak of the 8-34 Hz torque that tells the drive's delay from its lag
+    identify_dither: 5.0           # N m, peak of the 8-34 Hz torque that tells the drive's delay from its lag
     identify_cutoff: 6.0           # Hz, zero-phase low-pass of the fit
     identify_adopt: false          # control with the identified arm after ~/identify
     identify_output: ""            # write the identified controller section to this file ("" = no)

@@ -226,10 +226,10 @@ def test_a_dwell_that_ends_in_motion_waits_for_rest_and_one_that_ends_at_rest_ch
         assert _at_rest_before(waited, k, 0.5) or zeros_before(waited.tau, k) / RATE >= 1.5 + 2.0 - 2.0 / RATE
     starts = {w: len(breakaway_starts(r.q, r.t, r.tau, 1e-6)) for w, r in runs.items()}
     assert starts[2.0] > starts[0.0]
-    # With 3 s dwells the level paper arm rests within every one (with 1.5 s, link 2 still whirls after each spin):
+    # With 3.5 s dwells the level paper arm rests within every one (with 1.5 s, link 2 still whirls after each spin):
     # the same experiment, sample for sample.
     level = {w: experiment(make_arm(ArmParams(), (0.3, 0.5)),
-                           Excitation(ExcitationSettings(dwell=3.0, rest_wait=w), ArmParams()), RATE)
+                           Excitation(ExcitationSettings(dwell=3.5, rest_wait=w), ArmParams()), RATE)
              for w in (0.0, 2.0)}
     assert all(_at_rest_before(level[0.0], k, 0.5) for k in motion_starts(level[0.0].tau))
     np.testing.assert_array_equal(level[0.0].tau, level[2.0].tau)
@@ -253,6 +253,31 @@ def test_on_the_true_arm_with_exact_positions_the_dithers_misfit_is_least_at_the
     lags = np.arange(lag - 2e-3, lag + 2e-3 + 1e-9, 1e-4)
     costs = [response.cost(delay + lag - g, g) for g in lags]
     assert abs(float(lags[int(np.argmin(costs))]) - lag) <= 1.5e-4
+
+
+def test_the_dithers_rows_leave_out_where_it_could_reverse_a_joint_so_a_long_lags_misfit_is_least_at_the_truth(
+        monkeypatch):
+    from underact2r_ros.identification import dither
+    from underact2r_ros.identification.fit import _uniform
+
+    # Arm 10 of bench_identification_effects.py --issue-arms (rounded, level, no static friction above Coulomb), its
+    # drive nearly all lag. Where a joint slides slower than the dither can swing it, friction flips within a dither
+    # cycle, which the sliding arm's response (the prediction) does not do. Those rows left in, the least misfit
+    # along the drive's total lies at the search's edge, 2 ms of lag off; left out, at the truth.
+    truth = ArmParams(c1=0.549, c2=0.325, c3=0.394, F1=0.335, F2=0.140, b1=0.716, b2=0.116)
+    delay, lag = 0.00032, 0.00991
+    rec = experiment(make_arm(truth, (0.3, 0.5), delay=delay, lag=lag),
+                     Excitation(ExcitationSettings(duration=60.0), ArmParams()), RATE)
+    h, _, q, tau = _uniform(rec)
+    lags = np.arange(lag - 2e-3, lag + 2e-3 + 1e-9, 1e-4)
+
+    def least() -> float:
+        response = dither.DitherResponse(h, tau, q, truth)
+        return float(lags[int(np.argmin([response.cost(delay + lag - g, g) for g in lags]))]) - lag
+
+    assert abs(least()) <= 1.5e-4
+    monkeypatch.setattr(dither, "DITHER_PEAK", 0.0)  # rows compared wherever both joints slide, as before
+    assert abs(least()) >= 1e-3
 
 
 def test_a_level_fitted_at_a_stribeck_velocity_the_data_did_not_fit_reports_what_that_velocity_moves_it_by(arm16):

@@ -71,3 +71,48 @@ def test_a_pre_move_alone_moves_only_link_1_and_then_runs_the_move():
 def test_a_via_that_is_not_finite_is_refused_naming_it():
     with pytest.raises(ValueError, match="via must be finite"):
         Legs.of((), (), False, math.nan)
+
+
+# Goal 3 of the same study at 1 deg: the seeded start (drawn without gravity) is where link 2 cannot rest
+# (|G2| = 0.16 N m > Fs2 = F2 = 0.116), the goal where it can.
+FALLING_START, HELD_GOAL = (-0.5168020302330771, 0.0743163480929554), (-0.3365910551928408, -1.453626942592225)
+
+
+def test_from_a_start_where_link_2_cannot_rest_it_settles_first_and_the_goal_is_planned_from_that_rest():
+    assert abs(gravity(TILTED, *FALLING_START)[1]) >= TILTED.static2 > abs(gravity(TILTED, *HELD_GOAL)[1])
+    request = PlanRequest(FALLING_START, TILTED, RECOMMENDED, RATE, budget=120.0)
+    with pytest.raises(GoalRefused):  # Stage 1a chasing the falling link 2 from the start
+        plan_joint_goal(HELD_GOAL, replace(request, settings=replace(RECOMMENDED, settle_start=False)))
+    plan = plan_joint_goal(HELD_GOAL, request)
+    assert not plan.fragile
+    plant = StickSlipPlant(TILTED, FALLING_START, max_substep=min(1.0 / RATE, 4e-3))
+    pred = rollout(plant, TwoStageController(TILTED, RECOMMENDED), HELD_GOAL, RATE, waypoints=plan.waypoints,
+                   leg_gains=plan.gains, via=plan.via)
+    o = pred.outcome
+    assert o.succeeded and o.plant_link2_slipped is False, o.reason
+    x = plant.x
+    error = max(abs(wrap_angle(x[0] - HELD_GOAL[0])), abs(wrap_angle(x[1] - HELD_GOAL[1])))
+    assert error <= RECOMMENDED.final_tolerance
+    # The settle comes first: link 2 swung under gravity and came to rest where its friction holds it, both links
+    # still when Stage 1a of the first leg began.
+    settle, then = o.stages[0], o.stages[1]
+    assert (settle.name, then.name) == ("SETTLE", "STAGE1A") and settle.t_end == then.t_start
+    k = int(round((settle.t_end - pred.trajectory.t[0]) * RATE))
+    q1, q2, dq1, dq2 = pred.trajectory.x[k]
+    assert dq1 == 0.0 and dq2 == 0.0
+    assert abs(gravity(TILTED, q1, q2)[1]) < TILTED.static2
+    assert abs(q2 - FALLING_START[1]) > 0.1
+    assert len(o.legs) == plan.legs
+
+
+def test_a_start_where_link_2_can_rest_or_a_level_arm_never_settles():
+    for arm, start in ((TILTED, START), (ArmParams(), FALLING_START)):
+        ctrl = TwoStageController(arm, RECOMMENDED)
+        ctrl.start(GOAL, 0.0, (*start, 0.0, 0.0))
+        assert ctrl.stage.value == "STAGE1A"
+    ctrl = TwoStageController(TILTED, replace(RECOMMENDED, settle_start=False))
+    ctrl.start(HELD_GOAL, 0.0, (*FALLING_START, 0.0, 0.0))
+    assert ctrl.stage.value == "STAGE1A"
+    ctrl = TwoStageController(TILTED, RECOMMENDED)
+    ctrl.start(HELD_GOAL, 0.0, (*FALLING_START, 0.0, 0.0))
+    assert ctrl.stage.value == "SETTLE"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import pytest
 
@@ -61,10 +62,12 @@ def test_an_arm_let_go_where_link_2_cannot_rest_is_caught_by_the_routes_first_le
     """A start where gravity on link 2 exceeds F2 (link 2 falls as soon as the arm is let go: goal 69 of the same
     study) and a goal that holds it: the leg search alone finds no plan; the route's first leg catches link 2 at a
     rest inside its share of F2 - c, and the plan, run on the tilted plant, reaches the goal with link 2 never broken
-    away while held (the plant's own count)."""
+    away while held (the plant's own count). With settle_start off: on, the arm first lets link 2 swing to rest
+    (test_premove.py)."""
     start, goal = (-2.788399654837339, -1.212031288313626), (0.8480138873735692, -2.059040889817634)
     assert abs(gravity(TILTED, *start)[1]) > TILTED.F2 > abs(gravity(TILTED, *goal)[1])
-    request = PlanRequest(start, TILTED, RECOMMENDED, RATE, budget=60.0)
+    settings = replace(RECOMMENDED, settle_start=False)
+    request = PlanRequest(start, TILTED, settings, RATE, budget=60.0)
     with monkeypatch.context() as m:
         m.setattr(route, "DEPTH", -1)
         with pytest.raises(GoalRefused, match="routes over held rests: none found"):
@@ -72,7 +75,7 @@ def test_an_arm_let_go_where_link_2_cannot_rest_is_caught_by_the_routes_first_le
     plan = plan_joint_goal(goal, request)
     assert plan.legs >= 2
     plant = StickSlipPlant(TILTED, start, max_substep=min(1.0 / RATE, 4e-3))
-    pred = rollout(plant, TwoStageController(TILTED, RECOMMENDED), goal, RATE, waypoints=plan.waypoints,
+    pred = rollout(plant, TwoStageController(TILTED, settings), goal, RATE, waypoints=plan.waypoints,
                    leg_gains=plan.gains)
     assert pred.outcome.succeeded and pred.outcome.plant_link2_slipped is False, pred.outcome.reason
     x = plant.x

@@ -252,6 +252,8 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
               hi=10.0),
     ParamSpec("steady_brake", "bool", False, "the Stage-1b brake decelerates link 1 only as hard as it can down to "
               "rest, so its torque does not fall as link 1 slows: for a drive (lag, delay) the belief does not know"),
+    ParamSpec("settle_start", "bool", True, "from a start where gravity on link 2 (a tilted belief) is beyond its "
+              "static friction, hold link 1 and let link 2 swing to rest first, then begin the move from that rest"),
     ParamSpec("effort_limit", "double", 10.0, "largest |torque| commanded, N m", lo=0.0, hi=MAX_EFFORT,
               lo_open=True),
     ParamSpec("q2_tolerance", "double", 1e-4, "Stage-1a exit: |q2 - q2d|, rad", lo=0.0, lo_open=True),
@@ -343,7 +345,7 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
     ParamSpec("identify_speed_limit", "double", 4.0,
               "largest joint speed of the excitation, rad/s (beyond it: zero torque and FAULT)", lo=0.05, hi=100.0),
     ParamSpec("identify_seed", "int", 0, "seed of the excitation's multisine phases", lo=0, hi=2 ** 31 - 1),
-    ParamSpec("identify_dither", "double", 3.0, "peak of the 8-34 Hz torque added in mid-segment, N m, which tells "
+    ParamSpec("identify_dither", "double", 5.0, "peak of the 8-34 Hz torque added in mid-segment, N m, which tells "
               "the drive's delay from its lag (0 = none: then only their sum is found)", lo=0.0, hi=1e6),
     ParamSpec("identify_cutoff", "double", 6.0, "low-pass corner of the fit's zero-phase filter, Hz; under 0.8 "
               "x Nyquist of the state rate", lo=0.0, hi=10000.0, lo_open=True),

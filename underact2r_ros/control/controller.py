@@ -7,7 +7,8 @@ Feed it the measured state, get the torque to hold until the next sample:
     tau = ctrl.update(t, x)      # x = [q1, q2, dq1, dq2] in rad, rad/s
 
 It never sees the plant, so it runs unchanged against hardware. Stages:
-IDLE → STAGE1A (place link 2 at q2d by partial feedback linearisation)
+IDLE → (SETTLE: on a tilted belief, from a start where link 2 cannot rest, link 1 is held and link 2 let
+settle under gravity) → STAGE1A (place link 2 at q2d by partial feedback linearisation)
 → STAGE1B (brake link 1, link 2 held by static friction) → STAGE2 (move link 1
 with link 2 held) → DONE, or FAULT (zero torque, with a reason). With
 ``max_recoveries`` > 0 a slip of link 2 leads to RECOVER (brake link 1 with a
@@ -35,13 +36,36 @@ from underact2r_ros.control.revision import REVISION_STOP_SPANS, Revision
 from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.control.strategies import LastMotion, RecoveryPolicy, SlipMonitor, StopClock, make_tracker
 from underact2r_ros.core.interfaces import Replan
-from underact2r_ros.core.model import ArmParams, State, finite, held_link2_coupling, wrap_angle
+from underact2r_ros.core.model import ArmParams, State, finite, gravity, held_link2_coupling, wrap_angle
 from underact2r_ros.core.native import mypyc_attr
 from underact2r_ros.core.outcome import FaultKind, Outcome, Recorder
 from underact2r_ros.errors import GoalRefused
 
 # Multiple of the velocity estimate's spread under which its sign is not trusted (Stage-2 feedback).
 VELOCITY_BAND: Final = 1.0
+# A settle (link 2 left to swing to rest under gravity) may take this many stage1b_timeouts: 5-12 s at a 1° tilt.
+SETTLE_SPANS: Final = 2.0
+
+
+def falling(model: ArmParams, q1: float, q2: float) -> bool:
+    """Whether gravity on link 2 (a tilted base) at (q1, q2) rad is beyond what its static friction holds at rest."""
+    return abs(gravity(model, q1, q2)[1]) >= model.static2
+
+
+def _finite_goal(goal: tuple[float, float]) -> tuple[float, float]:
+    q1d, q2d = float(goal[0]), float(goal[1])
+    if not (math.isfinite(q1d) and math.isfinite(q2d)):
+        raise ValueError(f"goal must be finite, got {goal!r}")
+    return q1d, q2d
+
+
+def _settling(settings: ControllerSettings, model: ArmParams, x: State) -> tuple[FaultKind, str] | None:
+    """A move that starts where link 2 cannot rest settles first (settle_start): Stage 1a from there would chase a
+    falling link 2, so link 1 is held (the brake of a link 2 let go) until both rest. The fault a settle that does
+    not end stands for, or None."""
+    if settings.settle_start and falling(model, float(x[0]), float(x[1])):
+        return FaultKind.RECOVERY_TIMEOUT, "link 2 cannot rest where the move starts (tilted base)"
+    return None
 
 
 def _finite(y: tuple[float, float, float, float], *, velocities: bool) -> bool:
@@ -91,26 +115,23 @@ class TwoStageController(MoveLifecycle):
         waypoints, place_only, leg_gains, via: a planned move's legs (:meth:`~underact2r_ros.control.legs.Legs.of`).
         replan: plans the rest of the move again on a revised belief (settings ``disturbance_replan``; revision.py).
         """
-        q1d, q2d = float(goal[0]), float(goal[1])
-        if not (math.isfinite(q1d) and math.isfinite(q2d)):
-            raise ValueError(f"goal must be finite, got {goal!r}")
+        q1d, q2d = _finite_goal(goal)
         legs = Legs.of(waypoints, leg_gains, place_only, via)
         if self.busy:
             raise RuntimeError(f"controller is busy in {self.stage.value}")
         self.goal = (q1d, q2d)
-        self._legs = legs
-        self.ee_tolerance = ee_tolerance
-        self.profile = None
-        self.belief = self.model
+        self._legs, self.ee_tolerance = legs, ee_tolerance
+        self.profile, self.belief = None, self.model
         self.recorder = Recorder(self.settings.law, (float(x[0]), float(x[1])), self.goal,
                                  self.settings.tolerances())
-        self._tau, self._stop_clock, self._released = 0.0, StopClock(self.settings.stop_grace), None
+        self._tau, self._stop_clock = 0.0, StopClock(self.settings.stop_grace)
+        self._released = _settling(self.settings, self.model, x)
         self._est = self._estimator.start(t, (float(x[0]), float(x[1]), float(x[2]), float(x[3])))
         self._adapt.start()
         self._revision.start(replan, self.settings.disturbance_replan)
         self._drive.reset(t)
         self._via, self._via_q2 = legs.via, float(x[1])
-        self._begin_leg(t, 0)
+        self._begin_leg(t, 0, Stage.STAGE1A if self._released is None else Stage.SETTLE)
         return self._rec.outcome
 
     def update(self, t: float, x: State) -> float:
@@ -162,7 +183,7 @@ class TwoStageController(MoveLifecycle):
             else:
                 return laws.pfl_torque(m, q2, dq1, dq2, self._law(e, dq2, self._h), q1=q1)[0]
 
-        if self.stage is Stage.RECOVER:
+        if self.stage is Stage.RECOVER or self.stage is Stage.SETTLE:
             return self._recover_torque(t, q1, q2, dq1, dq2)
         if self.stage is Stage.STOPPING:
             return self._stop_torque(t, q1, q2, dq1, dq2)
@@ -216,14 +237,17 @@ class TwoStageController(MoveLifecycle):
         return self._tracker.torque(self.belief, tt, self._h, q1, dq1, at_rest, self._est.stuck[0])
 
     def _recover_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
-        """Bring link 1 to rest (the coupling at the lowered limit, or link 2 let go: released), then Stage 1 again."""
-        if self._at_rest(dq1, dq2):
-            self._released = None
+        """Bring link 1 to rest (the coupling at the lowered limit, or link 2 let go: released), then Stage 1 again;
+        a settle so too, once link 2 rests where it holds (a pre-move then holds the elbow where it came to rest)."""
+        settle = self.stage is Stage.SETTLE
+        if self._at_rest(dq1, dq2) and not (settle and falling(self.belief, q1, q2)):
+            self._released, self._via_q2 = None, q2 if settle else self._via_q2
             self._enter(Stage.STAGE1A, t)
             return self._stage_torque(t, q1, q2, dq1, dq2)
         if self._released is not None:  # named for the fault it stood in for, and that its own stop did not end
             kind, why = self._released
-            return self._brake(t, q1, q2, dq1, kind, f"{why}; link 2 let go to stop link 1, and the arm did not rest")
+            return self._brake(t, q1, q2, dq1, kind, f"{why}; link 2 let go to stop link 1, and the arm did not rest",
+                               SETTLE_SPANS if settle else 1.0)
         return self._brake(t, q1, q2, dq1, FaultKind.RECOVERY_TIMEOUT, "recovery did not bring the arm to rest")
 
     def _stop_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:

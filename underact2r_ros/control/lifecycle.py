@@ -20,6 +20,7 @@ from underact2r_ros.core.outcome import FaultKind, Outcome, Recorder
 
 class Stage(str, Enum):
     IDLE = "IDLE"
+    SETTLE = "SETTLE"
     STAGE1A = "STAGE1A"
     STAGE1B = "STAGE1B"
     STAGE2 = "STAGE2"
@@ -30,7 +31,7 @@ class Stage(str, Enum):
     CANCELLED = "CANCELLED"
 
 
-ACTIVE: Final = (Stage.STAGE1A, Stage.STAGE1B, Stage.STAGE2, Stage.RECOVER, Stage.STOPPING)
+ACTIVE: Final = (Stage.SETTLE, Stage.STAGE1A, Stage.STAGE1B, Stage.STAGE2, Stage.RECOVER, Stage.STOPPING)
 ENDED: Final = (Stage.DONE, Stage.FAULT, Stage.CANCELLED)
 
 
@@ -124,11 +125,12 @@ class MoveLifecycle:
         s = self.settings
         return make_law(s.law, s.a, s.gain * self._legs.gains[leg], s.sampled_law)
 
-    def _begin_leg(self, t: float, leg: int) -> None:
-        """Leg ``leg`` of the legs in hand begins at t with Stage 1a, under its own law; the record gets a leg."""
+    def _begin_leg(self, t: float, leg: int, stage: Stage = Stage.STAGE1A) -> None:
+        """Leg ``leg`` of the legs in hand begins at t with Stage 1a (or a settle before it), under its own law; the
+        record gets a leg."""
         self.leg = leg
         self._law = self._leg_law(leg)
-        self._enter(Stage.STAGE1A, t)
+        self._enter(stage, t)
         self._rec.leg(len(self._rec.outcome.legs), t, self._leg_q2)
 
     def _end_stage2(self, t: float, q1: float, q2: float) -> bool:

@@ -43,6 +43,8 @@ class ControllerSettings:
     steady_brake: the Stage-1b brake (and a stop's) decelerates link 1 only as hard as it can down to rest, never
         counting on a centripetal push that vanishes as link 1 slows, so its torque does not fall
         (:func:`~underact2r_ros.control.laws.steady_push`): for a drive the belief does not know.
+    settle_start: a move from a start where the belief's gravity on link 2 is beyond its static friction (a tilted
+        base) first holds link 1 and lets link 2 swing to rest (SETTLE), then begins its legs from that rest.
     effort_limit: largest |τ| commanded (N·m).
     q2_tolerance, dq2_tolerance: Stage-1a exit, |q2 − q2d| (rad) and |q̇2| (rad/s).
     rest_velocity: |q̇1| (rad/s) under which link 1 counts as at rest.
@@ -103,6 +105,7 @@ class ControllerSettings:
     deadband: float = 0.01
     stop_stiction: float = 0.0
     steady_brake: bool = False
+    settle_start: bool = True
     effort_limit: float = 10.0
     q2_tolerance: float = 1e-4
     dq2_tolerance: float = 1e-3
@@ -211,6 +214,8 @@ class ControllerSettings:
             text += f" stop_stiction={self.stop_stiction:g}"
         if self.steady_brake:
             text += " steady_brake=true"
+        if not self.settle_start:
+            text += " settle_start=false"
         if self.drive_delay or self.drive_lag:
             text += f" drive_delay={self.drive_delay:g} drive_lag={self.drive_lag:g}"
         if self.vet_uncertainty:

@@ -12,9 +12,12 @@ friction a constant and the rest of the motion slow. So for a candidate (delay, 
   identified arm's inverse inertia, first order in the damping that viscous friction and the Coriolis terms add
   at these frequencies;
 - summed twice, it is joint 1's predicted response, and after the same zero-phase high-pass as the measured angle
-  (which removes the slow motion both share) the two are compared over the rows where both joints slide.
+  (which removes the slow motion both share) the two are compared over the rows where both joints slide faster
+  than the dither can swing them (so friction keeps its sign through each dither cycle).
 
-The least squared difference wins. The gain is the identified arm's, not fitted, so the attenuation counts. The
+The least squared difference wins. The gain is the identified arm's, not fitted, so the attenuation counts. A lag T
+attenuates by about ω²T²/2 and the response to a torque A is A/ω², so what tells a lag from a delay is about A·T²/2
+at every frequency: it grows with the dither's size (identification/settings.py), the encoders' noise does not. The
 search starts on the line delay + lag = the low-frequency search's sum. Standard errors come from the curvature
 at the minimum, with the residual as the noise (encoder counts at 250 Hz are nearly white there).
 
@@ -31,7 +34,7 @@ from underact2r_ros.core.model import ArmParams
 from underact2r_ros.identification.effects import OVERSAMPLE, DriveFit, curvature_covariance, fine_torque
 
 HIGH_PASS = 5.0     # Hz: below the dither's lowest frequency, above the excitation's own motion
-SLIDE = 0.15        # rad/s: a joint slides (low-passed speed) above this, well above the dither's own speeds
+SLIDE = 0.15        # rad/s: a joint slides (low-passed speed) above this; the rows compared ask more (below)
 GUARD = 0.3         # s: rows this close to a stick, stop or reversal of either joint are left out (below)
 # The guard is twice the high-pass's reach: near a stick or stop friction grabs, and the response there is not the
 # sliding arm's. With 0.15 s the filter carried that into the rows compared, and on the true arm with exact positions
@@ -39,6 +42,25 @@ GUARD = 0.3         # s: rows this close to a stick, stop or reversal of either 
 MIN_DITHER = 0.05   # N·m: the high-passed command's RMS over the usable rows below which there is no dither
 MIN_ROWS = 500      # usable rows, at least
 LAG_MAX = 0.015     # s: the lags searched along the low-frequency sum
+DITHER_WINDOW = 0.2  # s: the running RMS of the dither's speed
+DITHER_PEAK = 3.0    # its peak, in RMS: a joint slower than this (beyond the sliding threshold) may reverse in it
+
+
+def dither_speed(q: np.ndarray, h: float) -> np.ndarray:
+    """Each joint's speed in the dither's band (7-45 Hz, rad/s) as a running RMS over DITHER_WINDOW: what the
+    dither adds to the slow motion. Near 0 in a recording without one (an encoder's quantisation is far weaker
+    there). q: the measured angles (rad), (N, 2); h: the sample period (s)."""
+    from scipy.signal import butter, sosfiltfilt
+
+    nyq = 0.5 / h
+    hi = min(45.0, 0.8 * nyq)
+    if hi <= 7.0:
+        return np.zeros_like(q)
+    sos = butter(2, [7.0 / nyq, hi / nyq], btype="band", output="sos")
+    v = np.gradient(sosfiltfilt(sos, q, axis=0), h, axis=0)
+    k = max(1, int(round(DITHER_WINDOW / h)))
+    box = np.ones(k) / k
+    return np.sqrt(np.column_stack([np.convolve(v[:, i] ** 2, box, mode="same") for i in (0, 1)]))
 
 
 def _second_difference(u: np.ndarray, h: float, n: int) -> np.ndarray:
@@ -90,7 +112,12 @@ class DitherResponse:
         self.d21 = 2.0 * sc * v[:, 0]
         self.d22 = arm.b2 + 0.0 * c
         g = int(math.ceil(GUARD / h))
-        bad = np.convolve((~both).astype(float), np.ones(2 * g + 1), mode="same") > 0.5
+        # Compared only where the dither cannot reverse either joint (the linear fit's rule, fit.py): a reversal
+        # flips friction within a dither cycle, which the sliding arm's response does not have. With a 5 N·m dither
+        # on the true arm with exact positions, rows slower than that put the split up to 0.9 ms off, and the
+        # sum 1.2 ms; without them, within 0.2 and 0.1 ms (RESULTS §4ac).
+        clear = np.all(np.abs(v) > SLIDE + DITHER_PEAK * dither_speed(q, h), axis=1)
+        bad = np.convolve((~clear).astype(float), np.ones(2 * g + 1), mode="same") > 0.5
         bad[: 3 * g] = True
         bad[-3 * g:] = True
         self.use = ~bad

@@ -29,7 +29,7 @@ from underact2r_ros.core.drive import simulate_torques
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.errors import ConfigError
 from underact2r_ros.identification.arm_effects import Effects, effects_of
-from underact2r_ros.identification.dither import split_drive
+from underact2r_ros.identification.dither import DITHER_PEAK, dither_speed, split_drive
 from underact2r_ros.identification.effects import (
     DELAYS,
     LAGS,
@@ -48,8 +48,6 @@ NAMES = ("c1", "c2", "c3", "F1", "F2", "b1", "b2")
 # (a, b) = g1 (cos φ, sin φ), (c, d) = g2 (cos φ, sin φ).
 GRAVITY = ("g1_cos", "g1_sin", "g2_cos", "g2_sin")
 DRIVE_CUTOFF = 10.0      # Hz: the drive search's low-pass corner
-DITHER_WINDOW = 0.2      # s: the running RMS of the dither's speed
-DITHER_PEAK = 3.0        # its peak, in RMS: a joint slower than this (beyond slide_speed) may reverse in the dither
 MAX_CONDITION = 1e8     # of the column-scaled regressor: above it the data do not separate the parameters
 UNITS = ("kg m^2", "kg m^2", "kg m^2", "N m", "N m", "N m s/rad", "N m s/rad")
 # Robust vetting after a fit: at least this relative uncertainty (the seven were found within 0.5% through 14-bit
@@ -118,23 +116,6 @@ def _dilate(bad: np.ndarray, k: int) -> np.ndarray:
     return c > 0.5
 
 
-def _dither_speed(q: np.ndarray, h: float) -> np.ndarray:
-    """Each joint's speed in the dither's band (7-45 Hz, rad/s) as a running RMS over DITHER_WINDOW: what the
-    dither adds to the slow motion that the fit's filter keeps. Near 0 in a recording without one (an encoder's
-    quantisation is far weaker there)."""
-    from scipy.signal import butter, sosfiltfilt
-
-    nyq = 0.5 / h
-    hi = min(45.0, 0.8 * nyq)
-    if hi <= 7.0:
-        return np.zeros_like(q)
-    sos = butter(2, [7.0 / nyq, hi / nyq], btype="band", output="sos")
-    v = np.gradient(sosfiltfilt(sos, q, axis=0), h, axis=0)
-    k = max(1, int(round(DITHER_WINDOW / h)))
-    box = np.ones(k) / k
-    return np.sqrt(np.column_stack([np.convolve(v[:, i] ** 2, box, mode="same") for i in (0, 1)]))
-
-
 def regressors(rec: Recording, fs: FitSettings = FitSettings(), *, delay: float = 0.0, lag: float = 0.0,
                tilt: bool = False):
     """(A1, y1, A2, states): joint 1's rows and torque, joint 2's rows (right side 0), and the filtered
@@ -158,7 +139,7 @@ def regressors(rec: Recording, fs: FitSettings = FitSettings(), *, delay: float 
     edge[: 3 * g] = True
     edge[-3 * g:] = True
     slide = []
-    jitter = _dither_speed(q, h)
+    jitter = dither_speed(q, h)
     for i in (0, 1):
         # A joint counts as sliding only while the dither cannot reverse it: friction's sign must be the filtered
         # speed's.

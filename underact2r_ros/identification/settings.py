@@ -26,7 +26,7 @@ class ExcitationSettings:
     bandwidth: float = 3.0
     speed_margin: float = 0.6
     seed: int = 0
-    dither: float = 3.0
+    dither: float = 5.0
     rest_wait: float = 2.0
 
     def __post_init__(self) -> None:

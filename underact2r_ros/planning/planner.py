@@ -60,7 +60,7 @@ from underact2r_ros.planning.goals import holding_reason
 # Defined in plans.py (premove.py needs them too); the planner's own API, as before.
 from underact2r_ros.planning.plans import Plan as Plan
 from underact2r_ros.planning.plans import PlanRequest as PlanRequest
-from underact2r_ros.planning.premove import wanted, with_premove
+from underact2r_ros.planning.premove import settles, wanted, with_premove, with_settle
 from underact2r_ros.planning.robust import breaking_reason, perturbations, stop_reason, truth_reason
 from underact2r_ros.planning.rollout import predict
 from underact2r_ros.planning.route import held, on_tilt, routes
@@ -100,6 +100,8 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
     'prefer', when none does, the first plan that succeeds on the belief is returned with its fragile reason.
     """
     t0 = time.perf_counter()
+    if request.max_legs > 1 and settles(request):
+        return with_settle(goal, request, t0, plan_from=plan_joint_goal, saturation_limit=SATURATION_LIMIT)
     fallback: list[Plan] = []
     try:
         return _plan_joint_goal(goal, request, fallback)

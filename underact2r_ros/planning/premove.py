@@ -19,7 +19,11 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import replace
 
+import numpy as np
+
+from underact2r_ros.control.controller import falling
 from underact2r_ros.core.model import ArmParams
+from underact2r_ros.core.trajectory import Prediction
 from underact2r_ros.errors import GoalRefused
 from underact2r_ros.planning.goals import holding_reason
 from underact2r_ros.planning.plans import Plan, PlanRequest
@@ -47,6 +51,69 @@ def vias(model: ArmParams, start: tuple[float, float]) -> Iterator[float]:
         via = float(start[0]) + step
         if not holding_reason(model, (via, float(start[1]))):
             yield via
+
+
+def settles(request: PlanRequest) -> bool:
+    """Whether the controller will settle first (its ``settle_start``): a tilted belief, a start at rest where link 2
+    cannot rest."""
+    model = request.model
+    return (request.settings.settle_start and on_tilt(model) and request.start_velocity == (0.0, 0.0)
+            and falling(model, *request.start))
+
+
+def with_settle(goal: tuple[float, float], request: PlanRequest, t0: float, *,
+                plan_from: Callable[[tuple[float, float], PlanRequest], Plan], saturation_limit: float) -> Plan:
+    """From a start where link 2 cannot rest, the controller first lets it swing to rest (controller.py, SETTLE): the
+    rest is predicted on the belief, the goal planned from it as from any held start (plan_from: the planner), and
+    the whole move, settle and plan as one prediction, judged and vetted like any plan; else GoalRefused with the
+    reason. t0: when planning began (time.perf_counter(), s); saturation_limit: as the planner's (s)."""
+    model, start, rate_hz = request.model, request.start, request.rate_hz
+    settings = replace(request.settings, disturbance_adapt=False, disturbance_limit=0.0, max_releases=0)
+    pre = predict(start, goal, model, settings, rate_hz, saturation_limit=saturation_limit)
+    spans = pre.outcome.stages
+    if not spans or spans[0].name != "SETTLE" or spans[0].t_end is None:
+        raise GoalRefused(f"link 2 cannot rest at the start ({start[0]:.4f}, {start[1]:.4f}) rad, and on the belief it "
+                          f"does not come to rest there: {pre.outcome.reason or 'the settle did not end'}",
+                          rollouts=1)
+    tr = pre.trajectory
+    k = min(int(np.searchsorted(tr.t, spans[0].t_end)), len(tr.t) - 1)
+    rest = (float(tr.x[k, 0]), float(tr.x[k, 1]))
+    where = f"from where link 2 comes to rest after the start ({rest[0]:.4f}, {rest[1]:.4f}) rad"
+    try:
+        plan = plan_from(goal, replace(request, start=rest, budget=request.budget - (time.perf_counter() - t0)))
+    except GoalRefused as exc:
+        raise GoalRefused(f"{where}: {exc}", rollouts=exc.rollouts + 1) from None
+    whole, why, used = judged(request, goal, plan, 1 + plan.rollouts, saturation_limit=saturation_limit)
+    if not why or request.settings.vet_policy == "prefer":
+        return Plan(goal, plan.waypoints, whole, used, time.perf_counter() - t0, plan.gains,
+                    0 if why else len(perturbations(model, request.settings, rate_hz)),
+                    f"the move after a settle {why}" if why else "", plan.via)
+    raise GoalRefused(f"{where}, {plan.legs} legs: {why}", rollouts=used)
+
+
+def judged(request: PlanRequest, goal: tuple[float, float], plan: Plan, used: int, *, saturation_limit: float,
+           via: float | None = None) -> tuple[Prediction, str, int]:
+    """The whole move from request.start (the controller's own settle included) predicted with plan's legs and via
+    (or the one given), and why it fails by the truth or on a perturbed arm ("" if it does not); with the rollouts
+    used so far, counting these."""
+    model, start, rate_hz = request.model, request.start, request.rate_hz
+    settings = replace(request.settings, disturbance_adapt=False, disturbance_limit=0.0, max_releases=0)
+    via = plan.via if via is None else via
+    whole = predict(start, goal, model, settings, rate_hz, waypoints=plan.waypoints, leg_gains=plan.gains, via=via,
+                    saturation_limit=saturation_limit)
+    used += 1
+    why = truth_reason(whole.outcome, whole.trajectory.x[-1], goal, model, request.settings)
+    vets = perturbations(model, request.settings, rate_hz)
+    if not why:
+        why = stop_reason(whole.trajectory, model, request.settings) if vets else ""
+        for p in vets if not why else ():
+            used += 1
+            why = breaking_reason(p, start, goal, model, request.settings, rate_hz, waypoints=plan.waypoints,
+                                  leg_gains=plan.gains, via=via)
+            if why:
+                why = f"fails on an arm with {p.name}: {why}"
+                break
+    return whole, why, used
 
 
 def with_premove(goal: tuple[float, float], request: PlanRequest, refused: GoalRefused, t0: float, *,
@@ -80,22 +147,9 @@ def with_premove(goal: tuple[float, float], request: PlanRequest, refused: GoalR
             used += exc.rollouts
             notes.append(f"q1 -> {via:.3f}: refused from there")
             continue
-        used += plan.rollouts
-        whole = predict(start, goal, model, settings, rate_hz, waypoints=plan.waypoints, leg_gains=plan.gains, via=via,
-                        saturation_limit=saturation_limit)
-        used += 1
-        why = truth_reason(whole.outcome, whole.trajectory.x[-1], goal, model, request.settings)
-        if not why:
-            why = stop_reason(whole.trajectory, model, request.settings) if vets else ""
-            for p in vets if not why else ():
-                used += 1
-                why = breaking_reason(p, start, goal, model, request.settings, rate_hz, waypoints=plan.waypoints,
-                                      leg_gains=plan.gains, via=via)
-                if why:
-                    why = f"fails on an arm with {p.name}: {why}"
-                    break
-            if not why or request.settings.vet_policy == "prefer":
-                return Plan(goal, plan.waypoints, whole, used, time.perf_counter() - t0, plan.gains,
-                            0 if why else len(vets), f"the move after a pre-move {why}" if why else "", via)
+        whole, why, used = judged(request, goal, plan, used + plan.rollouts, saturation_limit=saturation_limit, via=via)
+        if not why or request.settings.vet_policy == "prefer":
+            return Plan(goal, plan.waypoints, whole, used, time.perf_counter() - t0, plan.gains,
+                        0 if why else len(vets), f"the move after a pre-move {why}" if why else "", via)
         notes.append(f"q1 -> {via:.3f} then {plan.legs} legs: {why}")
     raise GoalRefused(f"{refused}; pre-moves of link 1: " + ("; ".join(notes) or "none holds link 2"), rollouts=used)
