@@ -280,6 +280,31 @@ def test_the_dithers_rows_leave_out_where_it_could_reverse_a_joint_so_a_long_lag
     assert abs(least()) >= 1e-3
 
 
+def test_a_split_on_the_search_bound_reports_how_far_along_the_total_the_misfit_stays_within_the_noise():
+    from underact2r_ros.identification import fit as F
+    from underact2r_ros.identification.dither import split_drive
+
+    # Arm 1 of bench_identification_effects.py --issue-arms (delay 6.1 ms, lag 2.5 ms) through 14-bit encoders with
+    # the 3 N·m dither of before: the split lands on the search's bound (no lag), 2.5 ms from the truth. The curvature
+    # there is the total's (a standard error of 0.2 ms); the one reported must cover the miss within 2.5 of itself.
+    truth = ArmParams(c1=0.7739787939279286, c2=0.22552470723205004, c3=0.25572954590684593, F1=0.3158308500684155,
+                      F2=0.08650342494503988, b1=0.5117599258616999, b2=0.13184681133399564, Fs1=0.47123810118516535,
+                      Fs2=0.10772362266888816, g1=0.026707906366354634, g2=0.014319766065195161,
+                      gravity_phase=-2.3126621443952597)
+    delay, lag = 0.0061212256894475165, 0.0025346791474054743
+    rec = experiment(make_arm(truth, (0.3, 0.5), delay=delay, lag=lag),
+                     Excitation(ExcitationSettings(duration=60.0, dither=3.0), ArmParams()), RATE, Sensor(ENCODERS, 2))
+    fs = FitSettings(resolution=ENCODERS.resolution(0))
+    total = F._drive(rec, fs)
+    theta = F._linear(rec, fs, total.delay, total.lag)[1][0]
+    found = ArmParams().replace(**dict(zip(F.NAMES, map(float, theta[:7]), strict=True)))
+    h, _, q, tau = F._uniform(rec)
+    split = split_drive(h, tau, q, found, total)
+    assert split is not None and split.lag < 4e-4  # on the bound
+    assert abs(split.lag - lag) <= 2.5 * split.lag_se and abs(split.delay - delay) <= 2.5 * split.delay_se
+    assert split.lag_se < 3e-3  # and still says something
+
+
 def test_a_level_fitted_at_a_stribeck_velocity_the_data_did_not_fit_reports_what_that_velocity_moves_it_by(arm16):
     from underact2r_ros.identification.arm_effects import _fixed_point, _unsure_of_vs, adopted
     from underact2r_ros.identification.breakaway import static_friction_fit

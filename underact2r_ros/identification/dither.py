@@ -27,6 +27,7 @@ Times in s, angles in rad, torques in N·m.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -42,6 +43,7 @@ GUARD = 0.3         # s: rows this close to a stick, stop or reversal of either 
 MIN_DITHER = 0.05   # N·m: the high-passed command's RMS over the usable rows below which there is no dither
 MIN_ROWS = 500      # usable rows, at least
 LAG_MAX = 0.015     # s: the lags searched along the low-frequency sum
+STEP = 0.2          # ms: the curvature's steps (and the reach's along the total, at a bound)
 DITHER_WINDOW = 0.2  # s: the running RMS of the dither's speed
 DITHER_PEAK = 3.0    # its peak, in RMS: a joint slower than this (beyond the sliding threshold) may reverse in it
 
@@ -174,9 +176,33 @@ def split_drive(h: float, tau: np.ndarray, q: np.ndarray, arm: ArmParams, total:
 
     best = minimize(cost_ms, start, method="Nelder-Mead", options={"xatol": 0.01, "fatol": 0.0, "maxiter": 200})
     d, g = (max(float(v), 0.0) for v in best.x)
-    # Curvature at the minimum (steps of 0.2 ms), the residual per usable row as the noise.
+    # Curvature at the minimum (steps of STEP ms), the residual per usable row as the noise.
     sigma2 = float(best.fun) / max(1, len(r.measured) - 2)
-    cov = curvature_covariance(cost_ms, np.array([d, g]), np.array([0.2, 0.2]), sigma2)
+    cov = curvature_covariance(cost_ms, np.array([d, g]), np.array([STEP, STEP]), sigma2)
     dse, gse = ((math.sqrt(max(float(cov[i, i]), 0.0)) * ms for i in (0, 1)) if cov is not None
                 else (math.inf, math.inf))
+    if min(d, g) < 2.0 * STEP:
+        # At a bound (no lag, or no delay) the stencil sees the total's curvature alone, and along the total the
+        # misfit grows like (lag²)², not lag² (the attenuation is ω²T²/2): the split is known only as far as the
+        # misfit takes to grow by one noise unit along the total (at 3 N·m of dither an arm's lag on the bound had
+        # 0.2 ms where that reach was 1.7 ms, and its truth 2.5 ms away).
+        reach = _reach(lambda x: cost_ms(np.array([d + g - x, x])), g, d + g, float(best.fun) + sigma2) * ms
+        dse, gse = max(dse, reach), max(gse, reach)
     return DriveFit(d * ms, g * ms, dse, gse, total.table, split=True)
+
+
+def _reach(cost: Callable[[float], float], x0: float, top: float, level: float) -> float:
+    """How far from x0 within [0, top] cost first reaches level, the farther of the two ways (a way that ends
+    at 0 or top first counts as far as it went), by steps of STEP interpolated linearly."""
+    far = 0.0
+    for end in (top, 0.0):
+        x, c = x0, cost(x0)
+        while x != end:
+            nxt = min(x + STEP, top) if end > x0 else max(x - STEP, 0.0)
+            cn = cost(nxt)
+            if cn >= level:
+                x += (nxt - x) * (level - c) / max(cn - c, 1e-300)
+                break
+            x, c = nxt, cn
+        far = max(far, abs(x - x0))
+    return far
