@@ -77,6 +77,7 @@ underact2r_controller:
     a: 0.3333333333333333          # Bhat-Bernstein exponent
     gain: 1.0                      # time scale of the Stage-1a law
     margin: 0.01                   # c, N m
+    goal_margin_share: 0.0         # > 0: a goal nearer its static friction than c keeps this share of its room instead
     deadband: 0.01                 # epsilon, rad/s
     drive_delay: 0.0               # s, the drive's delay as believed: torques decided on the predicted state
     drive_lag: 0.0                 # s, the drive's lag as believed: commands shaped for the lagged mean

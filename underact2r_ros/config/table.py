@@ -234,6 +234,9 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
     ParamSpec("gain", "double", 1.0, "time-scale gain of the Stage-1a law (settling time / gain)",
               lo=0.0, hi=100.0, lo_open=True),
     ParamSpec("margin", "double", 0.01, "c: friction margin kept below F2 in Stages 1b and 2, N m; < F2", lo=0.0),
+    ParamSpec("goal_margin_share", "double", 0.0, "where gravity on link 2 at the goal (tilted belief) leaves less "
+              "room than margin below its static friction, the whole move keeps this share of that room as its "
+              "margin; 0 = such goals keep margin (and are refused)", lo=0.0, hi=1.0, hi_open=True),
     ParamSpec("deadband", "double", 0.01, "epsilon: Stage-1b dead band on |dq1|, rad/s", lo=0.0),
     ParamSpec("drive_delay", "double", 0.0, "the drive's transport delay as the controller believes it, s: torques are "
               "decided on the state predicted for when they arrive", lo=0.0, hi=0.1),

@@ -33,8 +33,15 @@ from underact2r_ros.control.gravity_profile import Unholdable, stage2_on_tilt
 from underact2r_ros.control.legs import Legs
 from underact2r_ros.control.lifecycle import MoveLifecycle, Stage
 from underact2r_ros.control.revision import REVISION_STOP_SPANS, Revision
-from underact2r_ros.control.settings import ControllerSettings
-from underact2r_ros.control.strategies import LastMotion, RecoveryPolicy, SlipMonitor, StopClock, make_tracker
+from underact2r_ros.control.settings import ControllerSettings, move_settings
+from underact2r_ros.control.strategies import (
+    LastMotion,
+    OpenLoopTracker,
+    RecoveryPolicy,
+    SlipMonitor,
+    StopClock,
+    make_tracker,
+)
 from underact2r_ros.core.interfaces import Replan
 from underact2r_ros.core.model import ArmParams, State, finite, gravity, held_link2_coupling, wrap_angle
 from underact2r_ros.core.native import mypyc_attr
@@ -57,6 +64,14 @@ def _finite_goal(goal: tuple[float, float]) -> tuple[float, float]:
     if not (math.isfinite(q1d) and math.isfinite(q2d)):
         raise ValueError(f"goal must be finite, got {goal!r}")
     return q1d, q2d
+
+
+def _move_parts(s: ControllerSettings) -> tuple[float, OpenLoopTracker, SlipMonitor, RecoveryPolicy]:
+    """What a move's settings set up: the Stage-1a exit tolerance (rad), the Stage-2 tracker, the slip monitor and
+    the recovery policy, thresholds in the sensor's terms."""
+    tol = s.in_sensor_terms()
+    return (tol.q2_tolerance, make_tracker(s, tol.settle_tolerance), SlipMonitor(tol.slip_tolerance, s.slip_velocity),
+            RecoveryPolicy(s.max_recoveries, s.recovery_factor, s.margin))
 
 
 def _settling(settings: ControllerSettings, model: ArmParams, x: State) -> tuple[FaultKind, str] | None:
@@ -95,11 +110,8 @@ class TwoStageController(MoveLifecycle):
         self._adapt = Adaptation.for_sensors(model, s, sensors.ideal)
         self._revision = Revision()
         self._drive = DrivePredictor(model, s.drive_delay, s.drive_lag)
-        tol = s.in_sensor_terms()  # thresholds in the sensor's terms
-        self._q2_tolerance = tol.q2_tolerance
-        self._tracker = make_tracker(s, tol.settle_tolerance)
-        self._slip = SlipMonitor(tol.slip_tolerance, s.slip_velocity)
-        self._recovery = RecoveryPolicy(s.max_recoveries, s.recovery_factor, s.margin)
+        self._configured = s
+        self._q2_tolerance, self._tracker, self._slip, self._recovery = _move_parts(s)
         self.profile: profiles.Profile | None = None
         self.belief = model                  # the model in use: F2 lowered after each slip
         self._t_last: float | None = None
@@ -120,6 +132,8 @@ class TwoStageController(MoveLifecycle):
         if self.busy:
             raise RuntimeError(f"controller is busy in {self.stage.value}")
         self.goal = (q1d, q2d)
+        self.settings = s = move_settings(self._configured, self.model, self.goal)
+        self._q2_tolerance, self._tracker, self._slip, self._recovery = _move_parts(s)
         self._legs, self.ee_tolerance = legs, ee_tolerance
         self.profile, self.belief = None, self.model
         self.recorder = Recorder(self.settings.law, (float(x[0]), float(x[1])), self.goal,

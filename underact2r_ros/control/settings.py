@@ -3,12 +3,12 @@ controller's belief of the arm. (Each field's own type and range is the paramete
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from underact2r_ros.control import laws, profiles
 from underact2r_ros.control.estimation import ESTIMATORS
 from underact2r_ros.control.strategies import FEEDFORWARDS, TRACKINGS
-from underact2r_ros.core.model import ArmParams
+from underact2r_ros.core.model import ArmParams, gravity
 from underact2r_ros.core.native import picklable
 from underact2r_ros.core.sensors import VELOCITY_SOURCES, SensorModel
 from underact2r_ros.errors import ConfigError
@@ -35,6 +35,9 @@ class ControllerSettings:
     law: "paper" (v2 as printed) or "bhat_bernstein" (exact finite-time law).
     a: Bhat–Bernstein exponent, 0 < a < 1. gain: time scale λ of the Stage-1a law.
     margin: c, friction margin kept in Stages 1b and 2 (N·m), 0 <= c < F2.
+    goal_margin_share: where gravity on link 2 at the goal (a tilted belief) leaves less room than c below its static
+        level, the whole move keeps only this share of that room as its margin (:func:`move_settings`); 0: such a goal
+        keeps c, and no stop can end there (the planner refuses it).
     deadband: ε, Stage-1b velocity dead band (rad/s).
     stop_stiction: inside the dead band, 0 coasts at zero torque (the paper); a ratio >= 1 brakes to rest under
         a torque that keeps link 2 held while joint 1's friction rises up to stop_stiction × F1 as it stops (or
@@ -102,6 +105,7 @@ class ControllerSettings:
     a: float = 1.0 / 3.0
     gain: float = 1.0
     margin: float = 0.01
+    goal_margin_share: float = 0.0
     deadband: float = 0.01
     stop_stiction: float = 0.0
     steady_brake: bool = False
@@ -216,6 +220,8 @@ class ControllerSettings:
             text += " steady_brake=true"
         if not self.settle_start:
             text += " settle_start=false"
+        if self.goal_margin_share:
+            text += f" goal_margin_share={self.goal_margin_share:g}"
         if self.drive_delay or self.drive_lag:
             text += f" drive_delay={self.drive_delay:g} drive_lag={self.drive_lag:g}"
         if self.vet_uncertainty:
@@ -232,3 +238,16 @@ class ControllerSettings:
 
 
 picklable(SensorTerms, ControllerSettings)
+
+
+def move_settings(settings: ControllerSettings, model: ArmParams, goal: tuple[float, float]) -> ControllerSettings:
+    """The settings one move to goal (rad) runs with: with goal_margin_share > 0, where gravity on link 2 at the goal
+    leaves less room below its static level than the margin c, the margin is that share of the room (N·m), for the
+    whole move (its stops and Stage 2 alike); otherwise the settings as they are. The result has no share of its
+    own, so that a move planned with it runs alike."""
+    if settings.goal_margin_share <= 0.0:
+        return settings
+    room = model.static2 - abs(gravity(model, goal[0], goal[1])[1])
+    # Only where c itself leaves no stop at the goal: a goal with room for c keeps c, as without the share.
+    margin = settings.goal_margin_share * room if 0.0 < room < settings.margin else settings.margin
+    return replace(settings, margin=margin, goal_margin_share=0.0)

@@ -48,7 +48,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 
 from underact2r_ros.control import laws
-from underact2r_ros.control.settings import ControllerSettings
+from underact2r_ros.control.settings import ControllerSettings, move_settings
 from underact2r_ros.core.interfaces import Replan
 from underact2r_ros.core.model import ArmParams, inverse_kinematics, wrap_angle
 from underact2r_ros.core.native import picklable
@@ -100,6 +100,8 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
     'prefer', when none does, the first plan that succeeds on the belief is returned with its fragile reason.
     """
     t0 = time.perf_counter()
+    # A goal near its static friction may keep less margin (goal_margin_share): every prediction runs so, as the arm.
+    request = replace(request, settings=move_settings(request.settings, request.model, goal))
     if request.max_legs > 1 and settles(request):
         return with_settle(goal, request, t0, plan_from=plan_joint_goal, saturation_limit=SATURATION_LIMIT)
     fallback: list[Plan] = []

@@ -185,7 +185,7 @@ def arm_inputs(arm: ArmParams) -> dict[str, Any]:
 
 
 # Settings added after studies existed: left out of a run's identity at their defaults.
-LATER_SETTINGS = ("vet_uncertainty", "vet_policy", "disturbance_replan", "settle_start")
+LATER_SETTINGS = ("vet_uncertainty", "vet_policy", "disturbance_replan", "settle_start", "goal_margin_share")
 
 
 def settings_inputs(settings: ControllerSettings) -> dict[str, Any]:
