@@ -186,7 +186,14 @@ def test_state_watchdog_faults_the_move_with_zero_torque(mode):
         h.client.create_subscription(Float64MultiArray, "/effort_controller/commands",
                                      lambda m: cmds.append(list(m.data)), 50)
         r = h.move_to_joints(*PAPER_GOAL, wait=False)
-        assert r.accepted
+        for _ in range(10):
+            # A loaded host can stall the states past the 0.3 s asked here before the move begins; the controller
+            # then rightly refuses the goal (seen in CI: "last joint state is 0.349 s old"). Asked again, it starts.
+            if r.accepted or "state_timeout=0.3 s" not in r.reason:
+                break
+            time.sleep(0.1)
+            r = h.move_to_joints(*PAPER_GOAL, wait=False)
+        assert r.accepted, r.reason
         wait_until(lambda: h.status().get("stage") == "STAGE1A", 5, "the move to start")
         h.executor.remove_node(h.plant)  # the arm stops reporting
         t0 = time.monotonic()
