@@ -86,3 +86,18 @@ def zeros_before(tau, k: int) -> int:
     while n < k and tau[k - 1 - n] == 0.0:
         n += 1
     return n
+
+
+def run_plan(arm, start, goal, plan, settings, rate: float):
+    """A plan run by the controller on the exact plant of arm (rad, Hz): (the rollout, the true final joint error
+    in rad)."""
+    from underact2r_ros.control.controller import TwoStageController
+    from underact2r_ros.core.model import wrap_angle
+    from underact2r_ros.core.plant import StickSlipPlant
+    from underact2r_ros.planning.rollout import rollout
+
+    plant = StickSlipPlant(arm, start, max_substep=min(1.0 / rate, 4e-3))
+    pred = rollout(plant, TwoStageController(arm, settings), goal, rate, waypoints=plan.waypoints,
+                   leg_gains=plan.gains, via=plan.via)
+    x = plant.x
+    return pred, max(abs(wrap_angle(x[0] - goal[0])), abs(wrap_angle(x[1] - goal[1])))

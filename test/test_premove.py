@@ -8,14 +8,14 @@ from dataclasses import replace
 
 import pytest
 
+from helpers import run_plan
 from underact2r_ros.config.files import load_params_file
 from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.control.legs import Legs
-from underact2r_ros.core.model import ArmParams, gravity, wrap_angle
-from underact2r_ros.core.plant import StickSlipPlant
+from underact2r_ros.core.model import ArmParams, gravity
 from underact2r_ros.errors import GoalRefused
 from underact2r_ros.planning.planner import PlanRequest, plan_joint_goal
-from underact2r_ros.planning.rollout import predict, rollout
+from underact2r_ros.planning.rollout import predict
 
 RECOMMENDED = load_params_file("config/recommended.yaml")[1].settings
 RATE = 250.0
@@ -39,13 +39,10 @@ def test_a_goal_whose_brakes_gravity_starves_is_reached_after_link_1_moves_alone
     assert plan.via is not None and not plan.fragile
     # The pre-move's rest holds link 2 too.
     assert abs(gravity(TILTED, plan.via, START[1])[1]) < TILTED.F2
-    plant = StickSlipPlant(TILTED, START, max_substep=min(1.0 / RATE, 4e-3))
-    pred = rollout(plant, TwoStageController(TILTED, RECOMMENDED), GOAL, RATE, waypoints=plan.waypoints,
-                   leg_gains=plan.gains, via=plan.via)
+    pred, error = run_plan(TILTED, START, GOAL, plan, RECOMMENDED, RATE)
     o = pred.outcome
     assert o.succeeded and o.plant_link2_slipped is False, o.reason
-    x = plant.x
-    assert max(abs(wrap_angle(x[0] - GOAL[0])), abs(wrap_angle(x[1] - GOAL[1]))) <= RECOMMENDED.final_tolerance
+    assert error <= RECOMMENDED.final_tolerance
     # The first leg is the pre-move: the elbow held where it started while link 1 went to the via, at rest there.
     first = o.legs[0]
     k = int(round((first.t_end - pred.trajectory.t[0]) * RATE))
@@ -85,13 +82,9 @@ def test_from_a_start_where_link_2_cannot_rest_it_settles_first_and_the_goal_is_
         plan_joint_goal(HELD_GOAL, replace(request, settings=replace(RECOMMENDED, settle_start=False)))
     plan = plan_joint_goal(HELD_GOAL, request)
     assert not plan.fragile
-    plant = StickSlipPlant(TILTED, FALLING_START, max_substep=min(1.0 / RATE, 4e-3))
-    pred = rollout(plant, TwoStageController(TILTED, RECOMMENDED), HELD_GOAL, RATE, waypoints=plan.waypoints,
-                   leg_gains=plan.gains, via=plan.via)
+    pred, error = run_plan(TILTED, FALLING_START, HELD_GOAL, plan, RECOMMENDED, RATE)
     o = pred.outcome
     assert o.succeeded and o.plant_link2_slipped is False, o.reason
-    x = plant.x
-    error = max(abs(wrap_angle(x[0] - HELD_GOAL[0])), abs(wrap_angle(x[1] - HELD_GOAL[1])))
     assert error <= RECOMMENDED.final_tolerance
     # The settle comes first: link 2 swung under gravity and came to rest where its friction holds it, both links
     # still when Stage 1a of the first leg began.
