@@ -60,6 +60,7 @@ from underact2r_ros.planning.goals import holding_reason
 # Defined in plans.py (premove.py needs them too); the planner's own API, as before.
 from underact2r_ros.planning.plans import Plan as Plan
 from underact2r_ros.planning.plans import PlanRequest as PlanRequest
+from underact2r_ros.planning.plans import rollout_settings
 from underact2r_ros.planning.premove import settles, wanted, with_premove, with_settle
 from underact2r_ros.planning.robust import breaking_reason, perturbations, stop_reason, truth_reason
 from underact2r_ros.planning.rollout import predict
@@ -118,9 +119,7 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
 def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: list[Plan]) -> Plan:
     """plan_joint_goal's search; fallback receives the plan 'prefer' would keep."""
     start, model, settings, rate_hz = request.start, request.model, request.settings, request.rate_hz
-    # Rolled out on the belief itself, the disturbance observer finds nothing to adopt: spare its cost. A plan never
-    # counts on letting link 2 go (max_releases): the arm's fallback, not the plan's.
-    settings = replace(settings, disturbance_adapt=False, disturbance_limit=0.0, max_releases=0)
+    settings = rollout_settings(settings)
     start_velocity, max_legs, budget = request.start_velocity, request.max_legs, request.budget
     t0 = time.perf_counter()
     # Legs are searched with a wider friction margin than they run with: a leg found so has slack for model error.

@@ -5,7 +5,7 @@ Angles in rad, times in s.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.model import ArmParams
@@ -53,3 +53,10 @@ class Plan:
     @property
     def legs(self) -> int:
         return len(self.waypoints) + 1
+
+
+def rollout_settings(settings: ControllerSettings) -> ControllerSettings:
+    """The settings a plan's predictions run with. Rolled out on the belief itself, the disturbance observer finds
+    nothing to adopt: its cost is spared. A plan never counts on letting link 2 go (max_releases): that is the arm's
+    fallback, not the plan's."""
+    return replace(settings, disturbance_adapt=False, disturbance_limit=0.0, max_releases=0)

@@ -26,7 +26,7 @@ from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.trajectory import Prediction
 from underact2r_ros.errors import GoalRefused
 from underact2r_ros.planning.goals import holding_reason
-from underact2r_ros.planning.plans import Plan, PlanRequest
+from underact2r_ros.planning.plans import Plan, PlanRequest, rollout_settings
 from underact2r_ros.planning.robust import breaking_reason, perturbations, stop_reason, truth_reason
 from underact2r_ros.planning.rollout import predict
 from underact2r_ros.planning.route import on_tilt
@@ -68,7 +68,7 @@ def with_settle(goal: tuple[float, float], request: PlanRequest, t0: float, *,
     the whole move, settle and plan as one prediction, judged and vetted like any plan; else GoalRefused with the
     reason. t0: when planning began (time.perf_counter(), s); saturation_limit: as the planner's (s)."""
     model, start, rate_hz = request.model, request.start, request.rate_hz
-    settings = replace(request.settings, disturbance_adapt=False, disturbance_limit=0.0, max_releases=0)
+    settings = rollout_settings(request.settings)
     pre = predict(start, goal, model, settings, rate_hz, saturation_limit=saturation_limit)
     spans = pre.outcome.stages
     if not spans or spans[0].name != "SETTLE" or spans[0].t_end is None:
@@ -97,7 +97,7 @@ def judged(request: PlanRequest, goal: tuple[float, float], plan: Plan, used: in
     (or the one given), and why it fails by the truth or on a perturbed arm ("" if it does not); with the rollouts
     used so far, counting these."""
     model, start, rate_hz = request.model, request.start, request.rate_hz
-    settings = replace(request.settings, disturbance_adapt=False, disturbance_limit=0.0, max_releases=0)
+    settings = rollout_settings(request.settings)
     via = plan.via if via is None else via
     whole = predict(start, goal, model, settings, rate_hz, waypoints=plan.waypoints, leg_gains=plan.gains, via=via,
                     saturation_limit=saturation_limit)
@@ -124,7 +124,7 @@ def with_premove(goal: tuple[float, float], request: PlanRequest, refused: GoalR
     with the request's budgets (the rollouts add up); refused: its refusal from the start; t0: when planning began
     (time.perf_counter(), s); saturation_limit: as the planner's (s)."""
     model, start, rate_hz = request.model, request.start, request.rate_hz
-    settings = replace(request.settings, disturbance_adapt=False, disturbance_limit=0.0, max_releases=0)
+    settings = rollout_settings(request.settings)
     used, notes = refused.rollouts, []
     vets = perturbations(model, request.settings, rate_hz)
     for via in vias(model, start):
