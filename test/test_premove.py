@@ -4,6 +4,7 @@ link 2 aids the brakes of the planned move instead of taking their room."""
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import replace
 
 import pytest
@@ -15,6 +16,7 @@ from underact2r_ros.control.legs import Legs
 from underact2r_ros.core.model import ArmParams, gravity
 from underact2r_ros.errors import GoalRefused
 from underact2r_ros.planning.planner import PlanRequest, plan_joint_goal
+from underact2r_ros.planning.premove import COARSE, FINE_BUDGETS, FINE_SHARE, REACH, STEPS, with_premove
 from underact2r_ros.planning.rollout import predict
 
 RECOMMENDED = load_params_file("config/recommended.yaml")[1].settings
@@ -63,6 +65,49 @@ def test_a_pre_move_alone_moves_only_link_1_and_then_runs_the_move():
     q1 = pred.trajectory.x[:, 0]
     assert float(q1.min()) == pytest.approx(-0.4, abs=RECOMMENDED.final_tolerance)
     assert abs(float(q1[-1]) - 1.2) <= RECOMMENDED.final_tolerance
+
+
+# Goal 51 of the same study at 1 deg: start and goal hold link 2, in different bands of link 2's gravity; from none of
+# the coarse pre-moves' rests is a plan found.
+APART_START, APART_GOAL = (-1.846504540787369, 0.4296543067349803), (-0.10423752836807365, 1.941204713551505)
+
+
+def test_where_every_coarse_pre_move_is_refused_a_finer_one_finds_the_plan():
+    request = PlanRequest(APART_START, TILTED, RECOMMENDED, RATE, budget=600.0)
+    plan = plan_joint_goal(APART_GOAL, request)
+    assert plan.via is not None and not plan.fragile
+    step = plan.via - APART_START[0]
+    # The coarse steps come first, so a plan after a finer one means every coarse one was refused.
+    assert min(abs(step - c) for c in COARSE) > 1e-9 and abs(step) <= REACH + 1e-9
+    pred, error = run_plan(TILTED, APART_START, APART_GOAL, plan, RECOMMENDED, RATE)
+    o = pred.outcome
+    assert o.succeeded and o.plant_link2_slipped is False, o.reason
+    assert error <= RECOMMENDED.final_tolerance
+
+
+def test_the_finer_pre_moves_share_their_rollout_budgets_and_a_refusal_counts_every_rollout():
+    asked = []
+
+    def refusing(goal, request):  # a planner that spends what it is given and finds nothing
+        asked.append(request.max_rollouts)
+        raise GoalRefused("no plan", rollouts=request.max_rollouts)
+
+    request = PlanRequest(START, TILTED, RECOMMENDED, RATE, budget=600.0, max_rollouts=300)
+    with pytest.raises(GoalRefused) as refused:
+        with_premove(GOAL, request, GoalRefused("refused from the start", rollouts=7), time.perf_counter(),
+                     plan_from=refusing,
+                     saturation_limit=6.0)
+    coarse = [n for n in asked if n == 300]
+    fine = asked[len(coarse):]
+    assert 0 < len(coarse) <= len(COARSE) and asked[:len(coarse)] == coarse
+    share = int(FINE_SHARE * 300)
+    assert fine and all(0 < n <= share for n in fine) and fine[:-1] == [share] * (len(fine) - 1)
+    assert len(fine) < len(STEPS) - len(COARSE)  # stopped by its budgets, not by running out of steps
+    # The finer pre-moves' own predictions count against their budgets too (one rollout each).
+    assert FINE_BUDGETS * 300 - len(STEPS) <= sum(fine) <= FINE_BUDGETS * 300
+    assert "rollout budgets spent" in str(refused.value)
+    premoves = refused.value.rollouts - 7 - sum(asked)
+    assert 0 < premoves <= len(STEPS)
 
 
 def test_a_via_that_is_not_finite_is_refused_naming_it():

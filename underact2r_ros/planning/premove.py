@@ -8,9 +8,10 @@ uphill from its band's centre), the brake has F2 − c − |G2| of room, and les
 turns the one into the other (RESULTS §4aa).
 
 Where every other search of planner.py refuses a goal on a tilted belief from a start at rest that holds link 2,
-the pre-moves of STEPS are tried in turn, each to a rest that holds link 2: the pre-move is predicted on the
-belief, the goal is planned as ever from the rest it ends in, and the whole move (pre-move and plan as one
-prediction, the controller's ``via``) is judged like any plan. Angles in rad.
+the pre-moves of STEPS are tried in turn (the coarse ones first, then finer ones with a share of the rollout budget),
+each to a rest that holds link 2: the pre-move is predicted on the belief, the goal is planned as ever from the rest
+it ends in, and the whole move (pre-move and plan as one prediction, the controller's ``via``) is judged like any
+plan. Angles in rad.
 """
 
 from __future__ import annotations
@@ -32,8 +33,20 @@ from underact2r_ros.planning.rollout import predict
 from underact2r_ros.planning.route import on_tilt
 
 # The pre-moves of link 1 tried (rad, from the start's q1, in turn): within a band's half-width at a known 1° tilt
-# first, then a full radian either way.
-STEPS = (-0.6, -0.4, -0.2, 0.2, 0.4, 0.6, -1.0, 1.0)
+# first, then a full radian either way (COARSE, RESULTS §4aa), each plan from their rests with the request's rollout
+# budget; then every other FINE step up to REACH either way, the shortest first, each plan with FINE_SHARE of that
+# budget and all of them together with at most FINE_BUDGETS budgets. Whether a plan exists from a pre-move's rest
+# changes within a tenth of a radian (where a brake lands is sensitive to where Stage 1a starts under gravity); a
+# plan there, where there is one, takes few rollouts and a refusal most of the budget (RESULTS §4af). The coarse
+# steps come first so that every plan they found is the plan still.
+COARSE = (-0.6, -0.4, -0.2, 0.2, 0.4, 0.6, -1.0, 1.0)
+FINE = 0.05
+REACH = 1.2
+FINE_SHARE = 0.5
+FINE_BUDGETS = 8
+STEPS = COARSE + tuple(sorted((s for s in (round(k * FINE, 10) for k in range(-round(REACH / FINE),
+                                                                              round(REACH / FINE) + 1) if k)
+                               if s not in COARSE), key=lambda s: (abs(s), s)))
 
 
 def wanted(request: PlanRequest, goal: tuple[float, float]) -> bool:
@@ -45,12 +58,13 @@ def wanted(request: PlanRequest, goal: tuple[float, float]) -> bool:
             and not holding_reason(model, request.start) and not holding_reason(model, goal))
 
 
-def vias(model: ArmParams, start: tuple[float, float]) -> Iterator[float]:
-    """The q1 (rad) of each pre-move to try from start, in turn: those whose rest holds link 2."""
-    for step in STEPS:
+def vias(model: ArmParams, start: tuple[float, float]) -> Iterator[tuple[float, bool]]:
+    """The q1 (rad) of each pre-move to try from start, in turn, those whose rest holds link 2; each with whether it
+    is a fine step (a share of the rollout budget)."""
+    for k, step in enumerate(STEPS):
         via = float(start[0]) + step
         if not holding_reason(model, (via, float(start[1]))):
-            yield via
+            yield via, k >= len(COARSE)
 
 
 def settles(request: PlanRequest) -> bool:
@@ -118,38 +132,56 @@ def judged(request: PlanRequest, goal: tuple[float, float], plan: Plan, used: in
 
 def with_premove(goal: tuple[float, float], request: PlanRequest, refused: GoalRefused, t0: float, *,
                  plan_from: Callable[[tuple[float, float], PlanRequest], Plan], saturation_limit: float) -> Plan:
-    """The first pre-move (premove.py) from whose rest a plan is found and whose whole move succeeds and is vetted
-    like any plan (under 'prefer' the first that succeeds on the belief, marked fragile); else GoalRefused with the
+    """The first pre-move (STEPS) from whose rest a plan is found and whose whole move succeeds and is vetted like
+    any plan (under 'prefer' the first that succeeds on the belief, marked fragile); else GoalRefused with the
     reasons. plan_from: the planner (planner.plan_joint_goal), asked without pre-moves from each pre-move's rest
-    with the request's budgets (the rollouts add up); refused: its refusal from the start; t0: when planning began
-    (time.perf_counter(), s); saturation_limit: as the planner's (s)."""
-    model, start, rate_hz = request.model, request.start, request.rate_hz
-    settings = rollout_settings(request.settings)
+    (the rollouts add up); refused: its refusal from the start; t0: when planning began (time.perf_counter(), s);
+    saturation_limit: as the planner's (s)."""
     used, notes = refused.rollouts, []
-    vets = perturbations(model, request.settings, rate_hz)
-    for via in vias(model, start):
+    fine_left, fine_tried = FINE_BUDGETS * request.max_rollouts, 0
+    for via, fine in vias(request.model, request.start):
         left = request.budget - (time.perf_counter() - t0)
         if left <= 0.0:
             notes.append(f"the planning budget of {request.budget:g} s was spent")
             break
-        pre = predict(start, (via, start[1]), model, settings, rate_hz, saturation_limit=saturation_limit,
-                      record=False)
-        used += 1
-        x = pre.trajectory.x[-1]
-        why = truth_reason(pre.outcome, x, (via, start[1]), model, request.settings)
-        if why:
-            notes.append(f"q1 -> {via:.3f}: {why}")
-            continue
-        try:
-            plan = plan_from(goal, replace(request, start=(float(x[0]), float(x[1])), budget=left,
-                                                 premove=False))
-        except GoalRefused as exc:
-            used += exc.rollouts
-            notes.append(f"q1 -> {via:.3f}: refused from there")
-            continue
-        whole, why, used = judged(request, goal, plan, used + plan.rollouts, saturation_limit=saturation_limit, via=via)
-        if not why or request.settings.vet_policy == "prefer":
-            return Plan(goal, plan.waypoints, whole, used, time.perf_counter() - t0, plan.gains,
-                        0 if why else len(vets), f"the move after a pre-move {why}" if why else "", via)
-        notes.append(f"q1 -> {via:.3f} then {plan.legs} legs: {why}")
+        if fine and fine_left <= 0:
+            notes.append(f"{fine_tried} finer pre-moves, their {FINE_BUDGETS} rollout budgets spent")
+            break
+        rollouts = min(max(1, int(FINE_SHARE * request.max_rollouts)), fine_left) if fine else request.max_rollouts
+        plan, why, spent = _after(goal, replace(request, budget=left, max_rollouts=rollouts), via, used,
+                                  plan_from=plan_from, saturation_limit=saturation_limit)
+        if fine:
+            fine_left -= spent - used
+            fine_tried += 1
+        used = spent
+        if plan is not None:
+            return replace(plan, rollouts=used, planning_time=time.perf_counter() - t0)
+        if not fine:
+            notes.append(f"q1 -> {via:.3f}{why}")
     raise GoalRefused(f"{refused}; pre-moves of link 1: " + ("; ".join(notes) or "none holds link 2"), rollouts=used)
+
+
+def _after(goal: tuple[float, float], request: PlanRequest, via: float, used: int, *,
+           plan_from: Callable[[tuple[float, float], PlanRequest], Plan],
+           saturation_limit: float) -> tuple[Plan | None, str, int]:
+    """The plan of one pre-move to q1 = via (rad) and why there is none (": ...", "" with a plan), with the rollouts
+    used so far counting its own. The plan from the pre-move's rest has request's budgets (request.budget: the wall
+    time left, s)."""
+    model, start, rate_hz = request.model, request.start, request.rate_hz
+    pre = predict(start, (via, start[1]), model, rollout_settings(request.settings), rate_hz,
+                  saturation_limit=saturation_limit, record=False)
+    used += 1
+    x = pre.trajectory.x[-1]
+    why = truth_reason(pre.outcome, x, (via, start[1]), model, request.settings)
+    if why:
+        return None, f": {why}", used
+    try:
+        plan = plan_from(goal, replace(request, start=(float(x[0]), float(x[1])), premove=False))
+    except GoalRefused as exc:
+        return None, ": refused from there", used + exc.rollouts
+    whole, why, used = judged(request, goal, plan, used + plan.rollouts, saturation_limit=saturation_limit, via=via)
+    if not why or request.settings.vet_policy == "prefer":
+        vetted = 0 if why else len(perturbations(model, request.settings, rate_hz))
+        return Plan(goal, plan.waypoints, whole, used, 0.0, plan.gains, vetted,
+                    f"the move after a pre-move {why}" if why else "", via), "", used
+    return None, f" then {plan.legs} legs: {why}", used
