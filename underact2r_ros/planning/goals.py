@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+from underact2r_ros.control.controller import falling
 from underact2r_ros.core.model import ArmParams, gravity
 from underact2r_ros.errors import GoalRefused
 
@@ -32,9 +33,9 @@ def check_joint_goal(q1d: float, q2d: float) -> tuple[float, float]:
 def holding_reason(model: ArmParams, goal: tuple[float, float]) -> str:
     """Why the elbow cannot be held at rest at the goal (rad) at all, or "": on a tilted base gravity pulls link 2
     with G2 = g2 cos(q1 + q2 − φ), and static friction holds it only while |G2| < Fs2."""
-    G2 = gravity(model, goal[0], goal[1])[1]
-    if abs(G2) < model.static2:
+    if not falling(model, goal[0], goal[1]):
         return ""
+    G2 = gravity(model, goal[0], goal[1])[1]
     return (f"the elbow cannot be held at rest at the goal ({goal[0]:.4f}, {goal[1]:.4f}) rad: gravity on link 2 "
             f"(tilted base) is {abs(G2):.4g} N m, at or above its static friction {model.static2:.4g} N m")
 

@@ -44,9 +44,8 @@ FINE = 0.05
 REACH = 1.2
 FINE_SHARE = 0.5
 FINE_BUDGETS = 8
-STEPS = COARSE + tuple(sorted((s for s in (round(k * FINE, 10) for k in range(-round(REACH / FINE),
-                                                                              round(REACH / FINE) + 1) if k)
-                               if s not in COARSE), key=lambda s: (abs(s), s)))
+STEPS = COARSE + tuple(s for k in range(1, round(REACH / FINE) + 1) for s in (round(-k * FINE, 10), round(k * FINE, 10))
+                       if s not in COARSE)
 
 
 def wanted(request: PlanRequest, goal: tuple[float, float]) -> bool:
@@ -98,10 +97,9 @@ def with_settle(goal: tuple[float, float], request: PlanRequest, t0: float, *,
     except GoalRefused as exc:
         raise GoalRefused(f"{where}: {exc}", rollouts=exc.rollouts + 1) from None
     whole, why, used = judged(request, goal, plan, 1 + plan.rollouts, saturation_limit=saturation_limit)
-    if not why or request.settings.vet_policy == "prefer":
-        return Plan(goal, plan.waypoints, whole, used, time.perf_counter() - t0, plan.gains,
-                    0 if why else len(perturbations(model, request.settings, rate_hz)),
-                    f"the move after a settle {why}" if why else "", plan.via)
+    kept = _kept(request, goal, plan, whole, why, used, after="a settle", via=plan.via)
+    if kept is not None:
+        return replace(kept, planning_time=time.perf_counter() - t0)
     raise GoalRefused(f"{where}, {plan.legs} legs: {why}", rollouts=used)
 
 
@@ -128,6 +126,18 @@ def judged(request: PlanRequest, goal: tuple[float, float], plan: Plan, used: in
                 why = f"fails on an arm with {p.name}: {why}"
                 break
     return whole, why, used
+
+
+def _kept(request: PlanRequest, goal: tuple[float, float], plan: Plan, whole: Prediction, why: str, used: int, *,
+          after: str, via: float | None) -> Plan | None:
+    """The whole move (whole: its prediction; why: why it fails, "" if it does not, :func:`judged`) as the plan, after
+    what comes first (after: "a settle", "a pre-move"), or None: kept when it holds, and under 'prefer' marked
+    fragile when it does not."""
+    if why and request.settings.vet_policy != "prefer":
+        return None
+    vetted = 0 if why else len(perturbations(request.model, request.settings, request.rate_hz))
+    return Plan(goal, plan.waypoints, whole, used, 0.0, plan.gains, vetted,
+                f"the move after {after} {why}" if why else "", via)
 
 
 def with_premove(goal: tuple[float, float], request: PlanRequest, refused: GoalRefused, t0: float, *,
@@ -180,8 +190,5 @@ def _after(goal: tuple[float, float], request: PlanRequest, via: float, used: in
     except GoalRefused as exc:
         return None, ": refused from there", used + exc.rollouts
     whole, why, used = judged(request, goal, plan, used + plan.rollouts, saturation_limit=saturation_limit, via=via)
-    if not why or request.settings.vet_policy == "prefer":
-        vetted = 0 if why else len(perturbations(model, request.settings, rate_hz))
-        return Plan(goal, plan.waypoints, whole, used, 0.0, plan.gains, vetted,
-                    f"the move after a pre-move {why}" if why else "", via), "", used
-    return None, f" then {plan.legs} legs: {why}", used
+    kept = _kept(request, goal, plan, whole, why, used, after="a pre-move", via=via)
+    return kept, "" if kept is not None else f" then {plan.legs} legs: {why}", used
