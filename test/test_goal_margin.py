@@ -19,8 +19,8 @@ from underact2r_ros.planning.rollout import rollout
 RECOMMENDED = load_params_file("config/recommended.yaml")[1].settings
 RATE = 250.0
 TILTED = ArmParams().with_tilt(0.0174533, 0.0, 2.0, 1.05)  # a known 1 deg tilt of the real-arm studies
-# Goal 71 of real_arm_tilt_known.study.yaml: gravity on link 2 there is 0.94 F2, above F2 - c (c = 0.02 N m).
-START, GOAL = (-2.9782235503029026, -2.3483254890921543), (-2.820663527632319, 1.8995328449943)
+# Goal 33 of real_arm_tilt_known.study.yaml: gravity on link 2 there is 0.86 F2, above F2 - c (c = 0.02 N m).
+START, GOAL = (0.1108044554946459, -2.3738053985433587), (2.889538144715597, -0.7267912353457859)
 
 
 def test_the_margin_is_the_share_of_the_room_gravity_leaves_at_the_goal_and_nothing_else_changes():

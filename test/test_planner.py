@@ -200,7 +200,7 @@ def test_a_plan_whose_link_2_breaks_away_unseen_on_its_own_belief_is_not_accepte
     except GoalRefused as exc:
         assert "7-leg plan failed as one move: link 2 broke away while held (the plant's truth" in str(exc)
         return
-    assert plan.waypoints != seven
+    assert (plan.waypoints, plan.via) != (seven, None)  # (the same legs after a pre-move are another move)
     o = plan.prediction.outcome
     assert o.succeeded and not o.plant_link2_slipped and not o.link2_slipped
 

@@ -15,7 +15,7 @@ from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.control.legs import Legs
 from underact2r_ros.core.model import ArmParams, gravity
 from underact2r_ros.errors import GoalRefused
-from underact2r_ros.planning.planner import PlanRequest, plan_joint_goal
+from underact2r_ros.planning.planner import Plan, PlanRequest, plan_joint_goal
 from underact2r_ros.planning.premove import COARSE, FINE_BUDGETS, FINE_SHARE, REACH, STEPS, with_premove
 from underact2r_ros.planning.rollout import predict
 
@@ -67,9 +67,9 @@ def test_a_pre_move_alone_moves_only_link_1_and_then_runs_the_move():
     assert abs(float(q1[-1]) - 1.2) <= RECOMMENDED.final_tolerance
 
 
-# Goal 51 of the same study at 1 deg: start and goal hold link 2, in different bands of link 2's gravity; from none of
-# the coarse pre-moves' rests is a plan found.
-APART_START, APART_GOAL = (-1.846504540787369, 0.4296543067349803), (-0.10423752836807365, 1.941204713551505)
+# Goal 44 of the same study at 1 deg, from where link 2 comes to rest after its start (its settle): start and goal
+# hold link 2, gravity on it at the goal is 0.995 F2; from none of the coarse pre-moves' rests is a plan found.
+APART_START, APART_GOAL = (1.0345906773000033, 3.2847437581695034), (0.7530160731923252, 1.5152877287112352)
 
 
 def test_where_every_coarse_pre_move_is_refused_a_finer_one_finds_the_plan():
@@ -154,3 +154,22 @@ def test_a_start_where_link_2_can_rest_or_a_level_arm_never_settles():
     ctrl = TwoStageController(TILTED, RECOMMENDED)
     ctrl.start(HELD_GOAL, 0.0, (*FALLING_START, 0.0, 0.0))
     assert ctrl.stage.value == "SETTLE"
+
+
+def test_prefer_keeps_a_whole_move_that_fails_on_a_perturbed_arm_but_never_one_that_fails_on_the_belief():
+    from underact2r_ros.planning.premove import _kept
+
+    s = replace(RECOMMENDED, vet_policy="prefer")
+    request = PlanRequest((0.3, 0.8), ArmParams(), s, RATE)
+    good = predict((0.3, 0.8), (1.2, 0.8), ArmParams(), s, RATE)
+    assert good.outcome.succeeded
+    # Seeded pair whose Stage 1a saturates until the planner's limit ends it (test_planner.py).
+    bad_start, bad_goal = (-1.1336699395032062, -1.5747546119115017), (-1.6339916827759509, -2.36666807143259)
+    bad = predict(bad_start, bad_goal, ArmParams(), s, RATE, saturation_limit=6.0)
+    assert not bad.outcome.succeeded
+    why = "fails on an arm with c3 -5%: link 2 slipped"
+    kept = _kept(request, (1.2, 0.8), Plan((1.2, 0.8), (), good, 1, 0.0), good, why, 1, after="a pre-move", via=None)
+    assert kept is not None and why in kept.fragile and kept.vetted == 0
+    bad_request = replace(request, start=bad_start)
+    assert _kept(bad_request, bad_goal, Plan(bad_goal, (), bad, 1, 0.0), bad, why, 1, after="a pre-move",
+                 via=None) is None

@@ -29,7 +29,7 @@ from underact2r_ros.control import laws, profiles
 from underact2r_ros.control.disturbance import Adaptation
 from underact2r_ros.control.drive_predictor import DrivePredictor
 from underact2r_ros.control.estimation import Estimate, make_estimator
-from underact2r_ros.control.gravity_profile import Unholdable, stage2_on_tilt
+from underact2r_ros.control.gravity_profile import Unholdable, stage2_or_swing
 from underact2r_ros.control.legs import Legs
 from underact2r_ros.control.lifecycle import MoveLifecycle, Stage
 from underact2r_ros.control.revision import REVISION_STOP_SPANS, Revision
@@ -115,8 +115,7 @@ class TwoStageController(MoveLifecycle):
         self.profile: profiles.Profile | None = None
         self.belief = model                  # the model in use: F2 lowered after each slip
         self._t_last: float | None = None
-        self._h = 0.0                        # last sample interval, s (the period ahead is taken alike)
-        self._just_slipped = False
+        self._h, self._just_slipped = 0.0, False  # the last sample interval (s: the period ahead is taken alike)
         self._released: tuple[FaultKind, str] | None = None  # link 2 let go on purpose: the fault it stands in for
 
     def start(self, goal: tuple[float, float], t: float, x: State, ee_tolerance: float | None = None, *,
@@ -144,7 +143,7 @@ class TwoStageController(MoveLifecycle):
         self._adapt.start()
         self._revision.start(replan, self.settings.disturbance_replan)
         self._drive.reset(t)
-        self._via, self._via_q2 = legs.via, float(x[1])
+        self._via, self._via_q2, self._swing_to, self._swung = legs.via, float(x[1]), None, False
         self._begin_leg(t, 0, Stage.STAGE1A if self._released is None else Stage.SETTLE)
         return self._rec.outcome
 
@@ -284,7 +283,7 @@ class TwoStageController(MoveLifecycle):
         if legs is None:  # planned off the loop (the node's worker): link 1 is held at rest until the plan comes
             return self._brake(t, q1, q2, dq1, FaultKind.REPLAN_REFUSED, f"{self._stop_reason}: no plan came",
                                REVISION_STOP_SPANS)
-        self._legs, self._via = legs, None
+        self._legs, self._via, self._swing_to, self._swung = legs, None, None, False
         self._rec.replan()
         self._begin_leg(t, 0)
         return self._stage_torque(t, q1, q2, dq1, dq2)
@@ -309,12 +308,15 @@ class TwoStageController(MoveLifecycle):
 
     def _begin_stage2(self, t: float, q1: float, q2: float) -> None:
         s, m = self.settings, self.belief
-        margin = self._tracker.planning_margin(m, s.margin)
-        try:  # planned at q2, where link 2 actually came to rest
-            prof = stage2_on_tilt(m, self._stage2_distance(q1), q2, (margin, s.margin), q1, s.stage2_profile)
+        margins = (self._tracker.planning_margin(m, s.margin), s.margin)
+        try:  # at q2, where link 2 came to rest; from a band that holds it but not its goal's, a swing
+            prof, to = stage2_or_swing(m, q1, self._target[0] if self._via is None else self._via,
+                                       self._stage2_distance(q1), q2, margins, s.stage2_profile, turn=s.wrap_joint1,
+                                       swing=not self._swung and s.wrap_joint1, effort_limit=s.effort_limit)
         except Unholdable as exc:
             self._fault(t, FaultKind.UNHOLDABLE, str(exc))
             return
+        self._swing_to, self._swung = to, self._swung or to is not None
         alpha = prof.state(1e-9 * prof.T)[2] if prof.T > 0.0 else 0.0
         self._rec.stage2(q1, alpha, prof.T, prof.case or None)
         self.profile = prof
@@ -324,10 +326,9 @@ class TwoStageController(MoveLifecycle):
             self._end_stage2(t, q1, q2)
             return
         self._enter(Stage.STAGE2, t)
-        peak = prof.peak_torque(m)
-        if peak > s.effort_limit:
-            self._fault(t, FaultKind.EFFORT_LIMIT,
-                        f"stage 2 needs {peak:.4g} N·m, above effort_limit={s.effort_limit} N·m")
+        why = prof.effort_reason(m, s.effort_limit)
+        if why:
+            self._fault(t, FaultKind.EFFORT_LIMIT, why)
 
     def _on_slip(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
         stage = self.stage.value

@@ -24,10 +24,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from underact2r_ros.control.profiles import Profile, path_gravity, plan_stage2, plan_time_optimal, stage2_case
-from underact2r_ros.core.model import ArmParams, centripetal, mass_matrix
+from underact2r_ros.core.model import ArmParams, centripetal, mass_matrix, wrap_angle
 from underact2r_ros.core.native import picklable
 
 MAX_KNOTS = 20000
+# The shifts of link 1 within its band (rad, nearest first) tried for where a swing to the goal's band starts.
+SWING_SHIFTS = tuple(x for k in range(1, 13) for x in (-0.05 * k, 0.05 * k))
 # Where gravity on link 2 leaves the tracker's reserve no room, the most of the room left that is kept for it.
 RESERVE_SHARE = 0.5
 Accel = Callable[[float, float], float]  # (u, w) -> ü
@@ -132,16 +134,19 @@ def plan_with_gravity(p: ArmParams, s: float, q2d: float, margin: float, q10: fl
     def grav(u: float) -> float:
         return sg * p.g2 * math.cos(base + sg * u)
 
-    def edge(u: float) -> float:
+    def edge(u: float, w: float) -> float:
         if reserve <= 0.0:
             return lim
-        return lim - min(reserve, RESERVE_SHARE * max(0.0, lim - abs(grav(u))))
+        # The room gravity leaves, or where link 1's centripetal push offsets it (a swing) the room they leave.
+        g = grav(u)
+        room = max(lim - abs(g), lim - abs(g + kp * w * w))
+        return lim - min(reserve, RESERVE_SHARE * max(0.0, room))
 
     def up(u: float, w: float) -> float:
-        return (edge(u) - kp * w * w - grav(u)) / m12
+        return (edge(u, w) - kp * w * w - grav(u)) / m12
 
     def down(u: float, w: float) -> float:
-        return (-edge(u) - kp * w * w - grav(u)) / m12
+        return (-edge(u, w) - kp * w * w - grav(u)) / m12
 
     where = f"Stage 2 from q1 = {q10:.4f} rad by {s:.4f} rad with link 2 held at {q2d:.4f} rad"
     if up(0.0, 0.0) <= 0.0:
@@ -203,6 +208,58 @@ def plan_with_gravity(p: ArmParams, s: float, q2d: float, margin: float, q10: fl
 
 
 def stage2_on_tilt(p: ArmParams, s: float, q2d: float, margins: tuple[float, ...], q10: float,
+                   profile: str, *, turn: bool = False) -> Profile:
+    """:func:`stage2_one_way` by s; where gravity leaves it no room and ``turn`` (link 1 free to turn: wrap_joint1),
+    the other way round, by s − 2π·sign(s). Held link 2 cannot climb from one of its rests' bands to the other's by
+    the short way at a fold, but the other way round the centripetal push of a fast link 1 carries it up against
+    gravity (docs/real_arm.md); Unholdable naming both ways when neither leaves room."""
+    try:
+        return stage2_one_way(p, s, q2d, margins, q10, profile)
+    except Unholdable as exc:
+        if not turn or s == 0.0 or p.g2 == 0.0 or p.textbook:
+            raise
+        short = str(exc)
+    try:
+        return stage2_one_way(p, s - math.copysign(2.0 * math.pi, s), q2d, margins, q10, profile)
+    except Unholdable as exc:
+        raise Unholdable(f"{short}; the other way round: {exc}") from None
+
+
+def stage2_or_swing(p: ArmParams, q10: float, q1d: float, s: float, q2d: float, margins: tuple[float, ...],
+                    profile: str, *, turn: bool, swing: bool, effort_limit: float) -> tuple[Profile, float | None]:
+    """The Stage-2 profile from q10 by s (:func:`stage2_on_tilt`) and None; where gravity leaves it no room and
+    ``swing`` is allowed, the profile to where a swing up to the goal's q1d starts (:func:`swing_start`) and that q1
+    (rad); Unholdable if neither."""
+    try:
+        return stage2_on_tilt(p, s, q2d, margins, q10, profile, turn=turn), None
+    except Unholdable:
+        to = swing_start(p, q10, q1d, q2d, margins, profile, effort_limit=effort_limit) if swing else None
+        if to is None:
+            raise
+    return stage2_one_way(p, to - q10, q2d, margins, q10, profile), to
+
+
+def swing_start(p: ArmParams, q10: float, q1d: float, q2d: float, margins: tuple[float, ...], profile: str, *,
+                effort_limit: float) -> float | None:
+    """Where a Stage 2 that gravity leaves no room for from q10 can start its swing instead (rad), or None.
+
+    Link 2 held at q2d, link 1 at rest at q10, in a band of attitudes that holds link 2 but not the goal's (q1d): the
+    swing up to the goal's band (:func:`stage2_on_tilt` the other way round) starts from few of the band's rests. The
+    first of SWING_SHIFTS (nearest first) whose short Stage 2 within the band and whose swing from there both plan
+    within effort_limit (N·m) is returned: a Stage 2 to it, then one to the goal (the controller's)."""
+    for shift in SWING_SHIFTS:
+        q1v = q10 + shift
+        try:
+            first = stage2_one_way(p, shift, q2d, margins, q10, profile)
+            swing = stage2_on_tilt(p, wrap_angle(q1d - q1v), q2d, margins, q1v, profile, turn=True)
+        except Unholdable:
+            continue
+        if not first.effort_reason(p, effort_limit) and not swing.effort_reason(p, effort_limit):
+            return q1v
+    return None
+
+
+def stage2_one_way(p: ArmParams, s: float, q2d: float, margins: tuple[float, ...], q10: float,
                    profile: str) -> Profile:
     """The Stage-2 profile from q10 (rad) by s for this belief: the textbook one without gravity on link 2;
     with it, the time-optimal move against gravity (:func:`plan_with_gravity`) or the paper's move with gravity's

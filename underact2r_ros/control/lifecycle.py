@@ -55,6 +55,9 @@ class MoveLifecycle:
         # A pre-move under way (Legs.via): link 1 to this q1 (rad), the elbow held at _via_q2 (rad), then leg 0.
         self._via: float | None = None
         self._via_q2 = 0.0
+        # A swing under way (controller.py): the move's Stage 2 first moves link 1 to this q1 (rad) within its band.
+        self._swing_to: float | None = None
+        self._swung = False  # this Stage 2 has chosen a swing's start (once: no search again from it)
 
     @property
     def _rec(self) -> Recorder:
@@ -116,6 +119,8 @@ class MoveLifecycle:
 
     def _stage2_distance(self, q1: float) -> float:
         """Signed Stage-2 distance from q1 to the goal (rad); 0 in a leg that has no Stage 2."""
+        if self._swing_to is not None:
+            return stage2_distance(self._swing_to, q1, self.settings.wrap_joint1)
         if self._via is not None:
             return stage2_distance(self._via, q1, self.settings.wrap_joint1)
         return 0.0 if self._place_only else stage2_distance(self._target[0], q1, self.settings.wrap_joint1)
@@ -134,13 +139,23 @@ class MoveLifecycle:
         self._rec.leg(len(self._rec.outcome.legs), t, self._leg_q2)
 
     def _end_stage2(self, t: float, q1: float, q2: float) -> bool:
-        """Stage 2 has ended at rest: a pre-move's, and the planned legs begin (True); the move's own, judged."""
+        """Stage 2 has ended at rest: one to a swing's start, and the swing begins (True while it runs); a pre-move's,
+        and the planned legs begin (True); the move's own, judged."""
+        if self._swing_to is not None:
+            self._swing_to = None
+            self._begin_stage2(t, q1, q2)
+            return self.stage is Stage.STAGE2
+        self._swung = False  # each Stage 2 (a pre-move's, the move's own) may swing once
         if self._via is None:
             self._finish(t, q1, q2)
             return False
         self._via = None
         self._begin_leg(t, 0)
         return True
+
+    def _begin_stage2(self, t: float, q1: float, q2: float) -> None:
+        """Stage 2 begins at rest at (q1, q2) rad (the controller's)."""
+        raise NotImplementedError
 
     def _enter(self, stage: Stage, t: float) -> None:
         self.stage = stage

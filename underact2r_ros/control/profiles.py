@@ -99,6 +99,11 @@ class Profile:
         ts += [0.0, self.T * (1.0 - 1e-12)]
         return max(abs(self.torque(p, t)) for t in ts)
 
+    def effort_reason(self, p: ArmParams, effort_limit: float) -> str:
+        """Why the move cannot be made within effort_limit (N·m), or "" if it can."""
+        peak = self.peak_torque(p)
+        return f"stage 2 needs {peak:.4g} N·m, above effort_limit={effort_limit} N·m" if peak > effort_limit else ""
+
 
 @dataclass(frozen=True)
 class PaperProfile(Profile):

@@ -133,7 +133,9 @@ def _kept(request: PlanRequest, goal: tuple[float, float], plan: Plan, whole: Pr
     """The whole move (whole: its prediction; why: why it fails, "" if it does not, :func:`judged`) as the plan, after
     what comes first (after: "a settle", "a pre-move"), or None: kept when it holds, and under 'prefer' marked
     fragile when it does not."""
-    if why and request.settings.vet_policy != "prefer":
+    # 'prefer' keeps a move that holds on the belief but fails on a perturbed arm, never one failing on the belief.
+    failed = truth_reason(whole.outcome, whole.trajectory.x[-1], goal, request.model, request.settings)
+    if why and (request.settings.vet_policy != "prefer" or failed):
         return None
     vetted = 0 if why else len(perturbations(request.model, request.settings, request.rate_hz))
     return Plan(goal, plan.waypoints, whole, used, 0.0, plan.gains, vetted,

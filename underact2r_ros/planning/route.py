@@ -3,7 +3,8 @@
 On a level arm any rest holds link 2, so the leg search of planner.py only asks how far each leg may go. On a
 tilted one gravity pulls link 2 with G2 = g2 cos(q1 + q2 − φ), and only the attitudes θ = q1 + q2 in a band around
 link 2's stable and its inverted rest hold it (|G2| < F2). Every leg's brake must end inside one, the final one
-inside the goal's own (Stage 2 moves θ with link 1 and cannot cross between bands), and where a leg's brake lands
+inside the goal's own or the other (Stage 2 moves θ with link 1, and crosses between the bands only as a swing:
+control/gravity_profile.py), and where a leg's brake lands
 depends on where link 1 starts it: gravity acts through Stage 1a. Evenly split legs rarely manage all of that at a
 known 1° tilt (RESULTS §4x), so where the leg search of planner.py refuses, this search looks for such rests:
 
