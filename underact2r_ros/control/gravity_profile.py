@@ -117,12 +117,13 @@ def _trace(f: Accel, u0: float, g: float, dt: float, stop: Callable[[float, floa
 
 
 def plan_with_gravity(p: ArmParams, s: float, q2d: float, margin: float, q10: float,
-                      reserve: float = 0.0) -> PhaseProfile:
+                      reserve: float = 0.0, *, push_room: bool = True) -> PhaseProfile:
     """The time-optimal Stage 2 from q10 by s (rad) with link 2 held at q2d against gravity; Unholdable if none.
 
     reserve (N·m): the cone's room kept for the tracker, but nowhere more than RESERVE_SHARE of what gravity on
     link 2 leaves of F2 − c there: where gravity takes most of the cone the move still plans, and the tracker keeps
-    some room to correct everywhere (a move planned on the cone's very edge cannot shed a tracking error)."""
+    some room to correct everywhere (a move planned on the cone's very edge cannot shed a tracking error). With
+    push_room, where link 1's centripetal push offsets gravity (a swing), of what the two leave together if more."""
     case = stage2_case(s, q2d)
     if s == 0.0:
         return PhaseProfile(s=0.0, q2d=q2d, T=0.0, case=0)
@@ -139,7 +140,7 @@ def plan_with_gravity(p: ArmParams, s: float, q2d: float, margin: float, q10: fl
             return lim
         # The room gravity leaves, or where link 1's centripetal push offsets it (a swing) the room they leave.
         g = grav(u)
-        room = max(lim - abs(g), lim - abs(g + kp * w * w))
+        room = max(lim - abs(g), lim - abs(g + kp * w * w)) if push_room else lim - abs(g)
         return lim - min(reserve, RESERVE_SHARE * max(0.0, room))
 
     def up(u: float, w: float) -> float:
@@ -208,19 +209,19 @@ def plan_with_gravity(p: ArmParams, s: float, q2d: float, margin: float, q10: fl
 
 
 def stage2_on_tilt(p: ArmParams, s: float, q2d: float, margins: tuple[float, ...], q10: float,
-                   profile: str, *, turn: bool = False) -> Profile:
+                   profile: str, *, turn: bool = False, plain: bool = True) -> Profile:
     """:func:`stage2_one_way` by s; where gravity leaves it no room and ``turn`` (link 1 free to turn: wrap_joint1),
     the other way round, by s − 2π·sign(s). Held link 2 cannot climb from one of its rests' bands to the other's by
     the short way at a fold, but the other way round the centripetal push of a fast link 1 carries it up against
     gravity (docs/real_arm.md); Unholdable naming both ways when neither leaves room."""
     try:
-        return stage2_one_way(p, s, q2d, margins, q10, profile)
+        return stage2_one_way(p, s, q2d, margins, q10, profile, plain=plain)
     except Unholdable as exc:
         if not turn or s == 0.0 or p.g2 == 0.0 or p.textbook:
             raise
         short = str(exc)
     try:
-        return stage2_one_way(p, s - math.copysign(2.0 * math.pi, s), q2d, margins, q10, profile)
+        return stage2_one_way(p, s - math.copysign(2.0 * math.pi, s), q2d, margins, q10, profile, plain=plain)
     except Unholdable as exc:
         raise Unholdable(f"{short}; the other way round: {exc}") from None
 
@@ -250,8 +251,9 @@ def swing_start(p: ArmParams, q10: float, q1d: float, q2d: float, margins: tuple
     for shift in SWING_SHIFTS:
         q1v = q10 + shift
         try:
-            first = stage2_one_way(p, shift, q2d, margins, q10, profile)
-            swing = stage2_on_tilt(p, wrap_angle(q1d - q1v), q2d, margins, q1v, profile, turn=True)
+            # (Only with the reserve kept where the push offsets gravity: a swing on the edge breaks link 2 away.)
+            first = stage2_one_way(p, shift, q2d, margins, q10, profile, plain=False)
+            swing = stage2_on_tilt(p, wrap_angle(q1d - q1v), q2d, margins, q1v, profile, turn=True, plain=False)
         except Unholdable:
             continue
         if not first.effort_reason(p, effort_limit) and not swing.effort_reason(p, effort_limit):
@@ -260,20 +262,22 @@ def swing_start(p: ArmParams, q10: float, q1d: float, q2d: float, margins: tuple
 
 
 def stage2_one_way(p: ArmParams, s: float, q2d: float, margins: tuple[float, ...], q10: float,
-                   profile: str) -> Profile:
+                   profile: str, *, plain: bool = True) -> Profile:
     """The Stage-2 profile from q10 (rad) by s for this belief: the textbook one without gravity on link 2;
     with it, the time-optimal move against gravity (:func:`plan_with_gravity`) or the paper's move with gravity's
     largest pull taken off the cone. margins (N·m): tried in turn (a feedback tracker's reserve, then the margin
-    alone); Unholdable when none leaves room."""
+    alone, and with ``plain`` that margin with the reserve gravity alone leaves); Unholdable when none leaves room."""
     if p.g2 == 0.0 or p.textbook:
         return plan_stage2(p, s, q2d, margins[0], profile)
     reason = ""
-    for margin in margins:
+    # After the reserve as a margin: the margin alone, with a reserve kept wherever gravity (or gravity and link 1's
+    # push) leaves room, then (a reserve the push's room leaves no brake for) wherever gravity alone does.
+    again = plain and profile == "time_optimal"
+    tries = [(m, push) for m in margins for push in ((True, False) if again and m != margins[0] else (True,))]
+    for margin, push in tries:
         try:
             if profile == "time_optimal":
-                # After the reserve as a margin: the margin alone, with a reserve kept wherever gravity leaves room.
-                reserve = margins[0] - margin
-                return plan_with_gravity(p, s, q2d, margin, q10, reserve)
+                return plan_with_gravity(p, s, q2d, margin, q10, margins[0] - margin, push_room=push)
             grav = path_gravity(p, q10, s, q2d)
             if margin + grav < 0.9 * p.F2:
                 return plan_stage2(p, s, q2d, margin + grav, profile)
