@@ -67,9 +67,10 @@ def test_a_pre_move_alone_moves_only_link_1_and_then_runs_the_move():
     assert abs(float(q1[-1]) - 1.2) <= RECOMMENDED.final_tolerance
 
 
-# Goal 44 of the same study at 1 deg, from where link 2 comes to rest after its start (its settle): start and goal
-# hold link 2, gravity on it at the goal is 0.995 F2; from none of the coarse pre-moves' rests is a plan found.
-APART_START, APART_GOAL = (1.0345906773000033, 3.2847437581695034), (0.7530160731923252, 1.5152877287112352)
+# Goal 77 of the same study at 1 deg, from where link 2 comes to rest after its start (its settle): start and goal
+# hold link 2; from none of the coarse pre-moves' rests is a plan found. (Goal 44, used before, has one since a Stage 2
+# that needs more than the effort limit is planned slower instead of faulting.)
+APART_START, APART_GOAL = (-2.5837750325245374, 0.5978779627930382), (-3.1061060849213, 2.062661352877397)
 
 
 def test_where_every_coarse_pre_move_is_refused_a_finer_one_finds_the_plan():

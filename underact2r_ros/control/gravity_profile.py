@@ -24,7 +24,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from underact2r_ros.control.profiles import Profile, path_gravity, plan_stage2, plan_time_optimal, stage2_case
-from underact2r_ros.core.model import ArmParams, centripetal, mass_matrix, wrap_angle
+from underact2r_ros.core.model import ArmParams, centripetal, joint1_load, mass_matrix, sliding_friction, wrap_angle
 from underact2r_ros.core.native import picklable
 
 MAX_KNOTS = 20000
@@ -32,6 +32,9 @@ MAX_KNOTS = 20000
 SWING_SHIFTS = tuple(x for k in range(1, 13) for x in (-0.05 * k, 0.05 * k))
 # Where gravity on link 2 leaves the tracker's reserve no room, the most of the room left that is kept for it.
 RESERVE_SHARE = 0.5
+# A Stage 2 whose fastest move needs more than the effort limit is planned slower, its feed-forward within this share
+# of the limit: the rest is the tracker's to correct with.
+EFFORT_SHARE = 0.9
 Accel = Callable[[float, float], float]  # (u, w) -> ü
 
 
@@ -117,18 +120,22 @@ def _trace(f: Accel, u0: float, g: float, dt: float, stop: Callable[[float, floa
 
 
 def plan_with_gravity(p: ArmParams, s: float, q2d: float, margin: float, q10: float,
-                      reserve: float = 0.0, *, push_room: bool = True) -> PhaseProfile:
+                      reserve: float = 0.0, *, push_room: bool = True, effort: float = math.inf) -> PhaseProfile:
     """The time-optimal Stage 2 from q10 by s (rad) with link 2 held at q2d against gravity; Unholdable if none.
 
     reserve (N·m): the cone's room kept for the tracker, but nowhere more than RESERVE_SHARE of what gravity on
     link 2 leaves of F2 − c there: where gravity takes most of the cone the move still plans, and the tracker keeps
     some room to correct everywhere (a move planned on the cone's very edge cannot shed a tracking error). With
-    push_room, where link 1's centripetal push offsets gravity (a swing), of what the two leave together if more."""
+    push_room, where link 1's centripetal push offsets gravity (a swing), of what the two leave together if more.
+    effort (N·m): the most |feed-forward torque| on joint 1 (its inertia, friction, gravity and ripple): the move is
+    also bounded by it, and Unholdable where it leaves no acceleration inside link 2's cone."""
     case = stage2_case(s, q2d)
     if s == 0.0:
         return PhaseProfile(s=0.0, q2d=q2d, T=0.0, case=0)
     sg = 1.0 if s > 0 else -1.0
-    d, m12, lim = abs(s), mass_matrix(p, q2d)[1], p.F2 - margin
+    d, lim = abs(s), p.F2 - margin
+    m = mass_matrix(p, q2d)
+    m11, m12 = m[0], m[1]
     kp = sg * centripetal(p, q2d)
     base = q10 + q2d - p.gravity_phase
 
@@ -143,13 +150,29 @@ def plan_with_gravity(p: ArmParams, s: float, q2d: float, margin: float, q10: fl
         room = max(lim - abs(g), lim - abs(g + kp * w * w)) if push_room else lim - abs(g)
         return lim - min(reserve, RESERVE_SHARE * max(0.0, room))
 
-    def up(u: float, w: float) -> float:
+    where = f"Stage 2 from q1 = {q10:.4f} rad by {s:.4f} rad with link 2 held at {q2d:.4f} rad"
+
+    def drag(u: float, w: float) -> float:
+        # Mirrored, what joint 1's torque must give beyond m11 ü: σ τ = m11 ü + friction + b1 w + σ (G1 − ripple).
+        return sliding_friction(p, w, 0.0)[0] + p.b1 * w + sg * joint1_load(p, q10 + sg * u, q2d)
+
+    def high(u: float, w: float) -> float:
         return (edge(u, w) - kp * w * w - grav(u)) / m12
 
-    def down(u: float, w: float) -> float:
+    def low(u: float, w: float) -> float:
         return (-edge(u, w) - kp * w * w - grav(u)) / m12
 
-    where = f"Stage 2 from q1 = {q10:.4f} rad by {s:.4f} rad with link 2 held at {q2d:.4f} rad"
+    def up(u: float, w: float) -> float:
+        a = high(u, w)
+        return a if effort == math.inf else min(a, (effort - drag(u, w)) / m11)
+
+    def down(u: float, w: float) -> float:
+        a = low(u, w)
+        return a if effort == math.inf else max(a, (-effort - drag(u, w)) / m11)
+
+    if effort < math.inf and (up(0.0, 0.0) <= 0.0 < high(0.0, 0.0) or low(d, 0.0) < 0.0 <= down(d, 0.0)):
+        raise Unholdable(f"{where}: the effort limit ({effort:.4g} N·m) leaves link 1 no torque to "
+                         f"{'start' if up(0.0, 0.0) <= 0.0 else 'stop'} against its friction and gravity")
     if up(0.0, 0.0) <= 0.0:
         raise Unholdable(f"{where}: gravity on link 2 ({sg * grav(0.0):.4g} N·m) leaves no room to start link 1 "
                          f"within F2 - c = {lim:.4g} N·m")
@@ -200,6 +223,16 @@ def plan_with_gravity(p: ArmParams, s: float, q2d: float, margin: float, q10: fl
     fall_knots.append([last[0] + hi, ub, wb])
     t2 = last[0] + hi
 
+    if effort < math.inf:
+        # Above some speed the effort cannot brake link 1 as hard as the centripetal push on link 2 asks: the braking
+        # curve traced back from the goal passes there, the move must not (its knots, at least, stay in the cone).
+        for knots, f in ((rise, up), (fall_knots, down)):
+            for _, u, w in knots:
+                a = f(u, w)
+                if not low(u, w) - 1e-9 <= a <= high(u, w) + 1e-9:
+                    raise Unholdable(f"{where}: the effort limit ({effort:.4g} N·m) leaves link 1 no acceleration "
+                                     f"inside link 2's cone at q1 = {q10 + sg * u:.4f} rad, {sg * w:.4f} rad/s")
+
     def curve(knots: list[list[float]], f: Accel, g: float) -> Curve:
         return Curve(tuple(k[0] for k in knots), tuple(k[1] for k in knots), tuple(k[2] for k in knots),
                      tuple(f(k[1], k[2]) for k in knots), g)
@@ -209,19 +242,22 @@ def plan_with_gravity(p: ArmParams, s: float, q2d: float, margin: float, q10: fl
 
 
 def stage2_on_tilt(p: ArmParams, s: float, q2d: float, margins: tuple[float, ...], q10: float,
-                   profile: str, *, turn: bool = False, plain: bool = True) -> Profile:
-    """:func:`stage2_one_way` by s; where gravity leaves it no room and ``turn`` (link 1 free to turn: wrap_joint1),
-    the other way round, by s − 2π·sign(s). Held link 2 cannot climb from one of its rests' bands to the other's by
-    the short way at a fold, but the other way round the centripetal push of a fast link 1 carries it up against
-    gravity (docs/real_arm.md); Unholdable naming both ways when neither leaves room."""
+                   profile: str, *, turn: bool = False, plain: bool = True,
+                   effort_limit: float | None = None) -> Profile:
+    """:func:`stage2_one_way` by s (within effort_limit where it can be); where gravity leaves it no room and
+    ``turn`` (link 1 free to turn: wrap_joint1), the other way round, by s − 2π·sign(s). Held link 2 cannot climb
+    from one of its rests' bands to the other's by the short way at a fold, but the other way round the centripetal
+    push of a fast link 1 carries it up against gravity (docs/real_arm.md); Unholdable naming both ways when neither
+    leaves room."""
     try:
-        return stage2_one_way(p, s, q2d, margins, q10, profile, plain=plain)
+        return stage2_one_way(p, s, q2d, margins, q10, profile, plain=plain, effort_limit=effort_limit)
     except Unholdable as exc:
         if not turn or s == 0.0 or p.g2 == 0.0 or p.textbook:
             raise
         short = str(exc)
     try:
-        return stage2_one_way(p, s - math.copysign(2.0 * math.pi, s), q2d, margins, q10, profile, plain=plain)
+        return stage2_one_way(p, s - math.copysign(2.0 * math.pi, s), q2d, margins, q10, profile, plain=plain,
+                              effort_limit=effort_limit)
     except Unholdable as exc:
         raise Unholdable(f"{short}; the other way round: {exc}") from None
 
@@ -232,12 +268,12 @@ def stage2_or_swing(p: ArmParams, q10: float, q1d: float, s: float, q2d: float, 
     ``swing`` is allowed, the profile to where a swing up to the goal's q1d starts (:func:`swing_start`) and that q1
     (rad); Unholdable if neither."""
     try:
-        return stage2_on_tilt(p, s, q2d, margins, q10, profile, turn=turn), None
+        return stage2_on_tilt(p, s, q2d, margins, q10, profile, turn=turn, effort_limit=effort_limit), None
     except Unholdable:
         to = swing_start(p, q10, q1d, q2d, margins, profile, effort_limit=effort_limit) if swing else None
         if to is None:
             raise
-    return stage2_one_way(p, to - q10, q2d, margins, q10, profile), to
+    return stage2_one_way(p, to - q10, q2d, margins, q10, profile, effort_limit=effort_limit), to
 
 
 def swing_start(p: ArmParams, q10: float, q1d: float, q2d: float, margins: tuple[float, ...], profile: str, *,
@@ -252,8 +288,9 @@ def swing_start(p: ArmParams, q10: float, q1d: float, q2d: float, margins: tuple
         q1v = q10 + shift
         try:
             # (Only with the reserve kept where the push offsets gravity: a swing on the edge breaks link 2 away.)
-            first = stage2_one_way(p, shift, q2d, margins, q10, profile, plain=False)
-            swing = stage2_on_tilt(p, wrap_angle(q1d - q1v), q2d, margins, q1v, profile, turn=True, plain=False)
+            first = stage2_one_way(p, shift, q2d, margins, q10, profile, plain=False, effort_limit=effort_limit)
+            swing = stage2_on_tilt(p, wrap_angle(q1d - q1v), q2d, margins, q1v, profile, turn=True, plain=False,
+                                   effort_limit=effort_limit)
         except Unholdable:
             continue
         if not first.effort_reason(p, effort_limit) and not swing.effort_reason(p, effort_limit):
@@ -262,13 +299,30 @@ def swing_start(p: ArmParams, q10: float, q1d: float, q2d: float, margins: tuple
 
 
 def stage2_one_way(p: ArmParams, s: float, q2d: float, margins: tuple[float, ...], q10: float,
-                   profile: str, *, plain: bool = True) -> Profile:
+                   profile: str, *, plain: bool = True, effort_limit: float | None = None) -> Profile:
     """The Stage-2 profile from q10 (rad) by s for this belief: the textbook one without gravity on link 2;
     with it, the time-optimal move against gravity (:func:`plan_with_gravity`) or the paper's move with gravity's
     largest pull taken off the cone. margins (N·m): tried in turn (a feedback tracker's reserve, then the margin
-    alone, and with ``plain`` that margin with the reserve gravity alone leaves); Unholdable when none leaves room."""
+    alone, and with ``plain`` that margin with the reserve gravity alone leaves); Unholdable when none leaves room.
+    effort_limit (N·m): where the time-optimal move's feed-forward needs more, the move planned within EFFORT_SHARE
+    of it instead, slower (:func:`plan_with_gravity`'s effort bound); the fast one where none is found (the caller's
+    effort check then names what it needs)."""
+    fast = _one_way(p, s, q2d, margins, q10, profile, plain=plain)
+    if effort_limit is None or profile != "time_optimal" or not fast.effort_reason(p, effort_limit):
+        return fast
+    try:
+        slow = _one_way(p, s, q2d, margins, q10, profile, plain=plain, effort=EFFORT_SHARE * effort_limit)
+    except Unholdable:
+        return fast
+    return fast if slow.effort_reason(p, effort_limit) else slow
+
+
+def _one_way(p: ArmParams, s: float, q2d: float, margins: tuple[float, ...], q10: float, profile: str, *,
+             plain: bool, effort: float = math.inf) -> Profile:
     if p.g2 == 0.0 or p.textbook:
-        return plan_stage2(p, s, q2d, margins[0], profile)
+        if effort == math.inf:
+            return plan_stage2(p, s, q2d, margins[0], profile)
+        return plan_with_gravity(p, s, q2d, margins[0], q10, effort=effort)  # no gravity: the effort bound alone
     reason = ""
     # After the reserve as a margin: the margin alone, with a reserve kept wherever gravity (or gravity and link 1's
     # push) leaves room, then (a reserve the push's room leaves no brake for) wherever gravity alone does.
@@ -277,7 +331,7 @@ def stage2_one_way(p: ArmParams, s: float, q2d: float, margins: tuple[float, ...
     for margin, push in tries:
         try:
             if profile == "time_optimal":
-                return plan_with_gravity(p, s, q2d, margin, q10, margins[0] - margin, push_room=push)
+                return plan_with_gravity(p, s, q2d, margin, q10, margins[0] - margin, push_room=push, effort=effort)
             grav = path_gravity(p, q10, s, q2d)
             if margin + grav < 0.9 * p.F2:
                 return plan_stage2(p, s, q2d, margin + grav, profile)
