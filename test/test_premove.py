@@ -16,6 +16,7 @@ from underact2r_ros.control.legs import Legs
 from underact2r_ros.core.model import ArmParams, gravity
 from underact2r_ros.errors import GoalRefused
 from underact2r_ros.planning.planner import Plan, PlanRequest, plan_joint_goal
+from underact2r_ros.planning.plans import rollout_settings
 from underact2r_ros.planning.premove import COARSE, FINE_BUDGETS, FINE_SHARE, REACH, STEPS, with_premove
 from underact2r_ros.planning.rollout import predict
 
@@ -174,3 +175,21 @@ def test_prefer_keeps_a_whole_move_that_fails_on_a_perturbed_arm_but_never_one_t
     bad_request = replace(request, start=bad_start)
     assert _kept(bad_request, bad_goal, Plan(bad_goal, (), bad, 1, 0.0), bad, why, 1, after="a pre-move",
                  via=None) is None
+
+
+# Goal 22 of the same study at a known 0.5° tilt, under config/robust.yaml (vet_policy prefer).
+HALF_DEGREE = ArmParams().with_tilt(0.0087266, 0.0, 2.0, 1.05)
+PREFER_START, PREFER_GOAL = (0.5559989253608917, 0.6140799296252561), (2.165960190905161, -1.1899132195896407)
+
+
+def test_under_prefer_a_fragile_plan_from_the_start_waits_for_the_pre_moves_to_find_a_robust_one():
+    prefer = load_params_file(["config/params.yaml", "config/recommended.yaml", "config/robust.yaml"])[1].settings
+    assert prefer.vet_policy == "prefer"
+    request = PlanRequest(PREFER_START, HALF_DEGREE, prefer, RATE, budget=600.0)
+    alone = plan_joint_goal(PREFER_GOAL, replace(request, premove=False))
+    assert alone.fragile and alone.via is None  # the premise: from the start only a fragile plan
+    plan = plan_joint_goal(PREFER_GOAL, request)
+    assert not plan.fragile and plan.via is not None and plan.vetted > 0
+    pred, error = run_plan(HALF_DEGREE, PREFER_START, PREFER_GOAL, plan, rollout_settings(prefer), RATE)
+    assert pred.outcome.succeeded and pred.outcome.plant_link2_slipped is False, pred.outcome.reason
+    assert error <= prefer.final_tolerance

@@ -109,11 +109,13 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
     try:
         return _plan_joint_goal(goal, request, fallback)
     except GoalRefused as exc:
-        if fallback:
-            return replace(fallback[0], rollouts=exc.rollouts, planning_time=time.perf_counter() - t0)
         if not wanted(request, goal):
+            if fallback:
+                return replace(fallback[0], rollouts=exc.rollouts, planning_time=time.perf_counter() - t0)
             raise
-        return with_premove(goal, request, exc, t0, plan_from=plan_joint_goal, saturation_limit=SATURATION_LIMIT)
+        # With only a fragile plan from the start, the pre-moves are searched for a robust one before it is kept.
+        return with_premove(goal, request, exc, t0, plan_from=plan_joint_goal, saturation_limit=SATURATION_LIMIT,
+                            fragile=fallback[0] if fallback else None)
 
 
 def _plan_joint_goal(goal: tuple[float, float], request: PlanRequest, fallback: list[Plan]) -> Plan:

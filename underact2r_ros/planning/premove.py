@@ -143,9 +143,11 @@ def _kept(request: PlanRequest, goal: tuple[float, float], plan: Plan, whole: Pr
 
 
 def with_premove(goal: tuple[float, float], request: PlanRequest, refused: GoalRefused, t0: float, *,
-                 plan_from: Callable[[tuple[float, float], PlanRequest], Plan], saturation_limit: float) -> Plan:
+                 plan_from: Callable[[tuple[float, float], PlanRequest], Plan], saturation_limit: float,
+                 fragile: Plan | None = None) -> Plan:
     """The first pre-move (STEPS) from whose rest a plan is found and whose whole move succeeds and is vetted like
-    any plan (under 'prefer' the first that succeeds on the belief, marked fragile); else GoalRefused with the
+    any plan; under 'prefer', where none is robust, ``fragile`` (a plan the search from the start kept, marked
+    fragile) or else the first pre-move's that succeeds on the belief, marked fragile; else GoalRefused with the
     reasons. plan_from: the planner (planner.plan_joint_goal), asked without pre-moves from each pre-move's rest
     (the rollouts add up); refused: its refusal from the start; t0: when planning began (time.perf_counter(), s);
     saturation_limit: as the planner's (s)."""
@@ -166,10 +168,14 @@ def with_premove(goal: tuple[float, float], request: PlanRequest, refused: GoalR
             fine_left -= spent - used
             fine_tried += 1
         used = spent
-        if plan is not None:
+        if plan is not None and not plan.fragile:
             return replace(plan, rollouts=used, planning_time=time.perf_counter() - t0)
-        if not fine:
+        # A fragile plan is kept for the end: a pre-move further on may find a robust one (RESULTS §4ah).
+        fragile = fragile or plan
+        if not fine and plan is None:
             notes.append(f"q1 -> {via:.3f}{why}")
+    if fragile is not None:
+        return replace(fragile, rollouts=used, planning_time=time.perf_counter() - t0)
     raise GoalRefused(f"{refused}; pre-moves of link 1: " + ("; ".join(notes) or "none holds link 2"), rollouts=used)
 
 
