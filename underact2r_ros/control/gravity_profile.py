@@ -170,9 +170,11 @@ def plan_with_gravity(p: ArmParams, s: float, q2d: float, margin: float, q10: fl
         a = low(u, w)
         return a if effort == math.inf else max(a, (-effort - drag(u, w)) / m11)
 
-    if effort < math.inf and (up(0.0, 0.0) <= 0.0 < high(0.0, 0.0) or low(d, 0.0) < 0.0 <= down(d, 0.0)):
-        raise Unholdable(f"{where}: the effort limit ({effort:.4g} N·m) leaves link 1 no torque to "
-                         f"{'start' if up(0.0, 0.0) <= 0.0 else 'stop'} against its friction and gravity")
+    if effort < math.inf:
+        start, stop = up(0.0, 0.0), down(d, 0.0)
+        if start <= 0.0 < high(0.0, 0.0) or low(d, 0.0) < 0.0 <= stop:
+            raise Unholdable(f"{where}: the effort limit ({effort:.4g} N·m) leaves link 1 no torque to "
+                             f"{'start' if start <= 0.0 else 'stop'} against its friction and gravity")
     if up(0.0, 0.0) <= 0.0:
         raise Unholdable(f"{where}: gravity on link 2 ({sg * grav(0.0):.4g} N·m) leaves no room to start link 1 "
                          f"within F2 - c = {lim:.4g} N·m")
@@ -223,22 +225,20 @@ def plan_with_gravity(p: ArmParams, s: float, q2d: float, margin: float, q10: fl
     fall_knots.append([last[0] + hi, ub, wb])
     t2 = last[0] + hi
 
-    if effort < math.inf:
-        # Above some speed the effort cannot brake link 1 as hard as the centripetal push on link 2 asks: the braking
-        # curve traced back from the goal passes there, the move must not (its knots, at least, stay in the cone).
-        for knots, f in ((rise, up), (fall_knots, down)):
-            for _, u, w in knots:
-                a = f(u, w)
-                if not low(u, w) - 1e-9 <= a <= high(u, w) + 1e-9:
-                    raise Unholdable(f"{where}: the effort limit ({effort:.4g} N·m) leaves link 1 no acceleration "
-                                     f"inside link 2's cone at q1 = {q10 + sg * u:.4f} rad, {sg * w:.4f} rad/s")
-
     def curve(knots: list[list[float]], f: Accel, g: float) -> Curve:
         return Curve(tuple(k[0] for k in knots), tuple(k[1] for k in knots), tuple(k[2] for k in knots),
                      tuple(f(k[1], k[2]) for k in knots), g)
 
-    return PhaseProfile(s=s, q2d=q2d, T=t1 + t2, case=case, rise=curve(rise, up, 1.0),
-                        fall=curve(fall_knots, down, -1.0), t_switch=t1)
+    rising, falling = curve(rise, up, 1.0), curve(fall_knots, down, -1.0)
+    if effort < math.inf:
+        # Above some speed the effort cannot brake link 1 as hard as the centripetal push on link 2 asks: the braking
+        # curve traced back from the goal passes there, the move must not (its knots, at least, stay in the cone).
+        for c in (rising, falling):
+            for u, w, a in zip(c.u, c.w, c.a, strict=True):
+                if not low(u, w) - 1e-9 <= a <= high(u, w) + 1e-9:
+                    raise Unholdable(f"{where}: the effort limit ({effort:.4g} N·m) leaves link 1 no acceleration "
+                                     f"inside link 2's cone at q1 = {q10 + sg * u:.4f} rad, {sg * w:.4f} rad/s")
+    return PhaseProfile(s=s, q2d=q2d, T=t1 + t2, case=case, rise=rising, fall=falling, t_switch=t1)
 
 
 def stage2_on_tilt(p: ArmParams, s: float, q2d: float, margins: tuple[float, ...], q10: float,
