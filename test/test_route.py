@@ -37,9 +37,9 @@ def test_a_goal_across_link_2s_gravity_is_reached_by_legs_whose_brakes_each_hold
     assert _side(START) != _side(GOAL)
     request = PlanRequest(START, TILTED, RECOMMENDED, RATE, budget=60.0)
     with monkeypatch.context() as m:
-        m.setattr(route, "DEPTH", -1)  # no route searched: the leg search of planner.py alone
+        m.setattr(route, "DEPTH", -1)  # no route searched: the leg search of planner.py alone (no pre-move, no coast)
         with pytest.raises(GoalRefused, match="routes over held rests: none found"):
-            plan_joint_goal(GOAL, request)
+            plan_joint_goal(GOAL, replace(request, premove=False))
     plan = plan_joint_goal(GOAL, request)
     assert plan.legs >= 2 and plan.rollouts <= request.max_rollouts
     plant = StickSlipPlant(TILTED, START, max_substep=min(1.0 / RATE, 4e-3))

@@ -18,10 +18,11 @@ from underact2r_ros.core.trajectory import Trajectory
 if TYPE_CHECKING:
     from underact2r_ros.identification.fit import Validation
 
-STAGE_COLOURS = {"STAGE1A": "#dbe9f6", "STAGE1B": "#fde2c8", "STAGE2": "#dff2d8", "RECOVER": "#f6d5e5",
-                 "STOPPING": "#eeeeee"}
-STAGE_NAMES = {"STAGE1A": "Stage 1a: place link 2", "STAGE1B": "Stage 1b: brake link 1",
-               "STAGE2": "Stage 2: move link 1, link 2 held", "RECOVER": "recovery", "STOPPING": "stopping"}
+STAGE_COLOURS = {"STAGE1A": "#dbe9f6", "COAST": "#e6dcf5", "STAGE1B": "#fde2c8", "STAGE2": "#dff2d8",
+                 "RECOVER": "#f6d5e5", "STOPPING": "#eeeeee"}
+STAGE_NAMES = {"STAGE1A": "Stage 1a: place link 2", "COAST": "coast: link 1 throws link 2, link 2 coasts to rest",
+               "STAGE1B": "Stage 1b: brake link 1", "STAGE2": "Stage 2: move link 1, link 2 held",
+               "RECOVER": "recovery", "STOPPING": "stopping"}
 
 
 def _pyplot():

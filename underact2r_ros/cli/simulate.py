@@ -26,6 +26,7 @@ import numpy as np
 
 from underact2r_ros.cli.bag_write import check_bag_output
 from underact2r_ros.config.files import load_params_file, read_sections
+from underact2r_ros.control.coast import Coast
 from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.core.drive import make_arm
 from underact2r_ros.core.model import kinetic_energy
@@ -308,6 +309,7 @@ def main(argv: list[str] | None = None) -> int:
     waypoints: tuple[float, ...] = ()
     gains: tuple[float, ...] = ()
     via: float | None = None
+    coast: Coast | None = None
     plan: Plan | None = None
     try:
         # The move services' own checks (finite, within 100 rad or 1000 m): the same goal, the same answer.
@@ -318,11 +320,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.goal_point:
             plan = plan_point_goal(tuple(args.goal_point), request)
             goal, waypoints, gains, via = plan.goal, plan.waypoints, plan.gains, plan.via
+            coast = plan.coast
         else:
             goal = tuple(args.goal) if args.goal else PAPER_GOAL
             if not args.force:
                 plan = plan_joint_goal(goal, request)
-                waypoints, gains, via = plan.waypoints, plan.gains, plan.via
+                waypoints, gains, via, coast = plan.waypoints, plan.gains, plan.via, plan.coast
     except GoalRefused as exc:
         hint = "" if args.goal_point or "out of range" in str(exc) else " (--force runs it anyway)"
         print(f"refused: {exc}{hint}", file=sys.stderr)
@@ -333,6 +336,10 @@ def main(argv: list[str] | None = None) -> int:
     if via is not None:
         print(f"planned: link 1 first moved to q1 = {via:.4f} rad with the elbow held (a pre-move: gravity on link 2 "
               f"then aids the brakes)")
+    if coast is not None:
+        print(f"planned: a coast, link 1 thrown {coast.throw:+.4f} rad in {coast.throw_time:.4f} s"
+              + (f" after a carry of {coast.carry:+.4f} rad" if coast.carry else "")
+              + " and held, link 2 coasting to rest at the goal's elbow")
     if plan is not None and plan.vetted:
         print(f"vetted: the plan also succeeds on {plan.vetted} perturbed arms (vet_uncertainty "
               f"{settings.vet_uncertainty:g}; planned in {plan.planning_time:.2f} s)")
@@ -351,7 +358,7 @@ def main(argv: list[str] | None = None) -> int:
     # A planned move may plan its rest again on a belief revised on the way (under disturbance_replan).
     again = replanner(goal, request) if plan is not None else None
     pred = rollout(arm, TwoStageController(ctrl_cfg.arm, settings), goal, args.rate, sensor=sensor,
-                   waypoints=waypoints, leg_gains=gains, replan=again, via=via)
+                   waypoints=waypoints, leg_gains=gains, replan=again, via=via, coast=coast)
     o = pred.outcome
     print("\n".join(summary_lines(o, settings)))
     title = (f"law {o.law}, {o.control_rate_hz:g} Hz: ({o.start[0]:.3f}, {o.start[1]:.3f}) -> "

@@ -8,7 +8,8 @@ Feed it the measured state, get the torque to hold until the next sample:
 
 It never sees the plant, so it runs unchanged against hardware. Stages:
 IDLE → (SETTLE: on a tilted belief, from a start where link 2 cannot rest, link 1 is held and link 2 let
-settle under gravity) → STAGE1A (place link 2 at q2d by partial feedback linearisation)
+settle under gravity) → STAGE1A (place link 2 at q2d by partial feedback linearisation; or, in a planned coast,
+COAST: link 1 throws link 2 and holds, and link 2 coasts to rest at q2d)
 → STAGE1B (brake link 1, link 2 held by static friction) → STAGE2 (move link 1
 with link 2 held) → DONE, or FAULT (zero torque, with a reason). With
 ``max_recoveries`` > 0 a slip of link 2 leads to RECOVER (brake link 1 with a
@@ -26,13 +27,13 @@ from collections.abc import Sequence
 from typing import Final
 
 from underact2r_ros.control import laws, profiles
+from underact2r_ros.control.coast import Coast
 from underact2r_ros.control.disturbance import Adaptation
 from underact2r_ros.control.drive_predictor import DrivePredictor
 from underact2r_ros.control.estimation import Estimate, make_estimator
 from underact2r_ros.control.gravity_profile import Unholdable, stage2_or_swing
 from underact2r_ros.control.legs import Legs
 from underact2r_ros.control.lifecycle import MoveLifecycle, Stage
-from underact2r_ros.control.revision import REVISION_STOP_SPANS, Revision
 from underact2r_ros.control.settings import ControllerSettings, move_settings
 from underact2r_ros.control.strategies import (
     LastMotion,
@@ -40,13 +41,13 @@ from underact2r_ros.control.strategies import (
     RecoveryPolicy,
     SlipMonitor,
     StopClock,
+    at_rest,
     make_tracker,
 )
 from underact2r_ros.core.interfaces import Replan
 from underact2r_ros.core.model import ArmParams, State, finite, gravity, held_link2_coupling, wrap_angle
 from underact2r_ros.core.native import mypyc_attr
 from underact2r_ros.core.outcome import FaultKind, Outcome, Recorder
-from underact2r_ros.errors import GoalRefused
 
 # Multiple of the velocity estimate's spread under which its sign is not trusted (Stage-2 feedback).
 VELOCITY_BAND: Final = 1.0
@@ -83,6 +84,18 @@ def _settling(settings: ControllerSettings, model: ArmParams, x: State) -> tuple
     return None
 
 
+def _stage1b_trouble(m: ArmParams, s: ControllerSettings, q2_hold: float, q1: float, dq1: float, clock: StopClock,
+                     t: float, t_stage: float) -> tuple[FaultKind, str] | None:
+    """Why Stage 1b (begun at t_stage, s) cannot go on braking at t: no brake keeps link 2 at q2_hold (rad), or the
+    one that does will not stop link 1 in time (the clock); None while it can."""
+    feasible = laws.brake_feasible(m, q2_hold, dq1, s.margin, q1=q1)
+    if not feasible:
+        return FaultKind.BRAKING_INFEASIBLE, laws.brake_infeasible_reason(m, q2_hold, dq1, s.margin, q1=q1)
+    if clock.expired(t, dq1, t_stage, s.stage1b_timeout):
+        return FaultKind.STAGE1B_TIMEOUT, clock.reason("link 1 did not stop", 1.0, s.stage1b_timeout)
+    return None
+
+
 def _finite(y: tuple[float, float, float, float], *, velocities: bool) -> bool:
     """Whether the measured positions, and the velocities when no estimator supplies them (they may be NaN then),
     are finite."""
@@ -108,43 +121,42 @@ class TwoStageController(MoveLifecycle):
         self._stop_clock = StopClock(s.stop_grace)
         self._est, self._tau = Estimate((0.0, 0.0, 0.0, 0.0)), 0.0
         self._adapt = Adaptation.for_sensors(model, s, sensors.ideal)
-        self._revision = Revision()
         self._drive = DrivePredictor(model, s.drive_delay, s.drive_lag)
         self._configured = s
         self._q2_tolerance, self._tracker, self._slip, self._recovery = _move_parts(s)
         self.profile: profiles.Profile | None = None
-        self.belief = model                  # the model in use: F2 lowered after each slip
         self._t_last: float | None = None
         self._h, self._just_slipped = 0.0, False  # the last sample interval (s: the period ahead is taken alike)
         self._released: tuple[FaultKind, str] | None = None  # link 2 let go on purpose: the fault it stands in for
 
     def start(self, goal: tuple[float, float], t: float, x: State, ee_tolerance: float | None = None, *,
               waypoints: Sequence[float] = (), place_only: bool = False,
-              leg_gains: Sequence[float] = (), replan: Replan | None = None, via: float | None = None) -> Outcome:
+              leg_gains: Sequence[float] = (), replan: Replan | None = None, via: float | None = None,
+              coast: Coast | None = None) -> Outcome:
         """Begin a move from measured state x = [q1, q2, dq1, dq2] at time t (s) to goal (q1d, q2d) rad;
         ee_tolerance (m), when given, is also required of the final end-effector error for success.
-        waypoints, place_only, leg_gains, via: a planned move's legs (:meth:`~underact2r_ros.control.legs.Legs.of`).
+        waypoints, place_only, leg_gains, via, coast: a planned move's legs
+        (:meth:`~underact2r_ros.control.legs.Legs.of`).
         replan: plans the rest of the move again on a revised belief (settings ``disturbance_replan``; revision.py).
         """
         q1d, q2d = _finite_goal(goal)
-        legs = Legs.of(waypoints, leg_gains, place_only, via)
+        legs = Legs.of(waypoints, leg_gains, place_only, via, coast)
         if self.busy:
             raise RuntimeError(f"controller is busy in {self.stage.value}")
         self.goal = (q1d, q2d)
         self.settings = s = move_settings(self._configured, self.model, self.goal)
         self._q2_tolerance, self._tracker, self._slip, self._recovery = _move_parts(s)
-        self._legs, self.ee_tolerance = legs, ee_tolerance
+        self.ee_tolerance = ee_tolerance
         self.profile, self.belief = None, self.model
-        self.recorder = Recorder(self.settings.law, (float(x[0]), float(x[1])), self.goal,
-                                 self.settings.tolerances())
+        self.recorder = Recorder(s.law, (float(x[0]), float(x[1])), self.goal, s.tolerances())
         self._tau, self._stop_clock = 0.0, StopClock(self.settings.stop_grace)
         self._released = _settling(self.settings, self.model, x)
         self._est = self._estimator.start(t, (float(x[0]), float(x[1]), float(x[2]), float(x[3])))
         self._adapt.start()
         self._revision.start(replan, self.settings.disturbance_replan)
         self._drive.reset(t)
-        self._via, self._via_q2, self._swing_to, self._swung = legs.via, float(x[1]), None, False
-        self._begin_leg(t, 0, Stage.STAGE1A if self._released is None else Stage.SETTLE)
+        self._take_legs(legs, float(x[1]))
+        self._begin_leg(t, 0, self._stage1(t, float(x[0])) if self._released is None else Stage.SETTLE)
         return self._rec.outcome
 
     def update(self, t: float, x: State) -> float:
@@ -161,7 +173,7 @@ class TwoStageController(MoveLifecycle):
         held = self._drive.applied(t, self._tau)  # the mean torque the joint felt over the last period
         # The torque the belief misses, adopted; not in a stop, whose brake at a sliding elbow the observer misreads.
         self.belief, why = self._adapt.update(t, est.x, held, self.belief, self.stage is not Stage.STOPPING,
-                                              y, self.stage is Stage.STAGE1A)
+                                              y, self.stage in (Stage.STAGE1A, Stage.COAST))
         revise = "" if why else self._revision.due(self.stage in (Stage.STAGE1A, Stage.STAGE1B), self.model,
                                                     self.belief, self._adapt.observer)
         if revise:
@@ -184,6 +196,8 @@ class TwoStageController(MoveLifecycle):
     # --------------------------------------------------------------- stages
     def _stage_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
         s, m = self.settings, self.belief
+        if self.stage is Stage.COAST:
+            return self._coast_torque(t, q1, q2, dq1, dq2)
         if self.stage is Stage.STAGE1A:
             e = wrap_angle(q2 - self._leg_q2)
             # Exit on link 2's speed: stuck (the estimator's confirmed evidence), or under dq2_tolerance.
@@ -228,19 +242,28 @@ class TwoStageController(MoveLifecycle):
             self._begin_stage2(t, q1, q2)
             return self._stage2_torque(t, q1, q2, dq1, dq2) if self.stage is Stage.STAGE2 else 0.0
         # No brake keeps link 2 here, or the one that does won't stop link 1 in time: let it go (max_releases).
-        feasible = laws.brake_feasible(m, q2_hold, dq1, s.margin, q1=q1)
-        late = feasible and self._stop_clock.expired(t, dq1, self._t_stage, s.stage1b_timeout)
-        if not feasible or late:
-            kind = FaultKind.STAGE1B_TIMEOUT if late else FaultKind.BRAKING_INFEASIBLE
-            why = self._stop_clock.reason("link 1 did not stop", 1.0, s.stage1b_timeout) if late else \
-                laws.brake_infeasible_reason(m, q2_hold, dq1, s.margin, q1=q1)
+        trouble = _stage1b_trouble(m, s, q2_hold, q1, dq1, self._stop_clock, t, self._t_stage)
+        if trouble is not None:
             if self._rec.outcome.releases >= s.max_releases:
-                return self._fault(t, kind, why)
+                return self._fault(t, trouble[0], trouble[1])
             self._rec.release()
-            self._released = (kind, why)
+            self._released = trouble
             self._enter(Stage.RECOVER, t)
             return self._recover_torque(t, q1, q2, dq1, dq2)
         return self._brake(t, q1, q2_hold, dq1, FaultKind.STAGE1B_TIMEOUT, "link 1 did not stop")
+
+    def _coast_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
+        """The coast (control/coast.py), then Stage 2 from where both links rest (no length at the goal's q1)."""
+        run = self._coast
+        assert run is not None
+        tau = run.torque(self.belief, t, q1, q2, dq1, dq2, at_rest=self._at_rest(dq1, dq2),
+                         stuck2=self._est.stuck[1] or dq2 == 0.0)
+        late = run.late(t, self.settings.stage1a_timeout)
+        if late or not run.done:
+            return self._fault(t, FaultKind.STAGE1A_TIMEOUT, late) if late else tau
+        self._slip.hold(q2)
+        self._begin_stage2(t, q1, q2)
+        return self._stage2_torque(t, q1, q2, dq1, dq2) if self.stage is Stage.STAGE2 else 0.0
 
     def _stage2_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
         tt = t - self._t_stage
@@ -255,38 +278,13 @@ class TwoStageController(MoveLifecycle):
         settle = self.stage is Stage.SETTLE
         if self._at_rest(dq1, dq2) and not (settle and falling(self.belief, q1, q2)):
             self._released, self._via_q2 = None, q2 if settle else self._via_q2
-            self._enter(Stage.STAGE1A, t)
+            self._enter(self._stage1(t, q1), t)
             return self._stage_torque(t, q1, q2, dq1, dq2)
         if self._released is not None:  # named for the fault it stood in for, and that its own stop did not end
             kind, why = self._released
             return self._brake(t, q1, q2, dq1, kind, f"{why}; link 2 let go to stop link 1, and the arm did not rest",
                                SETTLE_SPANS if settle else 1.0)
         return self._brake(t, q1, q2, dq1, FaultKind.RECOVERY_TIMEOUT, "recovery did not bring the arm to rest")
-
-    def _stop_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
-        """Cancel: the Stage-1b brake at the current q2 (a sliding link 2 stops on its friction), then CANCELLED."""
-        if self._at_rest(dq1, dq2):
-            if self._revision.pending:
-                return self._plan_again(t, q1, q2, dq1, dq2)
-            self._enter(Stage.CANCELLED, t)
-            self._rec.end(t, "cancelled", self._stop_reason, final_error=self._final_error(q1, q2))
-            return 0.0
-        return self._brake(t, q1, q2, dq1, FaultKind.STOP_TIMEOUT, f"{self._stop_reason}: the arm did not come to rest",
-                           REVISION_STOP_SPANS if self._revision.pending else 1.0)
-
-    def _plan_again(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
-        """At rest after a revision: the rest of the move, planned on the revised belief, from its first leg."""
-        try:
-            legs = self._revision.legs((q1, q2), self.belief, self._legs.place_all)
-        except GoalRefused as exc:
-            return self._fault(t, FaultKind.REPLAN_REFUSED, f"{self._stop_reason}; refused on it: {exc}")
-        if legs is None:  # planned off the loop (the node's worker): link 1 is held at rest until the plan comes
-            return self._brake(t, q1, q2, dq1, FaultKind.REPLAN_REFUSED, f"{self._stop_reason}: no plan came",
-                               REVISION_STOP_SPANS)
-        self._legs, self._via, self._swing_to, self._swung = legs, None, None, False
-        self._rec.replan()
-        self._begin_leg(t, 0)
-        return self._stage_torque(t, q1, q2, dq1, dq2)
 
     def _brake(self, t: float, q1: float, q2: float, dq1: float, kind: FaultKind, what: str,
                spans: float = 1.0) -> float:
@@ -299,12 +297,8 @@ class TwoStageController(MoveLifecycle):
                                  direction=sign, free=self._released is not None, steady=s.steady_brake)
 
     def _at_rest(self, dq1: float, dq2: float) -> bool:
-        """Both links at rest: known stuck (the estimator's evidence), or slower than rest_velocity."""
-        if self._estimator.name != "none":
-            # An estimated speed near zero says little (the estimate lags a creep); the stuck test says it.
-            return self._est.stuck[0] and self._est.stuck[1]
-        r = self.settings.rest_velocity
-        return abs(dq1) <= r and abs(dq2) <= r
+        """Both links at rest (:func:`~underact2r_ros.control.strategies.at_rest`)."""
+        return at_rest(self._estimator.name, self._est.stuck, dq1, dq2, self.settings.rest_velocity)
 
     def _begin_stage2(self, t: float, q1: float, q2: float) -> None:
         s, m = self.settings, self.belief

@@ -11,6 +11,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from underact2r_ros.control.coast import Coast
 from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.model import ArmParams, forward_kinematics, wrap_angle
 from underact2r_ros.core.native import picklable
@@ -21,16 +22,18 @@ from underact2r_ros.core.outcome import FaultKind
 class Legs:
     """waypoints: elbow angles (rad) of the legs before the last; gains: per leg, a factor on the Stage-1a
     law's gain; place_all: the last leg ends after Stage 1b too (link 1 wherever it stopped); via: q1 (rad) that a
-    Stage 2 of its own moves link 1 to first, the elbow held where the move starts (None: no such pre-move)."""
+    Stage 2 of its own moves link 1 to first, the elbow held where the move starts (None: no such pre-move); coast:
+    a one-leg move whose Stage 1 is that coast (control/coast.py; None: Stage 1a and 1b)."""
 
     waypoints: tuple[float, ...] = ()
     gains: tuple[float, ...] = (1.0,)
     place_all: bool = False
     via: float | None = None
+    coast: Coast | None = None
 
     @classmethod
     def of(cls, waypoints: Sequence[float], leg_gains: Sequence[float], place_only: bool,
-           via: float | None = None) -> Legs:
+           via: float | None = None, coast: Coast | None = None) -> Legs:
         """Checked legs (ValueError naming the argument): finite waypoints, one gain > 0 per leg (default 1).
 
         waypoints: elbow angles q2 (rad) to place link 2 at first, one leg each: Stage 1a to the waypoint, Stage 1b
@@ -38,7 +41,8 @@ class Legs:
         planner.py). place_only: the last leg too ends after Stage 1b, link 1 wherever it stopped (the goal's q1 is
         then ignored; the planner predicts legs so). leg_gains: per leg, a factor on the Stage-1a law's gain: a
         quicker Stage 1a builds up less link-1 speed against link 2's friction near the fold. via: q1 (rad) for a
-        pre-move before the first leg (a two-stage move with the elbow where it starts: only Stage 2 moves).
+        pre-move before the first leg (a two-stage move with the elbow where it starts: only Stage 2 moves). coast:
+        the Stage 1 of a move of one leg, neither a waypoint nor a via nor place_only beside it.
         """
         wps = tuple(float(w) for w in waypoints)
         if not all(math.isfinite(w) for w in wps):
@@ -48,7 +52,9 @@ class Legs:
             raise ValueError(f"leg_gains must be {len(wps) + 1} factors > 0, got {leg_gains!r}")
         if via is not None and not math.isfinite(via):
             raise ValueError(f"via must be finite, got {via!r}")
-        return cls(wps, gains, bool(place_only), None if via is None else float(via))
+        if coast is not None and (wps or via is not None or place_only):
+            raise ValueError("a coast is the Stage 1 of a one-leg move: no waypoints, via or place_only beside it")
+        return cls(wps, gains, bool(place_only), None if via is None else float(via), coast)
 
     @property
     def count(self) -> int:

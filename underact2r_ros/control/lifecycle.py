@@ -1,6 +1,7 @@
 """What every move of the controller shares, apart from its control law: the stage it is in, the Recorder
-that alone writes its Outcome, entering stages, faulting, aborting, the legs of a planned move and the Stage-1a
-law each leg runs, and the final judgement.
+that alone writes its Outcome, entering stages, faulting, aborting, a controlled stop and the plan that may follow
+it (a revised belief's), the legs of a planned move, the Stage 1 each begins with and the Stage-1a law each leg
+runs, and the final judgement.
 
 Times in s (the measurement stamps), angles rad, errors rad and m.
 """
@@ -10,18 +11,22 @@ from __future__ import annotations
 from enum import Enum
 from typing import Final
 
+from underact2r_ros.control.coast import CoastRun
 from underact2r_ros.control.legs import Legs, final_error, judge_final, stage2_distance
+from underact2r_ros.control.revision import REVISION_STOP_SPANS, Revision
 from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.control.strategies import FiniteTimeLaw, make_law
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.native import mypyc_attr
 from underact2r_ros.core.outcome import FaultKind, Outcome, Recorder
+from underact2r_ros.errors import GoalRefused
 
 
 class Stage(str, Enum):
     IDLE = "IDLE"
     SETTLE = "SETTLE"
     STAGE1A = "STAGE1A"
+    COAST = "COAST"
     STAGE1B = "STAGE1B"
     STAGE2 = "STAGE2"
     RECOVER = "RECOVER"
@@ -31,7 +36,7 @@ class Stage(str, Enum):
     CANCELLED = "CANCELLED"
 
 
-ACTIVE: Final = (Stage.SETTLE, Stage.STAGE1A, Stage.STAGE1B, Stage.STAGE2, Stage.RECOVER, Stage.STOPPING)
+ACTIVE: Final = (Stage.SETTLE, Stage.STAGE1A, Stage.COAST, Stage.STAGE1B, Stage.STAGE2, Stage.RECOVER, Stage.STOPPING)
 ENDED: Final = (Stage.DONE, Stage.FAULT, Stage.CANCELLED)
 
 
@@ -58,6 +63,9 @@ class MoveLifecycle:
         # A swing under way (controller.py): the move's Stage 2 first moves link 1 to this q1 (rad) within its band.
         self._swing_to: float | None = None
         self._swung = False  # this Stage 2 has chosen a swing's start (once: no search again from it)
+        self._coast: CoastRun | None = None  # a planned coast (Legs.coast) not yet begun, or under way
+        self.belief = model  # the model in use (the controller's: F2 lowered after each slip, a tilt adopted)
+        self._revision = Revision()
 
     @property
     def _rec(self) -> Recorder:
@@ -138,6 +146,46 @@ class MoveLifecycle:
         self._enter(stage, t)
         self._rec.leg(len(self._rec.outcome.legs), t, self._leg_q2)
 
+    def _take_legs(self, legs: Legs, q2: float) -> None:
+        """The legs in hand from now on, from a rest with the elbow at q2 (rad): no swing chosen, its coast not
+        begun."""
+        self._legs = legs
+        self._via, self._via_q2, self._swing_to, self._swung = legs.via, q2, None, False
+        self._coast = None if legs.coast is None else CoastRun(legs.coast)
+
+    def _stop_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
+        """Cancel: the Stage-1b brake at the current q2 (a sliding link 2 stops on its friction), then CANCELLED."""
+        if self._at_rest(dq1, dq2):
+            if self._revision.pending:
+                return self._plan_again(t, q1, q2, dq1, dq2)
+            self._enter(Stage.CANCELLED, t)
+            self._rec.end(t, "cancelled", self._stop_reason, final_error=self._final_error(q1, q2))
+            return 0.0
+        return self._brake(t, q1, q2, dq1, FaultKind.STOP_TIMEOUT, f"{self._stop_reason}: the arm did not come to rest",
+                           REVISION_STOP_SPANS if self._revision.pending else 1.0)
+
+    def _plan_again(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
+        """At rest after a revision: the rest of the move, planned on the revised belief, from its first leg."""
+        try:
+            legs = self._revision.legs((q1, q2), self.belief, self._legs.place_all)
+        except GoalRefused as exc:
+            return self._fault(t, FaultKind.REPLAN_REFUSED, f"{self._stop_reason}; refused on it: {exc}")
+        if legs is None:  # planned off the loop (the node's worker): link 1 is held at rest until the plan comes
+            return self._brake(t, q1, q2, dq1, FaultKind.REPLAN_REFUSED, f"{self._stop_reason}: no plan came",
+                               REVISION_STOP_SPANS)
+        self._take_legs(legs, self._via_q2)
+        self._rec.replan()
+        self._begin_leg(t, 0)
+        return self._stage_torque(t, q1, q2, dq1, dq2)
+
+    def _stage1(self, t: float, q1: float) -> Stage:
+        """The Stage 1 that begins at t with link 1 at q1 (rad): a planned coast not yet begun, else Stage 1a."""
+        run = self._coast
+        if run is None or run.begun:
+            return Stage.STAGE1A
+        run.begin(t, q1)
+        return Stage.COAST
+
     def _end_stage2(self, t: float, q1: float, q2: float) -> bool:
         """Stage 2 has ended at rest: one to a swing's start, and the swing begins (True while it runs); a pre-move's,
         and the planned legs begin (True); the move's own, judged."""
@@ -155,6 +203,19 @@ class MoveLifecycle:
 
     def _begin_stage2(self, t: float, q1: float, q2: float) -> None:
         """Stage 2 begins at rest at (q1, q2) rad (the controller's)."""
+        raise NotImplementedError
+
+    def _stage_torque(self, t: float, q1: float, q2: float, dq1: float, dq2: float) -> float:
+        """The torque of the stage the move is in (N·m; the controller's)."""
+        raise NotImplementedError
+
+    def _brake(self, t: float, q1: float, q2: float, dq1: float, kind: FaultKind, what: str,
+               spans: float = 1.0) -> float:
+        """The Stage-1b brake at q2 (rad), or FAULT kind once spans of it are spent (the controller's)."""
+        raise NotImplementedError
+
+    def _at_rest(self, dq1: float, dq2: float) -> bool:
+        """Both links at rest (the controller's: it knows its estimator)."""
         raise NotImplementedError
 
     def _enter(self, stage: Stage, t: float) -> None:

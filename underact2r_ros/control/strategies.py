@@ -384,3 +384,11 @@ class RecoveryPolicy:
 picklable(RecoveryPolicy)
 picklable(LastMotion)
 picklable(StopClock)
+
+
+def at_rest(estimator: str, stuck: tuple[bool, bool], dq1: float, dq2: float, rest_velocity: float) -> bool:
+    """Both links at rest: known stuck (the estimator's evidence, any estimator but "none"), or slower than
+    rest_velocity (rad/s). An estimated speed near zero says little (the estimate lags a creep); the stuck test does."""
+    if estimator != "none":
+        return stuck[0] and stuck[1]
+    return abs(dq1) <= rest_velocity and abs(dq2) <= rest_velocity

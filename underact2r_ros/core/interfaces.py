@@ -58,10 +58,12 @@ class Controller(Protocol):
 
     def start(self, goal: tuple[float, float], t: float, x: State, ee_tolerance: float | None = None, *,
               waypoints: Sequence[float] = (), place_only: bool = False,
-              leg_gains: Sequence[float] = (), replan: Replan | None = None, via: float | None = None) -> Outcome:
+              leg_gains: Sequence[float] = (), replan: Replan | None = None, via: float | None = None,
+              coast: Any = None) -> Outcome:
         """Begin a move at time t (s) from measured x; waypoints (rad), place_only, leg_gains and via (a first
-        Stage 2 of link 1 to that q1, rad) describe a planned multi-leg move, replan how to plan its rest again (a
-        controller without legs may ignore them)."""
+        Stage 2 of link 1 to that q1, rad) describe a planned multi-leg move, coast (control/coast.py's Coast, a layer
+        above this one) a planned move's Stage 1 thrown, replan how to plan its rest again (a controller without legs
+        may ignore them)."""
         ...
 
     def update(self, t: float, x: State) -> float: ...

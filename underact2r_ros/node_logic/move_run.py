@@ -12,6 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from underact2r_ros.control.coast import Coast
 from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.control.lifecycle import ENDED, Stage
 from underact2r_ros.core.trajectory import Prediction
@@ -45,7 +46,7 @@ class MoveRun:
         self.dropped = 0
         self.accepted: Accepted | None = None
         self._pending: tuple[tuple[float, float], float | None, tuple[float, ...], tuple[float, ...],
-                             float | None] | None = None
+                             float | None, Coast | None] | None = None
         self._job: VetJob | None = None
         self.replanner: NodeReplanner | None = None  # the running move's (disturbance_replan)
         self._samples = (0.0, 0)  # (stamp of the first state, states since)
@@ -54,7 +55,7 @@ class MoveRun:
     def accept(self, plan: Plan, job: VetJob) -> Accepted:
         """The vetted plan becomes the next move, to start at the next state."""
         goal, pred = plan.goal, plan.prediction
-        self._pending = (goal, job.ee_tolerance, plan.waypoints, plan.gains, plan.via)
+        self._pending = (goal, job.ee_tolerance, plan.waypoints, plan.gains, plan.via, plan.coast)
         self._job = job
         self.move_id += 1
         self.accepted = Accepted(goal, pred, job.t_request, self.move_id, plan.waypoints, plan.gains)
@@ -71,13 +72,13 @@ class MoveRun:
         """Start the accepted move at state x, stamp t."""
         if self._pending is None:  # pragma: no cover - the supervisor starts only an accepted move
             raise RuntimeError("no accepted move to start")
-        goal, ee_tol, waypoints, gains, via = self._pending
+        goal, ee_tol, waypoints, gains, via, coast = self._pending
         self._pending = None
         job = self._job
         # Asked only under disturbance_replan (the controller's one gate).
         self.replanner = NodeReplanner(job, goal) if job is not None else None
         self.ctrl.start(goal, t, x, ee_tolerance=ee_tol, waypoints=waypoints, leg_gains=gains, replan=self.replanner,
-                        via=via)
+                        via=via, coast=coast)
         self._samples = (t, 0)
         self.t_end = None
 

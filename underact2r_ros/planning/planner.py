@@ -55,6 +55,7 @@ from underact2r_ros.core.native import picklable
 from underact2r_ros.core.outcome import FaultKind
 from underact2r_ros.core.trajectory import Prediction
 from underact2r_ros.errors import GoalRefused
+from underact2r_ros.planning.coast_search import coasts, with_coast
 from underact2r_ros.planning.goals import holding_reason
 
 # Defined in plans.py (premove.py needs them too); the planner's own API, as before.
@@ -105,6 +106,17 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
     request = replace(request, settings=move_settings(request.settings, request.model, goal))
     if request.max_legs > 1 and settles(request):
         return with_settle(goal, request, t0, plan_from=plan_joint_goal, saturation_limit=SATURATION_LIMIT)
+    try:
+        return _searched(goal, request, t0)
+    except GoalRefused as exc:
+        if not coasts(request, goal):
+            raise
+        # The last resort on a tilted belief: link 1 throws link 2 into its rest (coast_search.py).
+        return with_coast(goal, request, exc, t0, saturation_limit=SATURATION_LIMIT)
+
+
+def _searched(goal: tuple[float, float], request: PlanRequest, t0: float) -> Plan:
+    """The legs from the start, then (wanted) the pre-moves; GoalRefused with the reasons."""
     fallback: list[Plan] = []
     try:
         return _plan_joint_goal(goal, request, fallback)

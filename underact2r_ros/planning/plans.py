@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+from underact2r_ros.control.coast import Coast
 from underact2r_ros.control.settings import ControllerSettings
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.trajectory import Prediction
@@ -38,7 +39,8 @@ class Plan:
     prediction: the whole planned move against the controller's model; rollouts: predictions made;
     planning_time: wall time spent (s); vetted: the perturbed arms it also succeeds on (robust.py; 0: vetted on the
     belief only); fragile: why it is not robust ("" when it is: kept under vet_policy 'prefer' when no plan is);
-    via: the q1 (rad) of a pre-move of link 1 before the legs (premove.py; the controller's ``via``), or None."""
+    via: the q1 (rad) of a pre-move of link 1 before the legs (premove.py; the controller's ``via``), or None;
+    coast: the move's Stage 1 as a coast (coast_search.py; the controller's ``coast``), or None."""
 
     goal: tuple[float, float]
     waypoints: tuple[float, ...]
@@ -49,6 +51,7 @@ class Plan:
     vetted: int = 0
     fragile: str = ""
     via: float | None = None
+    coast: Coast | None = None
 
     @property
     def legs(self) -> int:

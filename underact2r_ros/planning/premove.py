@@ -22,6 +22,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from underact2r_ros.control.coast import Coast
 from underact2r_ros.control.controller import falling
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.trajectory import Prediction
@@ -112,20 +113,30 @@ def judged(request: PlanRequest, goal: tuple[float, float], plan: Plan, used: in
     settings = rollout_settings(request.settings)
     via = plan.via if via is None else via
     whole = predict(start, goal, model, settings, rate_hz, waypoints=plan.waypoints, leg_gains=plan.gains, via=via,
-                    saturation_limit=saturation_limit)
-    used += 1
+                    saturation_limit=saturation_limit, coast=plan.coast)
+    why, used = vetted_reason(request, goal, whole, used + 1, waypoints=plan.waypoints, gains=plan.gains, via=via,
+                              coast=plan.coast)
+    return whole, why, used
+
+
+def vetted_reason(request: PlanRequest, goal: tuple[float, float], whole: Prediction, used: int, *,
+                  waypoints: tuple[float, ...] = (), gains: tuple[float, ...] = (), via: float | None = None,
+                  coast: Coast | None = None) -> tuple[str, int]:
+    """Why the whole move from request.start (whole: its prediction on the belief, with these legs) fails by the truth
+    or on a perturbed arm ("" if it does not), with the rollouts used so far, counting the vetting's."""
+    model, start, rate_hz = request.model, request.start, request.rate_hz
     why = truth_reason(whole.outcome, whole.trajectory.x[-1], goal, model, request.settings)
     vets = perturbations(model, request.settings, rate_hz)
     if not why:
         why = stop_reason(whole.trajectory, model, request.settings) if vets else ""
         for p in vets if not why else ():
             used += 1
-            why = breaking_reason(p, start, goal, model, request.settings, rate_hz, waypoints=plan.waypoints,
-                                  leg_gains=plan.gains, via=via)
+            why = breaking_reason(p, start, goal, model, request.settings, rate_hz, waypoints=waypoints,
+                                  leg_gains=gains, via=via, coast=coast)
             if why:
                 why = f"fails on an arm with {p.name}: {why}"
                 break
-    return whole, why, used
+    return why, used
 
 
 def _kept(request: PlanRequest, goal: tuple[float, float], plan: Plan, whole: Prediction, why: str, used: int, *,
@@ -139,7 +150,7 @@ def _kept(request: PlanRequest, goal: tuple[float, float], plan: Plan, whole: Pr
         return None
     vetted = 0 if why else len(perturbations(request.model, request.settings, request.rate_hz))
     return Plan(goal, plan.waypoints, whole, used, 0.0, plan.gains, vetted,
-                f"the move after {after} {why}" if why else "", via)
+                f"the move after {after} {why}" if why else "", via, plan.coast)
 
 
 def with_premove(goal: tuple[float, float], request: PlanRequest, refused: GoalRefused, t0: float, *,

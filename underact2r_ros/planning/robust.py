@@ -25,6 +25,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 from underact2r_ros.control import laws
+from underact2r_ros.control.coast import Coast
 from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.control.legs import final_error
 from underact2r_ros.control.settings import ControllerSettings
@@ -95,16 +96,18 @@ def perturbations(model: ArmParams, settings: ControllerSettings, rate_hz: float
 
 def breaking_reason(p: Perturbation, start: tuple[float, float], goal: tuple[float, float], model: ArmParams,
                     settings: ControllerSettings, rate_hz: float, *, start_velocity: tuple[float, float] = (0.0, 0.0),
-                    waypoints: Sequence[float] = (), leg_gains: Sequence[float] = (), via: float | None = None) -> str:
-    """Why the plan (waypoints, leg_gains, via: as TwoStageController.start) fails on the perturbed arm p, judged by its
-    truth, or "" when it succeeds there. The controller believes model; the sensors are those the settings believe
-    (noise from seed 0, as predict's). A plan that needs link 2 let go (max_releases) does not hold: run without."""
+                    waypoints: Sequence[float] = (), leg_gains: Sequence[float] = (), via: float | None = None,
+                    coast: Coast | None = None) -> str:
+    """Why the plan (waypoints, leg_gains, via, coast: as TwoStageController.start) fails on the perturbed arm p, judged
+    by its truth, or "" when it succeeds there. The controller believes model; the sensors are those the settings
+    believe (noise from seed 0, as predict's). A plan that needs link 2 let go (max_releases) does not hold: run
+    without."""
     settings = replace(settings, max_releases=0)
     plant = lagged_arm(p.arm, start, start_velocity, lag=p.lag, max_substep=min(1.0 / rate_hz, 4e-3))
     sensors = settings.sensors()
     o = rollout(plant, TwoStageController(model, settings), goal, rate_hz, delay=p.delay, record=False,
                 sensor=None if sensors.ideal else Sensor(sensors, 0), waypoints=waypoints,
-                leg_gains=leg_gains, via=via).outcome
+                leg_gains=leg_gains, via=via, coast=coast).outcome
     return truth_reason(o, plant.x, goal, model, settings)
 
 

@@ -14,6 +14,7 @@ from itertools import chain
 
 import numpy as np
 
+from underact2r_ros.control.coast import Coast
 from underact2r_ros.control.controller import TwoStageController
 from underact2r_ros.control.lifecycle import Stage
 from underact2r_ros.control.settings import ControllerSettings
@@ -55,6 +56,7 @@ def rollout(
     replan: Replan | None = None,
     saturation_limit: float = 0.0,
     via: float | None = None,
+    coast: Coast | None = None,
 ) -> Prediction:
     """Run controller against plant at rate_hz (zero-order hold) until the move ends.
 
@@ -65,7 +67,7 @@ def rollout(
     what the controller commanded. sensor (:class:`~underact2r_ros.core.sensors.Sensor`) measures what
     observe returns (encoder counts, noise, velocity source) at its jittered sample times; the
     trajectory keeps the true states at those times. waypoints: elbow angles of a planned move's
-    first legs, place_only, leg_gains, replan, via: see TwoStageController.start (a planned move, planner.py).
+    first legs, place_only, leg_gains, replan, via, coast: see TwoStageController.start (a planned move, planner.py).
     record: keep every period's sample; without it the trajectory holds the last one alone (a recorded run's last
     row: the end state), which is all a search needs, at about four fifths of the cost.
     saturation_limit (s, 0: none): the move is aborted as a Stage-1a timeout once its Stage 1a has commanded the
@@ -95,11 +97,14 @@ def rollout(
         sensor.reset()
         sensor.model.check_period(h, "control period")
     x: State = plant.x  # (boxed once each period below, recorded and measured)
-    if replan is None and via is None:  # (a controller that cannot replan need not take the arguments)
+    if replan is None and via is None and coast is None:  # (a controller that cannot replan need not take them)
         controller.start(goal, t0, measure(t0, x), waypoints=waypoints, place_only=place_only, leg_gains=leg_gains)
-    else:
+    elif coast is None:
         controller.start(goal, t0, measure(t0, x), waypoints=waypoints, place_only=place_only, leg_gains=leg_gains,
                          replan=replan, via=via)
+    else:
+        controller.start(goal, t0, measure(t0, x), waypoints=waypoints, place_only=place_only, leg_gains=leg_gains,
+                         replan=replan, via=via, coast=coast)
     held = {Stage.STAGE1B.value, Stage.STAGE2.value}
     # A simulator that counts breakaways (the exact plant) tells the truth about link 2; others cannot.
     counts = getattr(plant, "breakaways", None)
@@ -195,6 +200,7 @@ def predict(
     saturation_limit: float = 0.0,
     record: bool = True,
     via: float | None = None,
+    coast: Coast | None = None,
 ) -> Prediction:
     """Predicted outcome and trajectory of a move from start (rad) to goal (rad).
 
@@ -206,7 +212,7 @@ def predict(
     ``drive_lag``; none by default). max_substep (s) defaults to
     one RK4 step per control period, at most 4 ms: stick/slip events are still
     located exactly, and on the paper's arm the result agrees with a 0.5 ms
-    substep to about 1e-11 rad at a fifth of the cost. saturation_limit, record, via: see :func:`rollout`.
+    substep to about 1e-11 rad at a fifth of the cost. saturation_limit, record, via, coast: see :func:`rollout`.
     """
     if max_substep is None:
         max_substep = min(1.0 / rate_hz, 4e-3)
@@ -218,4 +224,4 @@ def predict(
     sensor = None if sensors.ideal else Sensor(sensors, seed)
     return rollout(plant, TwoStageController(model, settings), goal, rate_hz, sensor=sensor, waypoints=waypoints,
                    place_only=place_only, leg_gains=leg_gains, delay=settings.drive_delay,
-                   saturation_limit=saturation_limit, record=record, via=via)
+                   saturation_limit=saturation_limit, record=record, via=via, coast=coast)

@@ -339,6 +339,7 @@ def execute(run: Run) -> dict[str, Any]:
     waypoints: tuple[float, ...] = ()
     gains: tuple[float, ...] = ()
     via: float | None = None
+    coast = None
     outcome: tuple[str, str, str] | None = None
     again = None
     if run.plan:
@@ -349,7 +350,7 @@ def execute(run: Run) -> dict[str, Any]:
         again = replanner(run.goal, request)  # used only under disturbance_replan (the controller's one gate)
         try:
             p = plan_joint_goal(run.goal, request)
-            waypoints, gains, via = p.waypoints, p.gains, p.via
+            waypoints, gains, via, coast = p.waypoints, p.gains, p.via, p.coast
         except GoalRefused as exc:
             outcome = ("refused", "refused", str(exc))
     row: dict[str, Any] = {"run_id": run.run_id, "study": run.study, "strategy": run.strategy,
@@ -367,7 +368,7 @@ def execute(run: Run) -> dict[str, Any]:
                 return tau + float(rng.normal(0.0, sd))
         o = rollout(plant, TwoStageController(run.model, run.settings), run.goal, run.rate_hz, actuate=actuate,
                     record=False, delay=run.delay, sensor=sensor, waypoints=waypoints, leg_gains=gains,
-                    replan=again, via=via).outcome
+                    replan=again, via=via, coast=coast).outcome
         x = plant.x
         err = final_error(run.model, run.settings, run.goal, x[0], x[1])  # as the move counts it, on the truth
         e1, e2 = abs(err[0]), abs(err[1])
