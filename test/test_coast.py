@@ -155,3 +155,29 @@ def test_the_node_logic_hands_a_planned_coast_from_the_vetting_worker_to_the_con
     run.accept(plan, VetJob(1, "joints", GOAL, None, (*REST, 0.0, 0.0), 0.0, STEEP, RECOMMENDED, RATE, max_legs=24))
     run.start(0.0, (*REST, 0.0, 0.0))
     assert ctrl.stage is Stage.COAST
+
+
+def test_a_coast_that_ends_at_the_goal_needs_no_stage_2_where_gravity_leaves_a_moving_link_1_no_room():
+    # Goal 89 of real_arm_tilt_known.study.yaml at its 1° tilt, from its settle's rest: gravity on link 2 there is
+    # 0.92 F2, beyond F2 - c but within Fs2. No Stage 2 can start or stop link 1 with link 2 held there, yet link 2
+    # at rest, link 1 at rest, needs only Fs2 >= |G2|.
+    from underact2r_ros.control.gravity_profile import Unholdable, stage2_on_tilt
+    from underact2r_ros.control.strategies import make_tracker
+
+    tilt1 = ArmParams().with_tilt(0.0174533, 0.0, 2.0, 1.05)
+    rest, goal = (0.4601161714024333, -1.500853636248234), (0.22950641004326666, 0.7072612538379266)
+    g2 = abs(gravity(tilt1, *goal)[1])
+    assert tilt1.F2 - RECOMMENDED.margin < g2 < tilt1.static2
+    margins = (make_tracker(RECOMMENDED).planning_margin(tilt1, RECOMMENDED.margin), RECOMMENDED.margin)
+    with pytest.raises(Unholdable):
+        stage2_on_tilt(tilt1, 1e-3, goal[1], margins, goal[0] - 1e-3, "time_optimal")
+    request = PlanRequest(rest, tilt1, RECOMMENDED, RATE, budget=math.inf)
+    plan = coast_search.with_coast(goal, request, GoalRefused("(the other searches)"), 0.0, saturation_limit=6.0)
+    assert plan.coast is not None and plan.coast.carry != 0.0  # carried first, then thrown
+    plant = StickSlipPlant(tilt1, rest, max_substep=min(1.0 / RATE, 4e-3))
+    o = rollout(plant, TwoStageController(tilt1, RECOMMENDED), goal, RATE, coast=plan.coast, record=False).outcome
+    assert o.succeeded and not o.plant_link2_slipped, o.reason
+    assert [s.name for s in o.stages] == ["COAST"]  # and nothing after it: no Stage 2
+    x = plant.x
+    assert abs(wrap_angle(x[0] - goal[0])) <= 1e-3 and abs(wrap_angle(x[1] - goal[1])) <= 1e-3
+    assert x[3] == 0.0 and plant.stuck[1]

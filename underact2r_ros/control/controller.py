@@ -262,6 +262,10 @@ class TwoStageController(MoveLifecycle):
         if late or not run.done:
             return self._fault(t, FaultKind.STAGE1A_TIMEOUT, late) if late else tau
         self._slip.hold(q2)
+        if abs(self._stage2_distance(q1)) <= self.settings.in_sensor_terms().settle_tolerance:
+            # Link 1 already rests at the goal: no Stage 2 moves it, so link 2 need only bear gravity (Fs2 holds it).
+            self._end_stage2(t, q1, q2)
+            return 0.0
         self._begin_stage2(t, q1, q2)
         return self._stage2_torque(t, q1, q2, dq1, dq2) if self.stage is Stage.STAGE2 else 0.0
 
