@@ -42,8 +42,9 @@ def test_the_margin_is_the_share_of_the_room_gravity_leaves_at_the_goal_and_noth
 
 def test_a_goal_within_the_margin_of_its_static_friction_is_reached_keeping_half_the_room_left():
     request = PlanRequest(START, TILTED, RECOMMENDED, RATE, budget=120.0)
+    # Without the share no legs reach it (a coast would, ending with no Stage 2: not searched without pre-moves).
     with pytest.raises(GoalRefused):
-        plan_joint_goal(GOAL, request)
+        plan_joint_goal(GOAL, replace(request, premove=False))
     s = replace(RECOMMENDED, goal_margin_share=0.5)
     plan = plan_joint_goal(GOAL, replace(request, settings=s))
     plant = StickSlipPlant(TILTED, START, max_substep=min(1.0 / RATE, 4e-3))
