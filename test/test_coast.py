@@ -19,8 +19,9 @@ from underact2r_ros.core.model import ArmParams, gravity, joint_dynamics, wrap_a
 from underact2r_ros.core.plant import StickSlipPlant
 from underact2r_ros.errors import GoalRefused
 from underact2r_ros.planning import coast_search
-from underact2r_ros.planning.coast_search import coasts, find_coasts, land
+from underact2r_ros.planning.coast_search import find_coasts, land
 from underact2r_ros.planning.plans import PlanRequest, rollout_settings
+from underact2r_ros.planning.premove import wanted as coasts  # coasts are searched where pre-moves are
 from underact2r_ros.planning.rollout import rollout
 
 RECOMMENDED = rollout_settings(load_params_file("config/recommended.yaml")[1].settings)

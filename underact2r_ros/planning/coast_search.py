@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from underact2r_ros.control.coast import Coast, CoastRun
 from underact2r_ros.control.gravity_profile import EFFORT_SHARE
 from underact2r_ros.control.settings import ControllerSettings
+from underact2r_ros.control.strategies import at_rest
 from underact2r_ros.core.drive import lagged_arm
 from underact2r_ros.core.model import ArmParams, wrap_angle
 from underact2r_ros.errors import GoalRefused
@@ -30,7 +31,6 @@ from underact2r_ros.planning.plans import Plan, PlanRequest, rollout_settings
 from underact2r_ros.planning.premove import vetted_reason
 from underact2r_ros.planning.robust import perturbations, truth_reason
 from underact2r_ros.planning.rollout import predict
-from underact2r_ros.planning.route import on_tilt
 
 THROW_TIMES = tuple(round(0.6 + 0.1 * k, 10) for k in range(31))
 BUMPS = (0.0, 1.0, -1.0, 1.5, -1.5)
@@ -55,14 +55,6 @@ class Landing:
     rested: bool
 
 
-def coasts(request: PlanRequest, goal: tuple[float, float]) -> bool:
-    """Whether coasts are searched: a planned move with pre-moves asked for (not one from a pre-move's rest), on a
-    tilted belief, from a start at rest that holds link 2, to a goal that holds it."""
-    model = request.model
-    return (request.premove and request.max_legs > 1 and on_tilt(model) and request.start_velocity == (0.0, 0.0)
-            and not holding_reason(model, request.start) and not holding_reason(model, goal))
-
-
 def land(model: ArmParams, settings: ControllerSettings, rate_hz: float, start: tuple[float, float],
          coast: Coast) -> Landing:
     """The coast from start (at rest) simulated on the belief at rate_hz, the controller's coast law on the plant's
@@ -76,8 +68,9 @@ def land(model: ArmParams, settings: ControllerSettings, rate_hz: float, start: 
     k = 0
     while k * h <= end:
         q1, q2, dq1, dq2 = plant.x
-        at_rest = abs(dq1) <= rest and abs(dq2) <= rest
-        tau = run.torque(model, k * h, q1, q2, dq1, dq2, at_rest=at_rest, stuck2=dq2 == 0.0)
+        # The controller's own rest test with exact sensors (no estimator), as it will run the coast.
+        rested = at_rest("none", (False, False), dq1, dq2, rest)
+        tau = run.torque(model, k * h, q1, q2, dq1, dq2, at_rest=rested, stuck2=dq2 == 0.0)
         if run.done:
             return Landing((q1, q2), peak, True)
         tau = max(-lim, min(lim, tau))
@@ -177,8 +170,8 @@ def with_coast(goal: tuple[float, float], request: PlanRequest, refused: GoalRef
 
     for coast, slope in find_coasts(model, settings, rate_hz, start, goal, spent=spent):
         for _ in range(CORRECTIONS + 1):
-            whole = predict(start, goal, model, settings, rate_hz, coast=coast, saturation_limit=saturation_limit,
-                            record=False)
+            # Recorded: the last of these is the plan's prediction, vetted as it is (its stops read the trajectory).
+            whole = predict(start, goal, model, settings, rate_hz, coast=coast, saturation_limit=saturation_limit)
             used += 1
             e = wrap_angle(float(whole.trajectory.x[-1][1]) - goal[1])
             if abs(e) <= tolerance or slope == 0.0 or coast.throw_time - e / slope <= 0.0:
@@ -188,8 +181,6 @@ def with_coast(goal: tuple[float, float], request: PlanRequest, refused: GoalRef
         if failed:
             notes.append(f"a coast thrown {coast.throw:+.3f} rad in {coast.throw_time:.3f} s: {failed}")
             continue
-        whole = predict(start, goal, model, settings, rate_hz, coast=coast, saturation_limit=saturation_limit)
-        used += 1
         why, used = vetted_reason(request, goal, whole, used, coast=coast)
         vetted = len(perturbations(model, request.settings, rate_hz))
         if not why:

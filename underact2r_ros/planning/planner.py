@@ -55,7 +55,7 @@ from underact2r_ros.core.native import picklable
 from underact2r_ros.core.outcome import FaultKind
 from underact2r_ros.core.trajectory import Prediction
 from underact2r_ros.errors import GoalRefused
-from underact2r_ros.planning.coast_search import coasts, with_coast
+from underact2r_ros.planning.coast_search import with_coast
 from underact2r_ros.planning.goals import holding_reason
 
 # Defined in plans.py (premove.py needs them too); the planner's own API, as before.
@@ -109,9 +109,10 @@ def plan_joint_goal(goal: tuple[float, float], request: PlanRequest) -> Plan:
     try:
         return _searched(goal, request, t0)
     except GoalRefused as exc:
-        if not coasts(request, goal):
+        if not wanted(request, goal):
             raise
-        # The last resort on a tilted belief: link 1 throws link 2 into its rest (coast_search.py).
+        # The last resort where pre-moves are searched (a tilted belief, held start and goal): link 1 throws link 2
+        # into its rest (coast_search.py).
         return with_coast(goal, request, exc, t0, saturation_limit=SATURATION_LIMIT)
 
 
