@@ -14,7 +14,10 @@ Stribeck velocity (the arms keep the belief's 0.01 rad/s): the issue's own list 
 leaves it out; the default draws it as well, a harder test (through encoders a breakaway fixes a combination of
 the static level and vs).
 
-    python benchmarks/bench_identification_effects.py [--quick] [--detail] [--issue-arms]
+--excitations N fits N excitations of the arm together (each 60 s, its own phases; the later ones run on from where
+the one before left the arm, after a rest), one recording in the fit each.
+
+    python benchmarks/bench_identification_effects.py [--quick] [--detail] [--issue-arms] [--excitations N]
 """
 
 from __future__ import annotations
@@ -30,8 +33,9 @@ from underact2r_ros.core.drive import make_arm
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.sensors import Sensor, SensorModel
 from underact2r_ros.errors import ConfigError
-from underact2r_ros.identification.excitation import Excitation, experiment, held_out
+from underact2r_ros.identification.excitation import Excitation, experiment, held_out, nth_excitation
 from underact2r_ros.identification.fit import NAMES, fit, validate
+from underact2r_ros.identification.from_plant import rest
 from underact2r_ros.identification.settings import ExcitationSettings, FitSettings
 
 RATE = 250.0
@@ -61,17 +65,24 @@ def random_case(k: int, draw_vs: bool = True) -> tuple[ArmParams, float, float]:
     return arm.replace(stribeck_velocity=float(np.exp(rng.uniform(math.log(0.004), math.log(0.025))))), delay, lag
 
 
-def one(args: tuple[int, bool, bool]) -> dict:
-    k, encoders, draw_vs = args
+def one(args: tuple[int, bool, bool, int]) -> dict:
+    k, encoders, draw_vs, excitations = args
     truth, delay, lag = random_case(k, draw_vs)
     sensors = ENCODERS if encoders else None
     recs = []
     for j, settings in enumerate((EXCITATION, held_out(EXCITATION))):
         sensor = Sensor(sensors, k * 2 + j) if sensors else None
-        recs.append(experiment(make_arm(truth, (0.3, 0.5), delay=delay, lag=lag), Excitation(settings, ArmParams()),
-                               RATE, sensor))
+        plant = make_arm(truth, (0.3, 0.5), delay=delay, lag=lag)
+        recs.append(experiment(plant, Excitation(settings, ArmParams()), RATE, sensor))
+        if j == 0:
+            # More excitations run on from where the first left the arm (after up to 10 s of rest), as on a bench.
+            fitted = [recs[0]]
+            for extra in range(1, excitations):
+                rest(plant, RATE, seconds=10.0)  # the excitation's first dwell waits for what is left
+                fitted.append(experiment(plant, Excitation(nth_excitation(EXCITATION, extra), ArmParams()), RATE,
+                                         Sensor(sensors, 1000 + k * 10 + extra) if sensors else None))
     t0 = time.perf_counter()
-    ident = fit(recs[0], ArmParams(), FitSettings(resolution=ENCODERS.resolution(0) if encoders else 0.0))
+    ident = fit(fitted, ArmParams(), FitSettings(resolution=ENCODERS.resolution(0) if encoders else 0.0))
     wall = time.perf_counter() - t0
     fx = ident.effects
     assert fx is not None
@@ -102,7 +113,8 @@ def main() -> int:
     quick = "--quick" in sys.argv
     n = 4 if quick else 20
     draw_vs = "--issue-arms" not in sys.argv
-    rows = pool_map(one, [(k, enc, draw_vs) for enc in (True, False) for k in range(n)])
+    excitations = int(sys.argv[sys.argv.index("--excitations") + 1]) if "--excitations" in sys.argv else 1
+    rows = pool_map(one, [(k, enc, draw_vs, excitations) for enc in (True, False) for k in range(n)])
     body: list[list[str]] = []
     adoption: list[list[str]] = []
 

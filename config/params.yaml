@@ -135,6 +135,7 @@ underact2r_controller:
     identify_rest_wait: 2.0        # s, most a dwell waits beyond that for both joints to rest
     identify_speed_limit: 4.0      # rad/s, either joint; beyond it zero torque and FAULT
     identify_seed: 0               # multisine phases
+    identify_excitations: 1        # excitations run back to back and fitted together (2: RESULTS 4aj)
     identify_dither: 5.0           # N m, peak of the 8-34 Hz torque that tells the drive's delay from its lag
     identify_cutoff: 6.0           # Hz, zero-phase low-pass of the fit
     identify_adopt: false          # control with the identified arm after ~/identify

@@ -295,11 +295,11 @@ def test_a_split_on_the_search_bound_reports_how_far_along_the_total_the_misfit_
     rec = experiment(make_arm(truth, (0.3, 0.5), delay=delay, lag=lag),
                      Excitation(ExcitationSettings(duration=60.0, dither=3.0), ArmParams()), RATE, Sensor(ENCODERS, 2))
     fs = FitSettings(resolution=ENCODERS.resolution(0))
-    total = F._drive(rec, fs)
-    theta = F._linear(rec, fs, total.delay, total.lag)[1][0]
+    total = F._drive((rec,), fs)
+    theta = F._linear((rec,), fs, total.delay, total.lag)[1][0]
     found = ArmParams().replace(**dict(zip(F.NAMES, map(float, theta[:7]), strict=True)))
     h, _, q, tau = F._uniform(rec)
-    split = split_drive(h, tau, q, found, total)
+    split = split_drive([(h, tau, q)], found, total)
     assert split is not None and split.lag < 4e-4  # on the bound
     assert abs(split.lag - lag) <= 2.5 * split.lag_se and abs(split.delay - delay) <= 2.5 * split.delay_se
     assert split.lag_se < 3e-3  # and still says something
@@ -321,7 +321,7 @@ def test_a_level_fitted_at_a_stribeck_velocity_the_data_did_not_fit_reports_what
     arm = ident.arm.replace(Fs1=0.0, Fs2=0.0, stribeck_velocity=0.01)  # the fit's arm at the belief's vs
 
     def level(a, joint, hint):
-        return static_friction_fit(a, rec.t, rec.tau, rec.q, delay=drive.delay, lag=drive.lag, count=count,
+        return static_friction_fit(a, [rec], delay=drive.delay, lag=drive.lag, count=count,
                                    joint=joint, hints=hint[4] if hint else None)
 
     j1, j2 = _fixed_point(level, arm)

@@ -3,6 +3,7 @@
 import math
 import xml.etree.ElementTree as ET
 
+import numpy as np
 import pytest
 
 from helpers import PAPER_GOAL, PAPER_START
@@ -542,3 +543,26 @@ def test_identify_needs_a_fresh_state_and_a_failed_fit_is_a_fault():
         result = exc
     sup.complete_identify(job, result)
     assert sup.phase is Phase.FAULT and "slides" in sup.end_reason
+
+
+def test_identify_with_two_excitations_runs_both_back_to_back_then_fits_them_together():
+    from underact2r_ros.core.plant import StickSlipPlant
+
+    sup, clock, logs = supervisor(identify_duration=8.0, identify_segments=2, identify_excitations=2)
+    plant = StickSlipPlant(ArmParams(), PAPER_START)
+    sup.on_state(0.0, plant.x)
+    ok, msg = sup.begin_identify()
+    assert ok and "2 excitations of 8 s" in msg
+    _excite(sup, clock, plant, until=lambda s: "excitation 1 of 2 done" not in str(logs))
+    # The second starts at once, its progress counted after the first's.
+    assert sup.phase is Phase.IDENTIFYING
+    _excite(sup, clock, plant, steps=10)
+    assert format_status(sup.snapshot())[1].startswith("IDENTIFYING segment 3 of 4")
+    _excite(sup, clock, plant, until=lambda s: s.phase is Phase.IDENTIFYING)
+    job = sup.take_fit_job()
+    assert sup.phase is Phase.FITTING and job is not None and len(job.recordings) == 2
+    first, second = job.recordings
+    for rec in job.recordings:
+        assert rec.t[-1] - rec.t[0] == pytest.approx(8.0, abs=0.01) and np.max(np.abs(rec.tau)) > 0.5
+    assert 0.0 < second.t[0] - first.t[-1] <= 0.0041  # the next state after the first's last
+    assert not np.array_equal(first.tau, second.tau[:len(first.tau)])  # other phases

@@ -73,7 +73,8 @@ class ControllerConfig:
 # ControllerConfig.excitation / .fit fields and the parameters they come from.
 IDENTIFY_FIELDS = {"duration": "identify_duration", "segments": "identify_segments", "dwell": "identify_dwell",
                    "speed_limit": "identify_speed_limit", "seed": "identify_seed", "cutoff": "identify_cutoff",
-                   "dither": "identify_dither", "rest_wait": "identify_rest_wait"}
+                   "dither": "identify_dither", "rest_wait": "identify_rest_wait",
+                   "excitations": "identify_excitations"}
 
 
 def _check_defaults_against_the_table() -> None:
@@ -178,7 +179,8 @@ def controller_config(values: dict[str, Any] | None = None) -> ControllerConfig:
         excitation = ExcitationSettings(duration=v["identify_duration"], segments=v["identify_segments"],
                                         dwell=v["identify_dwell"], speed_limit=v["identify_speed_limit"],
                                         effort_limit=v["effort_limit"], seed=v["identify_seed"],
-                                        dither=v["identify_dither"], rest_wait=v["identify_rest_wait"])
+                                        dither=v["identify_dither"], rest_wait=v["identify_rest_wait"],
+                                        excitations=v["identify_excitations"])
     except ConfigError as exc:
         name = IDENTIFY_FIELDS.get(exc.field, exc.field)
         raise ConfigError(name, str(exc).split(": ", 1)[1]) from None

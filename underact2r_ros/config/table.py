@@ -339,6 +339,9 @@ CONTROLLER_SPECS: tuple[ParamSpec, ...] = tuple(_arm_specs("controller's model")
     # Identification (~/identify and the identify command): the excitation and the fit.
     ParamSpec("identify_duration", "double", 50.0, "length of the identification excitation, s", lo=1.0,
               hi=3600.0),
+    ParamSpec("identify_excitations", "int", 1, "excitations run back to back, each identify_duration long with "
+              "its own phases, and fitted together: more breakaways and more dither for the static levels and the "
+              "drive's split through coarse encoders", lo=1, hi=20),
     ParamSpec("identify_segments", "int", 8, "segments of the excitation (each starts at rest)", lo=1, hi=1000),
     ParamSpec("identify_dwell", "double", 1.5, "zero-torque rest at the start of each segment, s; shorter than "
               "a segment", lo=0.0, hi=60.0),

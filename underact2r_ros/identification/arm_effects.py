@@ -8,7 +8,7 @@ Torques in N·m, angles in rad, times in s.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,10 +24,10 @@ ROUNDS = 12       # at most this many rounds of the two static levels fitted beh
 SETTLED = 1e-3    # the rounds end when neither level moves by more than this fraction of itself
 
 
-def effects_of(rec: Recording, theta: np.ndarray, cov: np.ndarray, drive: DriveFit, fs: FitSettings,
-             seven: dict[str, float]) -> Effects:
-    """Gravity (g1, g2, φ) from the four linear columns, both joints' static friction from their breakaways, and
-    the Stribeck velocity where the breakaways support it."""
+def effects_of(recs: Sequence[Recording], theta: np.ndarray, cov: np.ndarray, drive: DriveFit, fs: FitSettings,
+               seven: dict[str, float]) -> Effects:
+    """Gravity (g1, g2, φ) from the four linear columns, both joints' static friction from the breakaways of every
+    recording, and the Stribeck velocity where the breakaways support it."""
     g1, g2, phi = tilt_of(*(float(v) for v in theta[7:11]))
     u = np.array([math.cos(phi), math.sin(phi)])
     # Standard errors of the projections onto the common direction (and of φ across it).
@@ -41,11 +41,11 @@ def effects_of(rec: Recording, theta: np.ndarray, cov: np.ndarray, drive: DriveF
     count = fs.resolution if fs.resolution > 0.0 else 1e-6
 
     def level(a: ArmParams, joint: int, hint: Level | None) -> Level:
-        return static_friction_fit(a, rec.t, rec.tau, rec.q, delay=drive.delay, lag=drive.lag, count=count,
-                                   joint=joint, hints=hint[4] if hint else None)
+        return static_friction_fit(a, recs, delay=drive.delay, lag=drive.lag, count=count, joint=joint,
+                                   hints=hint[4] if hint else None)
 
     j1, j2 = _fixed_point(level, arm)
-    sv = stribeck_fit(arm.replace(Fs1=_taken(j1), Fs2=_taken(j2)), rec.t, rec.tau, rec.q, rests=(j1[3], j2[3]),
+    sv = stribeck_fit(arm.replace(Fs1=_taken(j1), Fs2=_taken(j2)), recs, rests=(j1[3], j2[3]),
                       delay=drive.delay, lag=drive.lag, count=count)
     l1, l2 = j1[:3], j2[:3]
     if math.isfinite(sv.Fs1_se) and math.isfinite(sv.Fs2_se):

@@ -18,7 +18,8 @@ Times in s, angles in rad, torques in N·m.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
+from typing import Protocol
 
 import numpy as np
 
@@ -136,29 +137,39 @@ def _least(cost: Callable[[float], float], grid: np.ndarray, near: float | None)
     return int(np.argmin([known[k] if k in known else cost(float(g)) for k, g in enumerate(grid)]))
 
 
-Rest = tuple[int, int]
+# (recording, k0, kb): a rest of one of the recordings fitted together
+Rest = tuple[int, int, int]
 # (Fs N·m, its standard error, breakaways used, their rests, every rest's own level as a hint for the next fit)
 Level = tuple[float, float, int, tuple[Rest, ...], Mapping[Rest, float]]
 
 
-def static_friction_fit(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, *, delay: float,
-                        lag: float, count: float, joint: int = 0, hints: Mapping[Rest, float] | None = None
-                        ) -> Level:
-    """A joint's breakaway level from a recording's rests: (Fs N·m, its standard error, breakaways used, their
-    rests (k0, kb), each rest's own level); NaN, 0 and none if none dates it. arm: the identified arm (the fitted
-    joint's static level is ignored; for joint 2, index 1, it must hold joint 1's); delay, lag: the identified drive
-    (s); tau: the command per sample (N·m); count: the position resolution (rad); hints: each rest's level from a
-    fit of the same recording on a nearby arm (its last element), where to search first."""
+class Trace(Protocol):
+    """What a breakaway is read from: sample times t (N,) s, the command tau (N,) N·m, the angles q (N, 2) rad (a
+    Recording)."""
+
+    t: np.ndarray
+    tau: np.ndarray
+    q: np.ndarray
+
+
+def static_friction_fit(arm: ArmParams, traces: Sequence[Trace], *, delay: float, lag: float, count: float,
+                        joint: int = 0, hints: Mapping[Rest, float] | None = None) -> Level:
+    """A joint's breakaway level from the rests of one or more recordings (behind one drive): (Fs N·m, its standard
+    error, breakaways used, their rests (recording, k0, kb), each rest's own level); NaN, 0 and none if none dates
+    it. arm: the identified arm (the fitted joint's static level is ignored; for joint 2, index 1, it must hold joint
+    1's); delay, lag: the identified drive (s); count: the position resolution (rad); hints: each rest's level from
+    a fit of the same recordings on a nearby arm (its last element), where to search first."""
     found: list[tuple[float, float]] = []
     rests: list[Rest] = []
     if not (arm.F2 if joint else arm.F1) > 0.0:
         return math.nan, math.nan, 0, (), {}  # the candidates are multiples of the Coulomb level
-    for k0, kb in breakaway_starts(q, t, tau, count):
-        got = one_breakaway(arm, t, tau, q, k0, kb, delay=delay, lag=lag, count=count, joint=joint,
-                            near=(hints or {}).get((k0, kb)))
-        if got is not None and math.isfinite(got[1]) and got[1] > 0.0:
-            found.append(got)
-            rests.append((k0, kb))
+    for i, tr in enumerate(traces):
+        for k0, kb in breakaway_starts(tr.q, tr.t, tr.tau, count):
+            got = one_breakaway(arm, tr.t, tr.tau, tr.q, k0, kb, delay=delay, lag=lag, count=count, joint=joint,
+                                near=(hints or {}).get((i, k0, kb)))
+            if got is not None and math.isfinite(got[1]) and got[1] > 0.0:
+                found.append(got)
+                rests.append((i, k0, kb))
     if not found:
         return math.nan, math.nan, 0, (), {}
     each = {r: f[0] for r, f in zip(rests, found, strict=True)}

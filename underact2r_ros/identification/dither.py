@@ -27,7 +27,7 @@ Times in s, angles in rad, torques in N·m.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -153,16 +153,18 @@ class DitherResponse:
         return float(r @ r)
 
 
-def split_drive(h: float, tau: np.ndarray, q: np.ndarray, arm: ArmParams, total: DriveFit) -> DriveFit | None:
+def split_drive(runs: Sequence[tuple[float, np.ndarray, np.ndarray]], arm: ArmParams, total: DriveFit
+                ) -> DriveFit | None:
     """The drive's delay and lag from the dither, starting from the low-frequency search's total; None when the
-    recording has too little dither or too few rows where both joints slide (then the total's split stands).
+    recordings have too little dither or too few rows where both joints slide (then the total's split stands).
 
-    h: the sample period (s); tau: the command per sample (N·m), held; q: the measured angles (rad), (N, 2);
-    arm: the identified arm (its inertia sets the predicted response's size)."""
+    runs: each recording's (h, tau, q): the sample period (s), the command per sample (N·m), held, and the measured
+    angles (rad), (N, 2); their misfits add (one drive behind them all). arm: the identified arm (its inertia sets
+    the predicted response's size)."""
     from scipy.optimize import minimize
 
-    r = DitherResponse(h, tau, q, arm)
-    if int(np.count_nonzero(r.use)) < MIN_ROWS or r.dither_rms() < MIN_DITHER:
+    r = _Responses([DitherResponse(h, tau, q, arm) for h, tau, q in runs])
+    if r.rows < MIN_ROWS or r.dither_rms() < MIN_DITHER:
         return None
     ms = 1e-3
     total_s = total.delay + total.lag
@@ -177,7 +179,7 @@ def split_drive(h: float, tau: np.ndarray, q: np.ndarray, arm: ArmParams, total:
     best = minimize(cost_ms, start, method="Nelder-Mead", options={"xatol": 0.01, "fatol": 0.0, "maxiter": 200})
     d, g = (max(float(v), 0.0) for v in best.x)
     # Curvature at the minimum (steps of STEP ms), the residual per usable row as the noise.
-    sigma2 = float(best.fun) / max(1, len(r.measured) - 2)
+    sigma2 = float(best.fun) / max(1, r.rows - 2)
     cov = curvature_covariance(cost_ms, np.array([d, g]), np.array([STEP, STEP]), sigma2)
     dse, gse = ((math.sqrt(max(float(cov[i, i]), 0.0)) * ms for i in (0, 1)) if cov is not None
                 else (math.inf, math.inf))
@@ -189,6 +191,22 @@ def split_drive(h: float, tau: np.ndarray, q: np.ndarray, arm: ArmParams, total:
         reach = _reach(lambda x: cost_ms(np.array([d + g - x, x])), g, d + g, float(best.fun) + sigma2) * ms
         dse, gse = max(dse, reach), max(gse, reach)
     return DriveFit(d * ms, g * ms, dse, gse, total.table, split=True)
+
+
+class _Responses:
+    """Several recordings' dither responses behind one drive: their rows and misfits add."""
+
+    def __init__(self, parts: list[DitherResponse]) -> None:
+        self.parts = parts
+        self.rows = sum(len(p.measured) for p in parts)
+
+    def dither_rms(self) -> float:
+        """RMS of the high-passed command over every usable row (N·m)."""
+        sq = sum(p.dither_rms() ** 2 * len(p.measured) for p in self.parts)
+        return math.sqrt(sq / self.rows) if self.rows else 0.0
+
+    def cost(self, delay: float, lag: float) -> float:
+        return sum(p.cost(delay, lag) for p in self.parts)
 
 
 def _reach(cost: Callable[[float], float], x0: float, top: float, level: float) -> float:

@@ -306,3 +306,11 @@ def held_out(settings: ExcitationSettings) -> ExcitationSettings:
     """A shorter experiment with other phases, for validation: 40% of the duration and of the segments."""
     segments = max(1, round(0.4 * settings.segments))
     return replace(settings, seed=settings.seed + 1, duration=0.4 * settings.duration, segments=segments)
+
+
+def nth_excitation(settings: ExcitationSettings, k: int) -> ExcitationSettings:
+    """The k-th of several excitations fitted together (k = 0: settings itself): the same design with other
+    phases, none of them the held-out run's (:func:`held_out` takes seed + 1)."""
+    if isinstance(k, bool) or not isinstance(k, int) or k < 0:
+        raise ConfigError("excitations", f"an excitation's index must be an integer >= 0, got {k!r}")
+    return settings if k == 0 else replace(settings, seed=settings.seed + 1 + k)

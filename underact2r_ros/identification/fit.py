@@ -20,6 +20,7 @@ Times in s, angles in rad, torques in N·m.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -194,36 +195,39 @@ def _solve(A1: np.ndarray, y1: np.ndarray, A2: np.ndarray, lb: np.ndarray):
     return theta, (r1, r2), (s1, s2), (w1, w2)
 
 
-def _drive(rec: Recording, fs: FitSettings) -> DriveFit:
-    """The drive's delay and lag: the linear fit's residual over a grid of both (identification/effects.py)."""
+def _drive(recs: Sequence[Recording], fs: FitSettings) -> DriveFit:
+    """The drive's delay and lag: the linear fit's residual over a grid of both (identification/effects.py), the
+    recordings' rows stacked."""
     from scipy.signal import butter, filtfilt
 
     # Delay and lag differ only above a few Hz (below, a lag is a delay): the search looks up to 10 Hz.
-    h = float(np.median(np.diff(rec.t)))
+    h = _period(recs[0])
     fs = replace(fs, cutoff=min(max(fs.cutoff, DRIVE_CUTOFF), 0.4 / h))
-    A1, y1, A2, (t, qf, dq, ddq, slide, h) = regressors(rec, fs, tilt=True)
+    parts = [regressors(rec, fs, tilt=True) for rec in recs]
+    A1, y1, A2 = (np.concatenate([p[i] for p in parts]) for i in range(3))
     _check_rows(len(y1), len(A2))
     _, _, _, (w1, w2) = _solve(A1, y1, A2, _bounds(A1.shape[1]))
     A = np.vstack([w1 * A1, w2 * A2])
     Q, _ = np.linalg.qr(A / np.linalg.norm(A, axis=0))
-    b, a = butter(fs.order, fs.cutoff / (0.5 / h))
-    # Filtering and the drive are both linear and time-invariant, so they commute: filter the command once.
-    tau = filtfilt(b, a, _uniform(rec)[3], method="gust")
+    # Filtering and the drive are both linear and time-invariant, so they commute: filter each command once.
+    taus = []
+    for rec, p in zip(recs, parts, strict=True):
+        hr = p[3][5]
+        b, a = butter(fs.order, fs.cutoff / (0.5 / hr))
+        taus.append((filtfilt(b, a, _uniform(rec)[3], method="gust"), hr, p[3][4][0]))
     dof = max(1, len(A) - A.shape[1])
     corr = max(1.0, 0.5 / (h * fs.cutoff))
     zeros = np.zeros(len(A2))
 
-    def residual(shaped: np.ndarray) -> float:
-        y = np.concatenate([w1 * shaped[slide[0]], zeros])
-        return float(y @ y - np.sum((Q.T @ y) ** 2))
-
     raw = {}
     for d in DELAYS:
-        delayed = delayed_command(tau, h, d)  # once per delay: the lags differ only after it
+        delayed = [delayed_command(tau, hr, d) for tau, hr, _ in taus]  # once per delay: the lags differ after it
         for g in LAGS:
-            shaped = (shaped_torque(tau, h, d, g) if d == 0.0 and g == 0.0 else
-                      period_means(lagged(delayed, h, g)))
-            raw[(d, g)] = residual(shaped)
+            shaped = [(shaped_torque(tau, hr, d, g) if d == 0.0 and g == 0.0 else
+                       period_means(lagged(dl, hr, g)))[slide] for (tau, hr, slide), dl in zip(taus, delayed,
+                                                                                              strict=True)]
+            y = np.concatenate([w1 * np.concatenate(shaped), zeros])
+            raw[(d, g)] = float(y @ y - np.sum((Q.T @ y) ** 2))
     best = max(min(raw.values()), 1e-300)
     # chi² per independent sample: one unit of cost is one standard error's worth.
     return search_drive(lambda d, g: raw[(d, g)] * dof / (best * corr))
@@ -242,32 +246,56 @@ def _bounds(columns: int) -> np.ndarray:
     return np.array([1e-9, 1e-9, 1e-9, 0.0, 0.0, 0.0, 0.0] + [-np.inf] * (columns - 7))
 
 
-def _linear(rec: Recording, fs: FitSettings, delay: float, lag: float):
-    """The weighted linear fit behind a drive of this delay and lag (s): regressors, θ, residuals, spreads."""
-    A1, y1, A2, states = regressors(rec, fs, delay=delay, lag=lag, tilt=fs.effects)
+def _linear(recs: Sequence[Recording], fs: FitSettings, delay: float, lag: float):
+    """The weighted linear fit behind a drive of this delay and lag (s), the recordings' rows stacked: (A1, y1, A2,
+    (q2, joint 2's sliding mask, h) over them all), then θ, residuals, spreads, weights."""
+    parts = [regressors(rec, fs, delay=delay, lag=lag, tilt=fs.effects) for rec in recs]
+    A1, y1, A2 = (np.concatenate([p[i] for p in parts]) for i in range(3))
     _check_rows(len(y1), len(A2))
-    return (A1, y1, A2, states), _solve(A1, y1, A2, _bounds(A1.shape[1]))
+    q2 = np.concatenate([p[3][1][:, 1] for p in parts])
+    slide2 = np.concatenate([p[3][4][1] for p in parts])
+    return (A1, y1, A2, (q2, slide2, parts[0][3][5])), _solve(A1, y1, A2, _bounds(A1.shape[1]))
 
 
-def fit(rec: Recording, prior: ArmParams | None = None, fs: FitSettings = FitSettings()) -> Identified:
-    """Identify θ from a recording, and with fs.effects the real-arm effects (gravity, static friction of joint
-    1, the drive's delay and lag). prior: its link lengths are kept (kinematics are not identified)."""
-    drive = _drive(rec, fs) if fs.effects else None
+def _period(rec: Recording) -> float:
+    return float(np.median(np.diff(rec.t)))
+
+
+def recordings(rec: Recording | Sequence[Recording]) -> tuple[Recording, ...]:
+    """One recording or several of the same arm (each its own excitation, behind one drive) as a tuple; several
+    must share a sample period (within 1%), which the filters and the drive's search assume."""
+    recs = (rec,) if isinstance(rec, Recording) else tuple(rec)
+    if not recs:
+        raise ConfigError("recording", "give at least one recording")
+    periods = [_period(r) for r in recs]
+    if max(periods) > 1.01 * min(periods):
+        raise ConfigError("recording", "the recordings fitted together must share a sample rate (median periods "
+                                       + ", ".join(f"{1e3 * p:.4g}" for p in periods) + " ms)")
+    return recs
+
+
+def fit(rec: Recording | Sequence[Recording], prior: ArmParams | None = None,
+        fs: FitSettings = FitSettings()) -> Identified:
+    """Identify θ from a recording, or from several of the same arm fitted together (their rows, breakaways and
+    dither misfits pooled), and with fs.effects the real-arm effects (gravity, both joints' static friction, the
+    drive's delay and lag). prior: its link lengths are kept (kinematics are not identified)."""
+    recs = recordings(rec)
+    drive = _drive(recs, fs) if fs.effects else None
     delay, lag = (drive.delay, drive.lag) if drive is not None else (0.0, 0.0)
-    (A1, y1, A2, (t, qf, dq, ddq, slide, h)), (theta, (r1, r2), (s1, s2), (w1, w2)) = _linear(rec, fs, delay, lag)
+    (A1, y1, A2, (q2, slide2, h)), (theta, (r1, r2), (s1, s2), (w1, w2)) = _linear(recs, fs, delay, lag)
     if drive is not None:
         # The low-frequency search fixes the drive's total latency; the dither splits it (identification/dither.py),
         # with the inertia just found, and the linear fit is made again behind the split drive.
-        hu, _, qu, tau = _uniform(rec)
         try:
             found = ArmParams().replace(**dict(zip(NAMES, map(float, theta[:7]), strict=True)))
         except ConfigError:
             found = None  # not a physical arm: refused below, with its reason
-        split = split_drive(hu, tau, qu, found, drive) if found is not None else None
+        runs = [(hu, tau, qu) for hu, _, qu, tau in map(_uniform, recs)]
+        split = split_drive(runs, found, drive) if found is not None else None
         if split is not None:
             drive = split
-            (A1, y1, A2, (t, qf, dq, ddq, slide, h)), (theta, (r1, r2), (s1, s2), (w1, w2)) = _linear(
-                rec, fs, drive.delay, drive.lag)
+            (A1, y1, A2, (q2, slide2, h)), (theta, (r1, r2), (s1, s2), (w1, w2)) = _linear(
+                recs, fs, drive.delay, drive.lag)
     n1, n2 = len(y1), len(A2)
     ncol = A1.shape[1]
     A = np.vstack([w1 * A1, w2 * A2])
@@ -289,13 +317,13 @@ def fit(rec: Recording, prior: ArmParams | None = None, fs: FitSettings = FitSet
     effects = None
     if fs.effects:
         assert drive is not None
-        effects = effects_of(rec, theta, cov, drive, fs, changes)
+        effects = effects_of(recs, theta, cov, drive, fs, changes)
         changes.update(effects.arm_changes())
     try:
         arm = base.replace(**changes)
     except ConfigError as e:
         raise ConfigError("fit", f"the identified parameters are not a physical arm: {e}") from None
-    return Identified(arm, theta[:7], se[:7], (n1, n2), (s1, s2), cond, _coverage(qf[:, 1], slide[1]), effects)
+    return Identified(arm, theta[:7], se[:7], (n1, n2), (s1, s2), cond, _coverage(q2, slide2), effects)
 
 
 @dataclass

@@ -15,7 +15,7 @@ from underact2r_ros.core.interfaces import Plant
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.sensors import Sensor
 from underact2r_ros.errors import ConfigError
-from underact2r_ros.identification.excitation import Excitation, experiment, held_out
+from underact2r_ros.identification.excitation import Excitation, experiment, held_out, nth_excitation
 from underact2r_ros.identification.fit import Identified, Validation, fit, validate
 from underact2r_ros.identification.recording import Recording
 from underact2r_ros.identification.settings import ExcitationSettings, FitSettings
@@ -25,14 +25,16 @@ REST_SPEED = 1e-6  # rad/s: both joints slower than this count as at rest before
 
 @dataclass(frozen=True)
 class PlantIdentification:
-    """identified: the fit; recording, held_out: the two excitations as measured; before, after: the belief and
-    the found arm (behind the found drive) predicting the held-out run open loop."""
+    """identified: the fit; recording, held_out: the (first) excitation and the held-out one as measured; before,
+    after: the belief and the found arm (behind the found drive) predicting the held-out run open loop;
+    recordings: every excitation fitted (settings.excitations of them, the first is recording)."""
 
     identified: Identified
     recording: Recording
     held_out: Recording
     before: Validation
     after: Validation
+    recordings: tuple[Recording, ...] = ()
 
 
 def rest(plant: Plant, rate_hz: float, *, seconds: float) -> bool:
@@ -51,7 +53,9 @@ def rest(plant: Plant, rate_hz: float, *, seconds: float) -> bool:
 def identify_plant(plant: Plant, belief: ArmParams, *, rate_hz: float = 250.0,
                    excitation: ExcitationSettings | None = None, fit_settings: FitSettings | None = None,
                    sensor: Sensor | None = None, settle_s: float = 10.0) -> PlantIdentification:
-    """Excite plant (torque held per period at rate_hz), rest it, excite it again with the held-out settings, fit.
+    """Excite plant (torque held per period at rate_hz) excitation.excitations times (each after a rest of up to
+    settle_s, the later ones with other phases: nth_excitation), rest it, excite it again with the held-out
+    settings, fit the first ones together.
 
     belief: the arm as believed (the excitation's tracking law and the fit's prior); sensor: measures both runs
     (None: the plant's exact state); settle_s (s): the longest rest allowed between the runs. ConfigError when an
@@ -64,15 +68,21 @@ def identify_plant(plant: Plant, belief: ArmParams, *, rate_hz: float = 250.0,
     else:  # through encoders, breakaways are dated to the encoder's count
         fs = FitSettings(resolution=sensor.model.resolution(0)) if sensor is not None else FitSettings()
     runs = []
-    for k, s in enumerate((settings, held_out(settings))):
-        if k == 1 and not rest(plant, rate_hz, seconds=settle_s):
-            raise ConfigError("settle_s", f"the arm did not come to rest within {settle_s:g} s after the excitation")
+    plan = [nth_excitation(settings, k) for k in range(settings.excitations)] + [held_out(settings)]
+    for k, s in enumerate(plan):
+        # The held-out run is predicted from its first state, so it must start at rest; a later excitation's first
+        # dwell waits for what a rest of settle_s leaves.
+        still = k == 0 or rest(plant, rate_hz, seconds=settle_s)
+        if not still and k == len(plan) - 1:
+            raise ConfigError("settle_s", f"the arm did not come to rest within {settle_s:g} s after the "
+                                          "excitations")
         rec = experiment(plant, Excitation(s, belief), rate_hz, sensor)
         if rec.fault:
             raise ConfigError("excitation", f"the excitation stopped: {rec.fault}")
         runs.append(rec)
-    ident = fit(runs[0], belief, fs)
+    fitted, held = tuple(runs[:-1]), runs[-1]
+    ident = fit(fitted, belief, fs)
     drive = ident.effects.drive if ident.effects is not None else None
     found = {"delay": drive.delay, "lag": drive.lag} if drive is not None else {}
-    return PlantIdentification(ident, runs[0], runs[1], validate(belief, runs[1]),
-                               validate(ident.arm, runs[1], **found))
+    return PlantIdentification(ident, fitted[0], held, validate(belief, held), validate(ident.arm, held, **found),
+                               fitted)

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 from underact2r_ros.errors import ConfigError
 
+MAX_EXCITATIONS = 20
+
 
 @dataclass(frozen=True)
 class ExcitationSettings:
@@ -16,7 +18,8 @@ class ExcitationSettings:
     dither: peak of the high-frequency torque added in mid-segment (N·m, 0 = none), which tells the drive's
     delay from its lag; rest_wait: the most a dwell is lengthened (s, 0 = never) while either joint still moves at
     its end, so that the segment starts from rest and dates a breakaway (the experiment's length stays duration:
-    the waits shorten its last segment)."""
+    the waits shorten its last segment); excitations: how many such experiments run back to back (the k-th with
+    other phases, excitation.nth_excitation) and are fitted together."""
 
     duration: float = 50.0
     speed_limit: float = 4.0
@@ -28,6 +31,7 @@ class ExcitationSettings:
     seed: int = 0
     dither: float = 5.0
     rest_wait: float = 2.0
+    excitations: int = 1
 
     def __post_init__(self) -> None:
         checks = (
@@ -45,6 +49,9 @@ class ExcitationSettings:
                 raise ConfigError(name, f"must be in [{lo}, {hi}], got {v!r}")
         if isinstance(self.segments, bool) or not isinstance(self.segments, int) or not 1 <= self.segments <= 1000:
             raise ConfigError("segments", f"must be an integer in [1, 1000], got {self.segments!r}")
+        if isinstance(self.excitations, bool) or not isinstance(self.excitations, int) or not (
+                1 <= self.excitations <= MAX_EXCITATIONS):
+            raise ConfigError("excitations", f"must be an integer in [1, {MAX_EXCITATIONS}], got {self.excitations!r}")
         if self.dwell >= self.duration / self.segments:
             raise ConfigError("dwell", f"must be shorter than a segment ({self.duration / self.segments:.3g} s), "
                                        f"got {self.dwell!r}")

@@ -22,12 +22,13 @@ Velocities in rad/s, torques in N·m, angles in rad, times in s.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from underact2r_ros.core.model import ArmParams
-from underact2r_ros.identification.breakaway import run_from_rest, window
+from underact2r_ros.identification.breakaway import Rest, Trace, run_from_rest, window
 from underact2r_ros.identification.effects import curvature_covariance
 
 SUPPORT = 0.2           # the largest relative standard error at which vs is taken
@@ -52,20 +53,22 @@ class StribeckFit:
     windows: int
 
 
-def stribeck_fit(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, *, rests: tuple[tuple[
-        tuple[int, int], ...], tuple[tuple[int, int], ...]], delay: float, lag: float, count: float) -> StribeckFit:
+def stribeck_fit(arm: ArmParams, traces: Sequence[Trace], *, rests: tuple[tuple[Rest, ...], tuple[Rest, ...]],
+                 delay: float, lag: float, count: float) -> StribeckFit:
     """Fs1, Fs2 and the Stribeck velocity fitted together. arm: the identified arm holding the static levels'
-    fixed point (the start); rests: each joint's kept breakaways (k0, kb) from identification/breakaway.py;
-    delay, lag: the identified drive (s); tau: the command per sample (N·m); count: the position resolution
-    (rad)."""
+    fixed point (the start); traces: the recordings (t s, tau N·m per sample, q rad); rests: each joint's kept
+    breakaways (recording, k0, kb) from identification/breakaway.py; delay, lag: the identified drive (s); count:
+    the position resolution (rad)."""
     from scipy.optimize import minimize
 
-    runs: dict[int, list[tuple[int, int, int]]] = {}
+    # Keyed by (recording, the run's first sample): one run from each rest serves both joints' windows.
+    runs: dict[tuple[int, int], list[tuple[int, int, int]]] = {}
     for joint, kept in enumerate(rests):
-        for k0, kb in kept:
-            span = window(t, tau, q, k0, kb, count=count, joint=joint)
+        for i, k0, kb in kept:
+            tr = traces[i]
+            span = window(tr.t, tr.tau, tr.q, k0, kb, count=count, joint=joint)
             if span is not None:
-                runs.setdefault(span[0], []).append((joint, span[1], span[2]))
+                runs.setdefault((i, span[0]), []).append((joint, span[1], span[2]))
     n_windows = sum(len(v) for v in runs.values())
     none = StribeckFit(arm.stribeck_velocity, math.inf, False, arm.static1, math.inf, arm.static2, math.inf,
                        n_windows)
@@ -79,11 +82,12 @@ def stribeck_fit(arm: ArmParams, t: np.ndarray, tau: np.ndarray, q: np.ndarray, 
         vs = math.exp(min(max(float(p[2]), math.log(VS_RANGE[0])), math.log(VS_RANGE[1])))
         a = arm.replace(Fs1=f1 * max(float(p[0]), 1.0), Fs2=f2 * max(float(p[1]), 1.0), stribeck_velocity=vs)
         total = 0.0
-        for ks, spans in runs.items():
+        for (i, ks), spans in runs.items():
             ke = max(e for _, _, e in spans)
-            s = run_from_rest(a, t, tau, q, ks, ke, delay=delay, lag=lag)
+            tr = traces[i]
+            s = run_from_rest(a, tr.t, tr.tau, tr.q, ks, ke, delay=delay, lag=lag)
             for joint, lo, e in spans:
-                d = (q[lo:e + 1, joint] - q[ks, joint]) - (s[lo - ks:e - ks + 1, joint] - s[0, joint])
+                d = (tr.q[lo:e + 1, joint] - tr.q[ks, joint]) - (s[lo - ks:e - ks + 1, joint] - s[0, joint])
                 total += float(np.sum((d - d.mean()) ** 2))
         return total
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from underact2r_ros.config.nodes import ControllerConfig
 from underact2r_ros.core.model import ArmParams
-from underact2r_ros.identification.excitation import Excitation
+from underact2r_ros.identification.excitation import Excitation, nth_excitation
 from underact2r_ros.identification.fit import NAMES, Identified, controller_yaml
 from underact2r_ros.identification.recording import Recording
 from underact2r_ros.node_logic.vetting import FitJob
@@ -45,6 +45,7 @@ class IdentifySession:
     def __init__(self) -> None:
         self._excitation: Excitation | None = None
         self._samples: list[tuple[float, float, float, float]] = []  # (t, tau, q1, q2)
+        self._done: list[Recording] = []  # the excitations finished so far in this ~/identify
         self._ticket = 0
         self._fit_job: FitJob | None = None  # the finished excitation's fit, until the node takes it
         self.identified: Identified | None = None
@@ -59,10 +60,12 @@ class IdentifySession:
         """Start the excitation at stamp t; returns the message to log and answer."""
         self._excitation = Excitation(cfg.excitation, cfg.arm)
         self._excitation.start(t)
-        self._samples = []
+        self._samples, self._done = [], []
         self.note = ""
         e = cfg.excitation
-        return (f"identification started: {e.duration:g} s excitation on joint 1 ({e.segments} segments, speed "
+        runs = (f"{e.excitations} excitations of {e.duration:g} s" if e.excitations > 1 else
+                f"{e.duration:g} s excitation")
+        return (f"identification started: {runs} on joint 1 ({e.segments} segments, speed "
                 f"limit {e.speed_limit:g} rad/s), then the fit; watch ~/status")
 
     def step(self, t: float, x, cfg: ControllerConfig) -> Step:
@@ -82,11 +85,20 @@ class IdentifySession:
                             np.array([(r[2], r[3]) for r in a]))
         except ValueError as exc:  # e.g. repeated stamps: nothing to fit
             return Step(0.0, fault=f"recording unusable: {exc}")
+        self._done.append(rec)
+        self._samples = []
+        done = f"({len(a)} states over {a[-1][0] - a[0][0]:.1f} s)"
+        if len(self._done) < cfg.excitation.excitations:
+            # The next one starts at once: its first dwell (zero torque) is the rest between them.
+            self._excitation = Excitation(nth_excitation(cfg.excitation, len(self._done)), cfg.arm)
+            self._excitation.start(t)
+            return Step(tau, note=f"identification: excitation {len(self._done)} of {cfg.excitation.excitations} "
+                                  f"done {done}, the next begins")
         self._ticket += 1
-        self._excitation, self._samples = None, []
-        self._fit_job = FitJob(self._ticket, rec, cfg.arm, cfg.fit)
-        note = f"identification: excitation done ({len(a)} states over {a[-1][0] - a[0][0]:.1f} s), fitting"
-        return Step(tau, fitting=True, note=note)
+        self._excitation = None
+        self._fit_job = FitJob(self._ticket, tuple(self._done), cfg.arm, cfg.fit)
+        self._done = []
+        return Step(tau, fitting=True, note=f"identification: excitation done {done}, fitting")
 
     def take_fit_job(self) -> FitJob | None:
         """The fit to run off the loop, once, when an excitation has just ended."""
@@ -95,7 +107,7 @@ class IdentifySession:
 
     def stop(self) -> None:
         """Drop the excitation and its recording (cancel, fault, or a fit that will not be taken)."""
-        self._excitation, self._samples, self._fit_job = None, [], None
+        self._excitation, self._samples, self._fit_job, self._done = None, [], None, []
         self._ticket += 1  # a fit still running for the old ticket is ignored when it returns
 
     def is_current(self, job: FitJob) -> bool:
@@ -132,8 +144,10 @@ class IdentifySession:
         ex = self._excitation
         if ex is None:
             return None
-        u = t - ex.t0
-        return Progress(u, ex.settings.duration, ex.reference.segment(u) + 1, ex.settings.segments)
+        # Over every excitation of this ~/identify: those done count whole.
+        u, s, n = t - ex.t0, ex.settings, len(self._done)
+        return Progress(u + n * s.duration, s.duration * s.excitations, ex.reference.segment(u) + 1 + n * s.segments,
+                        s.segments * s.excitations)
 
     def identified_summary(self) -> dict | None:
         """What was identified, as plain values (None before the first fit)."""

@@ -107,6 +107,7 @@ class MoveSupervisor:
             self._identify_end(Phase.FAULT, step.fault)
         elif step.fitting:
             self.phase = Phase.FITTING
+        if step.note:  # an excitation done: the fit begins, or the next excitation
             self._log("info", step.note)
         return step.tau
 
@@ -200,8 +201,7 @@ class MoveSupervisor:
         """Check a request at once and take the vetting slot; raises GoalRefused with the reason.
 
         kind "joints": (a, b) = (q1d, q2d) rad. kind "point": (a, b) = (x, y) m in frame_id
-        (empty: the configured frame), tolerance (m) <= 0 meaning goal_tolerance.
-        """
+        (empty: the configured frame), tolerance (m) <= 0 meaning goal_tolerance."""
         with self._lock:
             job = self.desk.request(self.cfg, kind, a, b, tolerance, frame_id, not_ready=self._not_ready("goal"),
                                     state=self.stream.state)

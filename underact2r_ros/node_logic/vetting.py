@@ -70,13 +70,13 @@ def vet(job: VetJob) -> Plan:
 
 @dataclass(frozen=True)
 class FitJob:
-    """The fit of a finished ~/identify excitation."""
+    """The fit of a finished ~/identify: its excitations' recordings, fitted together."""
 
     ticket: int
-    recording: Recording
+    recordings: tuple[Recording, ...]
     prior: ArmParams
     settings: FitSettings
 
 
 def identify_fit(job: FitJob) -> Identified:
-    return fit(job.recording, job.prior, job.settings)
+    return fit(job.recordings, job.prior, job.settings)
