@@ -18,6 +18,6 @@ underact2r_controller:
     sampled_law: true              # no chatter near the Stage-1a target
     expected_rate: 250.0
     # Identification through these counts: two 60 s excitations back to back, fitted together, put joint 2's
-    # static level within 5% and the drive's delay within 1 ms on all 20 of the benchmark's random arms (one: 19).
+    # static level within 5% and the drive's delay within 1 ms on all of issue 20's 20 random arms (one: 19 each).
     identify_duration: 60.0
     identify_excitations: 2
