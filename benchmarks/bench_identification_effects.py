@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 from common import pool_map, table
@@ -33,9 +34,9 @@ from underact2r_ros.core.drive import make_arm
 from underact2r_ros.core.model import ArmParams
 from underact2r_ros.core.sensors import Sensor, SensorModel
 from underact2r_ros.errors import ConfigError
-from underact2r_ros.identification.excitation import Excitation, experiment, held_out, nth_excitation
+from underact2r_ros.identification.excitation import Excitation, experiment, held_out
 from underact2r_ros.identification.fit import NAMES, fit, validate
-from underact2r_ros.identification.from_plant import rest
+from underact2r_ros.identification.from_plant import excite
 from underact2r_ros.identification.settings import ExcitationSettings, FitSettings
 
 RATE = 250.0
@@ -69,18 +70,16 @@ def one(args: tuple[int, bool, bool, int]) -> dict:
     k, encoders, draw_vs, excitations = args
     truth, delay, lag = random_case(k, draw_vs)
     sensors = ENCODERS if encoders else None
-    recs = []
-    for j, settings in enumerate((EXCITATION, held_out(EXCITATION))):
-        sensor = Sensor(sensors, k * 2 + j) if sensors else None
-        plant = make_arm(truth, (0.3, 0.5), delay=delay, lag=lag)
-        recs.append(experiment(plant, Excitation(settings, ArmParams()), RATE, sensor))
-        if j == 0:
-            # More excitations run on from where the first left the arm (after up to 10 s of rest), as on a bench.
-            fitted = [recs[0]]
-            for extra in range(1, excitations):
-                rest(plant, RATE, seconds=10.0)  # the excitation's first dwell waits for what is left
-                fitted.append(experiment(plant, Excitation(nth_excitation(EXCITATION, extra), ArmParams()), RATE,
-                                         Sensor(sensors, 1000 + k * 10 + extra) if sensors else None))
+    def sensor(seed: int) -> Sensor | None:
+        return Sensor(sensors, seed) if sensors else None
+
+    def arm():
+        return make_arm(truth, (0.3, 0.5), delay=delay, lag=lag)
+
+    # More excitations run on from where the first left the arm (after up to 10 s of rest), as on a bench.
+    fitted = excite(arm(), replace(EXCITATION, excitations=excitations), ArmParams(), RATE,
+                    sensor_of=lambda j: sensor(k * 2 if j == 0 else 1000 + k * 10 + j), settle_s=10.0)
+    held = experiment(arm(), Excitation(held_out(EXCITATION), ArmParams()), RATE, sensor(k * 2 + 1))
     t0 = time.perf_counter()
     ident = fit(fitted, ArmParams(), FitSettings(resolution=ENCODERS.resolution(0) if encoders else 0.0))
     wall = time.perf_counter() - t0
@@ -90,8 +89,8 @@ def one(args: tuple[int, bool, bool, int]) -> dict:
     g_err = max(abs(fx.g1 - truth.g1) / max(truth.g1, 2e-3 / 0.05), abs(fx.g2 - truth.g2) / max(truth.g2, 2e-3 / 0.05))
     dphi = abs(math.remainder(fx.gravity_phase - truth.gravity_phase, 2 * math.pi))
     phi_due = truth.g2 > 0.1 * truth.F2
-    before = validate(ArmParams(), recs[1])
-    after = validate(ident.arm, recs[1], delay=fx.drive.delay, lag=fx.drive.lag)
+    before = validate(ArmParams(), held)
+    after = validate(ident.arm, held, delay=fx.drive.delay, lag=fx.drive.lag)
     ratio = max(before.rms_error) / max(max(after.rms_error), 1e-12)
     return {"k": k, "encoders": encoders, "seven": seven, "g": g_err, "phi": math.degrees(dphi) if phi_due else None,
             "Fs1": abs(fx.Fs1 / truth.static1 - 1.0) if math.isfinite(fx.Fs1) else math.inf,

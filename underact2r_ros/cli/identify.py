@@ -30,9 +30,9 @@ from underact2r_ros.config.files import load_params_file
 from underact2r_ros.core.drive import make_arm
 from underact2r_ros.core.sensors import Sensor
 from underact2r_ros.errors import ConfigError
-from underact2r_ros.identification.excitation import Excitation, experiment, held_out, nth_excitation
+from underact2r_ros.identification.excitation import Excitation, experiment, held_out
 from underact2r_ros.identification.fit import NAMES, controller_yaml, fit, validate
-from underact2r_ros.identification.from_plant import rest
+from underact2r_ros.identification.from_plant import excite
 from underact2r_ros.identification.recording import Recording
 from underact2r_ros.version import package_version
 
@@ -108,7 +108,8 @@ def _numbered(path: str, k: int) -> str:
 
 def _excite(truth, belief, plant_cfg, settings, rate_hz: float) -> tuple[list[Recording], Recording]:
     """The offline excitations on the plant section's arm: settings.excitations of them on one arm, each after up
-    to 10 s of rest (the later ones with other phases), and the held-out one on a fresh arm."""
+    to 10 s of rest (the later ones with other phases; up to the first that faults), and the held-out one on a
+    fresh arm."""
     def arm():
         return make_arm(truth, plant_cfg.initial_positions, delay=plant_cfg.drive_delay, lag=plant_cfg.drive_lag,
                         max_substep=plant_cfg.max_substep)
@@ -116,13 +117,9 @@ def _excite(truth, belief, plant_cfg, settings, rate_hz: float) -> tuple[list[Re
     def sensor(k: int):
         return None if plant_cfg.sensors.ideal else Sensor(plant_cfg.sensors, plant_cfg.sensor_seed + k)
 
-    plant, recs = arm(), []
-    for k in range(settings.excitations):
-        if k:
-            rest(plant, rate_hz, seconds=10.0)  # the excitation's first dwell waits for what is left
-        # The held-out run keeps seed + 1, as with one excitation; the later ones take seeds past every run's.
-        recs.append(experiment(plant, Excitation(nth_excitation(settings, k), belief), rate_hz,
-                               sensor(0 if k == 0 else 1 + k)))
+    # The held-out run keeps seed + 1, as with one excitation; the later ones take seeds past every run's.
+    recs = excite(arm(), settings, belief, rate_hz, sensor_of=lambda k: sensor(0 if k == 0 else 1 + k),
+                  settle_s=10.0)
     return recs, experiment(arm(), Excitation(held_out(settings), belief), rate_hz, sensor(1))
 
 

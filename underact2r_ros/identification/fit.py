@@ -100,7 +100,7 @@ class Identified:
 
 def _uniform(rec: Recording) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
     """Resample onto a uniform grid (median period): positions linearly, the held torque as held."""
-    h = float(np.median(np.diff(rec.t)))
+    h = _period(rec)
     n = int(math.floor((rec.t[-1] - rec.t[0]) / h)) + 1
     tg = rec.t[0] + h * np.arange(n)
     # Unwrapped first: a reading that wraps at ±π (a single-turn encoder) is continuous at 250 Hz.
@@ -203,9 +203,7 @@ def _drive(recs: Sequence[Recording], fs: FitSettings) -> DriveFit:
     # Delay and lag differ only above a few Hz (below, a lag is a delay): the search looks up to 10 Hz.
     h = _period(recs[0])
     fs = replace(fs, cutoff=min(max(fs.cutoff, DRIVE_CUTOFF), 0.4 / h))
-    parts = [regressors(rec, fs, tilt=True) for rec in recs]
-    A1, y1, A2 = (np.concatenate([p[i] for p in parts]) for i in range(3))
-    _check_rows(len(y1), len(A2))
+    A1, y1, A2, parts = _stacked(recs, fs, tilt=True)
     _, _, _, (w1, w2) = _solve(A1, y1, A2, _bounds(A1.shape[1]))
     A = np.vstack([w1 * A1, w2 * A2])
     Q, _ = np.linalg.qr(A / np.linalg.norm(A, axis=0))
@@ -249,15 +247,23 @@ def _bounds(columns: int) -> np.ndarray:
 def _linear(recs: Sequence[Recording], fs: FitSettings, delay: float, lag: float):
     """The weighted linear fit behind a drive of this delay and lag (s), the recordings' rows stacked: (A1, y1, A2,
     (q2, joint 2's sliding mask, h) over them all), then θ, residuals, spreads, weights."""
-    parts = [regressors(rec, fs, delay=delay, lag=lag, tilt=fs.effects) for rec in recs]
-    A1, y1, A2 = (np.concatenate([p[i] for p in parts]) for i in range(3))
-    _check_rows(len(y1), len(A2))
+    A1, y1, A2, parts = _stacked(recs, fs, delay=delay, lag=lag, tilt=fs.effects)
     q2 = np.concatenate([p[3][1][:, 1] for p in parts])
     slide2 = np.concatenate([p[3][4][1] for p in parts])
     return (A1, y1, A2, (q2, slide2, parts[0][3][5])), _solve(A1, y1, A2, _bounds(A1.shape[1]))
 
 
+def _stacked(recs: Sequence[Recording], fs: FitSettings, **drive_and_tilt):
+    """Every recording's regressors (regressors(), these keywords), and both joints' rows of all of them stacked:
+    (A1, y1, A2, the per-recording results); refused when too few rows slide."""
+    parts = [regressors(rec, fs, **drive_and_tilt) for rec in recs]
+    A1, y1, A2 = (np.concatenate([p[i] for p in parts]) for i in range(3))
+    _check_rows(len(y1), len(A2))
+    return A1, y1, A2, parts
+
+
 def _period(rec: Recording) -> float:
+    """The median sample period (s): the uniform grid's step."""
     return float(np.median(np.diff(rec.t)))
 
 

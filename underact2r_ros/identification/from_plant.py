@@ -9,6 +9,7 @@ driver with a blocking ``step``, or a recording replayed as a plant all work.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from underact2r_ros.core.interfaces import Plant
@@ -50,6 +51,26 @@ def rest(plant: Plant, rate_hz: float, *, seconds: float) -> bool:
     return still()
 
 
+def excite(plant: Plant, settings: ExcitationSettings, belief: ArmParams, rate_hz: float, *,
+           sensor_of: Callable[[int], Sensor | None], settle_s: float) -> list[Recording]:
+    """settings.excitations excitations run back to back on plant (the k-th with nth_excitation's phases, measured
+    through sensor_of(k)), each later one after a rest of up to settle_s (s): its first dwell waits for what is
+    left. Ends after the first that faults (the last recording's fault)."""
+    recs: list[Recording] = []
+    for k in range(settings.excitations):
+        if k:
+            rest(plant, rate_hz, seconds=settle_s)
+        recs.append(experiment(plant, Excitation(nth_excitation(settings, k), belief), rate_hz, sensor_of(k)))
+        if recs[-1].fault:
+            break
+    return recs
+
+
+def _check_ran(rec: Recording) -> None:
+    if rec.fault:
+        raise ConfigError("excitation", f"the excitation stopped: {rec.fault}")
+
+
 def identify_plant(plant: Plant, belief: ArmParams, *, rate_hz: float = 250.0,
                    excitation: ExcitationSettings | None = None, fit_settings: FitSettings | None = None,
                    sensor: Sensor | None = None, settle_s: float = 10.0) -> PlantIdentification:
@@ -67,20 +88,13 @@ def identify_plant(plant: Plant, belief: ArmParams, *, rate_hz: float = 250.0,
         fs = fit_settings
     else:  # through encoders, breakaways are dated to the encoder's count
         fs = FitSettings(resolution=sensor.model.resolution(0)) if sensor is not None else FitSettings()
-    runs = []
-    plan = [nth_excitation(settings, k) for k in range(settings.excitations)] + [held_out(settings)]
-    for k, s in enumerate(plan):
-        # The held-out run is predicted from its first state, so it must start at rest; a later excitation's first
-        # dwell waits for what a rest of settle_s leaves.
-        still = k == 0 or rest(plant, rate_hz, seconds=settle_s)
-        if not still and k == len(plan) - 1:
-            raise ConfigError("settle_s", f"the arm did not come to rest within {settle_s:g} s after the "
-                                          "excitations")
-        rec = experiment(plant, Excitation(s, belief), rate_hz, sensor)
-        if rec.fault:
-            raise ConfigError("excitation", f"the excitation stopped: {rec.fault}")
-        runs.append(rec)
-    fitted, held = tuple(runs[:-1]), runs[-1]
+    fitted = tuple(excite(plant, settings, belief, rate_hz, sensor_of=lambda k: sensor, settle_s=settle_s))
+    _check_ran(fitted[-1])
+    # The held-out run is predicted from its first state, so it must start at rest.
+    if not rest(plant, rate_hz, seconds=settle_s):
+        raise ConfigError("settle_s", f"the arm did not come to rest within {settle_s:g} s after the excitations")
+    held = experiment(plant, Excitation(held_out(settings), belief), rate_hz, sensor)
+    _check_ran(held)
     ident = fit(fitted, belief, fs)
     drive = ident.effects.drive if ident.effects is not None else None
     found = {"delay": drive.delay, "lag": drive.lag} if drive is not None else {}
